@@ -1,0 +1,43 @@
+# One setup path for users, CI and the Docker image: `make setup`.
+VENV ?= .venv
+PYTHON ?= python3
+PY := $(VENV)/bin/python
+PIP_LOG := $(VENV)/pip-install.log
+# The environment every command needs is defined once, in src/acorn/environment.py.
+ENV = eval "$$(PYTHONPATH=src $(PY) -m acorn.environment)" &&
+GL_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
+
+.PHONY: setup system-packages test test-all main colcon clean
+
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: requirements.txt pyproject.toml
+	@$(MAKE) --no-print-directory system-packages
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	@echo "installing pinned Python packages (log: $(PIP_LOG)) ..."
+	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt >$(PIP_LOG) 2>&1 \
+	  || { grep -v '^WARNING: Location' $(PIP_LOG); exit 1; }
+	$(PY) -m pip install --disable-pip-version-check -q --no-deps -e . >>$(PIP_LOG) 2>&1 \
+	  || { grep -v '^WARNING: Location' $(PIP_LOG); exit 1; }
+	touch $@
+
+# Debian's GL libraries for headless MuJoCo rendering: installed when root, else the apt line.
+system-packages:
+	@if dpkg -s $(GL_PACKAGES) >/dev/null 2>&1; then echo "GL libraries present"; \
+	elif [ "$$(id -u)" = 0 ]; then \
+	  echo "installing $(GL_PACKAGES) ..."; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(GL_PACKAGES)) >/dev/null; \
+	else echo "not root: run  sudo apt-get install -y $(GL_PACKAGES)"; fi
+
+# The fast default suite (slow tests excluded by pyproject's addopts).
+test: setup
+	$(ENV) $(PY) -m pytest -q
+
+test-all: setup
+	$(ENV) $(PY) -m pytest -q -m ''
+
+colcon: setup
+	$(ENV) cd ros_ws && ../$(PY) -m colcon build --base-paths src
+
+clean:
+	rm -rf ros_ws/build ros_ws/install ros_ws/log

@@ -1,0 +1,72 @@
+"""The ``acorn`` command: one sub-command per module in :mod:`acorn.commands`.
+
+Each command module offers ``add_parser(subparsers)``, which registers its parser and sets
+``func`` to a callable taking the parsed arguments and returning an exit code. Modules are
+imported lazily by name so that ``acorn score`` does not pay for importing torch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from acorn.environment import apply_defaults
+from acorn.errors import AcornError
+
+# sub-command name -> module under acorn.commands
+COMMANDS: dict[str, str] = {
+    "collect": "collect",
+    "references": "references",
+    "train": "train",
+    "rollout": "rollout",
+    "run": "run",
+    "score": "score",
+    "replay": "replay",
+    "watch": "watch",
+    "eval": "evaluate",
+    "bench": "bench",
+}
+
+
+def _build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="acorn", description=__doc__.splitlines()[0])
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    wanted = next((arg for arg in argv if not arg.startswith("-")), None)
+    for name, module_name in COMMANDS.items():
+        if wanted is not None and wanted != name:
+            # Only the chosen command's module is imported; the rest get a placeholder entry.
+            subparsers.add_parser(name, help=f"(see: acorn {name} --help)")
+            continue
+        try:
+            module = importlib.import_module(f"acorn.commands.{module_name}")
+        except ModuleNotFoundError as error:
+            if error.name != f"acorn.commands.{module_name}":
+                raise
+            subparsers.add_parser(name, help="(not available in this build)")
+            continue
+        module.add_parser(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    apply_defaults()
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    parser = _build_parser(args_list)
+    args = parser.parse_args(args_list)
+    func = getattr(args, "func", None)
+    if func is None:
+        parser.error(f"'acorn {args.command}' is not available in this build")
+    try:
+        return int(func(args) or 0)
+    except AcornError as error:
+        print(f"acorn {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"acorn {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

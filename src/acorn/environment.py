@@ -1,0 +1,41 @@
+"""The process environment every command of the stack needs, defined in this one place.
+
+``python -m acorn.environment`` prints ``export`` lines for shells (the Makefile and the Docker
+image evaluate them); Python entry points call :func:`apply_defaults` before importing rclpy or
+mujoco. A variable already set by the user is never overridden.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import sys
+from collections.abc import MutableMapping
+
+DEFAULTS: dict[str, str] = {
+    # Headless MuJoCo rendering through EGL (Mesa llvmpipe on CPU machines).
+    "MUJOCO_GL": "egl",
+    # PyOpenGL must pick the same platform as MuJoCo.
+    "PYOPENGL_PLATFORM": "egl",
+    "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
+    # Keep DDS discovery on this machine: tests and sweeps must never reach the network.
+    "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+}
+
+
+def apply_defaults(environ: MutableMapping[str, str] | None = None) -> None:
+    """Set every default that is not already set in ``environ`` (``os.environ`` by default)."""
+    target = os.environ if environ is None else environ
+    for name, value in DEFAULTS.items():
+        target.setdefault(name, value)
+
+
+def export_lines() -> str:
+    """Shell ``export`` lines that set the defaults unless already set."""
+    return "\n".join(
+        f"export {name}=${{{name}:-{shlex.quote(value)}}}" for name, value in DEFAULTS.items()
+    )
+
+
+if __name__ == "__main__":
+    sys.stdout.write(export_lines() + "\n")

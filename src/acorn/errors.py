@@ -1,0 +1,32 @@
+"""One base error for the package, one subclass per area.
+
+Messages say what was wrong with the value and what to do about it.
+"""
+
+
+class AcornError(Exception):
+    """Base class of every error this package raises on purpose."""
+
+
+class ConfigError(AcornError, ValueError):
+    """A configuration or parameter value is invalid."""
+
+
+class SimError(AcornError):
+    """The simulation was asked for something it cannot do."""
+
+
+class DatasetError(AcornError):
+    """A dataset is missing, corrupt or of an unknown version."""
+
+
+class CheckpointError(AcornError):
+    """A checkpoint is missing, malformed or does not match its config."""
+
+
+class BagError(AcornError):
+    """A bag cannot be written or read."""
+
+
+class ReferencesError(AcornError):
+    """A training-references file is missing, corrupt or of an unknown version."""

@@ -1,0 +1,37 @@
+"""Topic and service names of the stack, named once.
+
+Nodes, the launcher, the recorder and the offline scorer all take names from here, so a bag
+written by the monitor and read by ``acorn score`` agree by construction. Every message of one
+control step carries the same sim-time stamp (``header.stamp``), which is also the bag's log time.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+NAMESPACE: Final = "/acorn"
+
+# sim_bridge_node publishes, once per control step:
+CAMERA_IMAGE: Final = f"{NAMESPACE}/camera/top/image_raw"  # sensor_msgs/Image, rgb8
+JOINT_STATES: Final = f"{NAMESPACE}/joint_states"  # sensor_msgs/JointState, 14 named joints
+EE_POSES: Final = f"{NAMESPACE}/ee_poses"  # geometry_msgs/PoseArray, [left, right], world frame
+SIM_STEP: Final = f"{NAMESPACE}/sim/step"  # diagnostic_msgs/DiagnosticArray: episode, step, reward
+EPISODE_EVENTS: Final = f"{NAMESPACE}/sim/episode"  # diagnostic_msgs/DiagnosticArray: start/end
+CLOCK: Final = "/clock"  # rosgraph_msgs/Clock, sim time
+# sim_bridge_node subscribes to:
+COMMAND: Final = f"{NAMESPACE}/command"  # sensor_msgs/JointState, 14 positions, stamp = obs stamp
+HALT: Final = f"{NAMESPACE}/safety/halt"  # std_msgs/String, reason; published by the monitor
+# sim_bridge_node serves:
+RESET_SERVICE: Final = f"{NAMESPACE}/sim/reset"
+
+# acorn_policy_node publishes:
+POLICY_ACTION: Final = f"{NAMESPACE}/policy/action"  # sensor_msgs/JointState, stamp = obs stamp
+POLICY_CHUNK: Final = f"{NAMESPACE}/policy/chunk"  # trajectory_msgs/JointTrajectory
+POLICY_STATUS: Final = f"{NAMESPACE}/policy/status"  # diagnostic_msgs/DiagnosticArray
+
+# noise_injector_node publishes (COMMAND above, and):
+NOISE_EVENT: Final = f"{NAMESPACE}/noise/event"  # diagnostic_msgs/DiagnosticArray: activated, beta
+
+# safety_monitor_node publishes:
+SAFETY: Final = f"{NAMESPACE}/safety"  # diagnostic_msgs/DiagnosticArray, the live safety topic
+DIAGNOSTICS: Final = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, OK/WARN/ERROR/STALE
