@@ -35,3 +35,26 @@ NOISE_EVENT: Final = f"{NAMESPACE}/noise/event"  # diagnostic_msgs/DiagnosticArr
 # safety_monitor_node publishes:
 SAFETY: Final = f"{NAMESPACE}/safety"  # diagnostic_msgs/DiagnosticArray, the live safety topic
 DIAGNOSTICS: Final = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, OK/WARN/ERROR/STALE
+
+# Key names of the key/value payloads (diagnostic_msgs/DiagnosticArray, one DiagnosticStatus whose
+# ``values`` hold these keys; numbers are written with ``repr`` so they round-trip exactly).
+#
+# Step semantics: the observation published at stamp t_k is the state *before* command k; the
+# SIM_STEP message at t_k carries the reward of the transition into that state (0 at reset).
+SIM_STEP_KEYS: Final = ("episode_id", "step", "reward", "success", "done")
+EPISODE_EVENT_KEYS: Final = (
+    "event",  # "start" or "end"
+    "episode_id",
+    "seed",
+    "steps",
+    "max_reward",
+    "success",
+    "reason",  # why it ended: "success", "step_limit", "halted: ...", "" at start
+)
+NOISE_EVENT_KEYS: Final = ("episode_id", "step", "preset", "p", "sigma", "activated", "beta")
+POLICY_STATUS_KEYS: Final = (
+    "inference_latency_ms",
+    "observation_age_ms",
+    "queue_depth",
+    "stale_observations",
+)
