@@ -1,0 +1,31 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "acorn_ros"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="ACT-ACORN developers",
+    maintainer_email="acorn@example.org",
+    description="ROS 2 nodes of the ACT-ACORN stack (thin adapters over the acorn library)",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "sim_bridge_node = acorn_ros.sim_bridge_node:main",
+            "acorn_policy_node = acorn_ros.acorn_policy_node:main",
+            "noise_injector_node = acorn_ros.noise_injector_node:main",
+            "safety_monitor_node = acorn_ros.safety_monitor_node:main",
+        ],
+    },
+)
