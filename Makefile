@@ -17,8 +17,8 @@ $(VENV)/.installed: requirements.txt pyproject.toml
 	@echo "installing pinned Python packages (log: $(PIP_LOG)) ..."
 	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt >$(PIP_LOG) 2>&1 \
 	  || { grep -v '^WARNING: Location' $(PIP_LOG); exit 1; }
-	$(PY) -m pip install --disable-pip-version-check -q --no-deps -e . >>$(PIP_LOG) 2>&1 \
-	  || { grep -v '^WARNING: Location' $(PIP_LOG); exit 1; }
+	$(PY) -m pip install --disable-pip-version-check -q --no-deps -e . -e ros_ws/src/acorn_ros \
+	  >>$(PIP_LOG) 2>&1 || { grep -v '^WARNING: Location' $(PIP_LOG); exit 1; }
 	touch $@
 
 # Debian's GL libraries for headless MuJoCo rendering: installed when root, else the apt line.
