@@ -1,0 +1,92 @@
+"""The paper's noise scheme: presets, validation, statistics and determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from acorn.errors import ConfigError
+from acorn.noise import NOISE_PRESETS, NoiseSpec, draw_event, perturb
+
+ACTION = np.linspace(-1.0, 1.0, 14)
+
+
+def test_presets_match_the_paper() -> None:
+    assert NOISE_PRESETS == {
+        "none": (0.0, 0.0),
+        "light": (0.1, 0.04),
+        "normal": (0.2, 0.06),
+        "heavy": (0.3, 0.08),
+    }
+    assert NoiseSpec.parse("NORMAL") == NoiseSpec("normal", 0.2, 0.06)
+
+
+def test_unknown_preset_lists_the_choices() -> None:
+    with pytest.raises(ConfigError, match="none, light, normal, heavy"):
+        NoiseSpec.parse("extreme")
+
+
+@pytest.mark.parametrize("p", [-0.1, 1.5, float("nan")])
+def test_probability_outside_unit_interval_is_rejected(p: float) -> None:
+    with pytest.raises(ConfigError, match="p must be a probability"):
+        NoiseSpec.custom(p, 0.05)
+
+
+@pytest.mark.parametrize("sigma", [-0.01, float("inf")])
+def test_negative_or_infinite_sigma_is_rejected(sigma: float) -> None:
+    with pytest.raises(ConfigError, match="sigma must be"):
+        NoiseSpec.custom(0.5, sigma)
+
+
+def test_wrong_action_shape_is_rejected() -> None:
+    with pytest.raises(ConfigError, match=r"\(14,\) action"):
+        perturb(np.zeros(7), NoiseSpec.parse("light"), seed=0, step=0)
+
+
+def test_activation_rate_and_beta_spread_match_p_and_sigma() -> None:
+    spec = NoiseSpec.parse("heavy")
+    events = [draw_event(spec, seed=3, step=k) for k in range(20_000)]
+    rate = np.mean([e.activated for e in events])
+    betas = np.array([e.beta for e in events if e.activated])
+    # binomial std of the rate: sqrt(0.3*0.7/20000) ~ 0.0032; 4 sigma bounds
+    assert abs(rate - 0.3) < 0.013
+    assert abs(betas.std() - 0.08) < 0.004
+    assert abs(betas.mean()) < 0.004
+    assert all(e.beta == 0.0 for e in events if not e.activated)
+
+
+def test_noised_action_is_one_plus_beta_times_action() -> None:
+    spec = NoiseSpec.custom(1.0, 0.1)
+    noised, event = perturb(ACTION, spec, seed=1, step=5)
+    assert event.activated
+    np.testing.assert_array_equal(noised, (1.0 + event.beta) * ACTION)
+
+
+def test_none_preset_never_changes_the_action() -> None:
+    spec = NoiseSpec.parse("none")
+    for step in range(200):
+        noised, event = perturb(ACTION, spec, seed=7, step=step)
+        assert not event.activated
+        np.testing.assert_array_equal(noised, ACTION)
+
+
+def test_same_seed_and_step_give_the_same_noise_in_any_order() -> None:
+    spec = NoiseSpec.parse("normal")
+    forward = [perturb(ACTION, spec, seed=11, step=k) for k in range(100)]
+    backward = [perturb(ACTION, spec, seed=11, step=k) for k in reversed(range(100))][::-1]
+    for (a, ea), (b, eb) in zip(forward, backward, strict=True):
+        assert ea == eb
+        np.testing.assert_array_equal(a, b)
+
+
+def test_different_seeds_give_different_noise() -> None:
+    spec = NoiseSpec.custom(1.0, 0.06)
+    first = [draw_event(spec, seed=1, step=k).beta for k in range(50)]
+    second = [draw_event(spec, seed=2, step=k).beta for k in range(50)]
+    assert first != second
+
+
+def test_input_action_is_not_modified() -> None:
+    action = ACTION.copy()
+    perturb(action, NoiseSpec.custom(1.0, 0.5), seed=0, step=0)
+    np.testing.assert_array_equal(action, ACTION)
