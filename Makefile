@@ -3,6 +3,10 @@ VENV ?= .venv
 PYTHON ?= python3
 PY := $(VENV)/bin/python
 PIP_LOG := $(VENV)/pip-install.log
+# On a full ROS 2 install (docker/Dockerfile.ros): REQUIREMENTS=requirements-core.txt
+# VENV_FLAGS=--system-site-packages, so rclpy and the messages come from /opt/ros.
+REQUIREMENTS ?= requirements.txt
+VENV_FLAGS ?=
 # The environment every command needs is defined once, in src/acorn/environment.py.
 ENV = eval "$$(PYTHONPATH=src $(PY) -m acorn.environment)" &&
 GL_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
@@ -11,11 +15,11 @@ GL_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
 
 setup: $(VENV)/.installed
 
-$(VENV)/.installed: requirements.txt pyproject.toml
+$(VENV)/.installed: requirements.txt requirements-core.txt pyproject.toml
 	@$(MAKE) --no-print-directory system-packages
-	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	test -x $(PY) || $(PYTHON) -m venv $(VENV_FLAGS) $(VENV)
 	@echo "installing pinned Python packages (log: $(PIP_LOG)) ..."
-	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt >$(PIP_LOG) 2>&1 \
+	$(PY) -m pip install --disable-pip-version-check -q -r $(REQUIREMENTS) >$(PIP_LOG) 2>&1 \
 	  || { grep -v '^WARNING: Location' $(PIP_LOG); exit 1; }
 	$(PY) -m pip install --disable-pip-version-check -q --no-deps -e . -e ros_ws/src/acorn_ros \
 	  >>$(PIP_LOG) 2>&1 || { grep -v '^WARNING: Location' $(PIP_LOG); exit 1; }
@@ -41,3 +45,7 @@ colcon: setup
 
 clean:
 	rm -rf ros_ws/build ros_ws/install ros_ws/log
+
+# The main job on the shipped default (see README).
+main: setup
+	$(ENV) $(VENV)/bin/acorn run --policy expert --noise normal --episodes 2 --seed 0
