@@ -1,0 +1,1 @@
+"""The evaluation protocol: every policy meets the same seeds and noise draws, scored with CIs."""
