@@ -1,0 +1,218 @@
+"""ALOHA bimanual ViperX transfer-cube on the plain ``mujoco`` API (no dm_control).
+
+The physics is stepped exactly as gym-aloha's dm_control environment steps it, so the same
+seed and commands give the same trajectory as ``gym.make("gym_aloha/AlohaTransferCube-v0")``
+(tests/sim/test_transfer_cube.py compares the two): the command is written to ``ctrl``, then
+each of the 10 substeps runs ``mj_step2`` (actuation, constraint solve, integration) followed by
+``mj_step1`` (positions, velocities, collision), which is dm_control's "legacy" step. After a
+control step every position-dependent quantity (contacts for the reward, body positions for
+the end effectors, the rendered scene) therefore matches the new state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from acorn.errors import SimError
+from acorn.sim.commands import command_to_ctrl, validate_command
+from acorn.sim.config import SimConfig
+from acorn.sim.constants import (
+    CUBE_JOINT,
+    DT,
+    EE_BODIES,
+    JOINT_MODEL_XML,
+    START_ARM_POSE,
+    normalize_gripper_position,
+    normalize_gripper_velocity,
+    sample_cube_pose,
+)
+from acorn.sim.reward import MAX_REWARD, ContactGeoms, contact_reward
+
+#: Camera the observation image comes from.
+TOP_CAMERA = "top"
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the sim shows after a reset or a step.
+
+    Attributes:
+        qpos: ``(14,)`` arm joint positions [rad] and normalised gripper positions (0 closed,
+            1 open), in ``JOINT_NAMES`` order.
+        qvel: ``(14,)`` joint velocities [rad/s] and normalised gripper velocities [1/s].
+        image: ``(H, W, 3)`` uint8 RGB top-camera frame, or None when rendering is off.
+        ee_positions: ``(2, 3)`` world positions [m] of the [left, right] ``gripper_link``
+            bodies (the wrist_rotate joint frame that the mocap welds of the expert model hold;
+            the fingertips are about 0.1 m further along the gripper's x axis).
+        step: control steps taken in this episode (0 right after reset).
+        cube_pose: ``(7,)`` cube position [m] and wxyz quaternion (privileged state, for the
+            expert and tests only; a policy must not read it).
+    """
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    image: np.ndarray | None
+    ee_positions: np.ndarray
+    step: int
+    cube_pose: np.ndarray
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """Outcome of one control step: the new observation and the contact reward stage (0-4)."""
+
+    observation: Observation
+    reward: int
+    done: bool
+    success: bool
+
+
+class TransferCubeSim:
+    """One transfer-cube environment: ``reset(seed)``, then ``step(action)`` until ``done``.
+
+    Not thread-safe; one instance owns one ``MjData`` and (when rendering) one GL context.
+    """
+
+    max_reward: int = MAX_REWARD
+
+    def __init__(self, config: SimConfig | None = None) -> None:
+        self.config = config if config is not None else SimConfig()
+        self.model = mujoco.MjModel.from_xml_path(str(JOINT_MODEL_XML))
+        self.data = mujoco.MjData(self.model)
+        self.n_substeps = int(round(DT / self.model.opt.timestep))
+        if self.model.nu != 16 or self.n_substeps < 1:
+            raise SimError(f"unexpected model {JOINT_MODEL_XML}: nu={self.model.nu}, timestep={self.model.opt.timestep}")
+        self._geoms = ContactGeoms.from_model(self.model)
+        self._ee_body_ids = np.array(
+            [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name) for name in EE_BODIES]
+        )
+        cube_joint = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, CUBE_JOINT)
+        self._cube_qpos = int(self.model.jnt_qposadr[cube_joint])
+        self._renderer: mujoco.Renderer | None = None
+        self._step = 0
+        self._done = True
+        self._seed: int | None = None
+
+    # -- episode ---------------------------------------------------------------------------
+
+    @property
+    def episode_step(self) -> int:
+        """Control steps taken in the current episode."""
+        return self._step
+
+    @property
+    def seed(self) -> int | None:
+        """Seed of the current episode (None before the first reset)."""
+        return self._seed
+
+    @property
+    def done(self) -> bool:
+        """Whether the current episode has ended (True before the first reset)."""
+        return self._done
+
+    def reset(self, seed: int) -> Observation:
+        """Start an episode: the original start pose, the cube where ``seed`` puts it."""
+        cube_pose = sample_cube_pose(seed)  # validates the seed
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:16] = START_ARM_POSE
+        self.data.ctrl[:] = START_ARM_POSE
+        self.data.qpos[self._cube_qpos : self._cube_qpos + 7] = cube_pose
+        # mj_forward makes every derived quantity consistent with qpos (dm_control's reset does
+        # the same); the first mj_step2 then continues from here.
+        mujoco.mj_forward(self.model, self.data)
+        self._seed = int(seed)
+        self._step = 0
+        self._done = False
+        return self._observe()
+
+    def step(self, action: np.ndarray) -> StepResult:
+        """Advance one control step (DT = 0.02 s) towards the 14-D joint command ``action``.
+
+        Raises:
+            SimError: before the first reset, after the episode ended, or for a command that
+                ``validate_command`` refuses (callers that must not fail validate first and
+                hold their last valid command).
+        """
+        if self._done:
+            raise SimError("episode is over (or never started): call reset(seed) first")
+        reason = validate_command(action)
+        if reason is not None:
+            raise SimError(f"refused command: {reason}")
+        command_to_ctrl(np.asarray(action, dtype=np.float64), self.data.ctrl)
+        for _ in range(self.n_substeps):
+            mujoco.mj_step2(self.model, self.data)
+            mujoco.mj_step1(self.model, self.data)
+        self._step += 1
+        reward = contact_reward(self.data, self._geoms)
+        success = reward == MAX_REWARD
+        self._done = (success and self.config.end_on_success) or self._step >= self.config.max_steps
+        return StepResult(self._observe(), reward, self._done, success)
+
+    def reward(self) -> int:
+        """Contact reward stage of the current state."""
+        return contact_reward(self.data, self._geoms)
+
+    # -- observation -----------------------------------------------------------------------
+
+    def _observe(self) -> Observation:
+        qpos = self.data.qpos
+        qvel = self.data.qvel
+        joint_qpos = np.concatenate(
+            [qpos[0:6], [normalize_gripper_position(qpos[6])], qpos[8:14], [normalize_gripper_position(qpos[14])]]
+        )  # (14,)
+        joint_qvel = np.concatenate(
+            [qvel[0:6], [normalize_gripper_velocity(qvel[6])], qvel[8:14], [normalize_gripper_velocity(qvel[14])]]
+        )  # (14,)
+        return Observation(
+            qpos=joint_qpos,
+            qvel=joint_qvel,
+            image=self.render() if self.config.render_images else None,
+            ee_positions=self.data.xpos[self._ee_body_ids].copy(),  # (2, 3)
+            step=self._step,
+            cube_pose=qpos[self._cube_qpos : self._cube_qpos + 7].copy(),
+        )
+
+    def render(self) -> np.ndarray:
+        """``(H, W, 3)`` uint8 RGB frame of the top camera for the current state."""
+        renderer = self._renderer if self._renderer is not None else self._make_renderer()
+        renderer.update_scene(self.data, camera=TOP_CAMERA)
+        return renderer.render()
+
+    def _make_renderer(self) -> mujoco.Renderer:
+        height, width = self.config.image_height, self.config.image_width
+        visual = self.model.vis
+        # The offscreen buffer must hold the frame; the model asks for 640x480 only.
+        visual.global_.offwidth = max(int(visual.global_.offwidth), width)
+        visual.global_.offheight = max(int(visual.global_.offheight), height)
+        fast = self.config.render_quality == "fast"
+        if fast:
+            # Read when the GL context is made: no multisampling, no shadow map.
+            visual.quality.offsamples = 0
+            visual.quality.shadowsize = 0
+        try:
+            renderer = mujoco.Renderer(self.model, height=height, width=width)
+        except Exception as error:  # GL context creation errors come in several types
+            raise SimError(
+                f"cannot create a {width}x{height} MuJoCo renderer ({error}); headless rendering needs "
+                "MUJOCO_GL=egl and Debian's libegl1 libegl-mesa0 libgl1-mesa-dri (see `make setup`)"
+            ) from error
+        if fast:
+            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        self._renderer = renderer
+        return renderer
+
+    def close(self) -> None:
+        """Release the renderer's GL context (the sim cannot render afterwards until re-made)."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __enter__(self) -> TransferCubeSim:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

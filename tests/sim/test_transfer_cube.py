@@ -1,0 +1,128 @@
+import numpy as np
+import pytest
+
+from acorn.errors import SimError
+from acorn.sim import SimConfig, TransferCubeSim, sample_cube_pose
+
+
+def wiggle_commands(start_qpos: np.ndarray, steps: int, seed: int = 0) -> np.ndarray:
+    """``(steps, 14)`` small random commands around the start pose."""
+    rng = np.random.default_rng(seed)
+    return start_qpos + rng.normal(0.0, 0.05, size=(steps, 14))
+
+
+def run_episode(sim: TransferCubeSim, seed: int, commands: np.ndarray) -> list:
+    observations = [sim.reset(seed)]
+    for command in commands:
+        observations.append(sim.step(command).observation)
+    return observations
+
+
+def test_trajectory_is_bit_identical_to_gym_alohas_dm_control_task(state_sim):
+    from dm_control import mujoco as dm_mujoco
+    from gym_aloha.tasks.sim import BOX_POSE, TransferCubeTask
+
+    from acorn.sim.constants import JOINT_MODEL_XML
+
+    physics = dm_mujoco.Physics.from_xml_path(str(JOINT_MODEL_XML))
+    task = TransferCubeTask()
+    BOX_POSE[0] = sample_cube_pose(3)
+    with physics.reset_context():  # what gym-aloha's env.reset does, minus rendering
+        task.initialize_episode(physics)
+    observation = state_sim.reset(3)
+    for command in wiggle_commands(observation.qpos, 30):
+        task.before_step(command, physics)
+        for _ in range(10):  # dm_control's n_sub_steps for DT 0.02 / timestep 0.002
+            physics.step()
+        result = state_sim.step(command)
+        np.testing.assert_array_equal(result.observation.qpos, task.get_qpos(physics))
+        np.testing.assert_array_equal(result.observation.qvel, task.get_qvel(physics))
+        assert result.reward == task.get_reward(physics)
+    np.testing.assert_array_equal(state_sim.data.qpos, physics.data.qpos)
+
+
+def test_same_seed_and_commands_give_bit_identical_trajectory_and_images():
+    config = SimConfig(image_height=48, image_width=64)
+    with TransferCubeSim(config) as first, TransferCubeSim(config) as second:
+        commands = wiggle_commands(first.reset(5).qpos, 20)
+        a = run_episode(first, 5, commands)
+        b = run_episode(second, 5, commands)
+    for obs_a, obs_b in zip(a, b, strict=True):
+        np.testing.assert_array_equal(obs_a.qpos, obs_b.qpos)
+        np.testing.assert_array_equal(obs_a.qvel, obs_b.qvel)
+        np.testing.assert_array_equal(obs_a.cube_pose, obs_b.cube_pose)
+        np.testing.assert_array_equal(obs_a.ee_positions, obs_b.ee_positions)
+        np.testing.assert_array_equal(obs_a.image, obs_b.image)
+
+
+def test_reset_with_the_same_seed_restarts_the_identical_episode(state_sim):
+    commands = wiggle_commands(state_sim.reset(2).qpos, 15)
+    first = run_episode(state_sim, 2, commands)
+    second = run_episode(state_sim, 2, commands)
+    np.testing.assert_array_equal(first[-1].qpos, second[-1].qpos)
+    np.testing.assert_array_equal(first[-1].cube_pose, second[-1].cube_pose)
+
+
+def test_reset_places_the_cube_at_the_seeds_pose_and_arms_at_start(state_sim):
+    observation = state_sim.reset(11)
+    np.testing.assert_array_equal(observation.cube_pose, sample_cube_pose(11))
+    assert observation.step == 0 and state_sim.episode_step == 0
+    np.testing.assert_array_equal(observation.qpos[[0, 1, 2, 4]], [0.0, -0.96, 1.16, -0.3])
+    assert observation.qpos.shape == observation.qvel.shape == (14,)
+
+
+def test_end_effector_positions_are_the_gripper_links_at_the_start_pose(state_sim):
+    observation = state_sim.reset(0)
+    # gym-aloha's mocap start positions, measured there as the gripper_link positions.
+    np.testing.assert_allclose(
+        observation.ee_positions, [[-0.31718881, 0.5, 0.29525084], [0.31718881, 0.49999888, 0.29525084]], atol=1e-5
+    )
+
+
+def test_default_observation_image_is_480_by_640_rgb_uint8():
+    with TransferCubeSim() as sim:
+        image = sim.reset(0).image
+    assert image.shape == (480, 640, 3) and image.dtype == np.uint8
+    assert image.std() > 10  # an actual scene, not a blank buffer
+
+
+@pytest.mark.parametrize("quality", ["fast", "original"])
+def test_configured_resolution_and_quality_render_that_shape(quality):
+    with TransferCubeSim(SimConfig(image_height=120, image_width=160, render_quality=quality)) as sim:
+        image = sim.reset(0).image
+    assert image.shape == (120, 160, 3) and image.dtype == np.uint8
+
+
+def test_resolution_beyond_the_models_offscreen_buffer_renders():
+    with TransferCubeSim(SimConfig(image_height=720, image_width=960)) as sim:
+        assert sim.reset(0).image.shape == (720, 960, 3)
+
+
+def test_render_images_false_gives_no_image(state_sim):
+    assert state_sim.reset(0).image is None
+
+
+def test_episode_ends_after_max_steps():
+    sim = TransferCubeSim(SimConfig(max_steps=3, render_images=False))
+    hold = sim.reset(0).qpos
+    results = [sim.step(hold) for _ in range(3)]
+    assert [r.done for r in results] == [False, False, True]
+    assert results[-1].observation.step == 3
+    with pytest.raises(SimError, match="reset"):
+        sim.step(hold)
+
+
+def test_step_before_reset_raises(state_sim):
+    with pytest.raises(SimError, match="reset"):
+        state_sim.step(np.zeros(14))
+
+
+def test_step_with_a_refused_command_raises_with_the_reason(state_sim):
+    command = state_sim.reset(0).qpos.copy()
+    command[3] = np.nan
+    with pytest.raises(SimError, match="left_arm_forearm_roll"):
+        state_sim.step(command)
+
+
+def test_max_reward_is_4(state_sim):
+    assert state_sim.max_reward == 4
