@@ -16,7 +16,7 @@ def test_core_only_bench_prints_a_table_row_per_loop(capsys):
     assert bench_sim.run(parse(["--steps", "2", "--image-size", "48", "64", "--skip-gym-aloha"])) == 0
     out = capsys.readouterr().out
     assert "acorn core, fast render" in out and "acorn core, no render" in out
-    assert "gym-aloha" not in out.split("\n", 1)[1]
+    assert "gym-aloha env.step" not in out
 
 
 def test_non_positive_steps_raise_config_error():
