@@ -1,0 +1,30 @@
+"""ROS-free logic of the deployed nodes: pairing, chunk execution, staleness, monitor, recorder."""
+
+from acorn.deploy.chunking import ChunkingConfig, ChunkPlan
+from acorn.deploy.monitoring import SAFETY_KEYS, HaltRule, InputWatchdog, JumpTracker, Level, Thresholds
+from acorn.deploy.pairing import ObservationPairer, Pair
+from acorn.deploy.recording import EpisodeRecorder, ImageRecording, bag_name, cdr_stamp_ns
+from acorn.deploy.runner import Chunk, LockstepRunner, RealtimeRunner, StepResult
+from acorn.deploy.staleness import StalenessGate
+
+__all__ = [
+    "SAFETY_KEYS",
+    "Chunk",
+    "ChunkPlan",
+    "ChunkingConfig",
+    "EpisodeRecorder",
+    "HaltRule",
+    "ImageRecording",
+    "InputWatchdog",
+    "JumpTracker",
+    "Level",
+    "LockstepRunner",
+    "ObservationPairer",
+    "Pair",
+    "RealtimeRunner",
+    "StalenessGate",
+    "StepResult",
+    "Thresholds",
+    "bag_name",
+    "cdr_stamp_ns",
+]

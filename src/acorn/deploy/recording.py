@@ -1,0 +1,247 @@
+"""The monitor's recorder: one rosbag2 MCAP bag per episode, from raw CDR bytes, ROS-free.
+
+The ROS node subscribes with ``raw=True`` and hands every message's CDR bytes here untouched;
+this module decides what is written, when a bag opens and closes, and with which log time.
+
+* Log time = the message's sim-time stamp, read straight from the CDR bytes: every recorded type
+  starts with a ``std_msgs/Header`` (whose first field is the stamp) or is
+  ``rosgraph_msgs/Clock`` (whose only field is the time), so the stamp is always the 8 bytes after
+  the 4-byte encapsulation header. Nothing is deserialised on the hot path.
+* A bag opens at the episode's start event and closes at its end event (after a short grace so
+  the last step's messages, which may arrive after the event, are in), at the next start, or at
+  shutdown. Messages that arrive before the start event but carry a stamp >= the start stamp
+  (the reset observation races the event) are buffered and written when the bag opens.
+* Images: ``raw`` (every frame as published), ``compressed`` (every frame through a compressor to
+  sensor_msgs/CompressedImage on ``<topic>/compressed``), ``every_nth:N`` (raw, every N-th frame
+  from the episode start), ``off``.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+from collections import deque
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final, Literal, Protocol
+
+from acorn.errors import BagError, ConfigError
+
+ImageMode = Literal["raw", "compressed", "every_nth", "off"]
+IMAGE_MODES: Final[tuple[str, ...]] = ("raw", "compressed", "every_nth:N", "off")
+_CDR_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec (LE)
+_CDR_STAMP_BE = struct.Struct(">iI")
+
+
+def cdr_stamp_ns(cdr: bytes | memoryview) -> int:
+    """The stamp [ns] of a CDR message that starts with a Header or a Time (e.g. Clock).
+
+    Raises:
+        BagError: if the bytes are too short or not CDR.
+    """
+    if len(cdr) < 12:
+        raise BagError(f"CDR message of {len(cdr)} bytes is too short to hold a stamp")
+    kind = cdr[1]
+    if kind == 1:  # CDR_LE
+        seconds, nanoseconds = _CDR_STAMP.unpack_from(cdr, 4)
+    elif kind == 0:  # CDR_BE
+        seconds, nanoseconds = _CDR_STAMP_BE.unpack_from(cdr, 4)
+    else:
+        raise BagError(f"unsupported CDR encapsulation 0x{cdr[0]:02x}{cdr[1]:02x} (expected plain CDR)")
+    return seconds * 1_000_000_000 + nanoseconds
+
+
+@dataclass(frozen=True)
+class ImageRecording:
+    """How camera frames are recorded.
+
+    Attributes:
+        mode: ``raw``, ``compressed``, ``every_nth`` or ``off``.
+        every: the N of ``every_nth`` (1 otherwise).
+    """
+
+    mode: ImageMode
+    every: int = 1
+
+    @classmethod
+    def parse(cls, text: str) -> ImageRecording:
+        """Parse ``raw`` | ``compressed`` | ``every_nth:N`` (N >= 1) | ``off``."""
+        value = text.strip().lower()
+        if value in ("raw", "compressed", "off"):
+            return cls(value)  # type: ignore[arg-type]
+        match = re.fullmatch(r"every_nth:(\d+)", value)
+        if match and int(match.group(1)) >= 1:
+            return cls("every_nth", int(match.group(1)))
+        raise ConfigError(f"image recording {text!r} unknown; choose one of: {', '.join(IMAGE_MODES)}")
+
+    def keep(self, frame_index: int) -> bool:
+        """Whether the ``frame_index``-th frame of an episode (0-based) is recorded."""
+        if self.mode == "off":
+            return False
+        if self.mode == "every_nth":
+            return frame_index % self.every == 0
+        return True
+
+    def __str__(self) -> str:
+        return f"every_nth:{self.every}" if self.mode == "every_nth" else self.mode
+
+
+def bag_name(policy: str, noise: str, seed: int, episode_id: int) -> str:
+    """``<policy>_<noise>_seed<seed>_ep<id>`` with every character outside [A-Za-z0-9.-] as '_'.
+
+    A checkpoint path as the policy gives its last component (``runs/act_acorn`` -> act_acorn).
+    """
+    policy_label = Path(policy.rstrip("/")).name or policy
+    clean = lambda text: re.sub(r"[^A-Za-z0-9.\-]+", "-", text).strip("-") or "unknown"  # noqa: E731
+    return f"{clean(policy_label)}_{clean(noise)}_seed{seed}_ep{episode_id:04d}"
+
+
+class Writer(Protocol):
+    """What the recorder needs of acorn.bag.BagWriter."""
+
+    metadata: dict[str, str]
+
+    def add_topic(self, name: str, msgtype: str) -> None: ...
+
+    def write(self, topic: str, log_time_ns: int, cdr: bytes) -> None: ...
+
+    def close(self) -> None: ...
+
+
+#: (raw Image CDR) -> (CompressedImage CDR); the stamp must be kept.
+Compressor = Callable[[bytes], bytes]
+WriterFactory = Callable[[Path, dict[str, str]], Writer]
+
+
+class EpisodeRecorder:
+    """Writes the messages of each episode into its own bag under ``bag_dir``.
+
+    Args:
+        bag_dir: folder of the bags (created if missing).
+        topics: topic name -> message type (``pkg/msg/Name``) of everything recorded.
+        image_topic: the raw camera topic (handled by ``images``).
+        images: the image recording mode.
+        metadata: stored in every bag (policy, noise preset, versions); the episode's id and
+            seed, and at the end its outcome, are added.
+        writer_factory: ``(path, metadata) -> writer`` (acorn.bag.BagWriter by default).
+        compressor: needed for ``compressed``.
+        buffer_messages: messages held while no bag is open (the reset step racing the event).
+    """
+
+    def __init__(
+        self,
+        bag_dir: Path,
+        *,
+        topics: Mapping[str, str],
+        image_topic: str,
+        images: ImageRecording,
+        metadata: Mapping[str, str],
+        writer_factory: WriterFactory | None = None,
+        compressor: Compressor | None = None,
+        buffer_messages: int = 256,
+    ) -> None:
+        if images.mode == "compressed" and compressor is None:
+            raise ConfigError("image recording 'compressed' needs an image compressor")
+        self.bag_dir = Path(bag_dir)
+        self.topics = dict(topics)
+        self.image_topic = image_topic
+        self.compressed_topic = f"{image_topic}/compressed"
+        self.images = images
+        self.metadata = dict(metadata)
+        self._factory = writer_factory or _bag_writer
+        self._compressor = compressor
+        self._buffer: deque[tuple[str, int, bytes]] = deque(maxlen=buffer_messages)
+        self._writer: Writer | None = None
+        self._start_ns = 0
+        self._frame_index = 0
+        self.current_path: Path | None = None
+        self.finished: list[Path] = []
+        self.written = 0
+        self.bytes_written = 0
+
+    @property
+    def is_open(self) -> bool:
+        """True while an episode's bag is open."""
+        return self._writer is not None
+
+    def start_episode(self, *, episode_id: int, seed: int, stamp_ns: int, policy: str, noise: str) -> Path:
+        """Close any open bag and open the bag of a new episode starting at ``stamp_ns``.
+
+        Raises:
+            BagError: the bag exists already (never overwritten) or cannot be created.
+        """
+        self.close()
+        path = self.bag_dir / bag_name(policy, noise, seed, episode_id)
+        metadata = {**self.metadata, "episode_id": str(episode_id), "seed": str(seed),
+                    "start_stamp_ns": str(stamp_ns), "image_recording": str(self.images)}
+        self.bag_dir.mkdir(parents=True, exist_ok=True)
+        writer = self._factory(path, metadata)
+        for name, msgtype in self.topics.items():
+            if name == self.image_topic:
+                if self.images.mode == "compressed":
+                    writer.add_topic(self.compressed_topic, "sensor_msgs/msg/CompressedImage")
+                elif self.images.mode != "off":
+                    writer.add_topic(name, msgtype)
+                continue
+            writer.add_topic(name, msgtype)
+        self._writer, self._start_ns, self._frame_index = writer, stamp_ns, 0
+        self.current_path = path
+        buffered = [item for item in self._buffer if item[1] >= stamp_ns]
+        self._buffer.clear()
+        for topic, log_time_ns, cdr in sorted(buffered, key=lambda item: item[1]):
+            self._write(topic, log_time_ns, cdr)
+        return path
+
+    def record(self, topic: str, cdr: bytes, *, log_time_ns: int | None = None) -> None:
+        """Record one message (raw CDR) of ``topic``; its stamp is the log time unless given.
+
+        Messages stamped before the open episode's start are dropped (a late straggler of the
+        previous episode); with no bag open they are buffered.
+        """
+        if topic not in self.topics:
+            raise BagError(f"topic {topic} is not recorded; recorded: {', '.join(sorted(self.topics))}")
+        stamp = cdr_stamp_ns(cdr) if log_time_ns is None else log_time_ns
+        if self._writer is None:
+            self._buffer.append((topic, stamp, bytes(cdr)))
+            return
+        if stamp < self._start_ns:
+            return
+        self._write(topic, stamp, cdr)
+
+    def end_episode(self, outcome: Mapping[str, str]) -> None:
+        """Store the episode's outcome in the open bag's metadata (closed later by :meth:`close`)."""
+        if self._writer is not None:
+            self._writer.metadata.update({f"end_{key}": value for key, value in outcome.items()})
+
+    def close(self) -> Path | None:
+        """Finalise the open bag, if any; return its path."""
+        writer, self._writer = self._writer, None
+        if writer is None:
+            return None
+        writer.close()
+        path = self.current_path
+        assert path is not None  # set together with the writer
+        self.finished.append(path)
+        self.current_path = None
+        return path
+
+    def _write(self, topic: str, log_time_ns: int, cdr: bytes) -> None:
+        assert self._writer is not None  # callers check
+        if topic == self.image_topic:
+            keep = self.images.keep(self._frame_index)
+            self._frame_index += 1
+            if not keep:
+                return
+            if self.images.mode == "compressed":
+                assert self._compressor is not None  # checked in __init__
+                cdr, topic = self._compressor(bytes(cdr)), self.compressed_topic
+        self._writer.write(topic, log_time_ns, cdr)
+        self.written += 1
+        self.bytes_written += len(cdr)
+
+
+def _bag_writer(path: Path, metadata: dict[str, str]) -> Writer:
+    from acorn.bag.writer import BagWriter  # imported lazily: mcap is not needed to plan
+
+    return BagWriter(path, metadata=metadata)
