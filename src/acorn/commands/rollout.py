@@ -1,0 +1,58 @@
+"""``acorn rollout``: run a policy in the in-process sim (no ROS) and print success and reward."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from acorn.errors import ConfigError
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "rollout", help="run a policy (checkpoint folder or 'expert') in the sim, print success and reward"
+    )
+    parser.add_argument("--policy", required=True, help="checkpoint folder (ours or LeRobot's) or 'expert'")
+    parser.add_argument("--episodes", type=int, default=10, help="number of episodes (default 10)")
+    parser.add_argument("--noise", default="none", help="noise preset: none, light, normal, heavy (default none)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seed of the first episode; episode i uses seed+i for the sim and the noise")
+    parser.add_argument("--max-steps", type=int, default=400, help="control steps per episode (default 400)")
+    parser.add_argument("--temporal-ensemble-coeff", type=float, default=None,
+                        help="run an ACT with temporal ensembling weights exp(-m*i) (replans every step)")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from acorn.noise import NoiseSpec
+    from acorn.policy.checkpoint import load_policy
+    from acorn.policy.rollout import run_episode
+    from acorn.sim import SimConfig, TransferCubeSim
+
+    if args.episodes < 1:
+        raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {args.seed}")
+    spec = NoiseSpec.parse(args.noise)
+    overrides = {}
+    if args.temporal_ensemble_coeff is not None:
+        overrides = {"temporal_ensemble_coeff": args.temporal_ensemble_coeff, "n_action_steps": 1}
+    policy = load_policy(args.policy, **overrides)
+    successes = 0
+    rewards: list[int] = []
+    started = time.perf_counter()
+    with TransferCubeSim(SimConfig(max_steps=args.max_steps)) as sim:
+        for i in range(args.episodes):
+            seed = args.seed + i
+            result = run_episode(sim, policy, spec, seed)
+            successes += result.success
+            rewards.append(result.max_reward)
+            refused = sum(s.refused is not None for s in result.steps)
+            noised = sum(s.noise_activated for s in result.steps)
+            print(f"episode {i:3d} seed {seed:6d}: success={int(result.success)} max_reward={result.max_reward} "
+                  f"steps={result.num_steps} noised_steps={noised} refused_commands={refused}", flush=True)
+    elapsed = time.perf_counter() - started
+    print(f"summary: policy={args.policy} noise={spec.name} episodes={args.episodes} "
+          f"success_rate={successes / args.episodes:.3f} ({successes}/{args.episodes}) "
+          f"mean_max_reward={sum(rewards) / len(rewards):.2f} wall={elapsed:.1f}s")
+    return 0
