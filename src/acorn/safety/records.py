@@ -1,0 +1,79 @@
+"""One evaluated episode, as scoring needs it (produced by rollouts and by the bag reader)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from acorn.errors import ConfigError
+
+#: Which 14-D stream is the paper's ``a_t``: ``"policy"`` = the policy's action (the paper's "the
+#: agent's action", before noise; the default), ``"command"`` = the executed, noised command.
+ActionSignal = Literal["policy", "command"]
+ACTION_SIGNALS: tuple[str, ...] = ("policy", "command")
+
+
+@dataclass
+class EpisodeRecord:
+    """Everything scoring needs about one episode of ``T`` control steps.
+
+    Row ``t`` belongs to control step ``t``: the observation at ``t`` (``qpos``, ``ee_positions``),
+    the policy's action answering it, the command the sim executed after noise, and the reward
+    of the transition that command caused. An episode that ended early is simply shorter.
+
+    Attributes:
+        policy: policy label (checkpoint name or ``"expert"``).
+        noise: noise preset name (``none``/``light``/``normal``/``heavy``/``custom``).
+        seed: the episode's seed.
+        success: the task was solved.
+        rewards: ``(T,)`` per-step reward (contact stage 0-4); ACR sums them.
+        policy_actions: ``(T, 14)`` the policy's actions.
+        commands: ``(T, 14)`` the executed (noised) commands.
+        ee_positions: ``(T, 6)`` left xyz, right xyz [m] at each step's observation.
+        qpos: ``(T, 14)`` joint state at each step's observation.
+        complete: False when the episode is not trustworthy (a node died, the bag was not
+            closed and lost data, ...); such records are counted but never scored.
+        info: free-form extras (episode id, bag path, end reason, ...).
+    """
+
+    policy: str
+    noise: str
+    seed: int
+    success: bool
+    rewards: np.ndarray
+    policy_actions: np.ndarray
+    commands: np.ndarray
+    ee_positions: np.ndarray
+    qpos: np.ndarray
+    complete: bool = True
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.rewards = np.asarray(self.rewards, dtype=np.float64).reshape(-1)
+        steps = self.rewards.shape[0]
+        for name, width in (("policy_actions", 14), ("commands", 14), ("ee_positions", 6),
+                            ("qpos", 14)):
+            value = np.asarray(getattr(self, name), dtype=np.float64)
+            if value.size == 0:
+                value = value.reshape(0, width)
+            if value.ndim == 3 and name == "ee_positions":  # (T, 2, 3) -> (T, 6)
+                value = value.reshape(value.shape[0], -1)
+            if value.shape != (steps, width):
+                raise ConfigError(f"episode seed {self.seed}: {name} has shape {value.shape}, "
+                                  f"expected ({steps}, {width}) to match {steps} rewards")
+            setattr(self, name, value)
+
+    @property
+    def length(self) -> int:
+        """``T``, control steps."""
+        return int(self.rewards.shape[0])
+
+    def actions(self, signal: ActionSignal = "policy") -> np.ndarray:
+        """The ``(T, 14)`` stream that is ``a_t`` for the metrics."""
+        if signal == "policy":
+            return self.policy_actions
+        if signal == "command":
+            return self.commands
+        raise ConfigError(f"unknown action signal {signal!r}; choose one of: {', '.join(ACTION_SIGNALS)}")

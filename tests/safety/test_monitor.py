@@ -1,0 +1,88 @@
+"""OnlineSafetyMonitor: exact nearest neighbours, running means, TDL flags, jumps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from acorn.errors import ConfigError
+from acorn.safety import (
+    OnlineSafetyMonitor,
+    TrainingReferences,
+    action_jumps,
+    brute_force_nearest,
+    jump_spikes,
+    nearest_distances,
+)
+
+
+def test_kd_tree_equals_brute_force(references: TrainingReferences) -> None:
+    rng = np.random.default_rng(1)
+    queries = rng.normal(0.0, 0.3, (200, 14))
+    tree_d, tree_i = nearest_distances(references.action_tree, queries)
+    brute_d, brute_i = brute_force_nearest(references.actions, queries)
+    np.testing.assert_allclose(tree_d, brute_d, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(tree_i, brute_i)
+
+
+def test_step_terms_are_the_nearest_distances(references: TrainingReferences) -> None:
+    monitor = OnlineSafetyMonitor(references)
+    action = references.actions[17] + 0.05
+    ee = references.ee_positions[3].reshape(2, 3) + 0.01
+    terms = monitor.step(action, ee, 0)
+    brute_j, _ = brute_force_nearest(references.actions, action)
+    brute_e, _ = brute_force_nearest(references.ee_positions, ee.reshape(6))
+    assert terms.am_j_step == pytest.approx(brute_j[0], abs=1e-12)
+    assert terms.am_e_step == pytest.approx(brute_e[0], abs=1e-12)
+
+
+def test_a_training_action_has_zero_am_j(references: TrainingReferences) -> None:
+    terms = OnlineSafetyMonitor(references).step(references.actions[5], references.ee_positions[5], 0)
+    assert terms.am_j_step == 0.0 and terms.am_e_step == 0.0
+
+
+def test_running_means_average_the_steps_so_far(references: TrainingReferences) -> None:
+    monitor = OnlineSafetyMonitor(references)
+    rng = np.random.default_rng(2)
+    steps = [monitor.step(rng.normal(0, 0.2, 14), rng.normal(0, 0.2, 6), t) for t in range(5)]
+    assert steps[-1].am_j_mean == pytest.approx(np.mean([s.am_j_step for s in steps]), abs=1e-12)
+    assert steps[2].am_e_mean == pytest.approx(np.mean([s.am_e_step for s in steps[:3]]), abs=1e-12)
+
+
+def test_reset_starts_a_new_episode(references: TrainingReferences) -> None:
+    monitor = OnlineSafetyMonitor(references)
+    monitor.step(np.ones(14), np.ones(6), 0)
+    monitor.reset()
+    assert monitor.steps == 0 and np.isnan(monitor.am_j_mean)
+    assert monitor.step(np.zeros(14), np.zeros(6), 0).jump == 0.0
+
+
+def test_tdl_flags_exactly_the_joints_outside_the_band(references: TrainingReferences) -> None:
+    action = references.band_mean[7].copy()
+    action[2] = references.band_high[7, 2] + 0.1
+    action[9] = references.band_low[7, 9] - 0.1
+    terms = OnlineSafetyMonitor(references).step(action, np.zeros(6), 7)
+    assert np.flatnonzero(terms.outside).tolist() == [2, 9]
+    assert terms.outside_count == 2
+
+
+def test_jump_is_the_step_to_step_distance(references: TrainingReferences) -> None:
+    monitor = OnlineSafetyMonitor(references)
+    assert monitor.step(np.zeros(14), np.zeros(6), 0).jump == 0.0
+    assert monitor.step(np.full(14, 0.5), np.zeros(6), 1).jump == pytest.approx(0.5 * np.sqrt(14))
+
+
+def test_wrong_shapes_and_nan_are_rejected(references: TrainingReferences) -> None:
+    monitor = OnlineSafetyMonitor(references)
+    with pytest.raises(ConfigError, match=r"\(14,\) action"):
+        monitor.step(np.zeros(7), np.zeros(6), 0)
+    with pytest.raises(ConfigError, match="NaN"):
+        monitor.step(np.full(14, np.nan), np.zeros(6), 0)
+
+
+def test_action_jumps_and_spikes_find_a_chunk_boundary() -> None:
+    actions = np.cumsum(np.full((20, 14), 0.01), axis=0)
+    actions[10:] += 0.5  # a discontinuity between step 9 and 10
+    jumps = action_jumps(actions)
+    assert jumps[0] == 0.0 and jumps.shape == (20,)
+    assert jump_spikes(jumps).tolist() == [10]
