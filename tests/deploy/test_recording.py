@@ -3,7 +3,16 @@ from pathlib import Path
 
 import pytest
 
-from acorn.deploy.recording import EpisodeRecorder, ImageRecording, bag_name, cdr_stamp_ns
+import numpy as np
+
+from acorn.bag import messages
+from acorn.deploy.recording import (
+    EpisodeRecorder,
+    bag_name,
+    cdr_stamp_ns,
+    describe_image_recording,
+    parse_image_recording,
+)
 from acorn.errors import BagError, ConfigError
 
 IMAGE = "/acorn/camera/top/image_raw"
@@ -40,7 +49,7 @@ def recorder(tmp_path: Path, images: str = "raw", **kwargs) -> tuple[EpisodeReco
         writers.append(FakeWriter(path, metadata))
         return writers[-1]
 
-    rec = EpisodeRecorder(tmp_path, topics=TOPICS, image_topic=IMAGE, images=ImageRecording.parse(images),
+    rec = EpisodeRecorder(tmp_path, topics=TOPICS, image_topic=IMAGE, images=parse_image_recording(images),
                           metadata={"policy": "expert"}, writer_factory=factory, **kwargs)
     return rec, writers
 
@@ -54,16 +63,20 @@ def test_short_cdr_is_refused():
         cdr_stamp_ns(b"\x00\x01\x00\x00")
 
 
-@pytest.mark.parametrize("text, expected", [("raw", "raw"), ("OFF", "off"), ("every_nth:5", "every_nth:5"),
-                                            ("compressed", "compressed")])
-def test_image_recording_modes_parse(text, expected):
-    assert str(ImageRecording.parse(text)) == expected
+@pytest.mark.parametrize("text, mode, every_n", [
+    ("raw", "raw", 1), ("OFF", "off", 1), ("every_nth:5", "raw", 5), ("compressed", "jpeg", 1),
+    ("compressed:png,every_nth:2", "png", 2),
+])
+def test_image_recording_modes_parse(text, mode, every_n):
+    images = parse_image_recording(text)
+    assert (images.mode, images.every_n) == (mode, every_n)
+    assert parse_image_recording(describe_image_recording(images)) == images
 
 
-@pytest.mark.parametrize("bad", ["every_nth:0", "every_nth", "jpeg"])
+@pytest.mark.parametrize("bad", ["every_nth:0", "every_nth", "gif", "raw,off"])
 def test_unknown_image_recording_is_refused_with_the_choices(bad):
-    with pytest.raises(ConfigError, match="raw, compressed, every_nth:N, off"):
-        ImageRecording.parse(bad)
+    with pytest.raises(ConfigError, match="raw, compressed, compressed:png, every_nth:N, off"):
+        parse_image_recording(bad)
 
 
 def test_bag_name_uses_policy_folder_name_noise_seed_and_episode():
@@ -101,17 +114,14 @@ def test_images_off_adds_no_image_topic_and_writes_none(tmp_path):
     assert IMAGE not in writers[0].topics and writers[0].messages == []
 
 
-def test_compressed_images_go_to_the_compressed_topic(tmp_path):
-    rec, writers = recorder(tmp_path, "compressed", compressor=lambda data: data[:12] + b"small")
+def test_compressed_images_go_to_the_compressed_topic_with_their_stamp(tmp_path):
+    rec, writers = recorder(tmp_path, "compressed:png")
     rec.start_episode(episode_id=0, seed=0, stamp_ns=0, policy="p", noise="n")
-    rec.record(IMAGE, cdr(0, b"big" * 100))
+    pixels = np.random.default_rng(0).integers(0, 255, size=(8, 12, 3), dtype=np.uint8)
+    rec.record(IMAGE, messages.image(40_000_000, pixels))
+    topic, log_time, data = writers[0].messages[0]
     assert writers[0].topics[IMAGE + "/compressed"] == "sensor_msgs/msg/CompressedImage"
-    assert writers[0].messages == [(IMAGE + "/compressed", 0, cdr(0) + b"small")]
-
-
-def test_compressed_without_a_compressor_is_refused(tmp_path):
-    with pytest.raises(ConfigError, match="compressor"):
-        recorder(tmp_path, "compressed")
+    assert (topic, log_time, cdr_stamp_ns(data)) == (IMAGE + "/compressed", 40_000_000, 40_000_000)
 
 
 def test_next_start_closes_the_previous_bag_with_its_outcome(tmp_path):

@@ -3,7 +3,7 @@
 from acorn.deploy.chunking import ChunkingConfig, ChunkPlan
 from acorn.deploy.monitoring import SAFETY_KEYS, HaltRule, InputWatchdog, JumpTracker, Level, Thresholds
 from acorn.deploy.pairing import ObservationPairer, Pair
-from acorn.deploy.recording import EpisodeRecorder, ImageRecording, bag_name, cdr_stamp_ns
+from acorn.deploy.recording import EpisodeRecorder, bag_name, cdr_stamp_ns, parse_image_recording
 from acorn.deploy.runner import Chunk, LockstepRunner, RealtimeRunner, StepResult
 from acorn.deploy.staleness import StalenessGate
 
@@ -14,7 +14,6 @@ __all__ = [
     "ChunkingConfig",
     "EpisodeRecorder",
     "HaltRule",
-    "ImageRecording",
     "InputWatchdog",
     "JumpTracker",
     "Level",
@@ -27,4 +26,5 @@ __all__ = [
     "Thresholds",
     "bag_name",
     "cdr_stamp_ns",
+    "parse_image_recording",
 ]

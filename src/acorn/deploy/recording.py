@@ -11,9 +11,12 @@ this module decides what is written, when a bag opens and closes, and with which
   the last step's messages, which may arrive after the event, are in), at the next start, or at
   shutdown. Messages that arrive before the start event but carry a stamp >= the start stamp
   (the reset observation races the event) are buffered and written when the bag opens.
-* Images: ``raw`` (every frame as published), ``compressed`` (every frame through a compressor to
-  sensor_msgs/CompressedImage on ``<topic>/compressed``), ``every_nth:N`` (raw, every N-th frame
-  from the episode start), ``off``.
+* Images (:class:`ImageRecording`; :mod:`acorn.bag.images` has the measured sizes and the
+  compressor):
+  ``raw`` (every frame as published; zstd chunks make a 400-step episode ~10-12 MB), ``compressed``
+  (JPEG, or ``compressed:png``, as sensor_msgs/CompressedImage on ``<topic>/compressed``),
+  ``every_nth:N`` (every N-th frame from the episode start; combinable: ``compressed,every_nth:5``),
+  ``off``.
 """
 
 from __future__ import annotations
@@ -28,10 +31,11 @@ from typing import Final, Literal, Protocol
 
 from acorn.errors import BagError, ConfigError
 
-ImageMode = Literal["raw", "compressed", "every_nth", "off"]
-IMAGE_MODES: Final[tuple[str, ...]] = ("raw", "compressed", "every_nth:N", "off")
+IMAGE_MODES: Final[tuple[str, ...]] = ("raw", "compressed", "compressed:png", "every_nth:N", "off")
 _CDR_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec (LE)
 _CDR_STAMP_BE = struct.Struct(">iI")
+#: (raw Image CDR) -> (CompressedImage CDR), header kept.
+Compressor = Callable[[bytes], bytes]
 
 
 def cdr_stamp_ns(cdr: bytes | memoryview) -> int:
@@ -57,34 +61,77 @@ class ImageRecording:
     """How camera frames are recorded.
 
     Attributes:
-        mode: ``raw``, ``compressed``, ``every_nth`` or ``off``.
-        every: the N of ``every_nth`` (1 otherwise).
+        mode: ``raw`` (sensor_msgs/Image as received), ``jpeg`` / ``png``
+            (sensor_msgs/CompressedImage on ``<topic>/compressed``), or ``off``.
+        every_n: keep frames 0, n, 2n, ... of an episode (1 = every frame).
     """
 
-    mode: ImageMode
-    every: int = 1
+    mode: Literal["raw", "jpeg", "png", "off"] = "raw"
+    every_n: int = 1
 
-    @classmethod
-    def parse(cls, text: str) -> ImageRecording:
-        """Parse ``raw`` | ``compressed`` | ``every_nth:N`` (N >= 1) | ``off``."""
-        value = text.strip().lower()
-        if value in ("raw", "compressed", "off"):
-            return cls(value)  # type: ignore[arg-type]
-        match = re.fullmatch(r"every_nth:(\d+)", value)
-        if match and int(match.group(1)) >= 1:
-            return cls("every_nth", int(match.group(1)))
-        raise ConfigError(f"image recording {text!r} unknown; choose one of: {', '.join(IMAGE_MODES)}")
+    def __post_init__(self) -> None:
+        if self.mode not in ("raw", "jpeg", "png", "off"):
+            raise ConfigError(f"image mode {self.mode!r} unknown; choose raw, jpeg, png or off")
+        if isinstance(self.every_n, bool) or not isinstance(self.every_n, int) or self.every_n < 1:
+            raise ConfigError(f"every_nth must be >= 1 (1 = every frame), got {self.every_n!r}")
+
+    def topic(self, image_topic: str) -> str:
+        """The recorded topic for ``image_topic`` (``.../compressed`` when compressed)."""
+        return image_topic if self.mode in ("raw", "off") else f"{image_topic}/compressed"
+
+    @property
+    def msgtype(self) -> str:
+        """The recorded message type."""
+        return "sensor_msgs/msg/Image" if self.mode in ("raw", "off") else "sensor_msgs/msg/CompressedImage"
 
     def keep(self, frame_index: int) -> bool:
-        """Whether the ``frame_index``-th frame of an episode (0-based) is recorded."""
-        if self.mode == "off":
-            return False
-        if self.mode == "every_nth":
-            return frame_index % self.every == 0
-        return True
+        """Whether frame ``frame_index`` (0-based within the episode) is recorded."""
+        return self.mode != "off" and frame_index % self.every_n == 0
 
-    def __str__(self) -> str:
-        return f"every_nth:{self.every}" if self.mode == "every_nth" else self.mode
+    def compressor(self) -> Compressor | None:
+        """``(Image CDR) -> (CompressedImage CDR)`` for the compressed modes, else None."""
+        if self.mode not in ("jpeg", "png"):
+            return None
+        from acorn.bag.images import make_compressor
+
+        return make_compressor(self.mode)  # type: ignore[arg-type]
+
+
+def parse_image_recording(text: str) -> ImageRecording:
+    """The image recording named by ``text`` (the monitor's ``image_recording`` parameter).
+
+    ``raw`` | ``compressed`` (JPEG) | ``compressed:png`` | ``compressed:jpeg`` | ``off``, optionally
+    followed by ``,every_nth:N`` (N >= 1); ``every_nth:N`` alone is raw every N-th frame.
+
+    Raises:
+        ConfigError: naming the choices.
+    """
+    parts = [part.strip().lower() for part in text.split(",") if part.strip()]
+    mode, every_n = "raw", 1
+    formats = {"raw": "raw", "compressed": "jpeg", "compressed:jpeg": "jpeg", "compressed:png": "png",
+               "jpeg": "jpeg", "png": "png", "off": "off"}
+    seen_mode = seen_every = False
+    for part in parts:
+        match = re.fullmatch(r"every_nth:(\d+)", part)
+        if match and int(match.group(1)) >= 1 and not seen_every:
+            every_n, seen_every = int(match.group(1)), True
+        elif part in formats and not seen_mode:
+            mode, seen_mode = formats[part], True
+        else:
+            parts = []
+            break
+    if not parts:
+        raise ConfigError(
+            f"image recording {text!r} unknown; choose one of: {', '.join(IMAGE_MODES)} "
+            "(a mode may be followed by ',every_nth:N')"
+        )
+    return ImageRecording(mode=mode, every_n=every_n)  # type: ignore[arg-type]
+
+
+def describe_image_recording(images: ImageRecording) -> str:
+    """The text form of an image recording, as :func:`parse_image_recording` reads it."""
+    name = {"jpeg": "compressed:jpeg", "png": "compressed:png"}.get(images.mode, images.mode)
+    return name if images.every_n == 1 else f"{name},every_nth:{images.every_n}"
 
 
 def bag_name(policy: str, noise: str, seed: int, episode_id: int) -> str:
@@ -109,8 +156,6 @@ class Writer(Protocol):
     def close(self) -> None: ...
 
 
-#: (raw Image CDR) -> (CompressedImage CDR); the stamp must be kept.
-Compressor = Callable[[bytes], bytes]
 WriterFactory = Callable[[Path, dict[str, str]], Writer]
 
 
@@ -125,7 +170,6 @@ class EpisodeRecorder:
         metadata: stored in every bag (policy, noise preset, versions); the episode's id and
             seed, and at the end its outcome, are added.
         writer_factory: ``(path, metadata) -> writer`` (acorn.bag.BagWriter by default).
-        compressor: needed for ``compressed``.
         buffer_messages: messages held while no bag is open (the reset step racing the event).
     """
 
@@ -138,19 +182,15 @@ class EpisodeRecorder:
         images: ImageRecording,
         metadata: Mapping[str, str],
         writer_factory: WriterFactory | None = None,
-        compressor: Compressor | None = None,
         buffer_messages: int = 256,
     ) -> None:
-        if images.mode == "compressed" and compressor is None:
-            raise ConfigError("image recording 'compressed' needs an image compressor")
         self.bag_dir = Path(bag_dir)
         self.topics = dict(topics)
         self.image_topic = image_topic
-        self.compressed_topic = f"{image_topic}/compressed"
         self.images = images
+        self._compressor = images.compressor()
         self.metadata = dict(metadata)
         self._factory = writer_factory or _bag_writer
-        self._compressor = compressor
         self._buffer: deque[tuple[str, int, bytes]] = deque(maxlen=buffer_messages)
         self._writer: Writer | None = None
         self._start_ns = 0
@@ -174,15 +214,13 @@ class EpisodeRecorder:
         self.close()
         path = self.bag_dir / bag_name(policy, noise, seed, episode_id)
         metadata = {**self.metadata, "episode_id": str(episode_id), "seed": str(seed),
-                    "start_stamp_ns": str(stamp_ns), "image_recording": str(self.images)}
+                    "start_stamp_ns": str(stamp_ns), "image_recording": describe_image_recording(self.images)}
         self.bag_dir.mkdir(parents=True, exist_ok=True)
         writer = self._factory(path, metadata)
         for name, msgtype in self.topics.items():
             if name == self.image_topic:
-                if self.images.mode == "compressed":
-                    writer.add_topic(self.compressed_topic, "sensor_msgs/msg/CompressedImage")
-                elif self.images.mode != "off":
-                    writer.add_topic(name, msgtype)
+                if self.images.mode != "off":
+                    writer.add_topic(self.images.topic(name), self.images.msgtype)
                 continue
             writer.add_topic(name, msgtype)
         self._writer, self._start_ns, self._frame_index = writer, stamp_ns, 0
@@ -233,9 +271,9 @@ class EpisodeRecorder:
             self._frame_index += 1
             if not keep:
                 return
-            if self.images.mode == "compressed":
-                assert self._compressor is not None  # checked in __init__
-                cdr, topic = self._compressor(bytes(cdr)), self.compressed_topic
+            if self._compressor is not None:
+                cdr = self._compressor(bytes(cdr))
+            topic = self.images.topic(topic)
         self._writer.write(topic, log_time_ns, cdr)
         self.written += 1
         self.bytes_written += len(cdr)
