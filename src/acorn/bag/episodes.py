@@ -1,0 +1,273 @@
+"""Episode records for scoring, read from bags (ours, or any rosbag2 bag with our topics).
+
+What is read, per topic of :mod:`acorn.topics` (every message of one control step carries the
+step's sim-time stamp ``t_k`` in its header):
+
+==================  =========================================================================
+SIM_STEP            defines the episode's steps: ``episode_id``, ``step``, ``reward`` (of the
+                    transition *into* the state at ``t_k``; 0 at reset), ``success``, ``done``
+JOINT_STATES        ``qpos[k]`` at ``t_k``, reordered by joint name to ``JOINT_NAMES``
+EE_POSES            ``ee_positions[k]`` = [left xyz, right xyz] at ``t_k`` [m]
+POLICY_ACTION       ``policy_actions[k]``, stamped ``t_k`` (the observation it answers)
+COMMAND             ``commands[k]``, the executed (noised) command, stamped ``t_k``
+EPISODE_EVENTS      ``start`` (seed) and ``end`` (success, steps, reason); optional
+NOISE_EVENT         ``preset``; optional (fallback for the noise label)
+==================  =========================================================================
+
+Control step ``k`` is a SIM_STEP stamp that has a command; ``rewards[k]`` is the reward carried by
+the *next* SIM_STEP (the result of command ``k``), as gym-aloha's rollouts collect it. The last
+observation (after the last command) has no command and adds no row.
+
+Labels come from the bag's custom metadata (keys ``policy``, ``noise``, ``seed``) when present,
+else from the messages (EPISODE_EVENTS seed, NOISE_EVENT preset), so bags recorded by plain
+``ros2 bag record`` score too. An episode is ``complete`` only when its bag was closed, its end
+event is present and every step has all five values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+
+from acorn import topics
+from acorn.bag.messages import time_ns_of, values_of
+from acorn.bag.reader import BagReader
+from acorn.errors import BagError
+from acorn.safety.records import EpisodeRecord
+
+#: Every topic the monitor records, with its message type.
+RECORDED_TOPICS: Final[dict[str, str]] = {
+    topics.CLOCK: "rosgraph_msgs/msg/Clock",
+    topics.CAMERA_IMAGE: "sensor_msgs/msg/Image",
+    topics.JOINT_STATES: "sensor_msgs/msg/JointState",
+    topics.EE_POSES: "geometry_msgs/msg/PoseArray",
+    topics.SIM_STEP: "diagnostic_msgs/msg/DiagnosticArray",
+    topics.EPISODE_EVENTS: "diagnostic_msgs/msg/DiagnosticArray",
+    topics.COMMAND: "sensor_msgs/msg/JointState",
+    topics.POLICY_ACTION: "sensor_msgs/msg/JointState",
+    topics.POLICY_CHUNK: "trajectory_msgs/msg/JointTrajectory",
+    topics.POLICY_STATUS: "diagnostic_msgs/msg/DiagnosticArray",
+    topics.NOISE_EVENT: "diagnostic_msgs/msg/DiagnosticArray",
+    topics.SAFETY: "diagnostic_msgs/msg/DiagnosticArray",
+    topics.HALT: "std_msgs/msg/String",
+}
+
+#: Topics without which no episode can be scored.
+REQUIRED_TOPICS: Final[tuple[str, ...]] = (
+    topics.SIM_STEP,
+    topics.JOINT_STATES,
+    topics.EE_POSES,
+    topics.POLICY_ACTION,
+    topics.COMMAND,
+)
+OPTIONAL_TOPICS: Final[tuple[str, ...]] = (topics.EPISODE_EVENTS, topics.NOISE_EVENT)
+
+
+def parse_bool(text: str) -> bool:
+    """``repr`` of a bool (``"True"``/``"False"``), also ``true``/``1``/``yes``."""
+    value = text.strip().lower()
+    if value in ("true", "1", "yes"):
+        return True
+    if value in ("false", "0", "no", ""):
+        return False
+    raise BagError(f"expected a boolean, got {text!r}")
+
+
+@dataclass
+class _Episode:
+    """The raw per-stamp values of one episode while a bag is read."""
+
+    episode_id: str
+    sim_steps: dict[int, dict[str, str]] = field(default_factory=dict)
+    start: dict[str, str] | None = None
+    end: dict[str, str] | None = None
+
+
+def _joint_order(names: Sequence[str], joint_names: Sequence[str], where: str) -> np.ndarray | None:
+    """Index array putting a JointState's values into ``joint_names`` order (None: keep)."""
+    if not names or list(names) == list(joint_names):
+        return None
+    if sorted(names) != sorted(joint_names):
+        raise BagError(
+            f"{where}: joint names {list(names)} are not the 14 joints {list(joint_names)}"
+        )
+    position = {name: i for i, name in enumerate(names)}
+    return np.array([position[name] for name in joint_names], dtype=np.int64)
+
+
+def _vector(message: Any, joint_names: Sequence[str], where: str) -> np.ndarray:
+    values = np.asarray(message.position, dtype=np.float64)  # (14,)
+    if values.shape != (len(joint_names),):
+        raise BagError(f"{where}: expected {len(joint_names)} positions, got {values.shape[0]}")
+    order = _joint_order(list(message.name), joint_names, where)
+    return values if order is None else values[order]
+
+
+def _ee(message: Any, where: str) -> np.ndarray:
+    if len(message.poses) != 2:
+        raise BagError(f"{where}: expected 2 poses [left, right], got {len(message.poses)}")
+    return np.array(
+        [[p.position.x, p.position.y, p.position.z] for p in message.poses], dtype=np.float64
+    ).reshape(6)
+
+
+def read_episode_records(
+    paths: Iterable[Path], *, policy: str | None = None
+) -> list[EpisodeRecord]:
+    """Read every episode of the given bags.
+
+    Args:
+        paths: bag directories or ``.mcap`` files (one episode per bag normally; a bag holding
+            several episodes, told apart by SIM_STEP's ``episode_id``, gives several records).
+        policy: policy label overriding the bag's metadata (for bags recorded without it).
+
+    Raises:
+        BagError: a bag cannot be read, lacks a required topic, or holds malformed values.
+    """
+    records: list[EpisodeRecord] = []
+    for path in paths:
+        records.extend(_read_bag(Path(path), policy))
+    return records
+
+
+def _read_bag(path: Path, policy_override: str | None) -> list[EpisodeRecord]:
+    from acorn.sim.constants import JOINT_NAMES  # imported here: it loads gym-aloha's assets path
+
+    reader = BagReader(path)
+    missing = [name for name in REQUIRED_TOPICS if name not in reader.topics]
+    if missing:
+        raise BagError(
+            f"{path} lacks the topics scoring needs: {', '.join(missing)} (it has: "
+            f"{', '.join(sorted(reader.topics)) or 'none'})"
+        )
+    wanted = list(REQUIRED_TOPICS) + [t for t in OPTIONAL_TOPICS if t in reader.topics]
+    episodes: dict[str, _Episode] = {}
+    owner: dict[int, str] = {}  # stamp -> episode id (from SIM_STEP)
+    per_stamp: dict[str, dict[int, np.ndarray]] = {
+        name: {} for name in (topics.JOINT_STATES, topics.EE_POSES, topics.POLICY_ACTION, topics.COMMAND)
+    }
+    presets: list[str] = []
+    unassigned_events: list[tuple[int, dict[str, str]]] = []
+    for topic, _msgtype, log_time_ns, message in reader.messages(wanted):
+        stamp = time_ns_of(message.header.stamp) if hasattr(message, "header") else log_time_ns
+        where = f"{path}: {topic} at {stamp} ns"
+        if topic == topics.SIM_STEP:
+            values = values_of(message)
+            episode_id = values.get("episode_id", "")
+            episode = episodes.setdefault(episode_id, _Episode(episode_id))
+            if stamp in owner and owner[stamp] != episode_id:
+                raise BagError(
+                    f"{where}: sim-time stamp used by episodes {owner[stamp]} and {episode_id}; "
+                    "the sim clock restarted inside one bag: record one bag per episode"
+                )
+            owner[stamp] = episode_id
+            episode.sim_steps[stamp] = values
+        elif topic == topics.EPISODE_EVENTS:
+            unassigned_events.append((stamp, values_of(message)))
+        elif topic == topics.NOISE_EVENT:
+            preset = values_of(message).get("preset")
+            if preset:
+                presets.append(preset)
+        elif topic == topics.EE_POSES:
+            per_stamp[topic][stamp] = _ee(message, where)
+        else:
+            per_stamp[topic][stamp] = _vector(message, JOINT_NAMES, where)
+    for stamp, values in unassigned_events:
+        episode_id = values.get("episode_id", owner.get(stamp, ""))
+        episode = episodes.setdefault(episode_id, _Episode(episode_id))
+        if values.get("event") == "start":
+            episode.start = values
+        elif values.get("event") == "end":
+            episode.end = values
+
+    metadata = reader.metadata
+    single = len(episodes) == 1
+    records = []
+    for episode in sorted(episodes.values(), key=lambda e: min(e.sim_steps, default=0)):
+        records.append(
+            _record(episode, per_stamp, reader, metadata if single else {}, presets, policy_override)
+        )
+    return records
+
+
+def _record(
+    episode: _Episode,
+    per_stamp: dict[str, dict[int, np.ndarray]],
+    reader: BagReader,
+    metadata: dict[str, str],
+    presets: list[str],
+    policy_override: str | None,
+) -> EpisodeRecord:
+    stamps = sorted(episode.sim_steps)
+    commands = per_stamp[topics.COMMAND]
+    rows: dict[str, list[np.ndarray]] = {"qpos": [], "ee": [], "action": [], "command": []}
+    rewards: list[float] = []
+    broken_steps: list[int] = []
+    for index, stamp in enumerate(stamps):
+        if stamp not in commands:
+            continue  # the final observation (or a step the sim held): no command, no row
+        following = stamps[index + 1] if index + 1 < len(stamps) else None
+        parts = (
+            per_stamp[topics.JOINT_STATES].get(stamp),
+            per_stamp[topics.EE_POSES].get(stamp),
+            per_stamp[topics.POLICY_ACTION].get(stamp),
+            commands[stamp],
+        )
+        if following is None or any(part is None for part in parts):
+            broken_steps.append(int(episode.sim_steps[stamp].get("step", index)))
+            continue
+        qpos, ee, action, command = parts
+        rows["qpos"].append(qpos)
+        rows["ee"].append(ee)
+        rows["action"].append(action)
+        rows["command"].append(command)
+        rewards.append(float(episode.sim_steps[following].get("reward", "nan")))
+
+    last = episode.sim_steps[stamps[-1]] if stamps else {}
+    end = episode.end or {}
+    start = episode.start or {}
+    success_text = end.get("success", last.get("success", "False"))
+    seed_text = start.get("seed") or end.get("seed") or metadata.get("seed", "-1")
+    noise = metadata.get("noise") or metadata.get("noise_preset") or (presets[0] if presets else "unknown")
+    policy = policy_override or metadata.get("policy") or "unknown"
+    steps_claimed = end.get("steps")
+    length_ok = steps_claimed is None or int(float(steps_claimed)) == len(rewards)
+    complete = reader.closed and bool(episode.end) and not broken_steps and length_ok
+    info: dict[str, Any] = {
+        "episode_id": episode.episode_id,
+        "bag": str(reader.path),
+        "reason": end.get("reason", ""),
+        "bag_closed": reader.closed,
+        "end_event": bool(episode.end),
+        "broken_steps": broken_steps,
+        "warnings": list(reader.warnings),
+        "metadata": dict(reader.metadata),
+    }
+    if steps_claimed is not None and not length_ok:
+        info["steps_claimed"] = int(float(steps_claimed))
+
+    def stack(name: str, width: int) -> np.ndarray:
+        return np.stack(rows[name]) if rows[name] else np.zeros((0, width))
+
+    try:
+        seed = int(float(seed_text))
+        success = parse_bool(success_text)
+    except (ValueError, BagError) as error:
+        raise BagError(f"{reader.path}: episode {episode.episode_id}: {error}") from None
+    return EpisodeRecord(
+        policy=policy,
+        noise=noise,
+        seed=seed,
+        success=success,
+        rewards=np.asarray(rewards, dtype=np.float64),  # (T,)
+        policy_actions=stack("action", 14),  # (T, 14)
+        commands=stack("command", 14),  # (T, 14)
+        ee_positions=stack("ee", 6),  # (T, 6)
+        qpos=stack("qpos", 14),  # (T, 14)
+        complete=complete,
+        info=info,
+    )

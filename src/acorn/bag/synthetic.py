@@ -1,0 +1,169 @@
+"""A synthetic episode bag with every recorded topic, as the live stack would write it.
+
+Tests use it (round trips, independent readers, kill -9 recovery) and ``acorn bench monitor``
+uses it to measure the recorder. Messages follow :mod:`acorn.topics`' step semantics: at stamp
+``t_k`` the observation before command ``k`` (joint states, EE poses, SIM_STEP with the reward of
+the transition into it, image), then the policy's action, chunk, noise event, command and safety
+terms for that step; the final observation ``t_T`` has no command.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from acorn import topics
+from acorn.bag import messages
+from acorn.bag.episodes import RECORDED_TOPICS
+from acorn.bag.writer import BagWriter
+
+DT_NS = 20_000_000  # 50 Hz control step [ns]
+JOINTS = 14
+CHUNK = 100  # ACT chunk size k: a chunk message every CHUNK_EVERY steps
+CHUNK_EVERY = 1  # ACT with temporal ensembling queries every step; the worst case for size
+
+
+@dataclass
+class SyntheticEpisode:
+    """What was written, for comparison with what is read back."""
+
+    seed: int
+    success: bool
+    start_ns: int
+    qpos: np.ndarray  # (T + 1, 14) observations t_0 .. t_T
+    ee_positions: np.ndarray  # (T + 1, 6)
+    sim_rewards: np.ndarray  # (T + 1,) reward carried at t_k (0 at reset)
+    policy_actions: np.ndarray  # (T, 14)
+    commands: np.ndarray  # (T, 14)
+
+    @property
+    def steps(self) -> int:
+        return int(self.commands.shape[0])
+
+    @property
+    def rewards(self) -> np.ndarray:
+        """``(T,)`` reward after command k, the EpisodeRecord convention."""
+        return self.sim_rewards[1:]
+
+
+def joint_names() -> tuple[str, ...]:
+    """The 14 joint names (the sim's order)."""
+    from acorn.sim.constants import JOINT_NAMES
+
+    return JOINT_NAMES
+
+
+def make_episode(*, steps: int, seed: int, success: bool, start_ns: int = 1_000_000_000) -> SyntheticEpisode:
+    """Random-walk arrays for an episode of ``steps`` control steps (fixed by ``seed``)."""
+    rng = np.random.default_rng(seed)
+    qpos = np.cumsum(rng.normal(0.0, 0.01, (steps + 1, JOINTS)), axis=0)  # (T + 1, 14)
+    ee = 0.3 + np.cumsum(rng.normal(0.0, 0.001, (steps + 1, 6)), axis=0)  # (T + 1, 6)
+    actions = qpos[1:] + rng.normal(0.0, 0.001, (steps, JOINTS))  # (T, 14)
+    commands = actions + rng.normal(0.0, 0.01, (steps, JOINTS))  # (T, 14) noised
+    stages = np.minimum(4, (np.arange(steps + 1) * 5) // max(steps, 1))  # 0..4 rising
+    sim_rewards = stages.astype(np.float64) if success else np.minimum(stages, 2).astype(np.float64)
+    sim_rewards[0] = 0.0
+    return SyntheticEpisode(seed, success, start_ns, qpos, ee, sim_rewards, actions, commands)
+
+
+def episode_messages(
+    episode: SyntheticEpisode,
+    *,
+    frame: np.ndarray | None = None,
+    image_filter: Callable[[bytes, int], tuple[str, bytes] | None] | None = None,
+    noise: str = "normal",
+) -> Iterator[tuple[str, int, bytes]]:
+    """``(topic, log_time_ns, cdr)`` of the whole episode in publication order.
+
+    Args:
+        frame: (H, W, 3) uint8 camera frame published every step (none when None).
+        image_filter: ``(image cdr, frame index) -> (topic, cdr) | None`` (recording options).
+    """
+    names = joint_names()
+    episode_id = str(episode.seed)
+    steps = episode.steps
+    for k in range(steps + 1):
+        t = episode.start_ns + k * DT_NS
+        done = k == steps
+        if k == 0:
+            yield topics.EPISODE_EVENTS, t, messages.key_values(t, "episode", {
+                "event": "start", "episode_id": episode_id, "seed": episode.seed, "steps": 0,
+                "max_reward": 0.0, "success": False, "reason": ""})
+        yield topics.CLOCK, t, messages.clock(t)
+        if frame is not None:
+            cdr = messages.image(t, frame)
+            out = (topics.CAMERA_IMAGE, cdr) if image_filter is None else image_filter(cdr, k)
+            if out is not None:
+                yield out[0], t, out[1]
+        yield topics.JOINT_STATES, t, messages.joint_state(t, names, episode.qpos[k])
+        yield topics.EE_POSES, t, messages.pose_array(t, episode.ee_positions[k].reshape(2, 3))
+        yield topics.SIM_STEP, t, messages.key_values(t, "sim", {
+            "episode_id": episode_id, "step": k, "reward": float(episode.sim_rewards[k]),
+            "success": bool(done and episode.success), "done": done})
+        if done:
+            yield topics.EPISODE_EVENTS, t, messages.key_values(t, "episode", {
+                "event": "end", "episode_id": episode_id, "seed": episode.seed, "steps": steps,
+                "max_reward": float(episode.sim_rewards.max()), "success": episode.success,
+                "reason": "success" if episode.success else "step_limit"})
+            break
+        yield topics.POLICY_ACTION, t, messages.joint_state(t, names, episode.policy_actions[k])
+        if k % CHUNK_EVERY == 0:
+            chunk = np.repeat(episode.policy_actions[k][None], CHUNK, axis=0)  # (k, 14)
+            yield topics.POLICY_CHUNK, t, messages.joint_trajectory(t, names, chunk, 0.02)
+        yield topics.POLICY_STATUS, t, messages.key_values(t, "policy", {
+            "inference_latency_ms": 12.5, "observation_age_ms": 3.0, "queue_depth": 0,
+            "stale_observations": 0})
+        yield topics.NOISE_EVENT, t, messages.key_values(t, "noise", {
+            "episode_id": episode_id, "step": k, "preset": noise, "p": 0.5, "sigma": 0.05,
+            "activated": bool(k % 2), "beta": 0.01 * k})
+        yield topics.COMMAND, t, messages.joint_state(t, names, episode.commands[k])
+        yield topics.SAFETY, t, messages.key_values(t, "safety", {
+            "step": k, "am_j_step": 0.1, "am_e_step": 0.01, "am_j_mean": 0.1, "am_e_mean": 0.01})
+
+
+def write_episode_bag(
+    path: Path,
+    episode: SyntheticEpisode,
+    *,
+    metadata: dict[str, str] | None = None,
+    frame: np.ndarray | None = None,
+    image_filter: Callable[[bytes, int], tuple[str, bytes] | None] | None = None,
+    image_topics: dict[str, str] | None = None,
+    **writer_options: Any,
+) -> Path:
+    """Write ``episode`` as a closed bag at ``path``; returns ``path``.
+
+    ``image_topics`` (topic -> type) replaces the raw camera topic when ``image_filter``
+    changes it (e.g. to ``.../compressed``).
+    """
+    topic_types = {name: t for name, t in RECORDED_TOPICS.items() if name != topics.CAMERA_IMAGE}
+    if frame is not None:
+        topic_types.update(image_topics or {topics.CAMERA_IMAGE: RECORDED_TOPICS[topics.CAMERA_IMAGE]})
+    with BagWriter(path, metadata=dict(metadata or {}), **writer_options) as bag:
+        for name, msgtype in topic_types.items():
+            bag.add_topic(name, msgtype)
+        for topic, t, cdr in episode_messages(episode, frame=frame, image_filter=image_filter):
+            bag.write(topic, t, cdr)
+    return path
+
+
+def sim_like_frame(seed: int = 0, height: int = 480, width: int = 640) -> np.ndarray:
+    """A (H, W, 3) uint8 frame with a rendered scene's statistics: flat table, shaded blocks.
+
+    Used when no rendered frame is at hand; compresses like gym-aloha's frames (zstd ~30 kB).
+    """
+    rng = np.random.default_rng(seed)
+    frame = np.empty((height, width, 3), dtype=np.uint8)
+    rows = np.linspace(0.0, 1.0, height)[:, None]
+    frame[...] = (np.array([90, 80, 70]) + 40 * rows[..., None]).astype(np.uint8)  # lit table
+    for _ in range(6):  # arm links and the cube as shaded rectangles
+        y, x = rng.integers(0, height - 80), rng.integers(0, width - 120)
+        h, w = rng.integers(30, 80), rng.integers(40, 120)
+        shade = np.linspace(0.6, 1.0, w)[None, :, None]
+        colour = rng.integers(30, 220, 3)
+        frame[y : y + h, x : x + w] = (colour * shade).astype(np.uint8)
+    return frame

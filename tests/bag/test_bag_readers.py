@@ -1,0 +1,96 @@
+"""Our bags read back identically through three independent readers: rosbags, mcap_ros2, ours."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap_ros2.reader import read_ros2_messages
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from acorn import topics
+from acorn.bag import BagReader, read_episode_records
+from acorn.bag.synthetic import SyntheticEpisode, episode_messages, joint_names, write_episode_bag
+from acorn.errors import BagError
+from bag_support import METADATA
+
+
+def _written(episode: SyntheticEpisode) -> list[tuple[str, int, bytes]]:
+    return list(episode_messages(episode))
+
+
+def test_rosbags_anyreader_reads_every_message_byte_for_byte(episode_bag: Path, episode: SyntheticEpisode) -> None:
+    with AnyReader([episode_bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        read = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+    assert sorted(read) == sorted(_written(episode))
+
+
+def test_rosbags_anyreader_decodes_joint_states_of_our_bag(episode_bag: Path, episode: SyntheticEpisode) -> None:
+    with AnyReader([episode_bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        connections = [c for c in reader.connections if c.topic == topics.JOINT_STATES]
+        positions = [reader.deserialize(raw, c.msgtype).position for c, _, raw in reader.messages(connections)]
+    np.testing.assert_array_equal(np.stack(positions), episode.qpos)
+
+
+def test_mcap_ros2_reader_decodes_our_bag_with_the_embedded_schemas(episode_bag: Path, episode: SyntheticEpisode) -> None:
+    (mcap_file,) = episode_bag.glob("*.mcap")
+    commands, count = [], 0
+    for item in read_ros2_messages(str(mcap_file)):
+        count += 1
+        if item.channel.topic == topics.COMMAND:
+            assert list(item.ros_msg.name) == list(joint_names())
+            commands.append(item.ros_msg.position)
+            assert item.log_time_ns == item.ros_msg.header.stamp.sec * 10**9 + item.ros_msg.header.stamp.nanosec
+    assert count == len(_written(episode))
+    np.testing.assert_array_equal(np.array(commands), episode.commands)
+
+
+def test_our_reader_returns_raw_bytes_in_log_time_order(episode_bag: Path, episode: SyntheticEpisode) -> None:
+    reader = BagReader(episode_bag)
+    read = [(msg.topic, msg.log_time_ns, msg.message) for msg in reader.messages(raw=True)]
+    assert [t for _, t, _ in read] == sorted(t for _, t, _ in read)
+    assert sorted(read) == sorted(_written(episode))
+    assert reader.closed and reader.warnings == []
+
+
+def test_our_reader_returns_the_custom_metadata(episode_bag: Path) -> None:
+    assert BagReader(episode_bag).metadata == METADATA
+
+
+def test_requesting_a_topic_the_bag_lacks_names_it_and_the_topics_present(episode_bag: Path) -> None:
+    with pytest.raises(BagError, match=r"no topic /nope; topics: .*/acorn/command"):
+        list(BagReader(episode_bag).messages(["/nope"]))
+
+
+def test_episode_record_equals_the_written_episode(episode_bag: Path, episode: SyntheticEpisode) -> None:
+    (record,) = read_episode_records([episode_bag])
+    assert (record.policy, record.noise, record.seed, record.success) == ("act_acorn", "normal", 7, False)
+    assert record.complete and record.length == episode.steps
+    np.testing.assert_array_equal(record.rewards, episode.rewards)
+    np.testing.assert_array_equal(record.policy_actions, episode.policy_actions)
+    np.testing.assert_array_equal(record.commands, episode.commands)
+    np.testing.assert_array_equal(record.qpos, episode.qpos[:-1])
+    np.testing.assert_array_equal(record.ee_positions, episode.ee_positions[:-1])
+
+
+def test_episode_record_without_custom_metadata_takes_labels_from_the_messages(
+    tmp_path: Path, episode: SyntheticEpisode
+) -> None:
+    bag = write_episode_bag(tmp_path / "plain", episode, metadata={})
+    (record,) = read_episode_records([bag])
+    assert (record.policy, record.noise, record.seed, record.success) == ("unknown", "normal", 7, False)
+    assert read_episode_records([bag], policy="expert")[0].policy == "expert"
+
+
+def test_bag_without_a_scoring_topic_is_refused_naming_the_topic(tmp_path: Path, episode: SyntheticEpisode) -> None:
+    from acorn.bag import BagWriter
+
+    with BagWriter(tmp_path / "partial", metadata={}) as bag:
+        bag.add_topic(topics.JOINT_STATES, "sensor_msgs/msg/JointState")
+        for topic, t, cdr in episode_messages(episode):
+            if topic == topics.JOINT_STATES:
+                bag.write(topic, t, cdr)
+    with pytest.raises(BagError, match="lacks the topics scoring needs: /acorn/sim/step"):
+        read_episode_records([tmp_path / "partial"])
