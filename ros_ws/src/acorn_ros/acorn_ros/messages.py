@@ -6,10 +6,14 @@ one DiagnosticStatus; numbers are written with ``repr`` so they round-trip exact
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import array
+from collections.abc import Mapping, Sequence
 
+import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Pose, PoseArray
+from sensor_msgs.msg import Image, JointState
 
 NANOSECONDS_PER_SECOND = 1_000_000_000
 
@@ -56,3 +60,117 @@ def read_key_values(array: DiagnosticArray) -> dict[str, str]:
     if not array.status:
         return {}
     return {pair.key: pair.value for pair in array.status[0].values}
+
+
+# -- stamps of control steps --------------------------------------------------------------
+
+#: One control period (acorn.sim.DT = 0.02 s) in nanoseconds, exact.
+DT_NS = 20_000_000
+
+
+def stamp_ns_of_tick(tick: int) -> int:
+    """Sim-time stamp [ns] of control tick ``tick`` (t = tick * DT)."""
+    return int(tick) * DT_NS
+
+
+# -- joint vectors --------------------------------------------------------------------------
+
+
+def float_array(values: Sequence[float] | np.ndarray) -> array.array:
+    """A float64 ``array.array`` (the fast path of rclpy's float64[] setters; no per-element checks)."""
+    data = array.array("d")
+    data.frombytes(memoryview(np.ascontiguousarray(values, dtype=np.float64).reshape(-1)).cast("B"))
+    return data
+
+
+def joint_state_message(
+    names: Sequence[str],
+    positions: Sequence[float] | np.ndarray,
+    stamp_ns: int,
+    *,
+    velocities: Sequence[float] | np.ndarray | None = None,
+    frame_id: str = "",
+) -> JointState:
+    """A sensor_msgs/JointState with ``positions`` (and optional ``velocities``) at ``stamp_ns``."""
+    message = JointState()
+    message.header.stamp = time_from_ns(stamp_ns)
+    message.header.frame_id = frame_id
+    message.name = list(names)
+    message.position = float_array(positions)
+    if velocities is not None:
+        message.velocity = float_array(velocities)
+    return message
+
+
+def joint_positions(message: JointState) -> np.ndarray:
+    """``(n,)`` float64 copy of a JointState's positions."""
+    return np.array(message.position, dtype=np.float64)
+
+
+def joint_names_mismatch(message: JointState, expected: Sequence[str]) -> str | None:
+    """Why a JointState's names do not fit ``expected`` (None if they do or are empty)."""
+    if not message.name:
+        return None
+    if list(message.name) != list(expected):
+        return f"joint names {list(message.name)} differ from the expected order {list(expected)}"
+    return None
+
+
+# -- images ---------------------------------------------------------------------------------
+
+
+def image_message(image: np.ndarray, stamp_ns: int, *, frame_id: str = "top") -> Image:
+    """A sensor_msgs/Image (rgb8) of an ``(H, W, 3)`` uint8 frame at ``stamp_ns``."""
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise ValueError(f"expected an (H, W, 3) uint8 RGB frame, got {image.shape} {image.dtype}")
+    height, width = image.shape[:2]
+    message = Image(height=height, width=width, encoding="rgb8", is_bigendian=0, step=width * 3)
+    message.header.stamp = time_from_ns(stamp_ns)
+    message.header.frame_id = frame_id
+    data = array.array("B")
+    data.frombytes(np.ascontiguousarray(image).reshape(-1))  # one copy, through the buffer protocol
+    message.data = data
+    return message
+
+
+def image_problem(message: Image, *, height: int | None = None, width: int | None = None) -> str | None:
+    """Why an Image cannot be read as an rgb8 frame (of the given size), or None."""
+    if message.encoding != "rgb8":
+        return f"image encoding is {message.encoding!r}, expected 'rgb8'"
+    if height is not None and width is not None and (message.height, message.width) != (height, width):
+        return f"image is {message.height}x{message.width}, expected {height}x{width}"
+    if message.step != message.width * 3 or len(message.data) != message.height * message.step:
+        return (
+            f"image data has {len(message.data)} bytes and step {message.step}; an rgb8 "
+            f"{message.height}x{message.width} frame needs step {message.width * 3} and "
+            f"{message.height * message.width * 3} bytes"
+        )
+    return None
+
+
+def image_array(message: Image) -> np.ndarray:
+    """``(H, W, 3)`` uint8 view of an rgb8 Image (check :func:`image_problem` first)."""
+    return np.frombuffer(message.data, dtype=np.uint8).reshape(message.height, message.width, 3)
+
+
+# -- poses ----------------------------------------------------------------------------------
+
+
+def pose_array_message(positions: np.ndarray, stamp_ns: int, *, frame_id: str = "world") -> PoseArray:
+    """A geometry_msgs/PoseArray of ``(n, 3)`` positions [m] with identity orientations."""
+    message = PoseArray()
+    message.header.stamp = time_from_ns(stamp_ns)
+    message.header.frame_id = frame_id
+    poses = []
+    for x, y, z in np.asarray(positions, dtype=np.float64).reshape(-1, 3):
+        pose = Pose()
+        pose.position.x, pose.position.y, pose.position.z = float(x), float(y), float(z)
+        pose.orientation.w = 1.0
+        poses.append(pose)
+    message.poses = poses
+    return message
+
+
+def pose_positions(message: PoseArray) -> np.ndarray:
+    """``(n, 3)`` float64 positions [m] of a PoseArray."""
+    return np.array([[p.position.x, p.position.y, p.position.z] for p in message.poses], dtype=np.float64).reshape(-1, 3)

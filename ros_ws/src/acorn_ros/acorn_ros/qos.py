@@ -1,0 +1,42 @@
+"""Quality-of-service profiles of the stack's topics, named once (publishers and subscribers agree).
+
+- Camera images: sensor-data QoS (best effort, keep last 5). A lost frame is not retransmitted;
+  in lockstep the sim bridge re-sends the current observation while it waits, so a loss costs
+  one re-send period, never a deadlock.
+- Per-step state (joint states, end-effector poses, sim step, commands, actions, noise events):
+  reliable, keep last ``STATE_DEPTH``.
+- Episode events: reliable + transient local, keep last 1, so a late joiner gets the last event.
+- ``/clock``: reliable, keep last 1 (compatible with rclpy's best-effort TimeSource subscription).
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+
+STATE_DEPTH = 50
+
+IMAGE_QOS: QoSProfile = qos_profile_sensor_data
+STATE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH, reliability=ReliabilityPolicy.RELIABLE
+)
+EVENT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
+#: Subscribers of episode events keep more than one, so a start right after an end is not lost
+#: between two callbacks; a late joiner still gets only the publisher's last event.
+EVENT_SUBSCRIBER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)

@@ -1,0 +1,138 @@
+"""What every node of the package shares: declared-and-validated parameters and ``main``.
+
+Parameters are declared up front from a table of :class:`ParameterSpec`; the validation callback
+is registered *before* declaration, so defaults, YAML files and ``-p`` overrides are all checked,
+and later ``ros2 param set`` calls are checked by the same functions.
+
+:func:`run_node` is the body of every node's ``main``: it initialises rclpy, builds the node
+(a configuration error stops the process with one clear line and exit code 2, no traceback),
+spins, and on Ctrl-C / SIGTERM destroys the node and shuts down without a traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from acorn.environment import apply_defaults
+from acorn.errors import AcornError
+
+#: Exit code of a node that refused its configuration.
+EXIT_CONFIG_ERROR = 2
+#: The line a node logs once it is ready (subscriptions, publishers and services exist).
+READY_MESSAGE = "ready"
+
+#: A validator returns the reason a value is refused, or None.
+Validator = Callable[[object], "str | None"]
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One declared parameter: name, default (its type is the parameter's type), help text."""
+
+    name: str
+    default: object
+    description: str
+    validate: Validator | None = None
+    read_only: bool = True
+    choices: tuple[str, ...] = field(default=())
+
+
+def one_of(*choices: str) -> Validator:
+    """A validator accepting exactly ``choices``."""
+
+    def check(value: object) -> str | None:
+        if value not in choices:
+            return f"{value!r} is not one of: {', '.join(choices)}"
+        return None
+
+    return check
+
+
+def in_range(low: float | None = None, high: float | None = None, *, integer: bool = False) -> Validator:
+    """A validator accepting numbers in [low, high] (either bound optional)."""
+
+    def check(value: object) -> str | None:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"{value!r} is not a number"
+        if integer and not isinstance(value, int):
+            return f"{value!r} is not an integer"
+        if value != value:  # NaN
+            return "NaN is not allowed"
+        if low is not None and value < low:
+            return f"{value!r} is below {low}"
+        if high is not None and value > high:
+            return f"{value!r} is above {high}"
+        return None
+
+    return check
+
+
+def declare_parameters(node: object, specs: Sequence[ParameterSpec]) -> None:
+    """Register the validation callback, then declare every parameter of ``specs`` on ``node``.
+
+    Raises rclpy's InvalidParameterValueException / InvalidParameterTypeException for a refused
+    default or override; :func:`run_node` turns those into one clear line.
+    """
+    from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+
+    by_name = {spec.name: spec for spec in specs}
+
+    def on_set(parameters: list) -> SetParametersResult:
+        for parameter in parameters:
+            spec = by_name.get(parameter.name)
+            if spec is None or spec.validate is None:
+                continue
+            reason = spec.validate(parameter.value)
+            if reason is not None:
+                return SetParametersResult(
+                    successful=False, reason=f"parameter '{parameter.name}': {reason}"
+                )
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)  # type: ignore[attr-defined]
+    node.declare_parameters(  # type: ignore[attr-defined]
+        "",
+        [
+            (
+                spec.name,
+                spec.default,
+                ParameterDescriptor(description=spec.description, read_only=spec.read_only),
+            )
+            for spec in specs
+        ],
+    )
+
+
+def run_node(factory: Callable[[], object], args: Sequence[str] | None = None) -> int:
+    """Init rclpy, build the node with ``factory``, spin until Ctrl-C / SIGTERM, clean up.
+
+    Returns the process exit code: 0 after a clean stop, ``EXIT_CONFIG_ERROR`` when the node
+    refused its parameters (the reason is printed as one line on stderr).
+    """
+    apply_defaults()
+    import rclpy
+    from rclpy.exceptions import ParameterException
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=list(sys.argv if args is None else args))
+    node = None
+    try:
+        try:
+            node = factory()
+        except (AcornError, ParameterException) as error:
+            message = str(error).strip() or type(error).__name__
+            print(f"error: {message}", file=sys.stderr, flush=True)
+            return EXIT_CONFIG_ERROR
+        rclpy.spin(node)  # type: ignore[arg-type]
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if callable(close):
+                close()
+            node.destroy_node()  # type: ignore[attr-defined]
+        rclpy.try_shutdown()
+    return 0

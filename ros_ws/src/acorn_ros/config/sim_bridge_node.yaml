@@ -1,0 +1,16 @@
+# Parameters of sim_bridge_node (ros2 run acorn_ros sim_bridge_node --ros-args --params-file <this>).
+# The launcher (`acorn run`) passes this file first, then its own overrides.
+sim_bridge_node:
+  ros__parameters:
+    mode: lockstep            # lockstep | realtime
+    seed: 0                   # seed of the next episode; incremented by every reset
+    image_height: 480         # [px]
+    image_width: 640          # [px]
+    render_quality: fast      # fast | original
+    publish_images: true
+    max_steps: 400            # control steps (DT = 0.02 s) per episode
+    end_on_success: true
+    resend_period: 0.25       # lockstep: re-send the current observation after this idle time [s]
+    control_rate: 50.0        # realtime: control steps per second [Hz]
+    frame_id: world
+    camera_frame_id: top

@@ -1,0 +1,1 @@
+"""The launcher behind ``acorn run``: the four nodes as processes in an isolated ROS domain."""

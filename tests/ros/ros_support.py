@@ -1,0 +1,97 @@
+"""Helpers of the ROS tests (imported by conftest.py and the test modules as ``ros_support``)."""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+#: How long a started node may take to log ``ready`` [s].
+READY_TIMEOUT_S = 20.0
+
+
+def node_command(executable: str, params: dict[str, Any] | None = None, extra: list[str] | None = None) -> list[str]:
+    """Command line of a package executable (the venv's console script) with ``-p`` overrides."""
+    script = Path(sys.executable).parent / executable
+    command = [str(script)] if script.exists() else [sys.executable, "-m", f"acorn_ros.{executable}"]
+    ros_args = ["--ros-args"]
+    for name, value in (params or {}).items():
+        text = ("true" if value else "false") if isinstance(value, bool) else str(value)
+        ros_args += ["-p", f"{name}:={text}"]
+    return command + (ros_args if len(ros_args) > 1 else []) + list(extra or [])
+
+
+class Probe:
+    """A test-side node in its own rclpy context; callbacks run only inside :meth:`spin_until`."""
+
+    def __init__(self, domain_id: int) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node("test_probe", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._lock = threading.Lock()
+
+    def collect(self, message_type: type, topic: str, qos: Any) -> list[Any]:
+        """Subscribe to ``topic``; received messages are appended to the returned list."""
+        received: list[Any] = []
+        self.node.create_subscription(message_type, topic, received.append, qos)
+        return received
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float) -> bool:
+        """Process callbacks until ``condition()`` holds; False after ``timeout`` seconds."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            self.executor.spin_once(timeout_sec=min(0.05, remaining))
+        return True
+
+    def spin_for(self, seconds: float) -> None:
+        """Process callbacks for ``seconds``."""
+        self.spin_until(lambda: False, seconds)
+
+    def call(self, service_type: type, name: str, request: Any, timeout: float) -> Any:
+        """Call a service and return its response (fails the test on timeout)."""
+        client = self.node.create_client(service_type, name)
+        if not self.spin_until(client.service_is_ready, timeout):
+            pytest.fail(f"service {name} not available within {timeout} s")
+        future = client.call_async(request)
+        if not self.spin_until(future.done, timeout):
+            pytest.fail(f"service {name} did not answer within {timeout} s")
+        self.node.destroy_client(client)
+        return future.result()
+
+    def wait_for_subscribers(self, publisher: Any, count: int, timeout: float) -> None:
+        if not self.spin_until(lambda: publisher.get_subscription_count() >= count, timeout):
+            pytest.fail(f"{publisher.topic_name}: no subscriber matched within {timeout} s")
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def node_env(domain_id: int) -> dict[str, str]:
+    """Environment of node processes: this process's, the stack defaults, the given ROS domain."""
+    from acorn.environment import DEFAULTS
+
+    env = dict(os.environ)
+    for name, value in DEFAULTS.items():
+        env.setdefault(name, value)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env

@@ -1,0 +1,182 @@
+"""acorn_policy_node as a real process, fed by a fake sim in the test process over DDS.
+
+The policy is a tiny random-weight ACT checkpoint (64x64 input, chunk 8, n_action_steps 4)
+written to tmp_path, so inference takes milliseconds and the node starts in seconds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+torch = pytest.importorskip("torch")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from sensor_msgs.msg import Image, JointState  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from acorn import topics  # noqa: E402
+from acorn.deploy.runner import LockstepRunner  # noqa: E402
+from acorn.policy.checkpoint import load_policy, save_checkpoint  # noqa: E402
+from acorn.policy.configuration_act import ACTConfig  # noqa: E402
+from acorn.policy.modeling_act import ACTPolicy  # noqa: E402
+from acorn.sim import JOINT_NAMES, Observation  # noqa: E402
+from acorn_ros.messages import (  # noqa: E402
+    DT_NS,
+    image_message,
+    joint_positions,
+    joint_state_message,
+    key_values_message,
+    ns_from_time,
+    read_key_values,
+)
+from acorn_ros.qos import EVENT_QOS, IMAGE_QOS, STATE_QOS  # noqa: E402
+
+from ros_support import Probe  # noqa: E402
+
+pytestmark = pytest.mark.ros
+TIMEOUT = 15.0
+SIZE = 64
+START_NS = 100 * DT_NS
+
+
+def tiny_checkpoint(folder: Path) -> Path:
+    config = ACTConfig(
+        image_size=(SIZE, SIZE), chunk_size=8, n_action_steps=4, dim_model=32, n_heads=2, dim_feedforward=64,
+        n_encoder_layers=1, n_decoder_layers=1, n_vae_encoder_layers=1, latent_dim=8, name="tiny",
+    )
+    rng = np.random.default_rng(0)
+    stats = {
+        "observation.state": {"mean": np.zeros(14, np.float32), "std": np.ones(14, np.float32)},
+        "action": {"mean": rng.normal(size=14).astype(np.float32) * 0.1, "std": np.full(14, 0.2, np.float32)},
+        "observation.images.top": {"mean": np.full((3, 1, 1), 0.5, np.float32), "std": np.full((3, 1, 1), 0.25, np.float32)},
+    }
+    torch.manual_seed(0)
+    return save_checkpoint(ACTPolicy(config, stats), folder)
+
+
+def observation_inputs(step: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(step)
+    image = rng.integers(0, 255, size=(SIZE, SIZE, 3), dtype=np.uint8)  # (H, W, 3)
+    qpos = rng.normal(scale=0.1, size=14)  # (14,)
+    return image, qpos
+
+
+class FakeSim:
+    """Publishes what sim_bridge_node would, and collects the policy node's outputs."""
+
+    def __init__(self, probe: Probe) -> None:
+        self.probe = probe
+        self.actions: list[JointState] = probe.collect(JointState, topics.POLICY_ACTION, STATE_QOS)
+        self.chunks: list[JointTrajectory] = probe.collect(JointTrajectory, topics.POLICY_CHUNK, STATE_QOS)
+        self.status: list[DiagnosticArray] = probe.collect(DiagnosticArray, topics.POLICY_STATUS, STATE_QOS)
+        self.event_pub = probe.node.create_publisher(DiagnosticArray, topics.EPISODE_EVENTS, EVENT_QOS)
+        self.joint_pub = probe.node.create_publisher(JointState, topics.JOINT_STATES, STATE_QOS)
+        self.image_pub = probe.node.create_publisher(Image, topics.CAMERA_IMAGE, IMAGE_QOS)
+        for publisher in (self.event_pub, self.joint_pub, self.image_pub):
+            probe.wait_for_subscribers(publisher, 1, TIMEOUT)
+
+    def start_episode(self, episode_id: int = 0, seed: int = 3) -> None:
+        values = {"event": "start", "episode_id": episode_id, "seed": seed, "steps": 0, "max_reward": 0,
+                  "success": False, "reason": ""}
+        self.event_pub.publish(key_values_message("episode", values, START_NS))
+
+    def publish_observation(self, step: int, *, image: Any = None, joints: Any = None) -> int:
+        stamp = START_NS + step * DT_NS
+        pixels, qpos = observation_inputs(step)
+        self.joint_pub.publish(joints or joint_state_message(JOINT_NAMES, qpos, stamp, velocities=np.zeros(14)))
+        self.image_pub.publish(image or image_message(pixels, stamp))
+        return stamp
+
+    def wait_action(self, stamp: int) -> JointState:
+        found = lambda: any(ns_from_time(a.header.stamp) == stamp for a in self.actions)  # noqa: E731
+        assert self.probe.spin_until(found, TIMEOUT), f"no action for stamp {stamp}"
+        return next(a for a in self.actions if ns_from_time(a.header.stamp) == stamp)
+
+
+@pytest.fixture
+def checkpoint(tmp_path: Path) -> Path:
+    return tiny_checkpoint(tmp_path / "tiny_act")
+
+
+def test_lockstep_node_answers_each_observation_with_one_action_stamped_with_it(start_node, probe, checkpoint):
+    start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE})
+    sim = FakeSim(probe)
+    sim.start_episode()
+    stamps = []
+    for step in range(6):
+        stamps.append(sim.publish_observation(step))
+        sim.wait_action(stamps[-1])
+    probe.spin_for(0.3)  # anything extra would arrive now
+    assert [ns_from_time(a.header.stamp) for a in sim.actions] == stamps
+    assert all(list(a.name) == list(JOINT_NAMES) and len(a.position) == 14 for a in sim.actions)
+    # chunks at steps 0 and 4 (n_action_steps 4), 8 rows each, stamped with their anchor
+    assert [ns_from_time(c.header.stamp) for c in sim.chunks] == [stamps[0], stamps[4]]
+    assert all(len(c.points) == 8 for c in sim.chunks)
+    status = read_key_values(sim.status[-1])
+    assert set(topics.POLICY_STATUS_KEYS) <= set(status)
+    assert status["queue_depth"] == "2" and status["stale_observations"] == "0"
+
+
+def test_lockstep_node_actions_equal_the_in_process_runner(start_node, probe, checkpoint):
+    start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE})
+    sim = FakeSim(probe)
+    sim.start_episode()
+    received = []
+    for step in range(5):
+        received.append(joint_positions(sim.wait_action(sim.publish_observation(step))))
+    runner = LockstepRunner(load_policy(checkpoint))
+    runner.reset(seed=3)
+    expected = []
+    for step in range(5):
+        image, qpos = observation_inputs(step)
+        observation = Observation(qpos=qpos, qvel=np.zeros(14), image=image, ee_positions=np.zeros((2, 3)),
+                                  step=step, cube_pose=np.zeros(7))
+        expected.append(runner.step(observation, step).action)
+    np.testing.assert_allclose(np.stack(received), np.stack(expected), rtol=0, atol=1e-6)
+
+
+def test_wrong_image_size_and_joint_state_length_are_refused_with_a_log_line(start_node, probe, checkpoint):
+    node = start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE})
+    sim = FakeSim(probe)
+    sim.start_episode()
+    stamp = START_NS
+    small = image_message(np.zeros((32, 32, 3), np.uint8), stamp)
+    sim.publish_observation(0, image=small)
+    assert node.wait_for_output("refused image", TIMEOUT), node.log_tail()
+    assert "is 32x32, expected 64x64" in node.log_text()
+    short = joint_state_message(JOINT_NAMES[:13], np.zeros(13), stamp + DT_NS)
+    sim.publish_observation(1, joints=short)
+    assert node.wait_for_output("refused joint state", TIMEOUT), node.log_tail()
+    # nothing was answered, and the node still works
+    sim.wait_action(sim.publish_observation(2))
+    assert [ns_from_time(a.header.stamp) for a in sim.actions] == [stamp + 2 * DT_NS]
+    assert "Traceback" not in node.log_text()
+
+
+def test_observation_before_the_episode_start_is_answered_once_the_start_arrives(start_node, probe, checkpoint):
+    start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE})
+    sim = FakeSim(probe)
+    stamp = sim.publish_observation(0)
+    probe.spin_for(0.5)
+    assert sim.actions == []
+    sim.start_episode()
+    sim.wait_action(stamp)
+
+
+@pytest.mark.slow
+def test_realtime_node_answers_while_inference_runs_in_the_worker(start_node, probe, checkpoint):
+    start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE,
+                                     "mode": "realtime", "initial_latency": 0.05})
+    sim = FakeSim(probe)
+    sim.start_episode()
+    sim.wait_action(sim.publish_observation(0))  # the first chunk
+    stamps = [sim.publish_observation(step) for step in range(1, 30)]
+    for stamp in stamps:
+        sim.wait_action(stamp)
+    status = read_key_values(sim.status[-1])
+    assert float(status["inference_latency_ms"]) > 0.0

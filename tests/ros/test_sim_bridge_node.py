@@ -1,0 +1,241 @@
+"""sim_bridge_node as a real process, observed and driven from the test process over DDS."""
+
+from __future__ import annotations
+
+import math
+import signal
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PoseArray  # noqa: E402
+from sensor_msgs.msg import Image, JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from acorn import topics  # noqa: E402
+from acorn.launcher.domain import lease_domain  # noqa: E402
+from acorn.launcher.processes import NodeProcess  # noqa: E402
+from acorn.sim import JOINT_NAMES, command_limits  # noqa: E402
+from acorn_ros.messages import (  # noqa: E402
+    DT_NS,
+    image_array,
+    image_problem,
+    joint_positions,
+    joint_state_message,
+    ns_from_time,
+    read_key_values,
+)
+from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, IMAGE_QOS, STATE_QOS  # noqa: E402
+
+from ros_support import READY_TIMEOUT_S, Probe, node_command, node_env  # noqa: E402
+
+pytestmark = pytest.mark.ros
+TIMEOUT = 15.0
+SMALL_IMAGE = {"image_height": 48, "image_width": 64}
+
+
+class Rig:
+    """A sim node plus the probe subscriptions every test here needs."""
+
+    def __init__(self, probe: Probe) -> None:
+        self.probe = probe
+        self.joint_states: list[JointState] = probe.collect(JointState, topics.JOINT_STATES, STATE_QOS)
+        self.steps: list[DiagnosticArray] = probe.collect(DiagnosticArray, topics.SIM_STEP, STATE_QOS)
+        self.events: list[DiagnosticArray] = probe.collect(DiagnosticArray, topics.EPISODE_EVENTS, EVENT_SUBSCRIBER_QOS)
+        self.command_pub = probe.node.create_publisher(JointState, topics.COMMAND, STATE_QOS)
+        self.halt_pub = probe.node.create_publisher(String, topics.HALT, STATE_QOS)
+
+    def reset(self) -> str:
+        response = self.probe.call(Trigger, topics.RESET_SERVICE, Trigger.Request(), TIMEOUT)
+        assert response.success, response.message
+        return response.message
+
+    def latest_step(self) -> dict[str, str]:
+        return read_key_values(self.steps[-1])
+
+    def wait_for_steps(self, count: int) -> None:
+        assert self.probe.spin_until(lambda: len(self.steps) >= count, TIMEOUT), f"only {len(self.steps)} steps"
+
+    def current_stamp(self) -> int:
+        return ns_from_time(self.steps[-1].header.stamp)
+
+    def send(self, positions: Any, stamp_ns: int, names: tuple[str, ...] = JOINT_NAMES) -> None:
+        self.command_pub.publish(joint_state_message(names, positions, stamp_ns))
+
+    def end_event(self) -> dict[str, str]:
+        ends = lambda: [read_key_values(e) for e in self.events if read_key_values(e).get("event") == "end"]  # noqa: E731
+        assert self.probe.spin_until(lambda: bool(ends()), TIMEOUT), "no episode end event"
+        return ends()[-1]
+
+
+@pytest.fixture
+def make_rig(make_probe):
+    """Rig factory: call it after starting the node (see conftest's ``make_probe``)."""
+    return lambda: Rig(make_probe())
+
+
+def test_node_publishes_a_480x640_rgb_image_and_a_14_joint_state_with_one_stamp(start_node, make_rig) -> None:
+    start_node("sim_bridge_node", {"seed": 3})
+    rig = make_rig()
+    probe = rig.probe
+    images: list[Image] = probe.collect(Image, topics.CAMERA_IMAGE, IMAGE_QOS)
+    poses: list[PoseArray] = probe.collect(PoseArray, topics.EE_POSES, STATE_QOS)
+    rig.reset()
+    # Best-effort images may miss the first publication; the lockstep re-send brings it.
+    assert probe.spin_until(lambda: images and rig.joint_states and poses, TIMEOUT)
+    image, joints = images[0], rig.joint_states[0]
+    assert image_problem(image, height=480, width=640) is None
+    assert image_array(image).shape == (480, 640, 3)
+    assert list(joints.name) == list(JOINT_NAMES)
+    assert len(joints.position) == 14 and len(joints.velocity) == 14
+    assert len(poses[0].poses) == 2
+    stamp = ns_from_time(joints.header.stamp)
+    assert ns_from_time(image.header.stamp) == stamp == ns_from_time(poses[0].header.stamp)
+    assert stamp > 0 and stamp % DT_NS == 0
+
+
+def test_reset_uses_the_seed_parameter_then_increments_it(start_node, make_rig) -> None:
+    start_node("sim_bridge_node", {"seed": 7, **SMALL_IMAGE})
+    rig = make_rig()
+    assert rig.reset() == "episode 0 seed 7"
+    assert rig.reset() == "episode 1 seed 8"
+    assert rig.probe.spin_until(
+        lambda: len([e for e in rig.events if read_key_values(e)["event"] == "start"]) >= 2, TIMEOUT
+    )
+    starts = [read_key_values(e) for e in rig.events if read_key_values(e)["event"] == "start"]
+    assert [s["seed"] for s in starts[-2:]] == ["7", "8"]
+    # the first episode was ended by the second reset
+    assert any(read_key_values(e)["reason"] == "reset" for e in rig.events)
+
+
+def test_lockstep_advances_exactly_one_step_per_command_for_the_current_stamp(start_node, make_rig) -> None:
+    start_node("sim_bridge_node", {"seed": 0, **SMALL_IMAGE})
+    rig = make_rig()
+    rig.reset()
+    rig.wait_for_steps(1)
+    assert rig.probe.spin_until(lambda: bool(rig.joint_states), TIMEOUT)
+    hold = joint_positions(rig.joint_states[-1])
+    for expected_step in (1, 2, 3):
+        stamp = rig.current_stamp()
+        rig.send(hold, stamp)
+        rig.send(hold, stamp)  # a duplicate for the same observation must not step again
+        assert rig.probe.spin_until(lambda: rig.latest_step()["step"] == str(expected_step), TIMEOUT)
+        assert ns_from_time(rig.steps[-1].header.stamp) == stamp + DT_NS
+    rig.probe.spin_for(0.6)  # longer than the re-send period: re-sends repeat step 3, never advance
+    assert {read_key_values(s)["step"] for s in rig.steps} == {"0", "1", "2", "3"}
+
+
+def test_lockstep_resends_the_current_observation_to_a_late_subscriber(start_node, make_probe) -> None:
+    start_node("sim_bridge_node", {"seed": 0, "resend_period": 0.2, **SMALL_IMAGE})
+    probe = make_probe()
+    response = probe.call(Trigger, topics.RESET_SERVICE, Trigger.Request(), TIMEOUT)
+    assert response.success
+    probe.spin_for(0.3)
+    late: list[JointState] = probe.collect(JointState, topics.JOINT_STATES, STATE_QOS)
+    assert probe.spin_until(lambda: bool(late), TIMEOUT), "late subscriber never got an observation"
+
+
+def test_halt_ends_the_episode_as_failed_with_the_reason(start_node, make_rig) -> None:
+    start_node("sim_bridge_node", {"seed": 0, **SMALL_IMAGE})
+    rig = make_rig()
+    rig.reset()
+    rig.wait_for_steps(1)
+    rig.probe.wait_for_subscribers(rig.halt_pub, 1, TIMEOUT)
+    rig.halt_pub.publish(String(data="joint limit margin"))
+    end = rig.end_event()
+    assert end["success"] == "false"
+    assert end["reason"] == "halted: joint limit margin"
+
+
+def test_realtime_mode_steps_at_the_control_rate_and_counts_missed_commands(start_node, make_rig) -> None:
+    start_node("sim_bridge_node", {"mode": "realtime", "max_steps": 25, **SMALL_IMAGE})
+    rig = make_rig()
+    rig.reset()
+    end = rig.end_event()
+    assert end["reason"] == "step_limit" and end["steps"] == "25"
+    assert int(end["missed_commands"]) == 25  # nobody sent a command: every step held the start pose
+    assert 15.0 < float(end["period_p50_ms"]) < 25.0  # 50 Hz
+
+
+def test_invalid_parameter_stops_the_node_with_a_clear_message(ros_env, tmp_path) -> None:
+    process = NodeProcess.start(
+        "bad", node_command("sim_bridge_node", {"mode": "fast"}), env=ros_env, log_path=tmp_path / "bad.log"
+    )
+    assert process.popen.wait(TIMEOUT) == 2
+    log = process.log_text()
+    assert "parameter 'mode': 'fast' is not one of: lockstep, realtime" in log
+    assert "Traceback" not in log
+
+
+def test_sigint_stops_the_node_cleanly(start_node) -> None:
+    process = start_node("sim_bridge_node", SMALL_IMAGE)
+    process.signal_group(signal.SIGINT)
+    assert process.popen.wait(TIMEOUT) == 0
+    assert "Traceback" not in process.log_text()
+
+
+# -- bad commands: one node for every class --------------------------------------------------
+
+
+def _bad_commands() -> dict[str, tuple[Any, tuple[str, ...]]]:
+    low = command_limits()[:, 0]
+    start = np.array([0, -0.96, 1.16, 0, -0.3, 0, 0.5, 0, -0.96, 1.16, 0, -0.3, 0, 0.5])
+    nan, inf, beyond = start.copy(), start.copy(), start.copy()
+    nan[2] = math.nan
+    inf[9] = math.inf
+    beyond[1] = low[1] - 0.5
+    return {
+        "wrong_length": (start[:13], JOINT_NAMES[:13]),
+        "nan": (nan, JOINT_NAMES),
+        "inf": (inf, JOINT_NAMES),
+        "beyond_joint_limits": (beyond, JOINT_NAMES),
+        "wrong_joint_names": (start, tuple(reversed(JOINT_NAMES))),
+    }
+
+
+BAD_COMMANDS = _bad_commands()
+
+
+@pytest.fixture(scope="module")
+def bad_command_rig(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Rig, NodeProcess]]:
+    lease = lease_domain()
+    env = node_env(lease.domain_id)
+    process = NodeProcess.start(
+        "sim", node_command("sim_bridge_node", SMALL_IMAGE), env=env, log_path=tmp_path_factory.mktemp("sim") / "sim.log"
+    )
+    probe = Probe(lease.domain_id)
+    try:
+        assert process.wait_for_output("ready", READY_TIMEOUT_S), process.log_tail()
+        yield Rig(probe), process
+    finally:
+        probe.close()
+        process.stop()
+        lease.release()
+
+
+@pytest.mark.parametrize("kind", sorted(BAD_COMMANDS))
+def test_bad_command_is_rejected_counted_and_the_last_valid_command_held(bad_command_rig, kind) -> None:
+    rig, process = bad_command_rig
+    rig.events.clear()
+    rig.steps.clear()
+    rig.joint_states.clear()
+    rig.reset()
+    assert rig.probe.spin_until(lambda: bool(rig.joint_states) and bool(rig.steps), TIMEOUT)
+    start_pose = joint_positions(rig.joint_states[-1])
+    positions, names = BAD_COMMANDS[kind]
+    rig.send(positions, rig.current_stamp(), names)
+    # Lockstep still steps (with the held start pose), so the loop cannot stall on bad input.
+    assert rig.probe.spin_until(lambda: rig.latest_step()["step"] == "1", TIMEOUT)
+    assert rig.probe.spin_until(lambda: len(rig.joint_states) >= 2, TIMEOUT)
+    np.testing.assert_allclose(joint_positions(rig.joint_states[-1])[:6], start_pose[:6], atol=0.05)
+    rig.halt_pub.publish(String(data="test over"))
+    end = rig.end_event()
+    assert end["rejected_commands"] == "1"
+    assert process.returncode() is None, "node crashed on a bad command"
+    assert "rejected command" in process.log_text()
