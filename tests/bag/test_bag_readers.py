@@ -94,3 +94,10 @@ def test_bag_without_a_scoring_topic_is_refused_naming_the_topic(tmp_path: Path,
                 bag.write(topic, t, cdr)
     with pytest.raises(BagError, match="lacks the topics scoring needs: /acorn/sim/step"):
         read_episode_records([tmp_path / "partial"])
+
+
+def test_metadata_counts_that_disagree_with_the_mcap_data_are_reported(episode_bag: Path) -> None:
+    meta = episode_bag / "metadata.yaml"
+    meta.write_text(meta.read_text().replace("message_count: 61\n", "message_count: 999\n", 1))
+    reader = BagReader(episode_bag)
+    assert any("lists 999 messages" in warning and "holds 61" in warning for warning in reader.warnings)
