@@ -1,0 +1,198 @@
+"""noise_injector_node: the paper's Gaussian action noise between the policy and the sim.
+
+Subscribes to POLICY_ACTION and publishes COMMAND (same stamp) plus one NOISE_EVENT per step
+(episode id, step, preset, p, sigma, activated, beta) so bags show exactly what was injected.
+The perturbation is ``acorn.noise.perturb(action, spec, seed=episode seed, step=k)``, where k
+is the control step of the observation the action answers. k and the episode come from the
+sim's SIM_STEP message with the action's stamp and the seed from the EPISODE_EVENTS start, so
+the result depends only on (seed, k), never on timing: an action that arrives before the
+sim-step or episode-start message it needs waits in a small buffer until they arrive.
+
+Parameters: ``preset`` (none, light, normal, heavy or custom), ``p`` and ``sigma`` (only with
+``preset: custom``; -1 means unset). Invalid values stop the node at start-up with one line.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Sequence
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from acorn import topics
+from acorn.errors import ConfigError
+from acorn.noise import NOISE_PRESETS, NoiseSpec, perturb
+from acorn.sim import JOINT_NAMES
+from acorn_ros.messages import (
+    joint_positions,
+    joint_state_message,
+    key_values_message,
+    ns_from_time,
+    read_key_values,
+)
+from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, STATE_QOS
+from acorn_ros.runtime import READY_MESSAGE, ParameterSpec, declare_parameters, one_of, run_node
+
+NODE_NAME = "noise_injector_node"
+PRESETS = (*NOISE_PRESETS, NoiseSpec.CUSTOM)
+UNSET = -1.0
+#: How many stamps / episodes / waiting actions are remembered.
+STAMP_MEMORY = 4096
+EPISODE_MEMORY = 64
+PENDING_LIMIT = 256
+
+
+def _unset_or(low: float, high: float | None):
+    def check(value: object) -> str | None:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"{value!r} is not a number"
+        if value == UNSET:
+            return None
+        if not (value >= low and (high is None or value <= high)):  # also refuses NaN
+            bounds = f"[{low}, {high}]" if high is not None else f">= {low}"
+            return f"{value!r} must be {bounds} (or {UNSET} for unset)"
+        return None
+
+    return check
+
+
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("preset", "none", f"noise level: {', '.join(PRESETS)}", one_of(*PRESETS)),
+    ParameterSpec("p", UNSET, "custom: activation probability per step in [0, 1]", _unset_or(0.0, 1.0)),
+    ParameterSpec("sigma", UNSET, "custom: std of beta (a = (1 + beta) a_gt), >= 0", _unset_or(0.0, None)),
+)
+
+
+def noise_spec_from_parameters(preset: str, p: float, sigma: float) -> NoiseSpec:
+    """The NoiseSpec the parameters describe; ConfigError names what is inconsistent."""
+    if preset == NoiseSpec.CUSTOM:
+        if p == UNSET or sigma == UNSET:
+            raise ConfigError("preset 'custom' needs both parameters p and sigma")
+        return NoiseSpec.custom(p, sigma)
+    if p != UNSET or sigma != UNSET:
+        raise ConfigError(f"parameters p and sigma apply only to preset 'custom', not to {preset!r}")
+    return NoiseSpec.parse(preset)
+
+
+class NoiseInjectorNode(Node):
+    """POLICY_ACTION -> perturb -> COMMAND, with one NOISE_EVENT per step."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        declare_parameters(self, PARAMETERS)
+        self.spec = noise_spec_from_parameters(
+            self.get_parameter("preset").value, self.get_parameter("p").value, self.get_parameter("sigma").value
+        )
+        self._command_pub = self.create_publisher(JointState, topics.COMMAND, STATE_QOS)
+        self._event_pub = self.create_publisher(DiagnosticArray, topics.NOISE_EVENT, STATE_QOS)
+        self.create_subscription(JointState, topics.POLICY_ACTION, self._on_action, STATE_QOS)
+        self.create_subscription(DiagnosticArray, topics.SIM_STEP, self._on_sim_step, STATE_QOS)
+        self.create_subscription(DiagnosticArray, topics.EPISODE_EVENTS, self._on_episode_event, EVENT_SUBSCRIBER_QOS)
+        self._steps: OrderedDict[int, tuple[int, int]] = OrderedDict()  # stamp -> (episode, step)
+        self._seeds: OrderedDict[int, int] = OrderedDict()  # episode -> seed
+        self._pending: OrderedDict[int, JointState] = OrderedDict()  # stamp -> action
+        self._done: OrderedDict[int, None] = OrderedDict()  # stamps already answered
+        self.duplicates = 0
+        self.get_logger().info(
+            f"{READY_MESSAGE}: noise {self.spec.name} (p={self.spec.p}, sigma={self.spec.sigma})"
+        )
+
+    # -- bookkeeping ------------------------------------------------------------------------
+
+    @staticmethod
+    def _remember(table: OrderedDict, key: int, value: object, limit: int) -> None:
+        table[key] = value
+        table.move_to_end(key)
+        while len(table) > limit:
+            table.popitem(last=False)
+
+    def _on_sim_step(self, message: DiagnosticArray) -> None:
+        values = read_key_values(message)
+        try:
+            where = (int(values["episode_id"]), int(values["step"]))
+        except (KeyError, ValueError):
+            self.get_logger().warning(f"ignoring a malformed sim step message: {values}")
+            return
+        self._remember(self._steps, ns_from_time(message.header.stamp), where, STAMP_MEMORY)
+        self._flush()
+
+    def _on_episode_event(self, message: DiagnosticArray) -> None:
+        values = read_key_values(message)
+        if values.get("event") != "start":
+            return
+        try:
+            self._remember(self._seeds, int(values["episode_id"]), int(values["seed"]), EPISODE_MEMORY)
+        except (KeyError, ValueError):
+            self.get_logger().warning(f"ignoring a malformed episode event: {values}")
+            return
+        self._flush()
+
+    def _resolve(self, stamp: int) -> tuple[int, int, int] | None:
+        where = self._steps.get(stamp)
+        if where is None or where[0] not in self._seeds:
+            return None
+        return where[0], where[1], self._seeds[where[0]]
+
+    def _flush(self) -> None:
+        for stamp in sorted(self._pending):
+            resolved = self._resolve(stamp)
+            if resolved is not None:
+                self._answer(self._pending.pop(stamp), stamp, *resolved)
+
+    # -- actions ----------------------------------------------------------------------------
+
+    def _on_action(self, message: JointState) -> None:
+        stamp = ns_from_time(message.header.stamp)
+        if stamp in self._done or stamp in self._pending:
+            self.duplicates += 1  # e.g. the policy answered a re-sent observation again
+            return
+        resolved = self._resolve(stamp)
+        if resolved is None:
+            self._remember(self._pending, stamp, message, PENDING_LIMIT)
+            if len(self._pending) == PENDING_LIMIT:
+                self.get_logger().warning(
+                    "actions are waiting for sim-step messages that never came (is sim_bridge_node running?)",
+                    throttle_duration_sec=5.0,
+                )
+            return
+        self._answer(message, stamp, *resolved)
+
+    def _answer(self, message: JointState, stamp: int, episode_id: int, step: int, seed: int) -> None:
+        self._remember(self._done, stamp, None, STAMP_MEMORY)
+        action = joint_positions(message)
+        if action.shape != (len(JOINT_NAMES),):
+            # Not ours to judge: the sim refuses it, counts it and holds its last valid command.
+            self.get_logger().warning(f"forwarding a {action.shape[0]}-D action unchanged (expected 14)")
+            noised, activated, beta = action, False, 0.0
+        else:
+            noised, event = perturb(action, self.spec, seed=seed, step=step)
+            activated, beta = event.activated, event.beta
+        names = list(message.name) if message.name else list(JOINT_NAMES)
+        self._command_pub.publish(joint_state_message(names, np.asarray(noised), stamp))
+        self._event_pub.publish(
+            key_values_message(
+                "noise",
+                {
+                    "episode_id": episode_id,
+                    "step": step,
+                    "preset": self.spec.name,
+                    "p": float(self.spec.p),
+                    "sigma": float(self.spec.sigma),
+                    "activated": activated,
+                    "beta": float(beta),
+                },
+                stamp,
+            )
+        )
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``noise_injector_node`` (``ros2 run acorn_ros noise_injector_node``)."""
+    return run_node(NoiseInjectorNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
