@@ -16,6 +16,7 @@ pytest.importorskip("rclpy")
 torch = pytest.importorskip("torch")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
@@ -33,8 +34,9 @@ from acorn_ros.messages import (  # noqa: E402
     key_values_message,
     ns_from_time,
     read_key_values,
+    time_from_ns,
 )
-from acorn_ros.qos import EVENT_QOS, IMAGE_QOS, STATE_QOS  # noqa: E402
+from acorn_ros.qos import CLOCK_QOS, EVENT_QOS, IMAGE_QOS, STATE_QOS  # noqa: E402
 
 from ros_support import Probe  # noqa: E402
 
@@ -88,14 +90,23 @@ class FakeSim:
     def publish_observation(self, step: int, *, image: Any = None, joints: Any = None) -> int:
         stamp = START_NS + step * DT_NS
         pixels, qpos = observation_inputs(step)
-        self.joint_pub.publish(joints or joint_state_message(JOINT_NAMES, qpos, stamp, velocities=np.zeros(14)))
-        self.image_pub.publish(image or image_message(pixels, stamp))
+        self._last = (joints or joint_state_message(JOINT_NAMES, qpos, stamp, velocities=np.zeros(14)),
+                      image or image_message(pixels, stamp))
+        self.joint_pub.publish(self._last[0])
+        self.image_pub.publish(self._last[1])
         return stamp
 
     def wait_action(self, stamp: int) -> JointState:
+        """Wait for the action answering ``stamp``; like sim_bridge_node in lockstep, re-send the
+        observation every 0.25 s meanwhile (a best-effort image can be lost, notably the first
+        ones while discovery settles)."""
         found = lambda: any(ns_from_time(a.header.stamp) == stamp for a in self.actions)  # noqa: E731
-        assert self.probe.spin_until(found, TIMEOUT), f"no action for stamp {stamp}"
-        return next(a for a in self.actions if ns_from_time(a.header.stamp) == stamp)
+        for _ in range(int(TIMEOUT / 0.25)):
+            if self.probe.spin_until(found, 0.25):
+                return next(a for a in self.actions if ns_from_time(a.header.stamp) == stamp)
+            self.joint_pub.publish(self._last[0])
+            self.image_pub.publish(self._last[1])
+        raise AssertionError(f"no action for stamp {stamp} within {TIMEOUT} s")
 
 
 @pytest.fixture
@@ -158,6 +169,7 @@ def test_wrong_image_size_and_joint_state_length_are_refused_with_a_log_line(sta
     assert "Traceback" not in node.log_text()
 
 
+@pytest.mark.slow
 def test_observation_before_the_episode_start_is_answered_once_the_start_arrives(start_node, probe, checkpoint):
     start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE})
     sim = FakeSim(probe)
@@ -169,14 +181,34 @@ def test_observation_before_the_episode_start_is_answered_once_the_start_arrives
 
 
 @pytest.mark.slow
-def test_realtime_node_answers_while_inference_runs_in_the_worker(start_node, probe, checkpoint):
+def test_realtime_node_keeps_answering_at_50_hz_once_the_first_chunk_landed(start_node, probe, checkpoint):
     start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE,
                                      "mode": "realtime", "initial_latency": 0.05})
     sim = FakeSim(probe)
     sim.start_episode()
-    sim.wait_action(sim.publish_observation(0))  # the first chunk
-    stamps = [sim.publish_observation(step) for step in range(1, 30)]
-    for stamp in stamps:
-        sim.wait_action(stamp)
+    stamps = []
+    for step in range(40):  # 0.8 s of 50 Hz observations
+        stamps.append(sim.publish_observation(step))
+        probe.spin_for(0.02)
+    probe.spin_for(0.3)
+    answered = [ns_from_time(a.header.stamp) for a in sim.actions]
+    assert answered, "no action in 0.8 s"
+    first = stamps.index(answered[0])
+    assert answered == stamps[first:]  # no gap after the first chunk, one action per observation
     status = read_key_values(sim.status[-1])
     assert float(status["inference_latency_ms"]) > 0.0
+
+
+def test_realtime_node_does_not_act_on_an_observation_older_than_the_limit(start_node, probe, checkpoint):
+    node = start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE,
+                                            "mode": "realtime", "max_observation_age": 0.05})
+    sim = FakeSim(probe)
+    clock_pub = probe.node.create_publisher(Clock, topics.CLOCK, CLOCK_QOS)
+    probe.wait_for_subscribers(clock_pub, 1, TIMEOUT)
+    sim.start_episode()
+    clock_pub.publish(Clock(clock=time_from_ns(START_NS + 10 * DT_NS)))  # sim time is 0.2 s ahead
+    probe.spin_for(0.3)
+    sim.publish_observation(0)
+    assert node.wait_for_output("not acting on the observation of step 0", TIMEOUT), node.log_tail()
+    assert probe.spin_until(lambda: any(read_key_values(s)["stale_observations"] == "1" for s in sim.status), TIMEOUT)
+    assert sim.actions == []

@@ -1,0 +1,346 @@
+"""acorn_policy_node: a policy (ACT checkpoint, ours or LeRobot's, or the scripted expert) on ROS 2.
+
+Subscribes to the camera image and the joint state, pairs them by their shared sim-time stamp
+(:class:`acorn.deploy.ObservationPairer`) and answers each paired observation with one 14-D
+action on POLICY_ACTION (sensor_msgs/JointState, stamped with the observation's stamp). Each
+computed chunk also goes to POLICY_CHUNK (trajectory_msgs/JointTrajectory: the chunk's anchor
+observation stamp, row i at time_from_start = i * DT), and every answered step to POLICY_STATUS
+(``acorn.topics.POLICY_STATUS_KEYS`` plus episode_id, step, refused_images,
+refused_joint_states, waiting_steps).
+
+Modes (parameter ``mode``):
+
+- ``lockstep``: chunks are computed synchronously when the plan needs one (every
+  ``n_action_steps``, or every step with temporal ensembling): the run is deterministic.
+- ``realtime``: chunks are computed ahead in a worker thread (:class:`acorn.deploy.RealtimeRunner`),
+  so the callback never waits for an inference; observations older than
+  ``max_observation_age`` (sim clock) are not acted on, warned about and counted. Until the
+  episode's first chunk lands no action is published (the sim holds its position).
+
+Episodes: the queue is reset and the policy re-seeded on each EPISODE_EVENTS ``start`` (the
+scripted expert plans from the episode seed). Observations are only acted on inside an episode
+whose start stamp they do not precede; one that pairs before its start event arrives is held
+and answered when the event comes.
+
+Inputs that cannot be used (image not rgb8 or of the wrong size, joint state of the wrong
+length or joint names) are refused with one log line naming the problem, never a traceback.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Image, JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from acorn import topics
+from acorn.deploy.pairing import ObservationPairer, Pair
+from acorn.deploy.runner import Chunk, LockstepRunner, RealtimeRunner, StepResult
+from acorn.deploy.staleness import StalenessGate
+from acorn.errors import ConfigError
+from acorn.sim.constants import JOINT_NAMES, sample_cube_pose
+from acorn_ros.messages import (
+    DT_NS,
+    float_array,
+    image_array,
+    image_problem,
+    joint_names_mismatch,
+    joint_state_message,
+    key_values_message,
+    ns_from_time,
+    read_key_values,
+    time_from_ns,
+)
+from acorn_ros.qos import CLOCK_QOS, EVENT_SUBSCRIBER_QOS, IMAGE_QOS, STATE_QOS
+from acorn_ros.runtime import READY_MESSAGE, ParameterSpec, declare_parameters, in_range, one_of, run_node
+
+NODE_NAME = "acorn_policy_node"
+MODES = ("lockstep", "realtime")
+DEVICES = ("cpu", "cuda")
+#: How often a repeated warning (refused input, stale observation) may be logged [s].
+WARN_THROTTLE_S = 2.0
+
+
+def _topic_name(value: object) -> str | None:
+    if not isinstance(value, str) or not value.startswith("/") or " " in value:
+        return f"{value!r} is not an absolute topic name"
+    return None
+
+
+def _policy_spec(value: object) -> str | None:
+    if not isinstance(value, str) or not value.strip():
+        return "give a checkpoint folder (ours or LeRobot's) or 'expert'"
+    return None
+
+
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("policy", "expert", "checkpoint folder (ours or LeRobot's) or 'expert'", _policy_spec),
+    ParameterSpec("mode", "lockstep", "lockstep (synchronous, deterministic) or realtime (worker thread)", one_of(*MODES)),
+    ParameterSpec("image_topic", topics.CAMERA_IMAGE, "camera image topic (sensor_msgs/Image, rgb8)", _topic_name),
+    ParameterSpec("joint_state_topic", topics.JOINT_STATES, "joint state topic (sensor_msgs/JointState, 14 joints)", _topic_name),
+    ParameterSpec("image_height", 480, "expected camera frame height [px]", in_range(1, 4096, integer=True)),
+    ParameterSpec("image_width", 640, "expected camera frame width [px]", in_range(1, 4096, integer=True)),
+    ParameterSpec(
+        "max_observation_age", 0.1,
+        "realtime: observations older than this on the sim clock are not acted on [s]", in_range(0.001, 3600.0),
+    ),
+    ParameterSpec(
+        "temporal_ensemble_coeff", -1.0,
+        "m of ACT's ensembling weights exp(-m i) (>= 0 turns ensembling on; < 0 keeps the checkpoint's setting)",
+        in_range(-1.0, 100.0),
+    ),
+    ParameterSpec("device", "cpu", "torch device of the model (cpu or cuda)", one_of(*DEVICES)),
+    ParameterSpec(
+        "initial_latency", 0.2,
+        "realtime: inference latency assumed before the first measurement [s] (sets how early the next chunk is asked for)",
+        in_range(0.0, 10.0),
+    ),
+    ParameterSpec(
+        "margin_steps", 2, "realtime: extra steps of lead when asking for the next chunk", in_range(0, 1000, integer=True)
+    ),
+)
+
+
+@dataclass
+class _Episode:
+    episode_id: int
+    seed: int
+    start_ns: int
+    active: bool = True
+
+
+@dataclass(frozen=True)
+class _StateHalf:
+    qpos: np.ndarray  # (14,)
+    qvel: np.ndarray  # (14,)
+
+
+def load_deployable_policy(spec: str, device: str) -> object:
+    """``acorn.policy.load_policy(spec)`` moved to ``device`` (the expert ignores the device)."""
+    from acorn.policy.checkpoint import load_policy
+
+    policy = load_policy(spec)
+    if device != "cpu" and spec != "expert":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ConfigError(f"device {device!r} requested but torch sees no CUDA device; use device:=cpu")
+        model = getattr(policy, "policy", None)
+        if model is None or not hasattr(model, "to"):
+            raise ConfigError(f"policy {spec!r} cannot be moved to {device!r}; use device:=cpu")
+        model.to(device)
+    return policy
+
+
+class AcornPolicyNode(Node):
+    """See the module docstring."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        declare_parameters(self, PARAMETERS)
+        value = lambda name: self.get_parameter(name).value  # noqa: E731
+        self._mode: str = value("mode")
+        self._height: int = value("image_height")
+        self._width: int = value("image_width")
+        coeff = float(value("temporal_ensemble_coeff"))
+        ensemble = coeff if coeff >= 0.0 else None
+
+        self._policy_spec: str = value("policy")
+        started = time.perf_counter()
+        self._policy = load_deployable_policy(self._policy_spec, value("device"))
+        load_s = time.perf_counter() - started
+        if self._mode == "lockstep":
+            self._runner: LockstepRunner | RealtimeRunner = LockstepRunner(self._policy, temporal_ensemble_coeff=ensemble)
+        else:
+            self._runner = RealtimeRunner(
+                self._policy,
+                temporal_ensemble_coeff=ensemble,
+                initial_latency_s=float(value("initial_latency")),
+                margin_steps=int(value("margin_steps")),
+            )
+        self._gate = StalenessGate(max_age_s=float(value("max_observation_age")))
+        self._pairer: ObservationPairer[np.ndarray, _StateHalf] = ObservationPairer()
+        self._episode: _Episode | None = None
+        self._held: Pair[np.ndarray, _StateHalf] | None = None  # paired before its start event
+        self._counters = {"refused_images": 0, "refused_joint_states": 0, "waiting_steps": 0, "failed_inferences": 0}
+
+        self._action_pub = self.create_publisher(JointState, topics.POLICY_ACTION, STATE_QOS)
+        self._chunk_pub = self.create_publisher(JointTrajectory, topics.POLICY_CHUNK, STATE_QOS)
+        self._status_pub = self.create_publisher(DiagnosticArray, topics.POLICY_STATUS, STATE_QOS)
+        # The episode subscription is created first: when an event and an observation are
+        # ready in the same wait, rclpy's executor serves the event first.
+        self.create_subscription(DiagnosticArray, topics.EPISODE_EVENTS, self._on_episode, EVENT_SUBSCRIBER_QOS)
+        self.create_subscription(Clock, topics.CLOCK, self._on_clock, CLOCK_QOS)
+        self.create_subscription(JointState, value("joint_state_topic"), self._on_joint_state, STATE_QOS)
+        self.create_subscription(Image, value("image_topic"), self._on_image, IMAGE_QOS)
+        plan = self._runner.plan.config
+        chunking = (
+            f"temporal ensembling m={plan.temporal_ensemble_coeff}"
+            if plan.ensembling
+            else f"n_action_steps={plan.n_action_steps}"
+        )
+        self.get_logger().info(
+            f"{READY_MESSAGE}: policy={self._policy_spec} ({type(self._policy).__name__}, loaded in {load_s:.2f} s) "
+            f"mode={self._mode} {chunking} image={self._height}x{self._width} "
+            f"max_observation_age={self._gate.max_age_s} s"
+        )
+
+    # -- inputs -----------------------------------------------------------------------------
+
+    def _on_clock(self, message: Clock) -> None:
+        self._gate.observe_clock(ns_from_time(message.clock))
+
+    def _on_episode(self, message: DiagnosticArray) -> None:
+        values = read_key_values(message)
+        event = values.get("event")
+        try:
+            episode_id, seed = int(values.get("episode_id", "")), int(values.get("seed", ""))
+        except ValueError:
+            self.get_logger().warning(f"ignoring an episode event without integer episode_id/seed: {values}")
+            return
+        stamp = ns_from_time(message.header.stamp)
+        if event == "start":
+            if self._episode is not None and self._episode.episode_id == episode_id and self._episode.start_ns == stamp:
+                return  # the same start again (transient-local re-delivery)
+            self._episode = _Episode(episode_id, seed, stamp)
+            self._runner.reset(seed=seed)
+            self.get_logger().info(f"episode {episode_id} (seed {seed}) started: queue reset")
+            held, self._held = self._held, None
+            if held is not None and held.stamp_ns >= stamp:
+                self._act(held)
+        elif event == "end":
+            if self._episode is not None and self._episode.episode_id == episode_id:
+                self._episode.active = False
+        else:
+            self.get_logger().warning(f"ignoring an episode event {event!r} (expected start or end)")
+
+    def _on_image(self, message: Image) -> None:
+        problem = image_problem(message, height=self._height, width=self._width)
+        if problem is not None:
+            self._counters["refused_images"] += 1
+            self.get_logger().warning(
+                f"refused image at stamp {ns_from_time(message.header.stamp)} ns: {problem} "
+                f"({self._counters['refused_images']} refused)",
+                throttle_duration_sec=WARN_THROTTLE_S,
+            )
+            return
+        pixels = image_array(message).copy()  # (H, W, 3); the message buffer is not ours to keep
+        self._on_half(self._pairer.add_image(ns_from_time(message.header.stamp), pixels))
+
+    def _on_joint_state(self, message: JointState) -> None:
+        problem = joint_names_mismatch(message, JOINT_NAMES)
+        if problem is None and len(message.position) != len(JOINT_NAMES):
+            problem = f"joint state has {len(message.position)} positions, expected {len(JOINT_NAMES)}"
+        if problem is None and len(message.velocity) not in (0, len(JOINT_NAMES)):
+            problem = f"joint state has {len(message.velocity)} velocities, expected {len(JOINT_NAMES)} or none"
+        if problem is not None:
+            self._counters["refused_joint_states"] += 1
+            self.get_logger().warning(
+                f"refused joint state at stamp {ns_from_time(message.header.stamp)} ns: {problem} "
+                f"({self._counters['refused_joint_states']} refused)",
+                throttle_duration_sec=WARN_THROTTLE_S,
+            )
+            return
+        qpos = np.array(message.position, dtype=np.float64)  # (14,)
+        qvel = np.array(message.velocity, dtype=np.float64) if len(message.velocity) else np.zeros(len(JOINT_NAMES))
+        self._on_half(self._pairer.add_state(ns_from_time(message.header.stamp), _StateHalf(qpos, qvel)))
+
+    def _on_half(self, pair: Pair[np.ndarray, _StateHalf] | None) -> None:
+        if pair is None:
+            return
+        episode = self._episode
+        if episode is None or not episode.active or pair.stamp_ns < episode.start_ns:
+            self._held = pair  # answered if the next start event says it belongs to that episode
+            return
+        self._act(pair)
+
+    # -- acting -----------------------------------------------------------------------------
+
+    def _act(self, pair: Pair[np.ndarray, _StateHalf]) -> None:
+        from acorn.sim import Observation
+
+        episode = self._episode
+        assert episode is not None  # callers check
+        step = int(round((pair.stamp_ns - episode.start_ns) / DT_NS))
+        accepted, age_s = self._gate.accept(pair.stamp_ns)
+        if not accepted:
+            self.get_logger().warning(
+                f"not acting on the observation of step {step}: it is {age_s * 1e3:.0f} ms old "
+                f"(max_observation_age {self._gate.max_age_s * 1e3:.0f} ms; {self._gate.stale_count} stale so far)",
+                throttle_duration_sec=WARN_THROTTLE_S,
+            )
+            self._publish_status(pair.stamp_ns, episode, step, StepResult(None), age_s)
+            return
+        observation = Observation(
+            qpos=pair.state.qpos,
+            qvel=pair.state.qvel,
+            image=pair.image,
+            ee_positions=np.full((2, 3), np.nan),  # not an input of any policy here
+            step=step,
+            cube_pose=sample_cube_pose(episode.seed),  # the start pose: the privileged expert plans from it
+        )
+        try:
+            result = self._runner.step(observation, step)
+        except Exception as error:  # noqa: BLE001 - a failing policy is reported, not a crash
+            self._counters["failed_inferences"] += 1
+            self.get_logger().error(
+                f"policy inference failed at step {step}: {error!r} ({self._counters['failed_inferences']} failures)",
+                throttle_duration_sec=WARN_THROTTLE_S,
+            )
+            return
+        for chunk in result.chunks:
+            self._chunk_pub.publish(self._chunk_message(chunk, episode))
+        if result.action is None:
+            self._counters["waiting_steps"] += 1
+        else:
+            self._action_pub.publish(joint_state_message(JOINT_NAMES, result.action, pair.stamp_ns))
+        self._publish_status(pair.stamp_ns, episode, step, result, age_s)
+
+    def _chunk_message(self, chunk: Chunk, episode: _Episode) -> JointTrajectory:
+        message = JointTrajectory()
+        message.header.stamp = time_from_ns(episode.start_ns + chunk.anchor_step * DT_NS)
+        message.joint_names = list(JOINT_NAMES)
+        points = []
+        for row, positions in enumerate(chunk.actions):  # (k, 14)
+            seconds, nanoseconds = divmod(row * DT_NS, 1_000_000_000)
+            points.append(
+                JointTrajectoryPoint(
+                    positions=float_array(positions), time_from_start=Duration(sec=seconds, nanosec=nanoseconds)
+                )
+            )
+        message.points = points
+        return message
+
+    def _publish_status(self, stamp_ns: int, episode: _Episode, step: int, result: StepResult, age_s: float) -> None:
+        latency = result.inference_latency_s
+        values: dict[str, object] = {
+            "inference_latency_ms": latency * 1e3 if not math.isnan(latency) else math.nan,
+            "observation_age_ms": age_s * 1e3,
+            "queue_depth": result.queue_depth,
+            "stale_observations": self._gate.stale_count,
+            "episode_id": episode.episode_id,
+            "step": step,
+            **self._counters,
+        }
+        self._status_pub.publish(key_values_message(NODE_NAME, values, stamp_ns, message=self._policy_spec))
+
+    def close(self) -> None:
+        """Stop the inference worker (real-time mode)."""
+        self._runner.close()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``acorn_policy_node`` (``ros2 run acorn_ros acorn_policy_node``)."""
+    return run_node(AcornPolicyNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
