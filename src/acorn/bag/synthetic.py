@@ -154,12 +154,16 @@ def write_episode_bag(
 def sim_like_frame(seed: int = 0, height: int = 480, width: int = 640) -> np.ndarray:
     """A (H, W, 3) uint8 frame with a rendered scene's statistics: flat table, shaded blocks.
 
-    Used when no rendered frame is at hand; compresses like gym-aloha's frames (zstd ~30 kB).
+    Used when no rendered frame is at hand; zstd compresses it about as well as gym-aloha's
+    frames (~30 kB of 922 kB).
     """
     rng = np.random.default_rng(seed)
-    frame = np.empty((height, width, 3), dtype=np.uint8)
-    rows = np.linspace(0.0, 1.0, height)[:, None]
-    frame[...] = (np.array([90, 80, 70]) + 40 * rows[..., None]).astype(np.uint8)  # lit table
+    rows = np.arange(height)[:, None]
+    cols = np.arange(width)[None, :]
+    phase = rng.uniform(0.0, 2.0 * np.pi)
+    # A lit table: a vertical light gradient with soft shading, the way a render varies.
+    table = 90 + 40 * rows / height + 4 * np.sin(cols / 23 + phase) * np.cos(rows / 37)  # (H, W)
+    frame = (table[..., None] * np.array([1.0, 0.9, 0.8])).astype(np.uint8)  # (H, W, 3)
     for _ in range(6):  # arm links and the cube as shaded rectangles
         y, x = rng.integers(0, height - 80), rng.integers(0, width - 120)
         h, w = rng.integers(30, 80), rng.integers(40, 120)
