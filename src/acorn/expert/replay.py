@@ -1,0 +1,71 @@
+"""Replaying a plan through the joint-position sim: the demonstration a dataset stores."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from acorn.expert.planner import ExpertPlan
+from acorn.sim import MAX_REWARD, Observation, SimConfig, TransferCubeSim
+
+
+@dataclass(frozen=True)
+class Replay:
+    """What the joint sim did with a plan's commands.
+
+    Attributes:
+        rewards: ``(n,)`` reward stage per step taken (n <= T; fewer when the episode ended on
+            success).
+        joint_positions: ``(n + 1, 14)`` observed joint positions from the reset on.
+        success: the reward reached 4 (the cube held by the left gripper off the table).
+        observations: every observation from the reset on, when asked for (else empty).
+    """
+
+    rewards: np.ndarray
+    joint_positions: np.ndarray
+    success: bool
+    observations: list[Observation] = field(default_factory=list)
+
+    @property
+    def max_reward(self) -> int:
+        return int(self.rewards.max()) if self.rewards.size else 0
+
+
+def replay_plan(
+    plan: ExpertPlan,
+    seed: int,
+    sim: TransferCubeSim | None = None,
+    *,
+    keep_observations: bool = False,
+) -> Replay:
+    """Reset ``sim`` to ``seed`` and step it through ``plan.actions`` until done.
+
+    ``sim`` defaults to a state-only sim that runs the whole plan (no early end on success).
+    The seed must be the plan's: its cube pose is checked against the reset's.
+    """
+    owned = sim is None
+    if sim is None:
+        sim = TransferCubeSim(SimConfig(render_images=False, end_on_success=False, max_steps=len(plan.actions)))
+    try:
+        observation = sim.reset(seed)
+        if not np.array_equal(observation.cube_pose, plan.cube_pose):
+            from acorn.errors import ConfigError
+
+            raise ConfigError(f"plan is for cube pose {plan.cube_pose.tolist()}, but seed {seed} gives {observation.cube_pose.tolist()}")
+        observations = [observation] if keep_observations else []
+        joints = [observation.qpos]
+        rewards = []
+        for action in plan.actions:
+            result = sim.step(action)
+            rewards.append(result.reward)
+            joints.append(result.observation.qpos)
+            if keep_observations:
+                observations.append(result.observation)
+            if result.done:
+                break
+    finally:
+        if owned:
+            sim.close()
+    rewards_array = np.array(rewards, dtype=np.int64)
+    return Replay(rewards_array, np.stack(joints), bool((rewards_array == MAX_REWARD).any()), observations)

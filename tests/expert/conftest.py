@@ -1,0 +1,3 @@
+from acorn.environment import apply_defaults
+
+apply_defaults()
