@@ -129,3 +129,13 @@ def test_corrupt_video_file_is_named(synthetic_dataset: Path) -> None:
     dataset = EpisodeDataset.open(synthetic_dataset)
     with pytest.raises(DatasetError, match=r"episode_000000\.mp4 cannot be decoded"):
         dataset.frames(0)
+
+
+def test_image_stats_equal_the_pixel_statistics_of_the_frames(tmp_path: Path) -> None:
+    root = write_synthetic_dataset(tmp_path / "ds", [6])
+    frames = np.stack([synthetic_frame(0, t) for t in range(6)])  # (T, H, W, 3)
+    grid = frames[:, ::4, ::4].reshape(-1, 3) / 255.0
+    image = EpisodeDataset.open(root).stats[fmt.IMAGE_TOP]
+    np.testing.assert_allclose(image["mean"].reshape(3), grid.mean(axis=0), rtol=1e-6)
+    np.testing.assert_allclose(image["std"].reshape(3), grid.std(axis=0), rtol=1e-5)
+    np.testing.assert_allclose(image["max"].reshape(3), grid.max(axis=0), rtol=1e-6)

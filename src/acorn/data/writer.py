@@ -33,8 +33,8 @@ from acorn.data.video import VideoWriter
 from acorn.errors import DatasetError
 
 STAGING_DIR = ".staging"
-# Image statistics are taken over every frame on a 4 x 4 pixel grid (1/16 of the pixels): exact
-# enough for normalisation and cheap next to rendering and encoding.
+# Image statistics are taken over every frame on a 4 x 4 pixel grid (1/16 of the pixels), through
+# per-channel histograms: exact for those pixels, and cheap next to rendering and encoding.
 IMAGE_STATS_STRIDE = 4
 
 
@@ -125,7 +125,7 @@ class EpisodeRecorder:
                                   fps=fps)
         self._rows: dict[str, list[np.ndarray]] = {k: [] for k in
                                                    ("qpos", "qvel", "ee", "action", "reward", "success")}
-        self._image_stats = _RunningStats(3)
+        self._histogram = np.zeros((3, 256), dtype=np.int64)  # pixel counts per channel value
 
     def add(self, *, qpos: np.ndarray, qvel: np.ndarray, ee_positions: np.ndarray,
             image: np.ndarray, action: np.ndarray, reward: float, success: bool) -> None:
@@ -139,7 +139,8 @@ class EpisodeRecorder:
         self._rows["success"].append(np.bool_(success))
         self._video.write(image)
         grid = image[::IMAGE_STATS_STRIDE, ::IMAGE_STATS_STRIDE].reshape(-1, 3)  # (n, 3) uint8
-        self._image_stats.add(grid.astype(np.float64) / 255.0)
+        for channel in range(3):  # a 256-bin histogram per channel: exact and ~20x cheaper
+            self._histogram[channel] += np.bincount(grid[:, channel], minlength=256)
 
     def finish(self) -> RecordedEpisode:
         """Close the video and return the episode."""
@@ -147,11 +148,19 @@ class EpisodeRecorder:
         if not self._rows["action"]:
             raise DatasetError(f"episode seed {self.seed} has no steps")
         rows = {k: np.stack(v) for k, v in self._rows.items()}
+        levels = np.arange(256) / 255.0  # pixel value in [0, 1] of each histogram bin
+        image_stats = _RunningStats(3)
+        image_stats.count = int(self._histogram[0].sum())
+        image_stats.total = (self._histogram * levels).sum(axis=1)
+        image_stats.squares = (self._histogram * np.square(levels)).sum(axis=1)
+        seen = self._histogram > 0  # (3, 256)
+        image_stats.low = np.array([levels[np.argmax(row)] for row in seen])
+        image_stats.high = np.array([levels[255 - np.argmax(row[::-1])] for row in seen])
         return RecordedEpisode(
             seed=self.seed, cube_pose=self.cube_pose, qpos=rows["qpos"], qvel=rows["qvel"],
             action=rows["action"], ee_positions=rows["ee"], reward=rows["reward"],
             success_steps=rows["success"], video_file=self.video_file,
-            image_size=self.image_size, image_stats=self._image_stats,
+            image_size=self.image_size, image_stats=image_stats,
         )
 
     def abort(self) -> None:
@@ -219,6 +228,16 @@ class DatasetWriter:
         self._frames = 0
         self._closed = False
         self._started = datetime.now(timezone.utc)
+
+    @property
+    def episode_count(self) -> int:
+        """Episodes added so far."""
+        return len(self._episodes)
+
+    @property
+    def frame_count(self) -> int:
+        """Control steps added so far."""
+        return self._frames
 
     # -- recording ---------------------------------------------------------------------------
     def recorder(self, *, seed: int, cube_pose: np.ndarray) -> EpisodeRecorder:
