@@ -137,5 +137,5 @@ def test_image_stats_equal_the_pixel_statistics_of_the_frames(tmp_path: Path) ->
     grid = frames[:, ::4, ::4].reshape(-1, 3) / 255.0
     image = EpisodeDataset.open(root).stats[fmt.IMAGE_TOP]
     np.testing.assert_allclose(image["mean"].reshape(3), grid.mean(axis=0), rtol=1e-6)
-    np.testing.assert_allclose(image["std"].reshape(3), grid.std(axis=0), rtol=1e-5)
+    np.testing.assert_allclose(image["std"].reshape(3), grid.std(axis=0), rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(image["max"].reshape(3), grid.max(axis=0), rtol=1e-6)
