@@ -1,0 +1,187 @@
+"""Replaying a bag onto live ROS 2 topics with its original timing (``acorn replay``).
+
+Messages go out as the recorded CDR bytes (rclpy's ``Publisher.publish`` accepts ``bytes`` and
+hands them to ``rmw_publish_serialized_message``), so a replayed message equals the recorded one
+byte for byte; the publisher's message class is only needed for the topic type
+(``pkg/msg/Name`` -> ``pkg.msg.Name``). Timing: message ``i`` is published at wall time
+``start + (t_i - t_0) / rate``. ``/clock`` is replayed as recorded; a bag without it gets a
+``rosgraph_msgs/Clock`` from the log times (at most one per 10 ms of bag time), as
+``ros2 bag play --clock`` would give.
+
+rclpy is imported only inside the functions that need it, so :mod:`acorn.bag` stays ROS-free;
+:func:`timeline` (the scheduling) is plain Python and tested without DDS.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+from acorn import topics as topic_names
+from acorn.bag.messages import clock as clock_cdr
+from acorn.bag.metadata import parse_qos_yaml
+from acorn.bag.reader import BagMessage, BagReader
+from acorn.errors import BagError, ConfigError
+
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+SYNTHETIC_CLOCK_PERIOD_NS = 10_000_000  # a generated /clock at most every 10 ms of bag time
+MIN_HISTORY_DEPTH = 100  # replay bursts (rate > 1) must not overwrite unsent samples
+
+
+@dataclass
+class ReplayStats:
+    """What one replay pass published."""
+
+    messages: int = 0
+    per_topic: dict[str, int] = field(default_factory=dict)
+    bag_duration_s: float = 0.0
+    wall_s: float = 0.0
+    skipped_topics: dict[str, str] = field(default_factory=dict)  # topic -> why
+
+
+def timeline(
+    messages: Iterable[BagMessage],
+    *,
+    rate: float,
+    now: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+    synthetic_clock: bool = False,
+) -> Iterator[BagMessage]:
+    """Yield ``messages`` each at its time: ``start + (t - t_0) / rate`` [s of ``now()``].
+
+    With ``synthetic_clock`` a ``/clock`` message (raw CDR) is yielded before a message whose log
+    time is at least 10 ms past the last generated clock.
+    """
+    if not rate > 0:
+        raise ConfigError(f"replay rate must be > 0, got {rate}")
+    start = now()
+    first: int | None = None
+    last_clock: int | None = None
+    for message in messages:
+        if first is None:
+            first = message.log_time_ns
+        due = start + (message.log_time_ns - first) / 1e9 / rate
+        delay = due - now()
+        if delay > 0:
+            sleep(delay)
+        if synthetic_clock and (
+            last_clock is None or message.log_time_ns - last_clock >= SYNTHETIC_CLOCK_PERIOD_NS
+        ):
+            last_clock = message.log_time_ns
+            yield BagMessage(topic_names.CLOCK, CLOCK_TYPE, message.log_time_ns, clock_cdr(message.log_time_ns))
+        yield message
+
+
+def message_class(msgtype: str) -> type:
+    """The rclpy message class of ``pkg/msg/Name`` (or ``pkg/srv/Name_Event``).
+
+    Raises:
+        BagError: the package's Python messages are not installed.
+    """
+    package, _, name = msgtype.rpartition("/")
+    try:
+        module = importlib.import_module(package.replace("/", "."))
+        return getattr(module, name)  # type: ignore[no-any-return]
+    except (ImportError, AttributeError):
+        raise BagError(
+            f"no Python message type {msgtype}: install the ROS package "
+            f"{msgtype.split('/')[0]} (its messages) to replay this topic"
+        ) from None
+
+
+def qos_profile(qos_yaml: str) -> Any:
+    """An rclpy QoSProfile from a recorded ``offered_qos_profiles`` (first profile).
+
+    Reliability and durability are kept; history is keep-last with depth >= 100.
+    """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    profiles = parse_qos_yaml(qos_yaml, what="recorded QoS") if qos_yaml else []
+    first = profiles[0] if profiles else {}
+    reliability = str(first.get("reliability", "reliable")).lower()
+    durability = str(first.get("durability", "volatile")).lower()
+    depth = first.get("depth", 10)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=max(int(depth) if isinstance(depth, int) else 10, MIN_HISTORY_DEPTH),
+        reliability=(
+            ReliabilityPolicy.BEST_EFFORT if reliability in ("best_effort", "2") else ReliabilityPolicy.RELIABLE
+        ),
+        durability=(
+            DurabilityPolicy.TRANSIENT_LOCAL if durability in ("transient_local", "1") else DurabilityPolicy.VOLATILE
+        ),
+    )
+
+
+class BagReplayer:
+    """Publishes a bag's messages on a node (one publisher per replayed topic).
+
+    Args:
+        node: an rclpy node.
+        reader: the bag.
+        topics: topics to replay (all when None); ``/clock`` is added when ``clock``.
+        clock: publish ``/clock`` (recorded, or generated from log times).
+    """
+
+    def __init__(self, node: Any, reader: BagReader, *, topics: Iterable[str] | None = None, clock: bool = True) -> None:
+        self.node = node
+        self.reader = reader
+        wanted = list(reader.topics) if topics is None else list(topics)
+        unknown = [t for t in wanted if t not in reader.topics]
+        if unknown:
+            raise BagError(
+                f"{reader.path}: no topic {', '.join(unknown)}; topics: {', '.join(sorted(reader.topics))}"
+            )
+        self.has_clock = topic_names.CLOCK in reader.topics
+        if clock and self.has_clock and topic_names.CLOCK not in wanted:
+            wanted.append(topic_names.CLOCK)
+        if not clock:
+            wanted = [t for t in wanted if t != topic_names.CLOCK]
+        self.synthetic_clock = clock and not self.has_clock
+        self.skipped: dict[str, str] = {}
+        self.publishers: dict[str, Any] = {}
+        for name in wanted:
+            info = reader.topics[name]
+            try:
+                cls = message_class(info.msgtype)
+            except BagError as error:
+                self.skipped[name] = str(error)
+                continue
+            self.publishers[name] = node.create_publisher(cls, name, qos_profile(info.qos_yaml))
+        if self.synthetic_clock:
+            self.publishers[topic_names.CLOCK] = node.create_publisher(
+                message_class(CLOCK_TYPE), topic_names.CLOCK, qos_profile("")
+            )
+        if not self.publishers:
+            raise BagError(f"{reader.path}: nothing to replay ({'; '.join(self.skipped.values()) or 'no topics'})")
+
+    def wait_for_subscribers(self, count: int, timeout_s: float) -> bool:
+        """Wait until every publisher has ``count`` subscribers; False after ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if all(p.get_subscription_count() >= count for p in self.publishers.values()):
+                return True
+            time.sleep(0.02)
+        return False
+
+    def play(self, *, rate: float = 1.0, should_continue: Callable[[], bool] = lambda: True) -> ReplayStats:
+        """Publish one pass of the bag at ``rate`` x its original speed."""
+        stats = ReplayStats(skipped_topics=dict(self.skipped))
+        topics = [t for t in self.publishers if t in self.reader.topics]
+        start = time.monotonic()
+        first = last = None
+        stream = timeline(self.reader.messages(topics, raw=True), rate=rate, synthetic_clock=self.synthetic_clock)
+        for message in stream:
+            if not should_continue():
+                break
+            self.publishers[message.topic].publish(message.message)
+            stats.messages += 1
+            stats.per_topic[message.topic] = stats.per_topic.get(message.topic, 0) + 1
+            first = message.log_time_ns if first is None else first
+            last = message.log_time_ns
+        stats.wall_s = time.monotonic() - start
+        stats.bag_duration_s = ((last or 0) - (first or 0)) / 1e9
+        return stats

@@ -1,0 +1,77 @@
+"""``acorn replay BAG``: republish a recorded bag on live topics with its original timing."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from acorn.errors import ConfigError
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "replay", help="republish a bag's messages (and /clock) on live ROS 2 topics with their timing"
+    )
+    parser.add_argument("bag", help="bag directory or .mcap file")
+    parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1.0)")
+    parser.add_argument("--loop", action="store_true", help="replay again and again until Ctrl-C")
+    parser.add_argument("--topics", nargs="+", metavar="TOPIC", help="replay only these topics (default: all)")
+    parser.add_argument("--no-clock", action="store_true", help="do not publish /clock")
+    parser.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                        help="before playing, wait until every topic has N subscribers (default 0)")
+    parser.add_argument("--wait-timeout", type=float, default=10.0,
+                        help="give up waiting for subscribers after this many seconds (default 10)")
+    parser.add_argument("--delay", type=float, default=0.5,
+                        help="seconds between creating the publishers and the first message, for "
+                             "discovery (default 0.5)")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    if not args.rate > 0:
+        raise ConfigError(f"--rate must be > 0, got {args.rate}")
+    if args.wait_for_subscribers < 0 or args.delay < 0 or args.wait_timeout <= 0:
+        raise ConfigError("--wait-for-subscribers and --delay must be >= 0, --wait-timeout > 0")
+
+    import time
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from acorn.bag import BagReader
+    from acorn.bag.replay import BagReplayer
+
+    reader = BagReader(Path(args.bag))
+    for warning in reader.warnings:
+        print(f"acorn replay: warning: {warning}", file=sys.stderr)
+    rclpy.init()
+    node = rclpy.create_node("acorn_replay")
+    try:
+        replayer = BagReplayer(node, reader, topics=args.topics, clock=not args.no_clock)
+        for topic, why in replayer.skipped.items():
+            print(f"acorn replay: skipping {topic}: {why}", file=sys.stderr)
+        if args.wait_for_subscribers and not replayer.wait_for_subscribers(
+            args.wait_for_subscribers, args.wait_timeout
+        ):
+            print(f"acorn replay: warning: not every topic has {args.wait_for_subscribers} subscriber(s) "
+                  f"after {args.wait_timeout} s; playing anyway", file=sys.stderr)
+        time.sleep(args.delay)
+        passes = 0
+        while True:
+            stats = replayer.play(rate=args.rate, should_continue=rclpy.ok)
+            passes += 1
+            print(f"acorn replay: pass {passes}: {stats.messages} messages on {len(stats.per_topic)} topics, "
+                  f"{stats.bag_duration_s:.2f} s of bag time in {stats.wall_s:.2f} s (rate {args.rate})",
+                  flush=True)
+            if not args.loop or not rclpy.ok():
+                break
+    except (KeyboardInterrupt, ExternalShutdownException):
+        print("acorn replay: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
