@@ -33,10 +33,13 @@ STATS_FILE = "stats.safetensors"
 
 
 def save_checkpoint(policy: ACTPolicy, folder: str | Path, *, metadata: dict[str, Any] | None = None,
-                    overwrite: bool = False) -> Path:
+                    overwrite: bool = False, weights_dtype: str = "float32") -> Path:
     """Write ``policy`` to ``folder`` (created); refuses to overwrite unless ``overwrite``.
 
     ``metadata`` (JSON-ready) is stored beside the config, e.g. the training step and command.
+    ``weights_dtype`` "float16" halves the file (a ResNet18 alone is 45 MB in float32) for
+    shipping; loading casts back to float32, so outputs move by float16 rounding (~1e-3
+    relative). Statistics always stay float32.
     Files are written under temporary names and renamed, so an interrupted save leaves either
     the old checkpoint or none.
     """
@@ -44,10 +47,14 @@ def save_checkpoint(policy: ACTPolicy, folder: str | Path, *, metadata: dict[str
     if (path / CONFIG_FILE).exists() and not overwrite:
         raise CheckpointError(f"{path} holds a checkpoint already, not overwriting.")
     path.mkdir(parents=True, exist_ok=True)
-    weights = {f"model.{k}": v.detach().cpu().contiguous() for k, v in policy.model.state_dict().items()}
+    if weights_dtype not in ("float32", "float16"):
+        raise CheckpointError(f"weights_dtype must be float32 or float16, got {weights_dtype!r}")
+    dtype = torch.float16 if weights_dtype == "float16" else torch.float32
+    weights = {f"model.{k}": v.detach().cpu().to(dtype).contiguous() for k, v in policy.model.state_dict().items()}
     stats = {f"{feature}.{stat}": t.detach().cpu().contiguous()
              for feature, values in policy.stats.items() for stat, t in values.items()}
-    header = {"format": FORMAT, "version": VERSION, "config": policy.config.to_dict(), "metadata": metadata or {}}
+    header = {"format": FORMAT, "version": VERSION, "config": policy.config.to_dict(), "weights_dtype": weights_dtype,
+              "metadata": metadata or {}}
     save_file(weights, str(path / (MODEL_FILE + ".tmp")), metadata={"format": FORMAT})
     save_file(stats, str(path / (STATS_FILE + ".tmp")), metadata={"format": FORMAT})
     (path / (CONFIG_FILE + ".tmp")).write_text(json.dumps(header, indent=2, sort_keys=True))

@@ -358,6 +358,8 @@ def stats_to_tensors(stats: dict[str, dict[str, object]]) -> Stats:
                 f"{ACTION_KEY}; got {sorted(stats)}"
             )
         out[key] = {s: torch.as_tensor(np.asarray(stats[key][s]), dtype=torch.float32).clone() for s in ("mean", "std")}
+        if key == IMAGE_KEY:  # per-channel statistics, broadcast over (3, H, W)
+            out[key] = {s: t.reshape(3, 1, 1) if t.numel() == 3 else t for s, t in out[key].items()}
     return out
 
 
