@@ -34,7 +34,9 @@ def test_rosbags_anyreader_decodes_joint_states_of_our_bag(episode_bag: Path, ep
     np.testing.assert_array_equal(np.stack(positions), episode.qpos)
 
 
-def test_mcap_ros2_reader_decodes_our_bag_with_the_embedded_schemas(episode_bag: Path, episode: SyntheticEpisode) -> None:
+def test_mcap_ros2_reader_decodes_our_bag_with_the_embedded_schemas(
+    episode_bag: Path, episode: SyntheticEpisode
+) -> None:
     (mcap_file,) = episode_bag.glob("*.mcap")
     commands, count = [], 0
     for item in read_ros2_messages(str(mcap_file)):
@@ -101,3 +103,33 @@ def test_metadata_counts_that_disagree_with_the_mcap_data_are_reported(episode_b
     meta.write_text(meta.read_text().replace("message_count: 61\n", "message_count: 999\n", 1))
     reader = BagReader(episode_bag)
     assert any("lists 999 messages" in warning and "holds 61" in warning for warning in reader.warnings)
+
+
+def test_bag_with_topics_but_no_step_gives_one_empty_incomplete_record(tmp_path: Path) -> None:
+    from acorn.bag import BagWriter
+    from acorn.bag.episodes import RECORDED_TOPICS
+
+    with BagWriter(tmp_path / "empty", metadata={"policy": "expert", "noise": "none", "seed": "3"}) as bag:
+        for name, msgtype in RECORDED_TOPICS.items():
+            bag.add_topic(name, msgtype)
+    (record,) = read_episode_records([tmp_path / "empty"])
+    assert (record.policy, record.noise, record.seed, record.length) == ("expert", "none", 3, 0)
+    assert not record.complete and record.info["reason"] == "no step recorded"
+
+
+def test_bag_with_two_episodes_gives_two_records_split_by_episode_id(tmp_path: Path) -> None:
+    from acorn.bag import BagWriter
+    from acorn.bag.episodes import RECORDED_TOPICS
+    from acorn.bag.synthetic import make_episode
+
+    first = make_episode(steps=10, seed=1, success=True, start_ns=1_000_000_000)
+    second = make_episode(steps=12, seed=2, success=False, start_ns=5_000_000_000)
+    with BagWriter(tmp_path / "two", metadata={}) as bag:
+        for name, msgtype in RECORDED_TOPICS.items():
+            bag.add_topic(name, msgtype)
+        for ep in (first, second):
+            for topic, t, cdr in episode_messages(ep):
+                bag.write(topic, t, cdr)
+    records = read_episode_records([tmp_path / "two"])
+    assert [(r.seed, r.success, r.length, r.complete) for r in records] == [(1, True, 10, True), (2, False, 12, True)]
+    np.testing.assert_array_equal(records[1].commands, second.commands)

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -59,7 +60,8 @@ def _kill_writer_after(tmp_path: Path, steps: int) -> tuple[Path, int]:
 def test_kill_9_keeps_every_closed_chunk_and_loses_at_most_half_a_second(tmp_path: Path) -> None:
     bag, written = _kill_writer_after(tmp_path, steps=90)  # 1.8 s of log time
     reader = BagReader(bag)
-    stamps = sorted({message.log_time_ns for message in reader.messages(raw=True)})
+    per_stamp = Counter(message.log_time_ns for message in reader.messages(raw=True))
+    stamps = sorted(per_stamp)
     assert not reader.closed
     assert any("not closed" in warning or "no metadata.yaml" in warning for warning in reader.warnings)
     assert reader.metadata == {"policy": "expert"}  # the 'acorn' record precedes the chunks
@@ -67,6 +69,7 @@ def test_kill_9_keeps_every_closed_chunk_and_loses_at_most_half_a_second(tmp_pat
     assert 90 - 25 <= read_steps < 90  # <= 0.5 s of 50 Hz data lost, the rest complete
     assert stamps == [stamps[0] + k * DT_NS for k in range(read_steps)]
     assert reader.message_count < written
+    assert len({per_stamp[t] for t in stamps[1:]}) == 1  # whole steps only: no step was split
 
 
 def test_episode_record_of_a_killed_bag_is_marked_incomplete(tmp_path: Path) -> None:

@@ -21,7 +21,11 @@ observation (after the last command) has no command and adds no row.
 Labels come from the bag's custom metadata (keys ``policy``, ``noise``, ``seed``) when present,
 else from the messages (EPISODE_EVENTS seed, NOISE_EVENT preset), so bags recorded by plain
 ``ros2 bag record`` score too. An episode is ``complete`` only when its bag was closed, its end
-event is present and every step has all five values.
+event is present and every step has all five values. A bag with no step at all still gives one
+(empty, incomplete) record, so an episode attempt is counted, never silently dropped.
+
+Metadata keys read: ``policy``, ``noise`` (or ``noise_preset``), ``seed``, ``episode_id``,
+``end_success``, ``end_reason`` (what :mod:`acorn.deploy.recording` adds at the episode's end).
 """
 
 from __future__ import annotations
@@ -185,6 +189,8 @@ def _read_bag(path: Path, policy_override: str | None) -> list[EpisodeRecord]:
             episode.end = values
 
     metadata = reader.metadata
+    if not episodes:  # an episode attempt that recorded no step (e.g. killed at once)
+        episodes[metadata.get("episode_id", "")] = _Episode(metadata.get("episode_id", ""))
     single = len(episodes) == 1
     records = []
     for episode in sorted(episodes.values(), key=lambda e: min(e.sim_steps, default=0)):
@@ -230,7 +236,7 @@ def _record(
     last = episode.sim_steps[stamps[-1]] if stamps else {}
     end = episode.end or {}
     start = episode.start or {}
-    success_text = end.get("success", last.get("success", "False"))
+    success_text = end.get("success") or metadata.get("end_success") or last.get("success", "False")
     seed_text = start.get("seed") or end.get("seed") or metadata.get("seed", "-1")
     noise = metadata.get("noise") or metadata.get("noise_preset") or (presets[0] if presets else "unknown")
     policy = policy_override or metadata.get("policy") or "unknown"
@@ -240,7 +246,7 @@ def _record(
     info: dict[str, Any] = {
         "episode_id": episode.episode_id,
         "bag": str(reader.path),
-        "reason": end.get("reason", ""),
+        "reason": end.get("reason") or metadata.get("end_reason", "") or ("" if stamps else "no step recorded"),
         "bag_closed": reader.closed,
         "end_event": bool(episode.end),
         "broken_steps": broken_steps,

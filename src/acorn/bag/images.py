@@ -17,8 +17,8 @@ raw, no compression     922 kB         0                370 MB
 Rendered frames are mostly flat colours, so zstd chunk compression alone keeps raw frames
 small; **raw, every frame** is our recommended default (lossless, replayable as
 ``sensor_msgs/Image`` for a live policy, ~1 ms/frame of zstd). Real or noisy cameras compress
-far worse: choose ``compressed`` (JPEG) or every n-th frame there. Compressed frames go to ``<image topic>/compressed`` as
-``sensor_msgs/CompressedImage`` with image_transport's format string
+far worse: choose ``compressed`` (JPEG) or every n-th frame there. Compressed frames go to
+``<image topic>/compressed`` as ``sensor_msgs/CompressedImage`` with image_transport's format string
 (``"rgb8; jpeg compressed bgr8"``: what OpenCV's ``imdecode`` hands back).
 """
 
@@ -74,7 +74,9 @@ def decode_compressed(message: Any) -> np.ndarray:
         return np.asarray(image.convert("RGB")).copy()
 
 
-def compress_image_cdr(cdr: bytes | memoryview, fmt: Literal["png", "jpeg"], *, quality: int = 90, level: int = 1) -> bytes:
+def compress_image_cdr(
+    cdr: bytes | memoryview, fmt: Literal["png", "jpeg"], *, quality: int = 90, level: int = 1
+) -> bytes:
     """``sensor_msgs/CompressedImage`` CDR from ``sensor_msgs/Image`` CDR, same header.
 
     Args:

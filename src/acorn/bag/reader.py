@@ -75,8 +75,8 @@ class _McapFile:
     problem: str = ""  # why reading stopped early ("" when the file ended properly)
 
 
-def _stream_records(path: Path, handle: Any, size: int) -> Iterator[Any]:
-    """MCAP records in file order; stops (raising nothing) at the first incomplete record."""
+def _stream_records(handle: Any, size: int) -> Iterator[Any]:
+    """MCAP records in file order; raises at the first incomplete or corrupt record."""
     reader = StreamReader(handle, validate_crcs=True, record_size_limit=max(size, 1))
     yield from reader.records
 
@@ -84,7 +84,7 @@ def _stream_records(path: Path, handle: Any, size: int) -> Iterator[Any]:
 def _scan_stream(entry: _McapFile, size: int) -> None:
     """Index a file by reading it as a stream (no summary): every complete record counts."""
     with entry.path.open("rb") as handle:
-        records = _stream_records(entry.path, handle, size)
+        records = _stream_records(handle, size)
         while True:
             try:
                 record = next(records)
@@ -366,10 +366,16 @@ class BagReader:
                 raise BagError(f"{self.path}: cannot decode {details}")
             wanted -= set(broken)  # topics=None: skip what cannot be decoded, read the rest
         streams = [self._file_messages(index, wanted, raw) for index in range(len(self._entries))]
-        if len(streams) == 1:
-            yield from streams[0]
-        else:
-            yield from heapq.merge(*streams, key=lambda m: m.log_time_ns)
+        merged = streams[0] if len(streams) == 1 else heapq.merge(*streams, key=lambda m: m.log_time_ns)
+        counts = dict.fromkeys(wanted, 0)
+        for message in merged:
+            counts[message.topic] += 1
+            yield message
+        # Never a silent shortfall: what was read must be what the index (or scan) counted.
+        short = {n: c for n, c in counts.items() if c != self.topics[n].message_count}
+        if short:
+            details = ", ".join(f"{n}: {c} of {self.topics[n].message_count}" for n, c in sorted(short.items()))
+            raise BagError(f"{self.path}: message counts read differ from what the bag holds ({details})")
 
     def _file_messages(self, index: int, wanted: set[str], raw: bool) -> Iterator[BagMessage]:
         entry = self._entries[index]
@@ -378,7 +384,7 @@ class BagReader:
             return
         try:
             with entry.path.open("rb") as handle:
-                if entry.closed and entry.counts is not None and not entry.problem and entry.schemas:
+                if entry.closed and not entry.problem:
                     reader = SeekingReader(handle, validate_crcs=True)
                     topic_names = sorted({entry.channels[c].topic for c in channel_ids})
                     for schema, channel, message in reader.iter_messages(
@@ -389,7 +395,7 @@ class BagReader:
                 size = entry.path.stat().st_size
                 channels: dict[int, Channel] = {}
                 schemas: dict[int, Schema] = {}
-                records = _stream_records(entry.path, handle, size)
+                records = _stream_records(handle, size)
                 while True:
                     try:
                         record = next(records)

@@ -126,7 +126,9 @@ class BagReplayer:
         clock: publish ``/clock`` (recorded, or generated from log times).
     """
 
-    def __init__(self, node: Any, reader: BagReader, *, topics: Iterable[str] | None = None, clock: bool = True) -> None:
+    def __init__(
+        self, node: Any, reader: BagReader, *, topics: Iterable[str] | None = None, clock: bool = True
+    ) -> None:
         self.node = node
         self.reader = reader
         wanted = list(reader.topics) if topics is None else list(topics)

@@ -7,10 +7,12 @@ Layout (what ``ros2 bag record -s mcap`` produces)::
       <name>_0.mcap          profile 'ros2', ros2msg schemas, cdr channels, zstd chunks
 
 Durability: a chunk is closed and handed to the OS (one ``write`` per chunk, no user-space
-buffer) when it holds ``max_chunk_duration_ns`` of log time, when ``max_chunk_wall_s`` of wall
-time passed since its first message, or when it grows over ``chunk_size`` bytes. After
-``kill -9`` only the open chunk is lost: at most 0.5 s of log time (25 steps at 50 Hz) and at
-most 1 s of wall time with the defaults. Our metadata is also written as an MCAP metadata record
+buffer) before the first message at least ``max_chunk_duration_ns`` of log time after the
+chunk's first one, or ``max_chunk_wall_s`` of wall time after it, and when it grows over
+``chunk_size`` bytes. After ``kill -9`` only the open chunk is lost: less than 0.5 s of log time
+(at most 25 steps at 50 Hz) and less than 1 s of wall time with the defaults. A step's messages
+share one stamp, so the time limits never split a step across chunks (a ``chunk_size`` split
+can, with raw images: it keeps chunks, and the writer's latency spikes, small). Our metadata is also written as an MCAP metadata record
 ``acorn`` before the first chunk, so a bag that was never closed still says what it holds.
 """
 
@@ -227,6 +229,17 @@ class BagWriter:
             raise BagError(f"log time must be >= 0 ns, got {log_time_ns} on {topic}")
         with self._lock:
             self._check_open()
+            now = time.monotonic()
+            # Close the open chunk *before* a message past its time limit, so that the messages
+            # of one control step (one stamp) never straddle two chunks: what survives a kill -9
+            # is whole steps.
+            if self._chunk_start_ns is not None and (
+                log_time_ns - self._chunk_start_ns >= self._max_chunk_duration_ns
+                or now - self._chunk_wall_start >= self._max_chunk_wall_s
+            ):
+                self._flush_chunk()
+            if self._chunk_start_ns is None:
+                self._chunk_start_ns, self._chunk_wall_start = log_time_ns, now
             sequence = self._counts[topic]
             self._mcap.add_message(
                 channel_id=channel,
@@ -238,14 +251,6 @@ class BagWriter:
             self._counts[topic] = sequence + 1
             self._start_ns = log_time_ns if self._start_ns is None else min(self._start_ns, log_time_ns)
             self._end_ns = max(self._end_ns, log_time_ns)
-            now = time.monotonic()
-            if self._chunk_start_ns is None:
-                self._chunk_start_ns, self._chunk_wall_start = log_time_ns, now
-            elif (
-                log_time_ns - self._chunk_start_ns >= self._max_chunk_duration_ns
-                or now - self._chunk_wall_start >= self._max_chunk_wall_s
-            ):
-                self._flush_chunk()
 
     def flush(self) -> None:
         """Close the open chunk now and hand it to the OS."""
@@ -273,7 +278,7 @@ class BagWriter:
                 topics=topics,
                 start_ns=self._start_ns or 0,
                 end_ns=self._end_ns,
-                custom_data=self.metadata,
+                custom_data={str(k): str(v) for k, v in self.metadata.items()},
             )
             try:
                 self._mcap.flush()
@@ -285,6 +290,11 @@ class BagWriter:
             finally:
                 self._file.close()
             write_metadata(self.path, text)
+
+    @property
+    def bytes_on_disk(self) -> int:
+        """Bytes of the MCAP file handed to the OS so far (closed chunks)."""
+        return self._file.tell()
 
     @property
     def closed(self) -> bool:
