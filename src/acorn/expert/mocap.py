@@ -11,7 +11,9 @@ then starts the mocaps *at the gripper frames*, so the arms jump 13 cm at the fi
 a caller that treats the mocap as the gripper is 13 cm off target. The original script's
 waypoints, however, are written for that offset point (a tool-centre point between the
 fingertips: "cube z - 1.5 cm" for the wrist frame would put the fingers 10 cm into the table;
-measured: with an all-identity relative pose the cube is pushed away and every episode fails).
+measured with an all-identity relative pose and the stiff welds below: the wrist tracks its
+waypoints to 0.5 mm, yet the replay never touches the cube with the right finger, reward 0
+on seeds 0-4).
 
 So the relative pose is rewritten deliberately after loading:
 - relquat := identity, so a mocap orientation *is* the gripper frame's orientation (no hidden
@@ -21,14 +23,16 @@ So the relative pose is rewritten deliberately after loading:
 - each mocap starts at its TCP's actual pose, so nothing jumps at the first step;
 - the welds are stiffened (solimp 0.95 0.99, solref 5 ms instead of 0.25 0.25, 10 ms): the
   shipped soft welds lose 5 cm (max 13 cm) to the joints' friction loss and gravity, which
-  makes the right gripper push the cube away instead of grasping it. Measured over 5 seeds:
-  mean TCP error 0.4 mm, max 4 mm;
+  makes the right gripper push the cube away instead of grasping it;
 - a posture spring (``ROLL_STIFFNESS``, applied as a joint torque) pulls each forearm_roll
   towards 0. When the wrist angle passes 0, forearm_roll and wrist_rotate are collinear and the
   weld leaves their split free; without the spring the right arm drifted to roll = -pi,
   rotate = +pi on some seeds, +pi / -pi or 0 on others (measured on seeds 0-11), i.e. three
-  unrelated joint-space demonstrations of one motion. With it the roll stays within 0.5 rad
-  and the TCP error is 1.6 mm mean, 2.2 cm max.
+  unrelated joint-space demonstrations of one motion. With it the roll stays within 0.5 rad.
+Measured over seeds 0-99 (``python -m acorn.expert.evaluate``): TCP error 1.4 mm mean; the
+per-episode maximum is 1.1 cm median and 2.2 cm at the 99th percentile (a brief lag while the
+right wrist passes its singularity near step 32), 5.5 cm on seed 70, where the two grippers' fingers touch at
+the meeting point.
 ``tests/expert/test_mocap.py`` measures the TCP tracking error this gives, and the 13 cm error
 of the unhandled model.
 """

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from acorn.errors import ConfigError
 from acorn.expert.planner import ExpertPlan
 from acorn.sim import MAX_REWARD, Observation, SimConfig, TransferCubeSim
 
@@ -50,9 +51,10 @@ def replay_plan(
     try:
         observation = sim.reset(seed)
         if not np.array_equal(observation.cube_pose, plan.cube_pose):
-            from acorn.errors import ConfigError
-
-            raise ConfigError(f"plan is for cube pose {plan.cube_pose.tolist()}, but seed {seed} gives {observation.cube_pose.tolist()}")
+            raise ConfigError(
+                f"plan is for cube pose {plan.cube_pose.tolist()}, but seed {seed} gives "
+                f"{observation.cube_pose.tolist()}; replay a plan with the seed it was made for"
+            )
         observations = [observation] if keep_observations else []
         joints = [observation.qpos]
         rewards = []
