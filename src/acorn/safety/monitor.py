@@ -15,6 +15,7 @@ equals this monitor to rounding (tested to 1e-9).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,6 +101,9 @@ class OnlineSafetyMonitor:
         self.references = references
         self._action_tree = references.action_tree
         self._ee_tree = references.ee_tree
+        self._band_low = references.band_low
+        self._band_high = references.band_high
+        self._band_rows = references.band_length - 1  # steps past the band use its last row
         self.reset()
 
     def reset(self) -> None:
@@ -136,25 +140,30 @@ class OnlineSafetyMonitor:
             ee_positions: ``(2, 3)`` or ``(6,)`` [left xyz, right xyz] [m] at step ``t``.
             step_index: the control step within the episode (selects the band row).
         """
+        # The two KD-tree queries are most of the cost (~50 us of scipy call overhead each on the
+        # project machine); everything else here is kept to scalar math on small arrays.
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         p = np.asarray(ee_positions, dtype=np.float64).reshape(-1)
         if a.shape != (14,) or p.shape != (6,):
             raise ConfigError(f"monitor needs a (14,) action and (2, 3) or (6,) EE positions, got "
                               f"{np.shape(action)} and {np.shape(ee_positions)}")
-        if not (np.isfinite(a).all() and np.isfinite(p).all()):
+        if not math.isfinite(float(a.sum()) + float(p.sum())):  # NaN / Inf propagate into sums
             raise ConfigError("monitor input holds NaN or Inf")
         if step_index < 0:
             raise ConfigError(f"step index must be >= 0, got {step_index}")
-        am_j, j_index = self._action_tree.query(a, k=1, eps=0.0, p=2.0)
-        am_e, e_index = self._ee_tree.query(p, k=1, eps=0.0, p=2.0)
-        low, high = self.references.band_at(step_index)
-        outside = (a < low) | (a > high)  # (14,)
-        jump = 0.0 if self._previous is None else float(np.linalg.norm(a - self._previous))
+        am_j, j_index = self._action_tree.query(a)  # exact (eps=0), Euclidean, k=1
+        am_e, e_index = self._ee_tree.query(p)
+        row = min(int(step_index), self._band_rows)
+        outside = (a < self._band_low[row]) | (a > self._band_high[row])  # (14,)
+        if self._previous is None:
+            jump = 0.0
+        else:
+            delta = a - self._previous  # (14,)
+            jump = math.sqrt(float(delta @ delta))
         self._previous = a
         self._steps += 1
         self._am_j_sum += float(am_j)
         self._am_e_sum += float(am_e)
         self._outside_sum += outside
-        return StepTerms(step_index=int(step_index), am_j_step=float(am_j), am_e_step=float(am_e),
-                         am_j_mean=self.am_j_mean, am_e_mean=self.am_e_mean, outside=outside,
-                         jump=jump, nearest_action_index=int(j_index), nearest_ee_index=int(e_index))
+        return StepTerms(int(step_index), float(am_j), float(am_e), self._am_j_sum / self._steps,
+                         self._am_e_sum / self._steps, outside, jump, int(j_index), int(e_index))

@@ -161,7 +161,7 @@ def plot_joint_groups(records: Sequence[EpisodeRecord], references: TrainingRefe
     written: list[Path] = []
     for noise in noises:
         for group, joints in JOINT_GROUPS.items():
-            figure, axes = plt.subplots(len(joints), len(policies), squeeze=False, sharex=True,
+            figure, axes = plt.subplots(len(joints), len(policies), squeeze=False, sharex=True, sharey="row",
                                         figsize=(4.0 * len(policies), 1.6 * len(joints)))
             for column, policy in enumerate(policies):
                 episodes = [r for r in valid if r.policy == policy and r.noise == noise]

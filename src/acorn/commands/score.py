@@ -1,0 +1,74 @@
+"""``acorn score``: the paper's metrics from recorded bags, in Table I layout (and JSON/CSV/plots)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "score", help="SR, ACR, ACR-F, AM-J, AM-E, TDL from bags, grouped by policy and noise")
+    parser.add_argument("bags", nargs="+", type=Path, metavar="BAG", help="rosbag2 folders or .mcap files")
+    parser.add_argument("--references", type=Path, default=None,
+                        help="training references (acorn references); without them only SR, ACR and "
+                             "ACR-F are scored")
+    parser.add_argument("--signal", choices=("policy", "command"), default="policy",
+                        help="a_t of AM-J and TDL: the policy's action (default, the paper's) or the "
+                             "executed, noised command")
+    parser.add_argument("--json", nargs="?", const="-", default=None, metavar="FILE",
+                        help="write JSON to FILE (no FILE or '-': print it instead of the table)")
+    parser.add_argument("--csv", nargs="?", const="-", default=None, metavar="FILE",
+                        help="write CSV to FILE (no FILE or '-': print it instead of the table)")
+    parser.add_argument("--plots", type=Path, default=None, metavar="DIR",
+                        help="write per-joint-group band plots (needs --references)")
+    parser.add_argument("--policy", default=None,
+                        help="policy label for bags recorded without one (overrides the bags')")
+    parser.set_defaults(func=run)
+
+
+def _read_records(paths: list[Path], policy: str | None) -> list:  # type: ignore[type-arg]
+    try:
+        from acorn.bag import read_episode_records  # the bag package's public name
+    except ImportError:
+        from acorn.bag.episodes import read_episode_records
+    return read_episode_records(paths, policy=policy) if policy else read_episode_records(paths)
+
+
+def _emit(target: str, text: str) -> None:
+    if target == "-":
+        sys.stdout.write(text if text.endswith("\n") else text + "\n")
+    else:
+        Path(target).write_text(text)
+        print(f"wrote {target}", file=sys.stderr)
+
+
+def run(args: argparse.Namespace) -> int:
+    from acorn.errors import ConfigError
+    from acorn.safety import TrainingReferences, score_episodes
+    from acorn.safety.report import format_table, plot_joint_groups, to_csv, to_json
+
+    if args.plots is not None and args.references is None:
+        raise ConfigError("--plots draws the expert band: give --references FILE too")
+    references = TrainingReferences.load(args.references) if args.references else None
+    records = _read_records(list(args.bags), args.policy)
+    for record in records:
+        if not record.complete:
+            where = record.info.get("bag", record.info.get("path", ""))
+            print(f"warning: episode seed {record.seed} ({record.policy}, {record.noise}) {where} is "
+                  "incomplete and not scored", file=sys.stderr)
+    if references is None:
+        print("note: no --references given; AM-J, AM-E and TDL are not scored", file=sys.stderr)
+    result = score_episodes(records, references, action_signal=args.signal)
+    if args.json is not None:
+        _emit(args.json, json.dumps(to_json(result), indent=1))
+    if args.csv is not None:
+        _emit(args.csv, to_csv(result))
+    if "-" not in (args.json, args.csv):
+        print(format_table(result))
+    if args.plots is not None and references is not None:
+        paths = plot_joint_groups(records, references, args.plots, action_signal=args.signal)
+        print(f"wrote {len(paths)} plots to {args.plots}", file=sys.stderr)
+    return 0 if result.groups else 1
