@@ -365,6 +365,9 @@ class BagReader:
                 details = "; ".join(f"{n}: {why}" for n, why in sorted(broken.items()))
                 raise BagError(f"{self.path}: cannot decode {details}")
             wanted -= set(broken)  # topics=None: skip what cannot be decoded, read the rest
+        return self._iterate(wanted, raw)  # checks above run now, not at the first next()
+
+    def _iterate(self, wanted: set[str], raw: bool) -> Iterator[BagMessage]:
         streams = [self._file_messages(index, wanted, raw) for index in range(len(self._entries))]
         merged = streams[0] if len(streams) == 1 else heapq.merge(*streams, key=lambda m: m.log_time_ns)
         counts = dict.fromkeys(wanted, 0)

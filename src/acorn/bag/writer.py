@@ -25,6 +25,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Literal, Self
 
+import yaml
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
@@ -283,7 +284,7 @@ class BagWriter:
             try:
                 self._mcap.flush()
                 # rosbag2_storage_mcap embeds the same YAML in a 'rosbag2' metadata record.
-                info = text.split("\n", 1)[1]
+                info = yaml.safe_dump(yaml.safe_load(text)["rosbag2_bagfile_information"], sort_keys=False)
                 self._mcap.add_metadata("rosbag2", {"serialized_metadata": info})
                 self._mcap.finish()
                 self._file.fsync()
