@@ -35,7 +35,7 @@ class EpisodeMeta:
 
 @dataclass(frozen=True)
 class EpisodeArrays:
-    """The numeric columns of one episode (float32 as stored; ``T`` control steps)."""
+    """The numeric columns of one episode (float64 as stored; ``T`` control steps)."""
 
     qpos: np.ndarray  # (T, 14) observation.state
     qvel: np.ndarray  # (T, 14) observation.velocity
@@ -59,7 +59,7 @@ def _vector(table: pa.Table, name: str, size: int, path: Path) -> np.ndarray:
     column = table.column(name).combine_chunks()
     if not pa.types.is_fixed_size_list(column.type) or column.type.list_size != size:
         raise DatasetError(f"{path}: column {name!r} is {column.type}, expected {size} floats per row")
-    return column.flatten().to_numpy(zero_copy_only=False).astype(np.float32).reshape(-1, size)
+    return column.flatten().to_numpy(zero_copy_only=False).astype(np.float64).reshape(-1, size)
 
 
 class EpisodeDataset:
@@ -187,12 +187,12 @@ class EpisodeDataset:
 
     @cached_property
     def all_actions(self) -> np.ndarray:
-        """Every action of every episode, ``(N, 14)`` float32."""
+        """Every action of every episode, ``(N, 14)`` float64."""
         return np.concatenate([self.arrays(e.index).action for e in self.episodes])
 
     @cached_property
     def all_ee_positions(self) -> np.ndarray:
-        """Every end-effector sample of every episode, ``(N, 6)`` float32 [m]."""
+        """Every end-effector sample of every episode, ``(N, 6)`` float64 [m]."""
         return np.concatenate([self.arrays(e.index).ee_positions for e in self.episodes])
 
 

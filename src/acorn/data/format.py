@@ -12,6 +12,10 @@ The layout follows LeRobot's v2 datasets so a LeRobot user finds their way aroun
       data/chunk-000/episode_000000.parquet    one row per control step (columns below)
       videos/chunk-000/observation.images.top/episode_000000.mp4   H.264, one frame per row
 
+Vectors are stored as float64 (LeRobot uses float32): the joint sim is chaotic in contact, so
+float32-rounded commands replay to a visibly different grasp after ~200 steps, while float64
+replays bit-identically (tested). Training samples are float32.
+
 It is *not* claimed to load in LeRobot's own ``LeRobotDataset`` (the info schema differs in
 details: ``acorn_format`` instead of ``codebase_version``, extra columns); the column names and
 the folder scheme are LeRobot's.

@@ -167,8 +167,8 @@ class ChunkSampleDataset(Dataset[dict[str, torch.Tensor]]):
         is_pad = steps >= length  # (k,)
         actions = arrays.action[np.minimum(steps, length - 1)]  # (k, 14), last action repeated
         return {
-            fmt.STATE: torch.from_numpy(arrays.qpos[t].copy()),  # (14,)
+            fmt.STATE: torch.from_numpy(arrays.qpos[t].astype(np.float32)),  # (14,)
             fmt.IMAGE_TOP: torch.from_numpy(self.images.image(episode, t)),  # (3, h, w)
-            fmt.ACTION: torch.from_numpy(np.ascontiguousarray(actions)),  # (k, 14)
+            fmt.ACTION: torch.from_numpy(actions.astype(np.float32)),  # (k, 14)
             "action_is_pad": torch.from_numpy(is_pad),  # (k,)
         }

@@ -172,7 +172,7 @@ class EpisodeRecorder:
 
 
 def _vector_column(values: np.ndarray) -> pa.FixedSizeListArray:
-    rows = np.ascontiguousarray(values, dtype=np.float32)  # (T, D)
+    rows = np.ascontiguousarray(values, dtype=np.float64)  # (T, D)
     return pa.FixedSizeListArray.from_arrays(pa.array(rows.reshape(-1)), rows.shape[1])
 
 
@@ -280,8 +280,7 @@ class DatasetWriter:
         for key, values in ((fmt.STATE, episode.qpos), (fmt.VELOCITY, episode.qvel),
                             (fmt.EE_POSITIONS, episode.ee_positions), (fmt.ACTION, episode.action),
                             (fmt.REWARD, episode.reward)):
-            # stats of the values as stored (float32)
-            self._stats[key].add(np.asarray(values, dtype=np.float32))
+            self._stats[key].add(np.asarray(values, dtype=np.float64))
         self._image_stats.merge(episode.image_stats)
         self._frames += length
         self._episodes.append({
@@ -327,7 +326,7 @@ class DatasetWriter:
             "data_path": fmt.DATA_PATH_TEMPLATE,
             "video_path": fmt.VIDEO_PATH_TEMPLATE,
             "features": {
-                **{key: {"dtype": "float32", "shape": [size]} for key, size in fmt.VECTOR_FEATURES.items()},
+                **{key: {"dtype": "float64", "shape": [size]} for key, size in fmt.VECTOR_FEATURES.items()},
                 fmt.REWARD: {"dtype": "float32", "shape": [1]},
                 fmt.SUCCESS: {"dtype": "bool", "shape": [1]},
                 fmt.IMAGE_TOP: {"dtype": "video", "shape": [height, width, 3],
