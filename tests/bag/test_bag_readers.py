@@ -133,3 +133,22 @@ def test_bag_with_two_episodes_gives_two_records_split_by_episode_id(tmp_path: P
     records = read_episode_records([tmp_path / "two"])
     assert [(r.seed, r.success, r.length, r.complete) for r in records] == [(1, True, 10, True), (2, False, 12, True)]
     np.testing.assert_array_equal(records[1].commands, second.commands)
+
+
+def test_bag_recorded_like_ros2_bag_record_scores_from_header_stamps(tmp_path: Path, episode: SyntheticEpisode) -> None:
+    """rosbag2 logs receive (wall) time, keeps the middleware's CDR padding and has no custom data."""
+    from acorn.bag import BagWriter
+    from acorn.bag.episodes import RECORDED_TOPICS
+
+    rng = np.random.default_rng(0)
+    wall_offset = 1_765_000_000_000_000_000  # a 2025 wall-clock epoch
+    with BagWriter(tmp_path / "rosbag2", metadata={}) as bag:
+        for name, msgtype in RECORDED_TOPICS.items():
+            bag.add_topic(name, msgtype)
+        for topic, t, cdr in episode_messages(episode):
+            padded = cdr + bytes(-len(cdr) % 4)
+            bag.write(topic, wall_offset + t + int(rng.integers(0, 3_000_000)), padded)
+    (record,) = read_episode_records([tmp_path / "rosbag2"])
+    assert (record.seed, record.noise, record.complete, record.length) == (7, "normal", True, episode.steps)
+    np.testing.assert_array_equal(record.commands, episode.commands)
+    np.testing.assert_array_equal(record.rewards, episode.rewards)

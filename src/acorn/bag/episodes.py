@@ -120,18 +120,20 @@ def _ee(message: Any, where: str) -> np.ndarray:
 
 
 def read_episode_records(
-    paths: Iterable[Path], *, policy: str | None = None
+    paths: Path | str | Iterable[Path | str], *, policy: str | None = None
 ) -> list[EpisodeRecord]:
     """Read every episode of the given bags.
 
     Args:
-        paths: bag directories or ``.mcap`` files (one episode per bag normally; a bag holding
+        paths: one bag or several: directories or ``.mcap`` files (one episode per bag; a bag holding
             several episodes, told apart by SIM_STEP's ``episode_id``, gives several records).
         policy: policy label overriding the bag's metadata (for bags recorded without it).
 
     Raises:
         BagError: a bag cannot be read, lacks a required topic, or holds malformed values.
     """
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
     records: list[EpisodeRecord] = []
     for path in paths:
         records.extend(_read_bag(Path(path), policy))
