@@ -152,3 +152,9 @@ def test_bag_recorded_like_ros2_bag_record_scores_from_header_stamps(tmp_path: P
     assert (record.seed, record.noise, record.complete, record.length) == (7, "normal", True, episode.steps)
     np.testing.assert_array_equal(record.commands, episode.commands)
     np.testing.assert_array_equal(record.rewards, episode.rewards)
+
+
+def test_unknown_noise_label_in_metadata_falls_back_to_the_noise_events(tmp_path: Path, episode: SyntheticEpisode) -> None:
+    bag = write_episode_bag(tmp_path / "labels", episode, metadata={"policy": "unknown", "noise": "unknown"})
+    (record,) = read_episode_records(bag)
+    assert (record.policy, record.noise) == ("unknown", "normal")

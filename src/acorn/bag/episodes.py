@@ -91,6 +91,11 @@ class _Episode:
     end: dict[str, str] | None = None
 
 
+def _known(label: str | None) -> str | None:
+    """A metadata label, or None where the recorder did not know it ("" / "unknown")."""
+    return None if label is None or label.strip() in ("", "unknown") else label
+
+
 def _joint_order(names: Sequence[str], joint_names: Sequence[str], where: str) -> np.ndarray | None:
     """Index array putting a JointState's values into ``joint_names`` order (None: keep)."""
     if not names or list(names) == list(joint_names):
@@ -240,8 +245,11 @@ def _record(
     start = episode.start or {}
     success_text = end.get("success") or metadata.get("end_success") or last.get("success", "False")
     seed_text = start.get("seed") or end.get("seed") or metadata.get("seed", "-1")
-    noise = metadata.get("noise") or metadata.get("noise_preset") or (presets[0] if presets else "unknown")
-    policy = policy_override or metadata.get("policy") or "unknown"
+    noise = (
+        _known(metadata.get("noise")) or _known(metadata.get("noise_preset"))
+        or (presets[0] if presets else "unknown")
+    )
+    policy = policy_override or _known(metadata.get("policy")) or "unknown"
     steps_claimed = end.get("steps")
     length_ok = steps_claimed is None or int(float(steps_claimed)) == len(rewards)
     complete = reader.closed and bool(episode.end) and not broken_steps and length_ok
