@@ -73,14 +73,22 @@ class FakeSim:
 
     def __init__(self, probe: Probe) -> None:
         self.probe = probe
-        self.actions: list[JointState] = probe.collect(JointState, topics.POLICY_ACTION, STATE_QOS)
-        self.chunks: list[JointTrajectory] = probe.collect(JointTrajectory, topics.POLICY_CHUNK, STATE_QOS)
-        self.status: list[DiagnosticArray] = probe.collect(DiagnosticArray, topics.POLICY_STATUS, STATE_QOS)
+        self.actions: list[JointState] = []
+        self.chunks: list[JointTrajectory] = []
+        self.status: list[DiagnosticArray] = []
+        subscriptions = [
+            probe.node.create_subscription(JointState, topics.POLICY_ACTION, self.actions.append, STATE_QOS),
+            probe.node.create_subscription(JointTrajectory, topics.POLICY_CHUNK, self.chunks.append, STATE_QOS),
+            probe.node.create_subscription(DiagnosticArray, topics.POLICY_STATUS, self.status.append, STATE_QOS),
+        ]
         self.event_pub = probe.node.create_publisher(DiagnosticArray, topics.EPISODE_EVENTS, EVENT_QOS)
         self.joint_pub = probe.node.create_publisher(JointState, topics.JOINT_STATES, STATE_QOS)
         self.image_pub = probe.node.create_publisher(Image, topics.CAMERA_IMAGE, IMAGE_QOS)
         for publisher in (self.event_pub, self.joint_pub, self.image_pub):
             probe.wait_for_subscribers(publisher, 1, TIMEOUT)
+        # the node's writers must have matched our readers too (volatile: else early output is lost)
+        for subscription in subscriptions:
+            assert probe.spin_until(lambda: subscription.get_publisher_count() >= 1, TIMEOUT), subscription.topic_name
 
     def start_episode(self, episode_id: int = 0, seed: int = 3) -> None:
         values = {"event": "start", "episode_id": episode_id, "seed": seed, "steps": 0, "max_reward": 0,

@@ -100,7 +100,8 @@ class ImageRecording:
 def parse_image_recording(text: str) -> ImageRecording:
     """The image recording named by ``text`` (the monitor's ``image_recording`` parameter).
 
-    ``raw`` | ``compressed`` (JPEG) | ``compressed:png`` | ``compressed:jpeg`` | ``off``, optionally
+    ``raw`` | ``compressed`` (JPEG) | ``compressed:png`` | ``compressed:jpeg`` | ``off`` (or
+    ``none``: a bare ``off`` on a ROS command line is read as the YAML boolean false), optionally
     followed by ``,every_nth:N`` (N >= 1); ``every_nth:N`` alone is raw every N-th frame.
 
     Raises:
@@ -109,7 +110,7 @@ def parse_image_recording(text: str) -> ImageRecording:
     parts = [part.strip().lower() for part in text.split(",") if part.strip()]
     mode, every_n = "raw", 1
     formats = {"raw": "raw", "compressed": "jpeg", "compressed:jpeg": "jpeg", "compressed:png": "png",
-               "jpeg": "jpeg", "png": "png", "off": "off"}
+               "jpeg": "jpeg", "png": "png", "off": "off", "none": "off"}
     seen_mode = seen_every = False
     for part in parts:
         match = re.fullmatch(r"every_nth:(\d+)", part)

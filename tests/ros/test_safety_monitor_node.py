@@ -1,0 +1,262 @@
+"""safety_monitor_node (and `acorn watch`) as real processes, fed by a fake stack over DDS."""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from geometry_msgs.msg import PoseArray  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Image, JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+from acorn import topics  # noqa: E402
+from acorn.bag import BagReader  # noqa: E402
+from acorn.data.references import TrainingReferences  # noqa: E402
+from acorn.deploy.monitoring import SAFETY_KEYS  # noqa: E402
+from acorn.safety.monitor import OnlineSafetyMonitor  # noqa: E402
+from acorn.sim import JOINT_NAMES  # noqa: E402
+from acorn_ros.messages import (  # noqa: E402
+    DT_NS,
+    image_message,
+    joint_state_message,
+    key_values_message,
+    ns_from_time,
+    pose_array_message,
+    read_key_values,
+    time_from_ns,
+)
+from acorn_ros.qos import EVENT_QOS, IMAGE_QOS, STATE_QOS  # noqa: E402
+
+from ros_support import Probe  # noqa: E402
+
+pytestmark = pytest.mark.ros
+TIMEOUT = 15.0
+START_NS = 50 * DT_NS
+FAST = {"diagnostics_period": 0.1, "close_grace": 0.2}
+
+
+def step_inputs(step: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(1000 + step)
+    return rng.normal(scale=0.3, size=14), rng.uniform(-0.3, 0.3, size=(2, 3))  # (14,), (2, 3) [m]
+
+
+@pytest.fixture
+def references_file(tmp_path: Path) -> Path:
+    rng = np.random.default_rng(7)
+    actions = [rng.normal(scale=0.3, size=(20, 14)) for _ in range(3)]
+    ee = [rng.uniform(-0.3, 0.3, size=(20, 6)) for _ in range(3)]
+    return TrainingReferences.from_episodes(actions, ee).save(tmp_path / "references.safetensors")
+
+
+class FakeStack:
+    """Publishes what the sim, policy and noise nodes would; collects the monitor's outputs."""
+
+    def __init__(self, probe: Probe, *, images: bool = False, recording: bool = False) -> None:
+        self.probe = probe
+        self.safety: list[DiagnosticArray] = []
+        safety_subscription = probe.node.create_subscription(DiagnosticArray, topics.SAFETY, self.safety.append,
+                                                             STATE_QOS)
+        self.diagnostics: list[DiagnosticArray] = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.halts: list[String] = probe.collect(String, topics.HALT, STATE_QOS)
+        self.event_pub = probe.node.create_publisher(DiagnosticArray, topics.EPISODE_EVENTS, EVENT_QOS)
+        self.action_pub = probe.node.create_publisher(JointState, topics.POLICY_ACTION, STATE_QOS)
+        self.ee_pub = probe.node.create_publisher(PoseArray, topics.EE_POSES, STATE_QOS)
+        self.status_pub = probe.node.create_publisher(DiagnosticArray, topics.POLICY_STATUS, STATE_QOS)
+        self.joint_pub = probe.node.create_publisher(JointState, topics.JOINT_STATES, STATE_QOS)
+        self.clock_pub = probe.node.create_publisher(Clock, topics.CLOCK, STATE_QOS)
+        self.image_pub = probe.node.create_publisher(Image, topics.CAMERA_IMAGE, IMAGE_QOS) if images else None
+        self.published: dict[str, list[bytes]] = {}
+        # What a raw subscriber receives: the DDS payload the monitor must record untouched
+        # (rclpy's serialize_message may append padding, so the published side is not the
+        # reference).
+        self.received: dict[str, list[bytes]] = {}
+        if recording:
+            for topic, message_type, qos in ((topics.POLICY_ACTION, JointState, STATE_QOS),
+                                             (topics.EE_POSES, PoseArray, STATE_QOS),
+                                             (topics.JOINT_STATES, JointState, STATE_QOS),
+                                             (topics.CLOCK, Clock, STATE_QOS),
+                                             (topics.POLICY_STATUS, DiagnosticArray, STATE_QOS),
+                                             (topics.EPISODE_EVENTS, DiagnosticArray, EVENT_QOS)):
+                self.received[topic] = []
+                probe.node.create_subscription(message_type, topic, self.received[topic].append, qos, raw=True)
+        publishers = [self.event_pub, self.action_pub, self.ee_pub, self.status_pub]
+        if recording:  # a monitor that does not record subscribes only to what it computes from
+            publishers += [self.joint_pub, self.clock_pub] + ([self.image_pub] if images else [])
+        for publisher in publishers:
+            probe.wait_for_subscribers(publisher, 1, TIMEOUT)
+        # and the monitor's SAFETY writer must have matched our reader (volatile: else step 0 is lost)
+        assert probe.spin_until(lambda: safety_subscription.get_publisher_count() >= 1, TIMEOUT)
+
+    def _publish(self, publisher, topic: str, message) -> None:  # type: ignore[no-untyped-def]
+        publisher.publish(message)
+        self.published.setdefault(topic, []).append(serialize_message(message))
+
+    def event(self, event: str, episode_id: int = 0, seed: int = 11, stamp: int = START_NS, **extra: object) -> None:
+        values = {"event": event, "episode_id": episode_id, "seed": seed, "steps": extra.get("steps", 0),
+                  "max_reward": 0, "success": extra.get("success", False), "reason": extra.get("reason", "")}
+        self._publish(self.event_pub, topics.EPISODE_EVENTS, key_values_message("episode", values, stamp))
+
+    def step(self, step: int, *, start: int = START_NS) -> int:
+        stamp = start + step * DT_NS
+        action, ee = step_inputs(step)
+        self._publish(self.clock_pub, topics.CLOCK, Clock(clock=time_from_ns(stamp)))
+        self._publish(self.joint_pub, topics.JOINT_STATES, joint_state_message(JOINT_NAMES, action * 0.9, stamp))
+        self._publish(self.ee_pub, topics.EE_POSES, pose_array_message(ee, stamp))
+        if self.image_pub is not None:
+            pixels = np.full((48, 64, 3), step % 255, dtype=np.uint8)
+            self._publish(self.image_pub, topics.CAMERA_IMAGE, image_message(pixels, stamp))
+        status = {"inference_latency_ms": 12.5, "observation_age_ms": 0.0, "queue_depth": 3, "stale_observations": 0}
+        self._publish(self.status_pub, topics.POLICY_STATUS, key_values_message("acorn_policy_node", status, stamp))
+        self._publish(self.action_pub, topics.POLICY_ACTION, joint_state_message(JOINT_NAMES, action, stamp))
+        return stamp
+
+    def wait_safety(self, count: int) -> list[dict[str, str]]:
+        assert self.probe.spin_until(lambda: len(self.safety) >= count, TIMEOUT), f"{len(self.safety)} SAFETY messages"
+        return [read_key_values(message) for message in self.safety]
+
+
+def run_steps(stack: FakeStack, steps: int) -> list[int]:
+    stamps = []
+    for step in range(steps):
+        stamps.append(stack.step(step))
+        stack.wait_safety(step + 1)
+    return stamps
+
+
+def test_monitor_publishes_per_step_terms_equal_to_the_offline_monitor(start_node, probe, references_file):
+    start_node("safety_monitor_node", {"references": str(references_file), "record": False, **FAST})
+    stack = FakeStack(probe)
+    stack.event("start")
+    stamps = run_steps(stack, 6)
+    offline = OnlineSafetyMonitor(TrainingReferences.load(references_file))
+    for step, (message, values) in enumerate(zip(stack.safety, stack.wait_safety(6))):
+        assert ns_from_time(message.header.stamp) == stamps[step]
+        assert list(values) == list(SAFETY_KEYS)
+        action, ee = step_inputs(step)
+        terms = offline.step(action, ee, step)
+        assert values["step"] == str(step) and values["action_signal"] == "policy"
+        assert float(values["am_j_step"]) == terms.am_j_step and float(values["am_e_step"]) == terms.am_e_step
+        assert float(values["am_j_mean"]) == terms.am_j_mean and float(values["chunk_jump"]) == terms.jump
+        assert values["tdl_outside"] == ",".join(JOINT_NAMES[i] for i in np.flatnonzero(terms.outside))
+        # the newest POLICY_STATUS: at step 0 it may still be on its way
+        assert values["inference_latency_ms"] == "12.5" or (step == 0 and values["inference_latency_ms"] == "nan")
+
+
+def test_without_references_terms_are_nan_and_the_node_says_so(start_node, probe):
+    node = start_node("safety_monitor_node", {"record": False, **FAST})
+    assert "UNAVAILABLE" in node.log_text()
+    stack = FakeStack(probe)
+    stack.event("start")
+    values = run_steps(stack, 2) and stack.wait_safety(2)
+    assert math.isnan(float(values[1]["am_j_step"])) and math.isnan(float(values[1]["am_e_mean"]))
+    assert float(values[1]["chunk_jump"]) > 0.0
+
+
+def test_diagnostics_go_stale_when_inputs_stop(start_node, probe):
+    start_node("safety_monitor_node", {"record": False, "stale_timeout": 0.4, **FAST})
+    stack = FakeStack(probe)
+    stack.event("start")
+    run_steps(stack, 3)
+    level_of = lambda message: message.status[0].level  # noqa: E731
+    assert probe.spin_until(lambda: any(level_of(m) == DiagnosticStatus.OK for m in stack.diagnostics), TIMEOUT)
+    seen = len(stack.diagnostics)
+    assert probe.spin_until(lambda: any(level_of(m) == DiagnosticStatus.STALE for m in stack.diagnostics[seen:]), 3.0)
+    stale = next(m for m in stack.diagnostics[seen:] if level_of(m) == DiagnosticStatus.STALE)
+    assert "no step for" in stale.status[0].message
+
+
+def test_latency_over_the_threshold_warns(start_node, probe):
+    start_node("safety_monitor_node", {"record": False, "latency_warn_ms": 10.0, "latency_error_ms": 100.0, **FAST})
+    stack = FakeStack(probe)
+    stack.event("start")
+    run_steps(stack, 2)  # the fake policy reports 12.5 ms
+    assert stack.safety[-1].status[0].level == DiagnosticStatus.WARN
+    assert "inference_latency_ms 12.5 > 10" in read_key_values(stack.safety[-1])["alerts"]
+
+
+def test_halt_is_published_after_n_consecutive_steps_over_the_threshold(start_node, probe, references_file):
+    start_node("safety_monitor_node", {"references": str(references_file), "record": False, "halt_enabled": True,
+                                       "halt_metric": "am_e_step", "halt_threshold": 0.0, "halt_steps": 3, **FAST})
+    stack = FakeStack(probe)
+    stack.event("start")
+    run_steps(stack, 2)
+    probe.spin_for(0.3)
+    assert stack.halts == []
+    run_steps_from = stack.step(2)
+    stack.wait_safety(3)
+    assert probe.spin_until(lambda: len(stack.halts) == 1, TIMEOUT)
+    assert stack.halts[0].data.startswith("am_e_step > 0 for 3 consecutive steps")
+    assert "HALT" in read_key_values(stack.safety[2])["alerts"] and run_steps_from
+
+
+def test_an_episode_is_recorded_to_a_bag_the_reader_reads_back_untouched(start_node, probe, tmp_path):
+    node = start_node("safety_monitor_node", {"bag_dir": str(tmp_path / "bags"), "policy": "expert", "noise": "none",
+                                              **FAST})
+    stack = FakeStack(probe, images=True, recording=True)
+    stack.event("start", seed=11)
+    stamps = run_steps(stack, 5)
+    probe.spin_for(0.3)  # best-effort images of the last step
+    stack.event("end", stamp=stamps[-1], steps=4, success=True, reason="success")
+    assert node.wait_for_output("bag finalised", TIMEOUT), node.log_tail()
+    probe.spin_for(0.3)  # the probe's own raw copies of the last messages
+    bag = tmp_path / "bags" / "expert_none_seed11_ep0000"
+    reader = BagReader(bag)
+    assert reader.closed and reader.metadata["seed"] == "11" and reader.metadata["policy"] == "expert"
+    assert reader.metadata["end_success"] == "true"
+    for topic in (topics.POLICY_ACTION, topics.EE_POSES, topics.JOINT_STATES, topics.CLOCK, topics.POLICY_STATUS,
+                  topics.EPISODE_EVENTS):
+        recorded = [(m.log_time_ns, bytes(m.message)) for m in reader.messages([topic], raw=True)]
+        assert len(recorded) == len(stack.received[topic]) == len(stack.published[topic]), topic
+        for (_, data), received in zip(recorded, stack.received[topic]):
+            # Two DDS readers may see the same sample with or without the final CDR alignment
+            # padding (up to 3 bytes, counted in the encapsulation options), so compare up to it.
+            assert data[4:len(received)] == received[4:] and len(data) - len(received) in range(-3, 4), topic
+        assert all(time >= START_NS for time, _ in recorded)
+    actions = list(reader.messages([topics.POLICY_ACTION], raw=True))
+    assert [m.log_time_ns for m in actions] == stamps
+    assert reader.topics[topics.SAFETY].message_count == 5
+    assert reader.topics[topics.CAMERA_IMAGE].message_count >= 4  # best effort: a lost frame is possible
+
+
+def test_sigterm_finalises_the_open_bag(start_node, probe, tmp_path):
+    node = start_node("safety_monitor_node", {"bag_dir": str(tmp_path / "bags"), "policy": "pol", "noise": "lvl", **FAST})
+    stack = FakeStack(probe, recording=True)
+    stack.event("start", seed=2)
+    run_steps(stack, 3)
+    node.signal_group(signal.SIGTERM)
+    assert node.wait_for_output("bag finalised", TIMEOUT), node.log_tail()
+    reader = BagReader(tmp_path / "bags" / "pol_lvl_seed2_ep0000")
+    assert reader.closed and reader.topics[topics.POLICY_ACTION].message_count == 3
+
+
+def test_acorn_watch_shows_the_live_safety_view(start_node, probe, ros_env, references_file):
+    start_node("safety_monitor_node", {"references": str(references_file), "record": False, **FAST})
+    stack = FakeStack(probe)
+    stack.event("start")
+    watch = subprocess.Popen([sys.executable, "-m", "acorn.cli", "watch", "--count", "3", "--timeout", str(TIMEOUT)],
+                             env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        for step in range(40):  # until watch has seen its 3 steps
+            stack.step(step)
+            probe.spin_for(0.1)
+            if watch.poll() is not None:
+                break
+        output, _ = watch.communicate(timeout=TIMEOUT)
+    finally:
+        if watch.poll() is None:
+            watch.kill()
+    assert watch.returncode == 0, output
+    lines = [line for line in output.splitlines() if "AM-J" in line]
+    assert len(lines) == 3, output
+    assert "OK" in lines[0] and "ep 0" in lines[0]
