@@ -12,6 +12,8 @@ from typing import Any
 
 import pytest
 
+from acorn.launcher.transport import with_stack_profile
+
 #: How long a started node may take to log ``ready`` [s].
 READY_TIMEOUT_S = 20.0
 
@@ -94,4 +96,9 @@ def node_env(domain_id: int) -> dict[str, str]:
         env.setdefault(name, value)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["PYTHONUNBUFFERED"] = "1"
-    return env
+    return with_stack_profile(env)
+
+
+def use_stack_profile_in_this_process() -> None:
+    """Make this process's DDS participants (probes) use the launcher's Fast DDS profile."""
+    os.environ.update(with_stack_profile(dict(os.environ)))

@@ -201,7 +201,7 @@ def test_halt_is_published_after_n_consecutive_steps_over_the_threshold(start_no
 
 
 def test_an_episode_is_recorded_to_a_bag_the_reader_reads_back_untouched(start_node, probe, tmp_path):
-    node = start_node("safety_monitor_node", {"bag_dir": str(tmp_path / "bags"), "policy": "expert", "noise": "none",
+    node = start_node("safety_monitor_node", {"bag_dir": str(tmp_path / "bags"), "policy_name": "expert", "noise_preset": "none",
                                               **FAST})
     stack = FakeStack(probe, images=True, recording=True)
     stack.event("start", seed=11)
@@ -230,7 +230,7 @@ def test_an_episode_is_recorded_to_a_bag_the_reader_reads_back_untouched(start_n
 
 
 def test_sigterm_finalises_the_open_bag(start_node, probe, tmp_path):
-    node = start_node("safety_monitor_node", {"bag_dir": str(tmp_path / "bags"), "policy": "pol", "noise": "lvl", **FAST})
+    node = start_node("safety_monitor_node", {"bag_dir": str(tmp_path / "bags"), "policy_name": "pol", "noise_preset": "lvl", **FAST})
     stack = FakeStack(probe, recording=True)
     stack.event("start", seed=2)
     run_steps(stack, 3)

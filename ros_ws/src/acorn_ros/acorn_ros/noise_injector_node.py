@@ -8,6 +8,11 @@ sim's SIM_STEP message with the action's stamp and the seed from the EPISODE_EVE
 the result depends only on (seed, k), never on timing: an action that arrives before the
 sim-step or episode-start message it needs waits in a small buffer until they arrive.
 
+Lockstep self-healing: a command published before the sim's subscription matched this node's
+publisher (DDS discovery is not instantaneous) is lost for good on a volatile topic. So when the
+sim re-sends an observation this node has already answered (a SIM_STEP with a known stamp), or
+the policy answers one again, the cached command is published again; the noise event is not.
+
 Parameters: ``preset`` (none, light, normal, heavy or custom), ``p`` and ``sigma`` (only with
 ``preset: custom``; -1 means unset). Invalid values stop the node at start-up with one line.
 """
@@ -94,8 +99,9 @@ class NoiseInjectorNode(Node):
         self._steps: OrderedDict[int, tuple[int, int]] = OrderedDict()  # stamp -> (episode, step)
         self._seeds: OrderedDict[int, int] = OrderedDict()  # episode -> seed
         self._pending: OrderedDict[int, JointState] = OrderedDict()  # stamp -> action
-        self._done: OrderedDict[int, None] = OrderedDict()  # stamps already answered
+        self._done: OrderedDict[int, JointState] = OrderedDict()  # stamp -> command published
         self.duplicates = 0
+        self.republished = 0
         self.get_logger().info(
             f"{READY_MESSAGE}: noise {self.spec.name} (p={self.spec.p}, sigma={self.spec.sigma})"
         )
@@ -116,7 +122,12 @@ class NoiseInjectorNode(Node):
         except (KeyError, ValueError):
             self.get_logger().warning(f"ignoring a malformed sim step message: {values}")
             return
-        self._remember(self._steps, ns_from_time(message.header.stamp), where, STAMP_MEMORY)
+        stamp = ns_from_time(message.header.stamp)
+        if stamp in self._done:  # the sim re-sent an observation we answered: our command was lost
+            self.republished += 1
+            self._command_pub.publish(self._done[stamp])
+            return
+        self._remember(self._steps, stamp, where, STAMP_MEMORY)
         self._flush()
 
     def _on_episode_event(self, message: DiagnosticArray) -> None:
@@ -146,8 +157,12 @@ class NoiseInjectorNode(Node):
 
     def _on_action(self, message: JointState) -> None:
         stamp = ns_from_time(message.header.stamp)
-        if stamp in self._done or stamp in self._pending:
-            self.duplicates += 1  # e.g. the policy answered a re-sent observation again
+        if stamp in self._done:  # the policy answered a re-sent observation again
+            self.duplicates += 1
+            self._command_pub.publish(self._done[stamp])
+            return
+        if stamp in self._pending:
+            self.duplicates += 1
             return
         resolved = self._resolve(stamp)
         if resolved is None:
@@ -161,7 +176,6 @@ class NoiseInjectorNode(Node):
         self._answer(message, stamp, *resolved)
 
     def _answer(self, message: JointState, stamp: int, episode_id: int, step: int, seed: int) -> None:
-        self._remember(self._done, stamp, None, STAMP_MEMORY)
         action = joint_positions(message)
         if action.shape != (len(JOINT_NAMES),):
             # Not ours to judge: the sim refuses it, counts it and holds its last valid command.
@@ -171,7 +185,9 @@ class NoiseInjectorNode(Node):
             noised, event = perturb(action, self.spec, seed=seed, step=step)
             activated, beta = event.activated, event.beta
         names = list(message.name) if message.name else list(JOINT_NAMES)
-        self._command_pub.publish(joint_state_message(names, np.asarray(noised), stamp))
+        command = joint_state_message(names, np.asarray(noised), stamp)
+        self._remember(self._done, stamp, command, STAMP_MEMORY)
+        self._command_pub.publish(command)
         self._event_pub.publish(
             key_values_message(
                 "noise",

@@ -1,0 +1,62 @@
+"""``acorn run``: whole episodes through the ROS 2 stack (sim -> policy -> noise -> sim)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from acorn.launcher.config import MODES, RunConfig
+from acorn.noise import NOISE_PRESETS
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "run",
+        help="run episodes through the ROS 2 nodes in an isolated ROS domain",
+        description="Start sim_bridge_node, acorn_policy_node, noise_injector_node and safety_monitor_node "
+        "as separate processes in a free ROS domain (discovery limited to localhost), run the episodes "
+        "(episode i uses seed S+i) and print a summary. Ctrl-C stops every node cleanly.",
+    )
+    parser.add_argument("--policy", required=True, help="checkpoint folder (ours or LeRobot's) or 'expert'")
+    parser.add_argument("--noise", default="none", choices=list(NOISE_PRESETS), help="noise preset (default none)")
+    parser.add_argument("--episodes", type=int, default=1, help="number of episodes (default 1)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    parser.add_argument("--mode", default="lockstep", choices=list(MODES), help="default lockstep")
+    parser.add_argument("--bag-dir", type=Path, default=Path("bags"), help="where the monitor writes bags (default bags/)")
+    parser.add_argument("--no-record", action="store_true", help="do not start the safety monitor (no bag)")
+    parser.add_argument("--references", type=Path, default=None, help="training-references file for the monitor")
+    parser.add_argument(
+        "--image-size", type=int, nargs=2, metavar=("H", "W"), default=(480, 640), help="camera size (default 480 640)"
+    )
+    parser.add_argument("--max-steps", type=int, default=400, help="control steps per episode (default 400)")
+    parser.add_argument("--domain-id", type=int, default=None, help="ROS domain to use (default: a free one)")
+    parser.add_argument("--log-dir", type=Path, default=None, help="node logs (default: a new temp folder)")
+    parser.add_argument("--summary-json", type=Path, default=None, help="also write the outcomes as JSON here")
+    parser.add_argument(
+        "--startup-timeout", type=float, default=60.0, help="seconds the nodes may take to come up (default 60)"
+    )
+    parser.add_argument(
+        "--stall-timeout", type=float, default=60.0, help="an episode with no step for this long is invalid (default 60)"
+    )
+    parser.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from acorn.launcher.run import run
+
+    config = RunConfig(
+        policy=args.policy,
+        noise=args.noise,
+        episodes=args.episodes,
+        seed=args.seed,
+        mode=args.mode,
+        image_size=(args.image_size[0], args.image_size[1]),
+        max_steps=args.max_steps,
+        record=not args.no_record,
+        bag_dir=args.bag_dir,
+        references=args.references,
+        domain_id=args.domain_id,
+        startup_timeout_s=args.startup_timeout,
+        stall_timeout_s=args.stall_timeout,
+    )
+    return run(config, log_dir=args.log_dir, summary_json=args.summary_json)

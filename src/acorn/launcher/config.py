@@ -1,0 +1,162 @@
+"""What one ``acorn run`` starts: the run configuration and the node parameters derived from it.
+
+Every node gets ``--ros-args --params-file <package config/<node>.yaml> --params-file <run.yaml>``:
+the package's YAML defaults first (the same files the launch file uses), then the overrides
+this module writes from the run configuration, so both paths share one set of defaults.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final, Literal, get_args
+
+import yaml
+
+from acorn.errors import ConfigError
+from acorn.noise import NOISE_PRESETS
+
+Mode = Literal["lockstep", "realtime"]
+MODES: Final[tuple[str, ...]] = get_args(Mode)
+
+SIM_NODE: Final = "sim_bridge_node"
+POLICY_NODE: Final = "acorn_policy_node"
+NOISE_NODE: Final = "noise_injector_node"
+MONITOR_NODE: Final = "safety_monitor_node"
+NODES: Final[tuple[str, ...]] = (SIM_NODE, POLICY_NODE, NOISE_NODE, MONITOR_NODE)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One launcher run.
+
+    Attributes:
+        policy: checkpoint folder (ours or LeRobot's) or ``"expert"``.
+        noise: noise preset (none, light, normal, heavy).
+        episodes: episodes to run; episode i uses seed ``seed + i``.
+        seed: seed of the first episode (>= 0).
+        mode: ``lockstep`` (deterministic) or ``realtime`` (50 Hz wall clock).
+        image_size: camera ``(height, width)`` [px].
+        max_steps: control steps per episode.
+        record: start the safety monitor (it records the bag); False runs without it.
+        bag_dir: folder the monitor writes bags into.
+        references: training-references file for the monitor's safety terms (None: the monitor's
+            own default).
+        domain_id: ROS domain to use (None: a free one is leased).
+        startup_timeout_s: how long nodes may take to come up and discover each other [s].
+        stall_timeout_s: an episode with no sim step for this long is marked invalid [s].
+    """
+
+    policy: str = "expert"
+    noise: str = "none"
+    episodes: int = 1
+    seed: int = 0
+    mode: Mode = "lockstep"
+    image_size: tuple[int, int] = (480, 640)
+    max_steps: int = 400
+    record: bool = True
+    bag_dir: Path = Path("bags")
+    references: Path | None = None
+    domain_id: int | None = None
+    startup_timeout_s: float = 60.0
+    stall_timeout_s: float = 60.0
+
+    def __post_init__(self) -> None:
+        if not self.policy.strip():
+            raise ConfigError("policy must be a checkpoint folder or 'expert'")
+        if self.policy != "expert" and not Path(self.policy).exists():
+            raise ConfigError(f"policy checkpoint {self.policy!r} does not exist; give a checkpoint folder or 'expert'")
+        if self.noise not in NOISE_PRESETS:
+            raise ConfigError(f"unknown noise preset {self.noise!r}; choose one of: {', '.join(NOISE_PRESETS)}")
+        if self.episodes < 1:
+            raise ConfigError(f"episodes must be >= 1, got {self.episodes}")
+        if self.seed < 0:
+            raise ConfigError(f"seed must be >= 0, got {self.seed}")
+        if self.mode not in MODES:
+            raise ConfigError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        height, width = self.image_size
+        if not (1 <= height <= 4096 and 1 <= width <= 4096):
+            raise ConfigError(f"image size must be two sides in 1..4096 px, got {self.image_size}")
+        if self.max_steps < 1:
+            raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
+        if self.references is not None and not Path(self.references).is_file():
+            raise ConfigError(f"references file {self.references} does not exist (make one with `acorn references`)")
+
+    @property
+    def nodes(self) -> tuple[str, ...]:
+        """The nodes this run starts."""
+        return NODES if self.record else tuple(n for n in NODES if n != MONITOR_NODE)
+
+
+def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
+    """Per node, the parameters this run sets on top of the package defaults."""
+    height, width = config.image_size
+    parameters: dict[str, dict[str, object]] = {
+        SIM_NODE: {
+            "mode": config.mode,
+            "seed": config.seed,
+            "image_height": height,
+            "image_width": width,
+            "max_steps": config.max_steps,
+            "publish_images": True,
+        },
+        POLICY_NODE: {
+            "policy": config.policy,
+            "mode": config.mode,
+            "image_height": height,
+            "image_width": width,
+        },
+        NOISE_NODE: {"preset": config.noise},
+    }
+    if config.record:
+        monitor: dict[str, object] = {
+            "bag_dir": str(Path(config.bag_dir).resolve()),
+            "policy_name": config.policy,
+            "noise_preset": config.noise,
+        }
+        if config.references is not None:
+            monitor["references"] = str(Path(config.references).resolve())
+        parameters[MONITOR_NODE] = monitor
+    return parameters
+
+
+def write_parameters_file(config: RunConfig, path: Path) -> Path:
+    """Write the run's overrides as one ROS 2 parameters file (all nodes) and return its path."""
+    document = {node: {"ros__parameters": values} for node, values in node_parameters(config).items()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(document, sort_keys=False))
+    return path
+
+
+def package_config_dir() -> Path:
+    """The acorn_ros package's config/ folder: the installed share/ (colcon) or the source tree."""
+    if os.environ.get("AMENT_PREFIX_PATH"):  # a sourced colcon install space
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+        try:
+            installed = Path(get_package_share_directory("acorn_ros")) / "config"
+            if installed.is_dir():
+                return installed
+        except (PackageNotFoundError, OSError):
+            pass
+    import acorn_ros
+
+    return Path(acorn_ros.__file__).resolve().parent.parent / "config"
+
+
+def node_command(node: str, parameter_files: list[Path]) -> list[str]:
+    """Command line of one node: its console script from this environment (or ``python -m``)."""
+    script = Path(sys.executable).parent / node
+    command = [str(script)] if script.exists() else [sys.executable, "-m", f"acorn_ros.{node}"]
+    command += ["--ros-args"]
+    for path in parameter_files:
+        command += ["--params-file", str(path)]
+    return command
+
+
+def node_parameter_files(node: str, overrides: Path) -> list[Path]:
+    """The package default file of ``node`` (when it exists), then the run's overrides."""
+    default = package_config_dir() / f"{node}.yaml"
+    return [default, overrides] if default.is_file() else [overrides]

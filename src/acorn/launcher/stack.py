@@ -1,0 +1,307 @@
+"""Running the stack: start the nodes, wait until they see each other, run episodes, stop.
+
+:class:`Stack` is a context manager. On entry it leases a ROS domain, writes the parameters
+file, starts every node as its own process and waits until all of them are in the ROS graph,
+the reset service answers and the control loop's topics have publishers and subscribers. On
+exit (normal, exception, Ctrl-C or SIGTERM turned into KeyboardInterrupt by the caller) it
+stops every node (SIGINT, escalating to SIGTERM and SIGKILL), so nothing is left running and
+the monitor finalises its bag.
+
+:meth:`Stack.run_episode` resets the sim (its ``seed`` parameter was set once; each reset uses
+and increments it) and waits for the episode's end event. A node that exits, or a loop that
+stops stepping for ``stall_timeout_s``, makes the episode invalid: it is reported, never scored.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from acorn import topics
+from acorn.environment import DEFAULTS
+from acorn.errors import AcornError
+from acorn.launcher.config import (
+    MONITOR_NODE,
+    NOISE_NODE,
+    POLICY_NODE,
+    SIM_NODE,
+    RunConfig,
+    node_command,
+    node_parameter_files,
+    write_parameters_file,
+)
+from acorn.launcher.domain import DomainLease, lease_domain
+from acorn.launcher.processes import NodeProcess, stop_all
+from acorn.launcher.transport import PROFILE_VARIABLES, with_stack_profile
+
+RESET_TIMEOUT_S = 20.0
+#: (topic, node that must publish it, node that must subscribe to it) for the control loop.
+LOOP_ENDPOINTS: tuple[tuple[str, str, str], ...] = (
+    (topics.CAMERA_IMAGE, SIM_NODE, POLICY_NODE),
+    (topics.JOINT_STATES, SIM_NODE, POLICY_NODE),
+    (topics.POLICY_ACTION, POLICY_NODE, NOISE_NODE),
+    (topics.COMMAND, NOISE_NODE, SIM_NODE),
+    (topics.SIM_STEP, SIM_NODE, NOISE_NODE),
+)
+
+
+class StackError(AcornError):
+    """The stack could not be brought up, or a node failed while it ran."""
+
+
+@dataclass
+class EpisodeOutcome:
+    """One episode as the launcher saw it. ``valid`` False: not to be scored (see ``reason``)."""
+
+    index: int
+    seed: int
+    episode_id: int = -1
+    valid: bool = False
+    success: bool = False
+    max_reward: int = 0
+    steps: int = 0
+    reason: str = ""
+    wall_time_s: float = 0.0
+    end_event: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def steps_per_s(self) -> float:
+        return self.steps / self.wall_time_s if self.wall_time_s > 0 else 0.0
+
+
+class NodeDied(StackError):
+    """A node process exited while the stack ran."""
+
+    def __init__(self, process: NodeProcess) -> None:
+        self.process = process
+        super().__init__(
+            f"node {process.name} exited with code {process.returncode()} (log {process.log_path}):\n"
+            f"{process.log_tail(15)}"
+        )
+
+
+class Stack:
+    """The four (or three, without recording) nodes of one run, and a launcher node to drive them."""
+
+    def __init__(self, config: RunConfig, *, log_dir: Path, env: dict[str, str] | None = None) -> None:
+        self.config = config
+        self.log_dir = Path(log_dir)
+        self._base_env = dict(os.environ if env is None else env)
+        self.processes: dict[str, NodeProcess] = {}
+        self._lease: DomainLease | None = None
+        self._context: Any = None
+        self._node: Any = None
+        self._executor: Any = None
+        self._events: list[dict[str, str]] = []
+        self._last_step_wall = time.monotonic()
+        self._steps_seen = 0
+        self._current_step = 0
+        self._last_where: tuple[str | None, str | None] = (None, None)
+        self.exit_codes: dict[str, int] = {}
+
+    @property
+    def domain_id(self) -> int:
+        if self._lease is None:
+            raise StackError("the stack is not running")
+        return self._lease.domain_id
+
+    # -- bring-up ---------------------------------------------------------------------------
+
+    def __enter__(self) -> Stack:
+        try:
+            self._start()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _start(self) -> None:
+        self._lease = lease_domain(self.config.domain_id)
+        env = dict(self._base_env)
+        for name, value in DEFAULTS.items():
+            env.setdefault(name, value)
+        env["ROS_DOMAIN_ID"] = str(self._lease.domain_id)
+        env["PYTHONUNBUFFERED"] = "1"
+        env = with_stack_profile(env)  # shared memory large enough for camera frames
+        # The launcher's own participant too (read when rclpy creates it).
+        for name in PROFILE_VARIABLES:
+            if name in env:
+                os.environ[name] = env[name]
+        overrides = write_parameters_file(self.config, self.log_dir / "parameters.yaml")
+        for node in self.config.nodes:
+            command = node_command(node, node_parameter_files(node, overrides))
+            self.processes[node] = NodeProcess.start(node, command, env=env, log_path=self.log_dir / f"{node}.log")
+        self._start_launcher_node(self._lease.domain_id)
+        self._wait_until_discovered()
+
+    def _start_launcher_node(self, domain_id: int) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+        from std_srvs.srv import Trigger
+
+        from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, STATE_QOS
+
+        self._context = Context()
+        # No rclpy signal handlers: Ctrl-C must reach the caller as KeyboardInterrupt so it can
+        # stop the nodes in order.
+        rclpy.init(context=self._context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        self._node = rclpy.create_node("acorn_launcher", context=self._context)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        self._reset_client = self._node.create_client(Trigger, topics.RESET_SERVICE)
+        self._event_sub = self._node.create_subscription(
+            DiagnosticArray, topics.EPISODE_EVENTS, self._on_event, EVENT_SUBSCRIBER_QOS
+        )
+        self._step_sub = self._node.create_subscription(DiagnosticArray, topics.SIM_STEP, self._on_step, STATE_QOS)
+
+    def _on_event(self, message: Any) -> None:
+        from acorn_ros.messages import read_key_values
+
+        self._events.append(read_key_values(message))
+
+    def _on_step(self, message: Any) -> None:
+        from acorn_ros.messages import read_key_values
+
+        values = read_key_values(message)
+        where = (values.get("episode_id"), values.get("step"))
+        if where != self._last_where:  # progress, not a re-sent observation
+            self._last_where = where
+            self._steps_seen += 1
+            self._last_step_wall = time.monotonic()
+            try:
+                self._current_step = int(values.get("step", -1))
+            except ValueError:
+                pass
+
+    def _spin(self, seconds: float) -> None:
+        self._executor.spin_once(timeout_sec=seconds)
+
+    def check_processes(self) -> None:
+        """Raise :class:`NodeDied` if any node has exited."""
+        for process in self.processes.values():
+            if process.returncode() is not None:
+                raise NodeDied(process)
+
+    def missing_endpoints(self) -> list[str]:
+        """What the graph still lacks for the run (empty when everything is discovered)."""
+        node = self._node
+        missing = []
+        names = {name for name, _namespace in node.get_node_names_and_namespaces()}
+        missing += [f"node {name}" for name in self.config.nodes if name not in names]
+        for topic, publisher, subscriber in LOOP_ENDPOINTS:
+            publishers = {info.node_name for info in node.get_publishers_info_by_topic(topic)}
+            subscribers = {info.node_name for info in node.get_subscriptions_info_by_topic(topic)}
+            if publisher not in publishers:
+                missing.append(f"{publisher} publishing {topic}")
+            if subscriber not in subscribers:
+                missing.append(f"{subscriber} subscribing to {topic}")
+        if self.config.record:
+            for topic in (topics.JOINT_STATES, topics.COMMAND):
+                if MONITOR_NODE not in {i.node_name for i in node.get_subscriptions_info_by_topic(topic)}:
+                    missing.append(f"{MONITOR_NODE} subscribing to {topic}")
+        if not self._reset_client.service_is_ready():
+            missing.append(f"service {topics.RESET_SERVICE}")
+        if self._event_sub.get_publisher_count() < 1:
+            missing.append(f"launcher matched to {topics.EPISODE_EVENTS}")
+        return missing
+
+    def _wait_until_discovered(self) -> None:
+        deadline = time.monotonic() + self.config.startup_timeout_s
+        while True:
+            self.check_processes()
+            missing = self.missing_endpoints()
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise StackError(
+                    f"the stack did not come up within {self.config.startup_timeout_s:.0f} s; still missing: "
+                    + "; ".join(missing)
+                    + f" (node logs in {self.log_dir})"
+                )
+            self._spin(0.1)
+
+    # -- episodes ---------------------------------------------------------------------------
+
+    def _reset(self) -> str:
+        from std_srvs.srv import Trigger
+
+        future = self._reset_client.call_async(Trigger.Request())
+        deadline = time.monotonic() + RESET_TIMEOUT_S
+        while not future.done():
+            self.check_processes()
+            if time.monotonic() > deadline:
+                raise StackError(f"{topics.RESET_SERVICE} did not answer within {RESET_TIMEOUT_S:.0f} s")
+            self._spin(0.05)
+        response = future.result()
+        if not response.success:
+            raise StackError(f"reset refused: {response.message}")
+        return str(response.message)
+
+    def run_episode(self, index: int, on_progress: Callable[[int], None] | None = None) -> EpisodeOutcome:
+        """Run episode ``index`` (seed ``config.seed + index``) to its end event.
+
+        Raises :class:`NodeDied` when a node exits meanwhile (the outcome is then invalid, and
+        the caller must stop); a stall returns an invalid outcome.
+        """
+        outcome = EpisodeOutcome(index=index, seed=self.config.seed + index)
+        started = time.monotonic()
+        message = self._reset()  # "episode <id> seed <seed>"
+        words = message.split()
+        outcome.episode_id, outcome.seed = int(words[1]), int(words[3])
+        self._last_step_wall = time.monotonic()
+        last_progress = 0.0
+        while True:
+            end = next(
+                (
+                    e
+                    for e in self._events
+                    if e.get("event") == "end" and e.get("episode_id") == str(outcome.episode_id)
+                ),
+                None,
+            )
+            if end is not None:
+                break
+            self.check_processes()
+            if time.monotonic() - self._last_step_wall > self.config.stall_timeout_s:
+                outcome.reason = f"stalled: no sim step for {self.config.stall_timeout_s:.0f} s"
+                outcome.wall_time_s = time.monotonic() - started
+                return outcome
+            if on_progress is not None and time.monotonic() - last_progress > 0.5:
+                on_progress(self._current_step)
+                last_progress = time.monotonic()
+            self._spin(0.05)
+        outcome.wall_time_s = float(end.get("wall_time_s", time.monotonic() - started))
+        outcome.end_event = end
+        outcome.steps = int(end["steps"])
+        outcome.max_reward = int(end["max_reward"])
+        outcome.success = end["success"] == "true"
+        outcome.reason = end["reason"]
+        outcome.valid = True
+        return outcome
+
+    # -- shutdown ---------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Stop every node (SIGINT, then escalate) and release the domain. Idempotent."""
+        if self.processes and not self.exit_codes:
+            self.exit_codes = stop_all(list(self.processes.values()))
+        if self._node is not None:
+            import rclpy
+
+            self._executor.shutdown()
+            self._node.destroy_node()
+            rclpy.try_shutdown(context=self._context)
+            self._node = None
+        if self._lease is not None:
+            self._lease.release()
+            self._lease = None
