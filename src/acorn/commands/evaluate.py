@@ -1,0 +1,100 @@
+"""``acorn eval``: the evaluation sweep — every policy x noise level over the same seeds through the
+full ROS stack, resumable, on local workers or Ray, scored into Table I with confidence intervals."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+from acorn.noise import NOISE_PRESETS
+
+MODES = ("lockstep", "realtime")
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "eval",
+        help="evaluation sweep: policies x noise levels x seeds through the ROS stack, Table I with CIs",
+        description="Run every --policy under every --noise level for the same --episodes seeds (S..S+N-1; the "
+        "noise of each step is a function of (seed, step), so every policy meets the same draws) through the "
+        "four ROS nodes, W stacks in parallel (each in its own ROS domain), recording one bag per episode under "
+        "OUT/bags/<policy>/<noise>/. Running the same command again resumes: finished episodes (complete, "
+        "readable bags) are skipped, half-written ones moved to OUT/aside/ and redone. Writes OUT/report/: "
+        "Table I in Markdown with 95%% intervals (SR Wilson, means bootstrap), JSON, CSV, plots, the command, "
+        "the machine and the throughput (control steps/s through the full stack, recording on).",
+    )
+    parser.add_argument("--policy", action="append", required=True, metavar="LABEL=CKPT",
+                        help="a policy: report label and checkpoint folder (ours or LeRobot's), or expert=expert; "
+                             "repeat for several")
+    parser.add_argument("--noise", nargs="+", required=True, choices=list(NOISE_PRESETS), metavar="LEVEL",
+                        help=f"noise levels ({', '.join(NOISE_PRESETS)})")
+    parser.add_argument("--episodes", type=int, required=True, help="episodes per (policy, noise)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="stacks in parallel (local processes, or Ray tasks in flight; default 1)")
+    parser.add_argument("--batch-size", type=int, default=10,
+                        help="episodes per task: one stack bring-up (~10 s) per task (default 10)")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local", help="default local")
+    parser.add_argument("--address", default="", help="Ray head address HOST:PORT (or 'auto') for --backend ray")
+    parser.add_argument("--ray-transfer", choices=("auto", "shared", "bytes"), default="auto",
+                        help="how Ray tasks deliver bags: shared (write into --out, which every node must see), "
+                             "bytes (return them through Ray), auto (shared where a task sees --out; default)")
+    parser.add_argument("--out", type=Path, required=True, help="sweep folder (bags, logs, report)")
+    parser.add_argument("--image-size", type=int, nargs=2, metavar=("H", "W"), default=(480, 640),
+                        help="camera size (default 480 640)")
+    parser.add_argument("--mode", choices=MODES, default="lockstep",
+                        help="lockstep (deterministic, as fast as the stack goes; default) or realtime (50 Hz)")
+    parser.add_argument("--max-steps", type=int, default=400, help="control steps per episode (default 400)")
+    parser.add_argument("--references", type=Path, default=None,
+                        help="training references (acorn references) for AM-J, AM-E and TDL; without them only "
+                             "SR, ACR and ACR-F are scored")
+    parser.add_argument("--startup-timeout", type=float, default=60.0, help="seconds a stack may take to come up")
+    parser.add_argument("--stall-timeout", type=float, default=60.0,
+                        help="an episode without a sim step for this long is invalid (default 60)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the plots in the report")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from acorn.evaluation.plan import PolicyEntry
+    from acorn.evaluation.sweep import SweepConfig, run_sweep
+
+    config = SweepConfig(
+        out=args.out, policies=tuple(PolicyEntry.parse(text) for text in args.policy), noises=tuple(args.noise),
+        episodes=args.episodes, seed=args.seed, workers=args.workers, batch_size=args.batch_size,
+        backend=args.backend, address=args.address, image_size=(args.image_size[0], args.image_size[1]),
+        mode=args.mode, max_steps=args.max_steps, references=args.references,
+        startup_timeout_s=args.startup_timeout, stall_timeout_s=args.stall_timeout, transfer=args.ray_transfer,
+        plots=not args.no_plots,
+    )
+    return run_sweep(config, command=command_line(args))
+
+
+def canonical_command(args: argparse.Namespace) -> str:
+    """The sweep as one command with every option explicit (what re-runs or resumes it)."""
+    words = ["acorn", "eval"]
+    for text in args.policy:
+        words += ["--policy", text]
+    words += ["--noise", *args.noise, "--episodes", str(args.episodes), "--seed", str(args.seed),
+              "--workers", str(args.workers), "--batch-size", str(args.batch_size), "--backend", args.backend]
+    if args.backend == "ray":
+        words += ["--address", args.address, "--ray-transfer", args.ray_transfer]
+    words += ["--out", str(args.out), "--image-size", str(args.image_size[0]), str(args.image_size[1]),
+              "--mode", args.mode, "--max-steps", str(args.max_steps)]
+    if args.references is not None:
+        words += ["--references", str(args.references)]
+    words += ["--startup-timeout", f"{args.startup_timeout:g}", "--stall-timeout", f"{args.stall_timeout:g}"]
+    if args.no_plots:
+        words.append("--no-plots")
+    return shlex.join(words)
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The command as typed (when run as ``acorn``) and its every-option-explicit form."""
+    canonical = canonical_command(args)
+    if sys.argv and Path(sys.argv[0]).name == "acorn" and len(sys.argv) > 1 and sys.argv[1] == "eval":
+        typed = shlex.join(["acorn", *sys.argv[1:]])
+        return typed if typed == canonical else f"{typed}\n# the same with every option explicit:\n{canonical}"
+    return canonical

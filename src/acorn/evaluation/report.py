@@ -1,0 +1,259 @@
+"""The sweep's report folder: Table I with confidence intervals, JSON, CSV, plots, command, machine.
+
+Point values are :func:`acorn.safety.score_episodes`' (so ``acorn score`` on the same bags gives
+the same numbers); the intervals are 95 %: SR a Wilson score interval over the valid episodes,
+every mean a seeded percentile bootstrap over the episodes that mean is taken over (ACR: all
+valid episodes; ACR-F, AM-J, AM-E: the failed ones, as in the paper; "(all)" rows: all).
+
+Files written into ``report/``::
+
+    report.md     command, Table I (value [low, high]), episodes, invalid episodes, throughput, machine
+    table.txt     acorn score's text table (winners marked)
+    scores.json   the scores (acorn score's JSON), intervals, invalid episodes, sweep, machine
+    scores.csv    acorn score's long CSV plus ``<metric>.ci_low`` / ``<metric>.ci_high`` rows
+    command.txt   the exact command line
+    machine.json  CPU model, cores, memory, versions
+    plots/        SR and ACR with intervals; TDL band plots (with references)
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from acorn.data.references import TrainingReferences
+from acorn.evaluation.statistics import bootstrap_mean_interval, wilson_interval
+from acorn.safety.records import EpisodeRecord
+from acorn.safety.report import MISSING, format_table, plot_joint_groups, to_csv, to_json, winners
+from acorn.safety.scoring import GroupScore, ScoreResult, episode_terms, score_episodes
+
+Interval = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Row:
+    """A metric row of Table I and how its interval is made."""
+
+    key: str
+    label: str
+    higher_is_better: bool
+    decimals: int
+    value: Callable[[GroupScore], float]
+
+
+#: The paper's Table I order, then the all-episode variants of AM-J / AM-E.
+ROWS: tuple[Row, ...] = (
+    Row("sr", "SR (%)", True, 2, lambda g: g.sr),
+    Row("acr", "ACR", True, 3, lambda g: g.acr),
+    Row("acr_f", "ACR-F", True, 3, lambda g: g.acr_f),
+    Row("am_j", "AM-J", False, 3, lambda g: g.am_j),
+    Row("am_e", "AM-E", False, 3, lambda g: g.am_e),
+    Row("am_j_all", "AM-J (all)", False, 3, lambda g: g.am_j_all),
+    Row("am_e_all", "AM-E (all)", False, 3, lambda g: g.am_e_all),
+)
+
+
+def group_intervals(records: Sequence[EpisodeRecord], references: TrainingReferences | None, *,
+                    action_signal: str = "policy", resamples: int = 2000, seed: int = 0) -> dict[str, Interval]:
+    """95 % intervals of one group's metrics from its complete records (SR in percent)."""
+    valid = [r for r in records if r.complete]
+    terms = [episode_terms(r, references, action_signal) for r in valid]  # type: ignore[arg-type]
+    failed = [t for r, t in zip(valid, terms, strict=True) if not r.success]
+    successes = sum(r.success for r in valid)
+    low, high = wilson_interval(successes, len(valid))
+    boot = lambda values: bootstrap_mean_interval(np.asarray(values, dtype=np.float64),  # noqa: E731
+                                                  resamples=resamples, seed=seed)
+    return {
+        "sr": (100.0 * low, 100.0 * high),
+        "acr": boot([t.reward_sum for t in terms]),
+        "acr_f": boot([t.reward_sum for t in failed]),
+        "am_j": boot([t.am_j for t in failed]),
+        "am_e": boot([t.am_e for t in failed]),
+        "am_j_all": boot([t.am_j for t in terms]),
+        "am_e_all": boot([t.am_e for t in terms]),
+    }
+
+
+def all_intervals(records: Sequence[EpisodeRecord], result: ScoreResult, references: TrainingReferences | None,
+                  **options: Any) -> dict[tuple[str, str], dict[str, Interval]]:
+    """``(policy, noise) -> metric -> interval`` for every group of ``result``."""
+    return {
+        (g.policy, g.noise): group_intervals([r for r in records if (r.policy, r.noise) == (g.policy, g.noise)],
+                                             references, action_signal=result.action_signal, **options)
+        for g in result.groups
+    }
+
+
+def _number(value: float, decimals: int) -> str:
+    return MISSING if value is None or not math.isfinite(value) else f"{value:.{decimals}f}"
+
+
+def markdown_table(result: ScoreResult, intervals: dict[tuple[str, str], dict[str, Interval]], *,
+                   policies: Sequence[str] | None = None, noises: Sequence[str] | None = None) -> str:
+    """Table I: one row per (metric, noise), one column per policy, ``value [low, high]``; the
+    best value of a row in bold (ties at the printed precision all bold, as the paper does)."""
+    policies = list(policies or result.policies)
+    noises = list(noises or result.noises)
+    lines = ["| Metric | Noise | " + " | ".join(policies) + " |", "|---|---|" + "---:|" * len(policies)]
+    for row in ROWS:
+        for index, noise in enumerate(noises):
+            groups = [result.get(p, noise) for p in policies]
+            values = [row.value(g) if g is not None else math.nan for g in groups]
+            best = winners(values, row.higher_is_better, row.decimals)
+            cells = []
+            for column, (policy, value) in enumerate(zip(policies, values, strict=True)):
+                text = _number(value, row.decimals)
+                if column in best:
+                    text = f"**{text}**"
+                low, high = intervals.get((policy, noise), {}).get(row.key, (math.nan, math.nan))
+                if math.isfinite(low) and math.isfinite(high):
+                    text += f" [{low:.{row.decimals}f}, {high:.{row.decimals}f}]"
+                cells.append(text)
+            label = row.label if index == 0 else ""
+            lines.append(f"| {label} | {noise.capitalize()} | " + " | ".join(cells) + " |")
+    for index, noise in enumerate(noises):
+        groups = [result.get(p, noise) for p in policies]
+        cells = [f"{g.episodes} ({g.failed} / {g.invalid})" if g else MISSING for g in groups]
+        label = "Episodes (failed / invalid)" if index == 0 else ""
+        lines.append(f"| {label} | {noise.capitalize()} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def csv_with_intervals(result: ScoreResult, intervals: dict[tuple[str, str], dict[str, Interval]]) -> str:
+    """``acorn score``'s long CSV plus ``<metric>.ci_low`` / ``.ci_high`` rows."""
+    buffer = io.StringIO(to_csv(result))
+    buffer.seek(0, io.SEEK_END)
+    writer = csv.writer(buffer, lineterminator="\n")
+    for (policy, noise), metrics in intervals.items():
+        for key, (low, high) in metrics.items():
+            for suffix, value in (("ci_low", low), ("ci_high", high)):
+                writer.writerow([policy, noise, f"{key}.{suffix}", repr(float(value)) if math.isfinite(value) else ""])
+    return buffer.getvalue()
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
+
+
+def plot_intervals(result: ScoreResult, intervals: dict[tuple[str, str], dict[str, Interval]], path: Path) -> Path:
+    """SR and ACR per noise level, one bar per policy, 95 % intervals as error bars."""
+    import matplotlib  # noqa: PLC0415 - slow to import, only needed here
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    policies, noises = result.policies, result.noises
+    figure, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    width = 0.8 / max(len(policies), 1)
+    for axis, (key, label) in zip(axes, (("sr", "SR (%)"), ("acr", "ACR")), strict=True):
+        for column, policy in enumerate(policies):
+            xs, values, errors = [], [], [[], []]
+            for index, noise in enumerate(noises):
+                group = result.get(policy, noise)
+                value = getattr(group, key) if group is not None else math.nan
+                low, high = intervals.get((policy, noise), {}).get(key, (math.nan, math.nan))
+                xs.append(index + (column - (len(policies) - 1) / 2) * width)
+                values.append(value if math.isfinite(value) else 0.0)
+                errors[0].append(max(value - low, 0.0) if math.isfinite(low) and math.isfinite(value) else 0.0)
+                errors[1].append(max(high - value, 0.0) if math.isfinite(high) and math.isfinite(value) else 0.0)
+            axis.bar(xs, values, width=width, yerr=errors, capsize=3, label=policy)
+        axis.set_xticks(range(len(noises)), [n.capitalize() for n in noises])
+        axis.set_ylabel(label)
+    axes[0].legend(fontsize=8)
+    figure.suptitle("95 % intervals: SR Wilson, ACR bootstrap", fontsize=9)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+def write_report(folder: Path, records: Sequence[EpisodeRecord], *, policies: Sequence[str], noises: Sequence[str],
+                 references: TrainingReferences | None, command: str, machine: dict[str, Any],
+                 sweep: dict[str, Any], invalid: Sequence[dict[str, Any]], plots: bool = True) -> dict[str, Path]:
+    """Score ``records`` (complete ones; ``invalid`` are the episodes that could not be scored)
+    and write the report folder. Returns the written files by name."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    placeholders = [  # counted as invalid by score_episodes, never scored
+        EpisodeRecord(policy=e["policy"], noise=e["noise"], seed=int(e["seed"]), success=False, rewards=np.zeros(0),
+                      policy_actions=np.zeros((0, 14)), commands=np.zeros((0, 14)), ee_positions=np.zeros((0, 6)),
+                      qpos=np.zeros((0, 14)), complete=False, info={"reason": e.get("reason", "")})
+        for e in invalid
+    ]
+    ordered = sorted([*records, *placeholders], key=lambda r: (
+        policies.index(r.policy) if r.policy in policies else len(policies), r.seed))
+    result = score_episodes(ordered, references)
+    intervals = all_intervals(list(records), result, references)
+    files: dict[str, Path] = {}
+
+    def write(name: str, text: str) -> None:
+        path = folder / name
+        path.write_text(text if text.endswith("\n") else text + "\n")
+        files[name] = path
+
+    present_noises = [n for n in noises if n in result.noises]
+    table = markdown_table(result, intervals, policies=[p for p in policies if p in result.policies],
+                           noises=present_noises)
+    throughput = sweep.get("throughput", {})
+    lines = [
+        "# Evaluation sweep", "",
+        "Command:", "", "```", command, "```", "",
+        f"Seeds {sweep.get('seeds', '')}, same seeds and noise draws for every policy; mode "
+        f"{sweep.get('mode', '')}, images {sweep.get('image_size', '')}, references "
+        f"{sweep.get('references') or 'none (AM-J / AM-E undefined)'}.", "",
+        "## Table I (95 % intervals: SR Wilson, means percentile bootstrap)", "", table, "",
+        "Bold: best per row (higher is better for SR, ACR, ACR-F; lower for AM-J, AM-E). "
+        f"{MISSING}: undefined (e.g. no failed episodes). Rows without '(all)': failed episodes only, as in the paper.",
+        "",
+    ]
+    lines += ["## Invalid episodes (not scored)", ""]
+    if invalid:
+        lines += [f"- {e['policy']} / {e['noise']} seed {e['seed']}: {e.get('reason', '')}" for e in invalid]
+    else:
+        lines.append("none")
+    lines += ["", "## Throughput (full ROS stack, recording on)", ""]
+    if throughput:
+        lines += [
+            f"- this run: {throughput.get('steps', 0)} control steps in {throughput.get('wall_s', 0.0):.1f} s wall "
+            f"= **{throughput.get('steps_per_s', 0.0):.1f} steps/s** with {sweep.get('workers', '')} "
+            f"{sweep.get('backend', '')} worker(s); {throughput.get('episodes', 0)} episodes run, "
+            f"{throughput.get('episodes_skipped', 0)} found finished and skipped",
+            f"- per stack, inside episodes: {throughput.get('episode_steps_per_s', 0.0):.1f} steps/s (mean); stack "
+            f"bring-up {throughput.get('stack_up_s_mean', 0.0):.1f} s mean over {throughput.get('stacks', 0)} stacks",
+        ]
+    else:
+        lines.append("nothing was run in this invocation (every episode was finished already)")
+    lines += ["", "## Machine", "", "```", json.dumps(machine, indent=1), "```", ""]
+    write("report.md", "\n".join(lines))
+    write("table.txt", format_table(result))
+    document = {
+        "command": command, "machine": machine, "sweep": _clean(sweep), "scores": to_json(result),
+        "intervals": [{"policy": p, "noise": n, **{k: _clean(list(v)) for k, v in m.items()}}
+                      for (p, n), m in intervals.items()],
+        "invalid": list(invalid),
+    }
+    write("scores.json", json.dumps(document, indent=1))
+    write("scores.csv", csv_with_intervals(result, intervals))
+    write("command.txt", command)
+    write("machine.json", json.dumps(machine, indent=1))
+    if plots and result.groups:
+        files["plots/intervals.png"] = plot_intervals(result, intervals, folder / "plots" / "intervals.png")
+        if references is not None:
+            for path in plot_joint_groups([r for r in ordered if r.complete], references, folder / "plots"):
+                files[f"plots/{path.name}"] = path
+    return files

@@ -1,0 +1,308 @@
+"""``acorn eval``'s driver: plan, skip what is finished, run the rest, verify the bags, report.
+
+1. Lock ``--out`` (one sweep writes a folder at a time), check the plan against ``sweep.json``
+   (a resumed sweep must load the same checkpoints at the same image size, mode, step limit and
+   references; noise levels and episodes may grow).
+2. Read the bags already there (:mod:`acorn.evaluation.resume`): finished episodes are skipped,
+   half-written ones moved aside.
+3. Cut what is left into tasks (:mod:`acorn.evaluation.plan`) and run them on a backend
+   (:mod:`acorn.evaluation.backends`), printing every episode as it ends.
+4. As each task returns: unpack bags that came back as bytes, check every bag of an episode the
+   stack called valid with the bag reader (a missing or incomplete bag makes it invalid), move the
+   bags of invalid episodes aside, append every attempt to ``episodes.jsonl``.
+5. Score every finished episode of the plan and write ``report/``.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import io
+import json
+import os
+import sys
+import tarfile
+import time
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from acorn.errors import ConfigError
+from acorn.evaluation.plan import PolicyEntry, Task, bag_folder, check_plan, plan_tasks, sweep_seeds
+from acorn.evaluation.resume import move_aside, read_finished, scan_condition
+from acorn.evaluation.worker import TOKEN_FILE, TaskResult, WorkerOptions
+from acorn.safety.records import EpisodeRecord
+
+EXIT_OK = 0
+EXIT_INVALID = 1
+EXIT_INTERRUPTED = 130
+MANIFEST = "sweep.json"
+LEDGER = "episodes.jsonl"
+#: Settings a resumed sweep must share with the one that wrote the folder.
+FIXED_KEYS = ("policies", "image_size", "mode", "max_steps", "references")
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """One ``acorn eval`` invocation (see ``acorn eval --help`` for each field)."""
+
+    out: Path
+    policies: tuple[PolicyEntry, ...]
+    noises: tuple[str, ...]
+    episodes: int
+    seed: int = 0
+    workers: int = 1
+    batch_size: int = 10
+    backend: str = "local"
+    address: str = ""
+    image_size: tuple[int, int] = (480, 640)
+    mode: str = "lockstep"
+    max_steps: int = 400
+    references: Path | None = None
+    startup_timeout_s: float = 60.0
+    stall_timeout_s: float = 60.0
+    transfer: str = "auto"  # ray only: shared | bytes | auto
+    plots: bool = True
+
+    def __post_init__(self) -> None:
+        check_plan(self.policies, self.noises, self.episodes, self.seed)
+        if self.workers < 1:
+            raise ConfigError(f"--workers must be >= 1, got {self.workers}")
+        if self.backend not in ("local", "ray"):
+            raise ConfigError(f"--backend must be local or ray, got {self.backend!r}")
+        if self.backend == "ray" and not self.address:
+            raise ConfigError("--backend ray needs --address HOST:PORT of a running Ray head (or 'auto')")
+        if self.transfer not in ("shared", "bytes", "auto"):
+            raise ConfigError(f"--ray-transfer must be shared, bytes or auto, got {self.transfer!r}")
+        if self.references is not None and not Path(self.references).is_file():
+            raise ConfigError(f"references file {self.references} does not exist (make one with `acorn references`)")
+
+    @property
+    def seeds(self) -> tuple[int, ...]:
+        return sweep_seeds(self.episodes, self.seed)
+
+    def fixed(self) -> dict[str, Any]:
+        """The settings every run into one ``--out`` must share (JSON-ready)."""
+        return {
+            "policies": {p.label: p.checkpoint for p in self.policies},
+            "image_size": list(self.image_size),
+            "mode": self.mode,
+            "max_steps": self.max_steps,
+            "references": str(Path(self.references).resolve()) if self.references else None,
+        }
+
+
+@contextmanager
+def locked(out: Path) -> Iterator[None]:
+    """Hold ``out/.lock`` (flock) for the block; refuse when another sweep holds it."""
+    out.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ConfigError(f"another acorn eval is writing {out}; wait for it or use another --out") from None
+        yield
+    finally:
+        os.close(fd)
+
+
+def check_manifest(out: Path, config: SweepConfig) -> dict[str, Any]:
+    """Load ``sweep.json`` (if any) and refuse a plan that disagrees with it; return it updated."""
+    path = out / MANIFEST
+    manifest: dict[str, Any] = {}
+    if path.is_file():
+        try:
+            manifest = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as error:
+            raise ConfigError(f"{path} is unreadable ({error}); fix or remove it, or use another --out") from None
+        fixed = config.fixed()
+        before = manifest.get("fixed", {})
+        differences = []
+        for key in FIXED_KEYS:
+            if key == "policies":
+                for label, checkpoint in fixed["policies"].items():
+                    if label in before.get("policies", {}) and before["policies"][label] != checkpoint:
+                        differences.append(f"policy {label}: {before['policies'][label]} then, {checkpoint} now")
+            elif key in before and before[key] != fixed[key]:
+                differences.append(f"{key}: {before[key]} then, {fixed[key]} now")
+        if differences:
+            raise ConfigError(
+                f"{out} holds a sweep with other settings (" + "; ".join(differences) +
+                "); its bags would not be comparable: use another --out"
+            )
+        merged = dict(before.get("policies", {}))
+        merged.update(fixed["policies"])
+        fixed["policies"] = merged
+        manifest["fixed"] = fixed
+    else:
+        manifest = {"fixed": config.fixed()}
+    return manifest
+
+
+@dataclass
+class _Run:
+    """The driver's state while tasks come back."""
+
+    config: SweepConfig
+    out_stream: TextIO
+    total: int
+    done: dict[tuple[str, str], dict[int, EpisodeRecord]]
+    attempts: list[dict[str, Any]] = field(default_factory=list)
+    stack_up_s: list[float] = field(default_factory=list)
+    finished: int = 0
+    last_result_at: float = 0.0
+    run_id: str = ""
+
+    def say(self, text: str) -> None:
+        print(text, file=self.out_stream, flush=True)
+
+    def on_progress(self, outcome: dict[str, Any]) -> None:
+        self.finished += 1
+        result = ("success" if outcome["success"] else "fail") if outcome["valid"] else "INVALID"
+        rate = outcome["steps"] / outcome["wall_time_s"] if outcome.get("wall_time_s") else 0.0
+        self.say(f"[{self.finished}/{self.total}] {outcome['policy']} {outcome['noise']} seed {outcome['seed']}: "
+                 f"{result}, reward {outcome['max_reward']}, {outcome['steps']} steps, {rate:.1f} steps/s"
+                 + (f" ({outcome['reason']})" if outcome.get("reason") else ""))
+
+    def on_result(self, task: Task, result: TaskResult) -> None:
+        out = self.config.out
+        label, noise = task.policy.label, task.noise
+        folder = bag_folder(out, label, noise)
+        folder.mkdir(parents=True, exist_ok=True)
+        self.stack_up_s.extend(result.stack_up_s)
+        for seed, data in result.bag_tars.items():  # bags that came back as bytes
+            with tarfile.open(fileobj=io.BytesIO(data), mode="r") as archive:
+                names = {member.split("/")[0] for member in archive.getnames()}
+                archive.extractall(folder, filter="data")  # refuses absolute paths and '..'
+            for entry in result.outcomes:
+                if entry["seed"] == seed and names:
+                    entry["bag"] = str(folder / sorted(names)[0])
+        ledger = out / LEDGER
+        with ledger.open("a") as handle:
+            for entry in result.outcomes:
+                seed = entry["seed"]
+                bag = Path(entry["bag"]) if entry.get("bag") else None
+                if entry["valid"]:
+                    if bag is None or not bag.exists():
+                        entry.update(valid=False, reason=f"the stack ended the episode but no bag of seed {seed} came back")
+                    else:
+                        record, why = read_finished(bag, label=label, noise=noise, seed=seed)
+                        if record is None:
+                            entry.update(valid=False, reason=f"bag {bag.name} {why}")
+                        else:
+                            self.done[(label, noise)][seed] = record
+                if not entry["valid"] and bag is not None and bag.exists():
+                    moved = move_aside(bag, out, label=label, noise=noise, reason=entry["reason"])
+                    entry["bag"] = str(moved.target)
+                entry["run"] = self.run_id
+                handle.write(json.dumps(entry) + "\n")
+                self.attempts.append(entry)
+                if not entry["valid"]:
+                    self.say(f"invalid: {label} {noise} seed {seed}: {entry['reason']} (not scored)")
+        if result.error:
+            self.say(f"task {task.name}: {result.error.splitlines()[0]}")
+        self.last_result_at = time.monotonic()
+
+
+def run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO = sys.stdout) -> int:
+    """Run (or resume) the sweep and write its report; returns the exit code (module docstring)."""
+    from acorn.evaluation.machine import describe_machine
+    from acorn.evaluation.report import write_report
+
+    out = Path(config.out)
+    with locked(out):
+        manifest = check_manifest(out, config)
+        token = manifest.get("token") or uuid.uuid4().hex
+        manifest["token"] = token
+        (out / TOKEN_FILE).write_text(token + "\n")
+        (out / MANIFEST).write_text(json.dumps(manifest, indent=1))
+        labels = [p.label for p in config.policies]
+        done: dict[tuple[str, str], dict[int, EpisodeRecord]] = {}
+        pending: dict[tuple[str, str], list[int]] = {}
+        for label in labels:
+            for noise in config.noises:
+                state = scan_condition(out, label, noise, config.seeds)
+                for moved in state.moved:
+                    print(f"moved aside {moved.source} -> {moved.target}: {moved.reason}", file=out_stream, flush=True)
+                done[(label, noise)] = state.done
+                pending[(label, noise)] = state.pending(config.seeds)
+        skipped = sum(len(d) for d in done.values())
+        tasks = plan_tasks(config.policies, config.noises, pending, config.batch_size)
+        total = sum(len(t.seeds) for t in tasks)
+        run = _Run(config, out_stream, total, done, run_id=time.strftime("%Y%m%dT%H%M%S"))
+        run.say(f"acorn eval: {len(labels)} policies x {len(config.noises)} noise levels x {config.episodes} episodes "
+                f"(seeds {config.seed}..{config.seed + config.episodes - 1}); {skipped} finished already, {total} to "
+                f"run in {len(tasks)} tasks on {config.workers} {config.backend} worker(s)")
+        options = WorkerOptions(
+            out=out.resolve(), image_size=config.image_size, mode=config.mode, max_steps=config.max_steps,
+            references=Path(config.references).resolve() if config.references else None,
+            startup_timeout_s=config.startup_timeout_s, stall_timeout_s=config.stall_timeout_s,
+            transfer="shared" if config.backend == "local" else config.transfer,  # type: ignore[arg-type]
+            token=token,
+        )
+        started = time.monotonic()
+        run.last_result_at = started
+        try:
+            if tasks and config.backend == "local":
+                from acorn.evaluation.backends import run_local
+
+                run_local(tasks, options, workers=config.workers, on_result=run.on_result, on_progress=run.on_progress)
+            elif tasks:
+                from acorn.evaluation.backends import run_ray
+
+                run_ray(tasks, options, address=config.address, workers=config.workers, on_result=run.on_result,
+                        on_progress=run.on_progress)
+        except KeyboardInterrupt:
+            run.say("acorn eval: interrupted; every stack was stopped. Run the same command again to resume "
+                    "(finished episodes are kept, half-written bags are redone).")
+            return EXIT_INTERRUPTED
+        wall = run.last_result_at - started
+        valid = [a for a in run.attempts if a["valid"]]
+        steps = sum(int(a["steps"]) for a in valid)
+        rates = [a["steps"] / a["wall_time_s"] for a in valid if a.get("wall_time_s")]
+        throughput = {} if not run.attempts else {
+            "steps": steps, "wall_s": wall, "steps_per_s": steps / wall if wall > 0 else 0.0,
+            "episodes": len(run.attempts), "episodes_valid": len(valid), "episodes_skipped": skipped,
+            "episode_steps_per_s": sum(rates) / len(rates) if rates else 0.0,
+            "stacks": len(run.stack_up_s),
+            "stack_up_s_mean": sum(run.stack_up_s) / len(run.stack_up_s) if run.stack_up_s else 0.0,
+        }
+        records: list[EpisodeRecord] = []
+        invalid: list[dict[str, Any]] = []
+        last_attempt = {(a["policy"], a["noise"], a["seed"]): a for a in run.attempts}
+        for label in labels:
+            for noise in config.noises:
+                finished = done[(label, noise)]
+                for seed in config.seeds:
+                    if seed in finished:
+                        records.append(finished[seed])
+                    else:
+                        attempt = last_attempt.get((label, noise, seed))
+                        reason = attempt["reason"] if attempt else "not run"
+                        invalid.append({"policy": label, "noise": noise, "seed": seed, "reason": reason})
+        sweep = {
+            "policies": manifest["fixed"]["policies"], "noises": list(config.noises), "episodes": config.episodes,
+            "seeds": f"{config.seed}..{config.seed + config.episodes - 1}", "batch_size": config.batch_size,
+            "workers": config.workers, "backend": config.backend, "address": config.address,
+            "image_size": f"{config.image_size[0]}x{config.image_size[1]}", "mode": config.mode,
+            "max_steps": config.max_steps, "references": manifest["fixed"]["references"],
+            "throughput": throughput,
+        }
+        manifest["last_run"] = {"command": command, "run": run.run_id, **sweep}
+        (out / MANIFEST).write_text(json.dumps(manifest, indent=1))
+        references = None
+        if config.references is not None:
+            from acorn.data.references import TrainingReferences
+
+            references = TrainingReferences.load(config.references)
+        files = write_report(out / "report", records, policies=labels, noises=list(config.noises),
+                             references=references, command=command, machine=describe_machine(), sweep=sweep,
+                             invalid=invalid, plots=config.plots)
+        if throughput:
+            run.say(f"throughput: {steps} steps in {wall:.1f} s = {throughput['steps_per_s']:.1f} steps/s "
+                    f"(full stack, recording on, {config.workers} worker(s))")
+        run.say(f"{len(records)} episodes scored, {len(invalid)} invalid; report: {files['report.md']}")
+        return EXIT_OK if not invalid else EXIT_INVALID
