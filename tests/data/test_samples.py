@@ -87,3 +87,12 @@ def test_works_with_a_torch_dataloader(synthetic_dataset: Path) -> None:
     batch = next(iter(loader))
     assert batch["action"].shape == (8, 3, 14)
     assert batch["observation.images.top"].shape == (8, 3, *MODEL_SIZE)
+
+
+@pytest.mark.parametrize("size", [(480, 640), (240, 320), (96, 128), (30, 40)])
+def test_integer_block_sums_reproduce_the_shared_conversion_bit_for_bit(size: tuple[int, int]) -> None:
+    from acorn.data.samples import block_sums, sums_to_image
+
+    frame = np.random.default_rng(0).integers(0, 256, (480, 640, 3), dtype=np.uint8)
+    count = (480 // size[0]) * (640 // size[1])
+    np.testing.assert_array_equal(sums_to_image(block_sums(frame, size), count), to_model_image(frame, size))

@@ -5,12 +5,15 @@ Decoding and converting 20 000 frames takes minutes on a CPU, so it happens once
 and the result is cached: in memory, and on disk under ``DIR/cache/`` (when writable) so the next
 training run starts in seconds. The cache holds the *exact* block sums as uint16 (a block mean of
 uint8 pixels is ``k / n`` with ``k`` an integer), 2 bytes per value instead of 4; rebuilding the
-float32 image from it gives the same bits as ``to_model_image`` (checked on every frame when
-the cache is built).
+float32 image from it gives the same bits as ``to_model_image``. The sums are computed with
+integer reductions (6x faster than ``to_model_image``'s float path); the first frame of every
+episode is checked against ``to_model_image`` itself when the cache is built, so the two can
+never drift apart silently.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -25,6 +28,7 @@ from acorn.errors import ConfigError, DatasetError
 from acorn.imaging import to_model_image
 
 CACHE_DIR = "cache"
+LOAD_THREADS = 2
 
 
 def _block_count(source: tuple[int, int], target: tuple[int, int]) -> int:
@@ -36,6 +40,16 @@ def sums_to_image(sums: np.ndarray, count: int) -> np.ndarray:
     # the same float32 operations, in the same order, as to_model_image: mean, then / 255
     means = (sums.astype(np.float64) / count).astype(np.float32)
     return means / np.float32(255.0)
+
+
+def block_sums(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``(3, h, w)`` uint16 sums of the ``H/h x W/w`` pixel blocks of an ``(H, W, 3)`` uint8 frame."""
+    height, width = frame.shape[:2]
+    target_h, target_w = size
+    factor_h, factor_w = height // target_h, width // target_w
+    rows = frame.reshape(target_h, factor_h, width * 3).sum(axis=1, dtype=np.uint16)  # (h, W*3)
+    blocks = rows.reshape(target_h, target_w, factor_w, 3).sum(axis=2, dtype=np.uint16)  # (h, w, 3)
+    return np.ascontiguousarray(blocks.transpose(2, 0, 1))  # (3, h, w)
 
 
 def image_to_sums(image: np.ndarray, count: int) -> np.ndarray:
@@ -69,10 +83,14 @@ class ImageCache:
     def load(self, indices: Sequence[int]) -> None:
         """Make sure the episodes are in memory, decoding those not cached on disk."""
         todo = [i for i in indices if i not in self._sums]
-        bar = tqdm(todo, desc=f"images {self.image_size[0]}x{self.image_size[1]}", unit="episode",
-                   disable=not self.progress or not todo, leave=False)
-        for index in bar:
-            self._sums[index] = self._load_one(index)
+        bar = tqdm(total=len(todo), desc=f"images {self.image_size[0]}x{self.image_size[1]}",
+                   unit="episode", disable=not self.progress or not todo, leave=False)
+        # video decoding and numpy reductions release the GIL: two threads use both cores
+        with concurrent.futures.ThreadPoolExecutor(max_workers=LOAD_THREADS) as pool:
+            for index, sums in zip(todo, pool.map(self._load_one, todo), strict=True):
+                self._sums[index] = sums
+                bar.update()
+        bar.close()
 
     def _load_one(self, index: int) -> np.ndarray:
         length = self.dataset.episodes[index].length
@@ -88,10 +106,10 @@ class ImageCache:
         frames = self.dataset.frames(index)  # (T, H, W, 3) uint8
         sums = np.empty(shape, dtype=np.uint16)
         for t, frame in enumerate(frames):
-            image = to_model_image(frame, self.image_size)  # (3, h, w) float32 in [0, 1]
-            sums[t] = image_to_sums(image, self.count)
-            if not np.array_equal(sums_to_image(sums[t], self.count), image):
-                raise DatasetError("internal: image cache does not reproduce to_model_image exactly")
+            sums[t] = block_sums(frame, self.image_size)
+        reference = to_model_image(frames[0], self.image_size)  # (3, h, w) float32 in [0, 1]
+        if not np.array_equal(sums_to_image(sums[0], self.count), reference):
+            raise DatasetError("internal: the image cache does not reproduce to_model_image exactly")
         if path is not None:
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)
