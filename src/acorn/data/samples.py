@@ -37,7 +37,8 @@ def _block_count(source: tuple[int, int], target: tuple[int, int]) -> int:
 
 def sums_to_image(sums: np.ndarray, count: int) -> np.ndarray:
     """Rebuild ``to_model_image``'s float32 output from uint16 block sums ``(..., 3, h, w)``."""
-    # the same float32 operations, in the same order, as to_model_image: mean, then / 255
+    # bit for bit what to_model_image gives (tested): numpy's float32 mean of integer pixels is the
+    # exact block sum / count rounded to float32, then / 255 in float32
     means = (sums.astype(np.float64) / count).astype(np.float32)
     return means / np.float32(255.0)
 
@@ -50,11 +51,6 @@ def block_sums(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     rows = frame.reshape(target_h, factor_h, width * 3).sum(axis=1, dtype=np.uint16)  # (h, W*3)
     blocks = rows.reshape(target_h, target_w, factor_w, 3).sum(axis=2, dtype=np.uint16)  # (h, w, 3)
     return np.ascontiguousarray(blocks.transpose(2, 0, 1))  # (3, h, w)
-
-
-def image_to_sums(image: np.ndarray, count: int) -> np.ndarray:
-    """Block sums (uint16) of a ``to_model_image`` output made from ``count``-pixel blocks."""
-    return np.rint(image.astype(np.float64) * 255.0 * count).astype(np.uint16)
 
 
 class ImageCache:
