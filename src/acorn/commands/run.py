@@ -29,7 +29,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--image-size", type=int, nargs=2, metavar=("H", "W"), default=(480, 640), help="camera size (default 480 640)"
     )
     parser.add_argument("--max-steps", type=int, default=400, help="control steps per episode (default 400)")
-    parser.add_argument("--domain-id", type=int, default=None, help="ROS domain to use (default: a free one)")
+    parser.add_argument("--domain-id", type=int, default=None, help="use this ROS domain as it is, without checking that it is free (to watch the run with "
+        "your own tools); default: a free one is leased")
     parser.add_argument("--log-dir", type=Path, default=None, help="node logs (default: a new temp folder)")
     parser.add_argument("--summary-json", type=Path, default=None, help="also write the outcomes as JSON here")
     parser.add_argument(

@@ -44,7 +44,7 @@ class RunConfig:
         bag_dir: folder the monitor writes bags into.
         references: training-references file for the monitor's safety terms (None: the monitor's
             own default).
-        domain_id: ROS domain to use (None: a free one is leased).
+        domain_id: ROS domain to use as it is, unchecked (None: a free one is leased).
         startup_timeout_s: how long nodes may take to come up and discover each other [s].
         stall_timeout_s: an episode with no sim step for this long is marked invalid [s].
     """

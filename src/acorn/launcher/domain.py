@@ -74,15 +74,20 @@ def _try_lock(domain_id: int) -> int | None:
     return fd
 
 
-def lease_domain(preferred: int | None = None) -> DomainLease:
+def lease_domain(preferred: int | None = None, *, check: bool = True) -> DomainLease:
     """Take a free ROS domain (``preferred`` if given, else the first free one from a random start).
 
+    ``check=False`` with ``preferred``: use that domain as it is, busy or not (to watch a run with
+    one's own tools, which already sit in the domain).
+
     Raises:
-        ConfigError: ``preferred`` is outside 0..232 or busy, or every domain is busy.
+        ConfigError: ``preferred`` is outside 0..232 or (with ``check``) busy, or every domain is busy.
     """
     if preferred is not None:
         if not 0 <= preferred <= 232:
             raise ConfigError(f"ROS domain id must be in 0..232, got {preferred}")
+        if not check:
+            return DomainLease(preferred, None)
         fd = _try_lock(preferred)
         if fd is None or not port_is_free(discovery_port(preferred)):
             if fd is not None:

@@ -14,6 +14,7 @@ stops stepping for ``stall_timeout_s``, makes the episode invalid: it is reporte
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from collections.abc import Callable
@@ -123,7 +124,7 @@ class Stack:
         self.close()
 
     def _start(self) -> None:
-        self._lease = lease_domain(self.config.domain_id)
+        self._lease = lease_domain(self.config.domain_id, check=False)
         env = dict(self._base_env)
         for name, value in DEFAULTS.items():
             env.setdefault(name, value)
@@ -138,6 +139,16 @@ class Stack:
         for node in self.config.nodes:
             command = node_command(node, node_parameter_files(node, overrides))
             self.processes[node] = NodeProcess.start(node, command, env=env, log_path=self.log_dir / f"{node}.log")
+        (self.log_dir / "processes.json").write_text(
+            json.dumps(
+                {
+                    "domain_id": self._lease.domain_id,
+                    "launcher_pid": os.getpid(),
+                    "nodes": {name: {"pid": p.pid, "command": p.command} for name, p in self.processes.items()},
+                },
+                indent=2,
+            )
+        )
         self._start_launcher_node(self._lease.domain_id)
         self._wait_until_discovered()
 

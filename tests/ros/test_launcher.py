@@ -1,0 +1,234 @@
+"""The launcher (`acorn run`): configuration, domain leasing, and whole runs through real DDS."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from acorn.errors import ConfigError
+from acorn.launcher.config import RunConfig, node_parameters, package_config_dir, write_parameters_file
+from acorn.launcher.domain import discovery_port, lease_domain
+from acorn.launcher.run import summary_table
+from acorn.launcher.stack import EpisodeOutcome
+
+SMALL = ["--image-size", "96", "128"]
+RUN_TIMEOUT = 240
+
+
+# -- configuration (no processes) ------------------------------------------------------------
+
+
+def test_run_config_refuses_a_missing_checkpoint_with_what_to_do() -> None:
+    with pytest.raises(ConfigError, match="does not exist; give a checkpoint folder or 'expert'"):
+        RunConfig(policy="/nonexistent/checkpoint")
+
+
+def test_run_config_refuses_an_unknown_noise_preset() -> None:
+    with pytest.raises(ConfigError, match="unknown noise preset 'medium'"):
+        RunConfig(noise="medium")
+
+
+def test_parameters_file_sets_the_first_seed_once_and_the_same_mode_on_sim_and_policy(tmp_path: Path) -> None:
+    config = RunConfig(seed=17, mode="realtime", noise="heavy", image_size=(96, 128), record=False)
+    document = yaml.safe_load(write_parameters_file(config, tmp_path / "p.yaml").read_text())
+    sim = document["sim_bridge_node"]["ros__parameters"]
+    assert sim["seed"] == 17 and sim["mode"] == "realtime"
+    assert (sim["image_height"], sim["image_width"]) == (96, 128)
+    assert document["acorn_policy_node"]["ros__parameters"]["mode"] == "realtime"
+    assert document["noise_injector_node"]["ros__parameters"] == {"preset": "heavy"}
+    assert "safety_monitor_node" not in document
+
+
+def test_monitor_gets_bag_dir_and_labels_when_recording(tmp_path: Path) -> None:
+    monitor = node_parameters(RunConfig(noise="light", bag_dir=tmp_path))["safety_monitor_node"]
+    assert monitor == {"bag_dir": str(tmp_path.resolve()), "policy_name": "expert", "noise_preset": "light"}
+
+
+def test_every_node_has_a_package_default_parameters_file() -> None:
+    for node in RunConfig().nodes:
+        assert (package_config_dir() / f"{node}.yaml").is_file(), node
+
+
+def test_two_leases_get_different_domains() -> None:
+    with lease_domain() as first, lease_domain() as second:
+        assert first.domain_id != second.domain_id
+
+
+def test_a_domain_whose_discovery_port_is_bound_is_not_leased() -> None:
+    with lease_domain() as probe_lease:
+        busy = probe_lease.domain_id
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as squatter:
+        squatter.bind(("127.0.0.1", discovery_port(busy)))
+        with pytest.raises(ConfigError, match=f"ROS domain {busy} is in use"):
+            lease_domain(busy)
+
+
+def test_summary_marks_invalid_episodes_and_scores_only_valid_ones() -> None:
+    outcomes = [
+        EpisodeOutcome(index=0, seed=0, valid=True, success=True, max_reward=4, steps=200, reason="success", wall_time_s=4.0),
+        EpisodeOutcome(index=1, seed=1, reason="node acorn_policy_node died"),
+    ]
+    table = summary_table(outcomes, planned=3)
+    assert "INVALID" in table
+    assert "success 1/1 valid episodes (2 of 3 not scored)" in table
+
+
+# -- whole runs ------------------------------------------------------------------------------
+
+
+def acorn_run(args: list[str], log_dir: Path, **popen: object) -> subprocess.Popen[str]:
+    command = [sys.executable, "-m", "acorn.cli", "run", *args, "--log-dir", str(log_dir)]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)  # type: ignore[call-overload]
+
+
+def wait_for_file_text(path: Path, text: str, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and text in path.read_text(errors="replace"):
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"{text!r} never appeared in {path}")
+
+
+def node_pids(log_dir: Path) -> dict[str, int]:
+    return {name: info["pid"] for name, info in json.loads((log_dir / "processes.json").read_text())["nodes"].items()}
+
+
+def assert_no_process_left(pids: dict[str, int]) -> None:
+    alive = []
+    for name, pid in pids.items():
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            continue
+        alive.append(f"{name} ({pid})")
+    assert not alive, f"left running: {', '.join(alive)}"
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_two_lockstep_expert_episodes_succeed_through_the_stack(tmp_path: Path) -> None:
+    summary = tmp_path / "summary.json"
+    process = acorn_run(
+        ["--policy", "expert", "--episodes", "2", "--seed", "0", "--no-record", "--summary-json", str(summary), *SMALL],
+        tmp_path / "logs",
+    )
+    out, err = process.communicate(timeout=RUN_TIMEOUT)
+    assert process.returncode == 0, out + err
+    episodes = json.loads(summary.read_text())["episodes"]
+    assert [(e["seed"], e["valid"], e["success"], e["max_reward"]) for e in episodes] == [(0, True, True, 4), (1, True, True, 4)]
+    assert "success 2/2 valid episodes" in out
+    assert_no_process_left(node_pids(tmp_path / "logs"))
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_lockstep_without_noise_reproduces_the_in_process_loop_step_for_step(tmp_path: Path, ros_domain: int) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+
+    from acorn import topics
+    from acorn.noise import NoiseSpec
+    from acorn.policy.checkpoint import load_policy
+    from acorn.policy.rollout import run_episode
+    from acorn.sim import SimConfig, TransferCubeSim
+    from acorn_ros.messages import joint_positions, ns_from_time, read_key_values
+    from acorn_ros.qos import STATE_QOS
+    from ros_support import Probe
+
+    seeds = (4, 5)
+    probe = Probe(ros_domain)  # subscribe before the nodes exist, so no step is missed
+    joint_states: list[JointState] = probe.collect(JointState, topics.JOINT_STATES, STATE_QOS)
+    commands: list[JointState] = probe.collect(JointState, topics.COMMAND, STATE_QOS)
+    sim_steps: list[DiagnosticArray] = probe.collect(DiagnosticArray, topics.SIM_STEP, STATE_QOS)
+    try:
+        process = acorn_run(
+            ["--policy", "expert", "--episodes", "2", "--seed", str(seeds[0]), "--no-record", "--domain-id",
+             str(ros_domain), *SMALL],
+            tmp_path / "logs",
+        )
+        deadline = time.monotonic() + RUN_TIMEOUT
+        while process.poll() is None and time.monotonic() < deadline:
+            probe.spin_for(0.1)
+        probe.spin_for(0.5)
+        out, err = process.communicate(timeout=30)
+    finally:
+        probe.close()
+    assert process.returncode == 0, out + err
+
+    # The policy also answers each episode's final observation; the sim ignores that command.
+    final = {ns_from_time(m.header.stamp) for m in sim_steps if read_key_values(m)["done"] == "true"}
+
+    def by_stamp(messages: list[JointState]) -> list[np.ndarray]:
+        unique = {ns_from_time(m.header.stamp): joint_positions(m) for m in messages}  # re-sends collapse
+        return [unique[stamp] for stamp in sorted(unique)]
+
+    ros_states = by_stamp(joint_states)
+    ros_commands = by_stamp([m for m in commands if ns_from_time(m.header.stamp) not in final])
+    sim = TransferCubeSim(SimConfig(image_height=96, image_width=128))
+    policy = load_policy("expert")
+    expected_states: list[np.ndarray] = []
+    expected_commands: list[np.ndarray] = []
+    for seed in seeds:
+        result = run_episode(sim, policy, NoiseSpec.parse("none"), seed)
+        replay = TransferCubeSim(SimConfig(render_images=False))
+        expected_states.append(replay.reset(seed).qpos)
+        for record in result.steps:
+            expected_commands.append(record.command)
+            expected_states.append(replay.step(record.command).observation.qpos)
+    sim.close()
+    assert len(ros_states) == len(expected_states), "a different number of observations"
+    np.testing.assert_array_equal(np.array(ros_commands), np.array(expected_commands))
+    np.testing.assert_array_equal(np.array(ros_states), np.array(expected_states))
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["sigint", "sigterm"])
+def test_a_signal_stops_every_node_cleanly_and_leaves_no_process(tmp_path: Path, signum: int) -> None:
+    logs = tmp_path / "logs"
+    process = acorn_run(
+        ["--policy", "expert", "--episodes", "5", "--bag-dir", str(tmp_path / "bags"), *SMALL], logs
+    )
+    wait_for_file_text(logs / "sim_bridge_node.log", "episode 0 started", 90)
+    time.sleep(1.0)
+    pids = node_pids(logs)
+    process.send_signal(signum)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 130, out + err
+    assert "interrupted; every node was stopped" in err
+    assert_no_process_left(pids)
+    for name in pids:
+        assert "Traceback" not in (logs / f"{name}.log").read_text(), name
+    bags = list((tmp_path / "bags").glob("*/metadata.yaml"))
+    assert bags, "the monitor did not finalise the open bag"
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_a_killed_node_makes_the_launcher_fail_loudly_and_the_episode_invalid(tmp_path: Path) -> None:
+    logs = tmp_path / "logs"
+    summary = tmp_path / "summary.json"
+    process = acorn_run(
+        ["--policy", "expert", "--episodes", "3", "--no-record", "--summary-json", str(summary), *SMALL], logs
+    )
+    wait_for_file_text(logs / "sim_bridge_node.log", "episode 0 started", 90)
+    pids = node_pids(logs)
+    os.kill(pids["acorn_policy_node"], signal.SIGKILL)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 1, out + err
+    assert "node acorn_policy_node exited with code -9" in err
+    episodes = json.loads(summary.read_text())["episodes"]
+    assert episodes[-1]["valid"] is False and "acorn_policy_node died" in episodes[-1]["reason"]
+    assert "INVALID" in out
+    assert_no_process_left(pids)
