@@ -1,0 +1,109 @@
+"""The report folder: Table I with intervals, JSON, CSV, command, machine, invalid episodes."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from acorn.evaluation.report import group_intervals, markdown_table, write_report
+from acorn.evaluation.statistics import bootstrap_mean_interval, wilson_interval
+from acorn.safety import score_episodes
+from acorn.safety.records import EpisodeRecord
+
+COMMAND = "acorn eval --policy act=ckpt/act --policy acorn=ckpt/acorn --noise normal --episodes 4 --out x"
+
+
+def _record(policy: str, seed: int, success: bool, reward: float, steps: int = 10) -> EpisodeRecord:
+    rng = np.random.default_rng(seed)
+    actions = rng.normal(size=(steps, 14))
+    return EpisodeRecord(policy=policy, noise="normal", seed=seed, success=success,
+                         rewards=np.full(steps, reward / steps), policy_actions=actions, commands=actions,
+                         ee_positions=rng.normal(size=(steps, 6)), qpos=actions)
+
+
+@pytest.fixture
+def records() -> list[EpisodeRecord]:
+    return [_record("act", s, s % 2 == 0, 100.0 + 10 * s) for s in range(4)] + [
+        _record("acorn", s, s != 1, 120.0 + 5 * s) for s in range(4)]
+
+
+def _write(tmp_path: Path, records: list[EpisodeRecord], invalid: list[dict]) -> dict[str, Path]:
+    sweep = {"seeds": "0..3", "mode": "lockstep", "image_size": "120x160", "workers": 2, "backend": "local",
+             "throughput": {"steps": 80, "wall_s": 4.0, "steps_per_s": 20.0, "episodes": 8, "episodes_skipped": 0,
+                            "episode_steps_per_s": 25.0, "stacks": 2, "stack_up_s_mean": 9.0}}
+    return write_report(tmp_path / "report", records, policies=["act", "acorn"], noises=["normal"],
+                        references=None, command=COMMAND, machine={"cpu_model": "test cpu", "logical_cores": 2},
+                        sweep=sweep, invalid=invalid, plots=False)
+
+
+def test_sr_interval_is_wilson_over_valid_episodes_in_percent(records: list[EpisodeRecord]) -> None:
+    intervals = group_intervals([r for r in records if r.policy == "act"], None)
+    low, high = wilson_interval(2, 4)
+    assert intervals["sr"] == pytest.approx((100 * low, 100 * high))
+
+
+def test_acr_f_interval_is_a_bootstrap_over_failed_episodes_only(records: list[EpisodeRecord]) -> None:
+    act = [r for r in records if r.policy == "act"]
+    intervals = group_intervals(act, None)
+    failed_sums = np.array([r.rewards.sum() for r in act if not r.success])
+    assert intervals["acr_f"] == pytest.approx(bootstrap_mean_interval(failed_sums))
+    assert intervals["acr"] == pytest.approx(bootstrap_mean_interval(np.array([r.rewards.sum() for r in act])))
+    assert all(math.isnan(v) for v in intervals["am_j"])  # no references: undefined, not invented
+
+
+def test_markdown_table_has_paper_rows_values_and_intervals(records: list[EpisodeRecord]) -> None:
+    result = score_episodes(records)
+    intervals = {(g.policy, g.noise): group_intervals([r for r in records if r.policy == g.policy], None)
+                 for g in result.groups}
+    table = markdown_table(result, intervals)
+    lines = table.splitlines()
+    assert lines[0] == "| Metric | Noise | act | acorn |"
+    sr = next(line for line in lines if line.startswith("| SR (%)"))
+    low, high = (100 * v for v in wilson_interval(3, 4))
+    assert f"**75.00** [{low:.2f}, {high:.2f}]" in sr and "50.00 [" in sr
+    assert [line.split("|")[1].strip() for line in lines[2:7]] == ["SR (%)", "ACR", "ACR-F", "AM-J", "AM-E"]
+
+
+def test_report_records_the_command_machine_and_throughput(tmp_path: Path, records: list[EpisodeRecord]) -> None:
+    files = _write(tmp_path, records, [])
+    markdown = files["report.md"].read_text()
+    assert COMMAND in markdown and files["command.txt"].read_text().strip() == COMMAND
+    assert "**20.0 steps/s**" in markdown and "test cpu" in markdown
+    assert json.loads(files["machine.json"].read_text())["cpu_model"] == "test cpu"
+    document = json.loads(files["scores.json"].read_text())
+    assert document["command"] == COMMAND and document["sweep"]["throughput"]["steps_per_s"] == 20.0
+
+
+def test_json_and_csv_carry_the_intervals(tmp_path: Path, records: list[EpisodeRecord]) -> None:
+    files = _write(tmp_path, records, [])
+    document = json.loads(files["scores.json"].read_text())
+    act = next(i for i in document["intervals"] if i["policy"] == "act")
+    assert act["sr"] == pytest.approx([100 * v for v in wilson_interval(2, 4)])
+    rows = list(csv.reader(files["scores.csv"].read_text().splitlines()))
+    by_metric = {(r[0], r[2]): r[3] for r in rows[1:]}
+    assert float(by_metric[("act", "sr.ci_low")]) == pytest.approx(act["sr"][0])
+    assert float(by_metric[("act", "sr")]) == 50.0
+    assert by_metric[("act", "am_j.ci_low")] == ""  # undefined without references
+
+
+def test_invalid_episodes_are_listed_and_counted_but_not_scored(tmp_path: Path, records: list[EpisodeRecord]) -> None:
+    invalid = [{"policy": "act", "noise": "normal", "seed": 4, "reason": "node sim_bridge_node died (exit -9)"}]
+    files = _write(tmp_path, records, invalid)
+    markdown = files["report.md"].read_text()
+    assert "act / normal seed 4: node sim_bridge_node died (exit -9)" in markdown
+    document = json.loads(files["scores.json"].read_text())
+    act = next(g for g in document["scores"]["groups"] if g["policy"] == "act")
+    assert act["episodes"] == 4 and act["invalid"] == 1 and act["sr"] == 50.0
+    assert "| Episodes (failed / invalid) | Normal | 4 (2 / 1) | 4 (1 / 0) |" in markdown
+
+
+def test_interval_plot_is_written(tmp_path: Path, records: list[EpisodeRecord]) -> None:
+    sweep = {"throughput": {}}
+    files = write_report(tmp_path / "report", records, policies=["act", "acorn"], noises=["normal"],
+                         references=None, command=COMMAND, machine={}, sweep=sweep, invalid=[], plots=True)
+    assert files["plots/intervals.png"].stat().st_size > 1000

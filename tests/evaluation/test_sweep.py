@@ -1,0 +1,135 @@
+"""The sweep driver with a stand-in backend: resume, verification of bags, invalid episodes."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+import acorn.evaluation.backends as backends
+from acorn.errors import ConfigError
+from acorn.evaluation.plan import PolicyEntry, Task
+from acorn.evaluation.sweep import EXIT_INVALID, EXIT_OK, SweepConfig, run_sweep
+from acorn.evaluation.worker import TaskResult, WorkerOptions
+
+from conftest import cut_bag, write_sweep_bag
+
+POLICIES = (PolicyEntry("act", "expert"), PolicyEntry("acorn", "expert"))
+
+
+class FakeBackend:
+    """Writes a synthetic bag per seed where the monitor would, and reports outcomes like run_task."""
+
+    def __init__(self, *, broken: dict[tuple[str, int], str] | None = None) -> None:
+        self.tasks: list[Task] = []
+        self.broken = broken or {}  # (label, seed) -> "died" | "cut"
+
+    def __call__(self, tasks: list[Task], options: WorkerOptions, *, workers: int, on_result: Any,
+                 on_progress: Any) -> None:
+        for task in tasks:
+            self.tasks.append(task)
+            result = TaskResult(task=task.name, stack_up_s=[1.0])
+            for seed in task.seeds:
+                bag = write_sweep_bag(options.out, task.policy.label, task.noise, seed, steps=20,
+                                      success=seed % 2 == 0, episode_id=seed)
+                fault = self.broken.get((task.policy.label, seed))
+                if fault is not None:
+                    cut_bag(bag)
+                outcome = {"task": task.name, "policy": task.policy.label, "noise": task.noise, "seed": seed,
+                           "valid": fault != "died", "success": seed % 2 == 0, "max_reward": 4, "steps": 20,
+                           "wall_time_s": 0.5, "bag": str(bag),
+                           "reason": "node sim_bridge_node died (exit -9)" if fault == "died" else "success"}
+                on_progress(outcome)
+                result.outcomes.append(outcome)
+            on_result(task, result)
+
+
+def _config(out: Path, episodes: int = 3, **changes: Any) -> SweepConfig:
+    # Few bags: reading one costs ~0.5-1 s (the bag reader's pure-Python YAML of the QoS texts).
+    values: dict[str, Any] = dict(out=out, policies=POLICIES[:1], noises=("normal",), episodes=episodes, seed=0,
+                                  batch_size=10, image_size=(120, 160), plots=False)
+    values.update(changes)
+    return SweepConfig(**values)
+
+
+def _sweep(monkeypatch: pytest.MonkeyPatch, config: SweepConfig, backend: FakeBackend) -> tuple[int, str]:
+    monkeypatch.setattr(backends, "run_local", backend)
+    stream = io.StringIO()
+    code = run_sweep(config, command="acorn eval test", out_stream=stream)
+    return code, stream.getvalue()
+
+
+def test_resume_runs_only_missing_and_half_written_episodes(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    for seed in (0, 1):
+        write_sweep_bag(tmp_path, "act", "normal", seed, steps=20, success=seed % 2 == 0)
+    cut_bag(write_sweep_bag(tmp_path, "act", "normal", 2, steps=20))
+    backend = FakeBackend()
+    code, output = _sweep(monkeypatch, _config(tmp_path, episodes=4, policies=POLICIES), backend)
+    assert code == EXIT_OK
+    ran = {(t.policy.label, t.seeds) for t in backend.tasks}
+    assert ran == {("act", (2, 3)), ("acorn", (0, 1, 2, 3))}
+    assert "moved aside" in output and list((tmp_path / "aside").rglob("act_normal_seed2_ep0000"))
+    document = json.loads((tmp_path / "report" / "scores.json").read_text())
+    assert [g["episodes"] for g in document["scores"]["groups"]] == [4, 4]
+
+
+def test_a_finished_sweep_runs_nothing_again(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    _sweep(monkeypatch, _config(tmp_path), FakeBackend())
+    again = FakeBackend()
+    code, output = _sweep(monkeypatch, _config(tmp_path), again)
+    assert code == EXIT_OK and again.tasks == []
+    assert "3 finished already, 0 to run" in output
+
+
+def test_an_episode_whose_node_died_is_reported_and_never_scored(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    code, output = _sweep(monkeypatch, _config(tmp_path), FakeBackend(broken={("act", 1): "died"}))
+    assert code == EXIT_INVALID
+    assert "invalid: act normal seed 1: node sim_bridge_node died" in output
+    assert not list((tmp_path / "bags").rglob("act_normal_seed1_*"))  # its partial bag is aside
+    document = json.loads((tmp_path / "report" / "scores.json").read_text())
+    act = document["scores"]["groups"][0]
+    assert (act["episodes"], act["invalid"]) == (2, 1)
+    assert document["invalid"] == [{"policy": "act", "noise": "normal", "seed": 1,
+                                    "reason": "node sim_bridge_node died (exit -9)"}]
+    ledger = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
+    assert len(ledger) == 3 and sum(not e["valid"] for e in ledger) == 1
+
+
+def test_an_episode_the_stack_called_valid_with_an_incomplete_bag_is_invalid(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    code, output = _sweep(monkeypatch, _config(tmp_path), FakeBackend(broken={("act", 2): "cut"}))
+    assert code == EXIT_INVALID
+    assert "invalid: act normal seed 2: bag act_normal_seed2_ep0002 incomplete" in output
+
+
+def test_the_invalid_episode_is_redone_on_resume(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    _sweep(monkeypatch, _config(tmp_path), FakeBackend(broken={("act", 1): "died"}))
+    again = FakeBackend()
+    code, _ = _sweep(monkeypatch, _config(tmp_path), again)
+    assert code == EXIT_OK and [(t.policy.label, t.seeds) for t in again.tasks] == [("act", (1,))]
+
+
+def test_throughput_is_total_steps_over_wall_time(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    _sweep(monkeypatch, _config(tmp_path, episodes=2), FakeBackend())
+    throughput = json.loads((tmp_path / "sweep.json").read_text())["last_run"]["throughput"]
+    assert throughput["steps"] == 2 * 20 and throughput["episodes"] == 2
+    assert throughput["steps_per_s"] == pytest.approx(throughput["steps"] / throughput["wall_s"])
+
+
+def test_resuming_with_another_checkpoint_or_image_size_is_refused(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    _sweep(monkeypatch, _config(tmp_path, episodes=1), FakeBackend())
+    with pytest.raises(ConfigError, match="image_size"):
+        _sweep(monkeypatch, _config(tmp_path, episodes=1, image_size=(480, 640)), FakeBackend())
+    other = (PolicyEntry("act", str(tmp_path)),)
+    with pytest.raises(ConfigError, match="policy act"):
+        _sweep(monkeypatch, _config(tmp_path, episodes=1, policies=other), FakeBackend())
+
+
+def test_more_episodes_extend_a_finished_sweep(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    _sweep(monkeypatch, _config(tmp_path, episodes=1), FakeBackend())
+    again = FakeBackend()
+    _sweep(monkeypatch, _config(tmp_path, episodes=2), again)
+    assert [(t.policy.label, t.seeds) for t in again.tasks] == [("act", (1,))]
