@@ -84,7 +84,8 @@ class FakeSim:
         self.event_pub = probe.node.create_publisher(DiagnosticArray, topics.EPISODE_EVENTS, EVENT_QOS)
         self.joint_pub = probe.node.create_publisher(JointState, topics.JOINT_STATES, STATE_QOS)
         self.image_pub = probe.node.create_publisher(Image, topics.CAMERA_IMAGE, IMAGE_QOS)
-        for publisher in (self.event_pub, self.joint_pub, self.image_pub):
+        self.step_pub = probe.node.create_publisher(DiagnosticArray, topics.SIM_STEP, STATE_QOS)
+        for publisher in (self.event_pub, self.joint_pub, self.image_pub, self.step_pub):
             probe.wait_for_subscribers(publisher, 1, TIMEOUT)
         # the node's writers must have matched our readers too (volatile: else early output is lost)
         for subscription in subscriptions:
@@ -175,6 +176,26 @@ def test_wrong_image_size_and_joint_state_length_are_refused_with_a_log_line(sta
     sim.wait_action(sim.publish_observation(2))
     assert [ns_from_time(a.header.stamp) for a in sim.actions] == [stamp + 2 * DT_NS]
     assert "Traceback" not in node.log_text()
+
+
+def test_terminal_observation_is_not_answered_whatever_the_arrival_order(start_node, probe, checkpoint):
+    start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE})
+    sim = FakeSim(probe)
+    sim.start_episode()
+    sim_step = lambda step, done: sim.step_pub.publish(key_values_message(  # noqa: E731
+        "sim_step", {"episode_id": 0, "step": step, "reward": 0, "success": False, "done": done},
+        START_NS + step * DT_NS))
+    sim_step(0, False)
+    sim.wait_action(sim.publish_observation(0))
+    stamp = sim.publish_observation(1)  # SIM_STEP after the observation: held until it comes
+    probe.spin_for(0.3)
+    assert len(sim.actions) == 1
+    sim_step(1, False)
+    sim.wait_action(stamp)
+    sim.publish_observation(2)
+    sim_step(2, True)  # terminal
+    probe.spin_for(0.5)
+    assert [ns_from_time(a.header.stamp) for a in sim.actions] == [START_NS, stamp]
 
 
 @pytest.mark.slow

@@ -20,7 +20,9 @@ Modes (parameter ``mode``):
 Episodes: the queue is reset and the policy re-seeded on each EPISODE_EVENTS ``start`` (the
 scripted expert plans from the episode seed). Observations are only acted on inside an episode
 whose start stamp they do not precede; one that pairs before its start event arrives is held
-and answered when the event comes.
+and answered when the event comes. When the sim publishes SIM_STEP (sim_bridge_node does), an
+observation is answered only once its SIM_STEP is in, and the terminal one (``done``) is not
+answered at all, so the action stream is the same whatever the arrival order.
 
 Inputs that cannot be used (image not rgb8 or of the wrong size, joint state of the wrong
 length or joint names) are refused with one log line naming the problem, never a traceback.
@@ -170,6 +172,9 @@ class AcornPolicyNode(Node):
         self._pairer: ObservationPairer[np.ndarray, _StateHalf] = ObservationPairer()
         self._episode: _Episode | None = None
         self._held: Pair[np.ndarray, _StateHalf] | None = None  # paired before its start event
+        self._sim_step_seen = False  # a sim that publishes SIM_STEP marks the terminal observation
+        self._done: dict[int, bool] = {}  # stamp -> SIM_STEP's done flag (recent steps)
+        self._awaiting_step: dict[int, Pair[np.ndarray, _StateHalf]] = {}  # paired, SIM_STEP not yet in
         self._counters = {"refused_images": 0, "refused_joint_states": 0, "waiting_steps": 0, "failed_inferences": 0}
 
         self._action_pub = self.create_publisher(JointState, topics.POLICY_ACTION, STATE_QOS)
@@ -179,6 +184,7 @@ class AcornPolicyNode(Node):
         # ready in the same wait, rclpy's executor serves the event first.
         self.create_subscription(DiagnosticArray, topics.EPISODE_EVENTS, self._on_episode, EVENT_SUBSCRIBER_QOS)
         self.create_subscription(Clock, topics.CLOCK, self._on_clock, CLOCK_QOS)
+        self.create_subscription(DiagnosticArray, topics.SIM_STEP, self._on_sim_step, STATE_QOS)
         self.create_subscription(JointState, value("joint_state_topic"), self._on_joint_state, STATE_QOS)
         self.create_subscription(Image, value("image_topic"), self._on_image, IMAGE_QOS)
         plan = self._runner.plan.config
@@ -253,9 +259,35 @@ class AcornPolicyNode(Node):
         qvel = np.array(message.velocity, dtype=np.float64) if len(message.velocity) else np.zeros(len(JOINT_NAMES))
         self._on_half(self._pairer.add_state(ns_from_time(message.header.stamp), _StateHalf(qpos, qvel)))
 
+    def _on_sim_step(self, message: DiagnosticArray) -> None:
+        values = read_key_values(message)
+        stamp = ns_from_time(message.header.stamp)
+        done = values.get("done", "false").lower() == "true"
+        self._sim_step_seen = True
+        self._done[stamp] = done
+        while len(self._done) > 64:
+            del self._done[min(self._done)]
+        pair = self._awaiting_step.pop(stamp, None)
+        if pair is not None and not done:
+            self._dispatch(pair)
+
     def _on_half(self, pair: Pair[np.ndarray, _StateHalf] | None) -> None:
         if pair is None:
             return
+        if self._sim_step_seen:
+            # The sim says which observation is terminal (done): it gets no action, whichever
+            # of the observation and the SIM_STEP message arrives first.
+            done = self._done.get(pair.stamp_ns)
+            if done is None:
+                self._awaiting_step[pair.stamp_ns] = pair
+                while len(self._awaiting_step) > 8:
+                    del self._awaiting_step[min(self._awaiting_step)]
+                return
+            if done:
+                return
+        self._dispatch(pair)
+
+    def _dispatch(self, pair: Pair[np.ndarray, _StateHalf]) -> None:
         episode = self._episode
         if episode is None or not episode.active or pair.stamp_ns < episode.start_ns:
             self._held = pair  # answered if the next start event says it belongs to that episode

@@ -36,7 +36,9 @@ from __future__ import annotations
 
 import math
 import platform
+import signal
 import sys
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -58,6 +60,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 import acorn
 from acorn import topics
+from acorn.environment import apply_defaults
 from acorn.deploy.monitoring import HALT_METRICS, SAFETY_KEYS, HaltRule, InputWatchdog, JumpTracker, Level, Thresholds
 from acorn.deploy.pairing import ObservationPairer
 from acorn.deploy.recording import EpisodeRecorder, describe_image_recording, parse_image_recording
@@ -65,7 +68,7 @@ from acorn.errors import AcornError, BagError, ConfigError
 from acorn.sim.constants import JOINT_NAMES
 from acorn_ros.messages import DT_NS, format_value, key_values_message, ns_from_time, read_key_values
 from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, IMAGE_QOS, STATE_QOS
-from acorn_ros.runtime import READY_MESSAGE, ParameterSpec, declare_parameters, in_range, one_of, run_node
+from acorn_ros.runtime import EXIT_CONFIG_ERROR, READY_MESSAGE, ParameterSpec, declare_parameters, in_range, one_of
 
 NODE_NAME = "safety_monitor_node"
 ACTION_SIGNALS = ("policy", "command")
@@ -116,8 +119,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "image_recording", "raw",
         "raw | compressed | compressed:png | none (off), optionally ',every_nth:N' (or every_nth:N alone)", _image_recording,
     ),
-    ParameterSpec("policy", "unknown", "policy label for bag names and metadata (checkpoint or 'expert')"),
-    ParameterSpec("noise", "unknown", "noise preset label for bag names and metadata"),
+    ParameterSpec("policy_name", "unknown", "policy label for bag names and metadata (checkpoint or 'expert')"),
+    ParameterSpec("noise_preset", "unknown", "noise preset label for bag names and metadata"),
     _threshold("am_j_warn", "WARN when am_j_step exceeds this (action units)"),
     _threshold("am_j_error", "ERROR when am_j_step exceeds this (action units)"),
     _threshold("am_e_warn", "WARN when am_e_step exceeds this [m]"),
@@ -178,8 +181,8 @@ class SafetyMonitorNode(Node):
         )
         self._action_signal: str = value("action_signal")
         self._action_topic = topics.POLICY_ACTION if self._action_signal == "policy" else topics.COMMAND
-        self._policy_label: str = value("policy")
-        self._noise_label: str = value("noise")
+        self._policy_label: str = value("policy_name")
+        self._noise_label: str = value("noise_preset")
         self._references_path: str = value("references")
         self._monitor = self._load_monitor(self._references_path)
         self._jumps = JumpTracker()  # used when no references are loaded
@@ -315,6 +318,7 @@ class SafetyMonitorNode(Node):
         self._halt.reset()
         self._close_at = None
         if self._recorder is not None:
+            self._close_bag()  # the previous episode's, if its grace has not run out yet
             try:
                 path = self._recorder.start_episode(
                     episode_id=episode.episode_id, seed=episode.seed, stamp_ns=episode.start_ns,
@@ -472,9 +476,51 @@ class SafetyMonitorNode(Node):
         self._close_bag()
 
 
+#: On SIGINT / SIGTERM, messages already delivered are still processed for this long [s] before
+#: the bag is finalised (the launcher stops the stack right after the episode's end event, which
+#: may still be queued here together with the last step's messages).
+DRAIN_S = 0.5
+
+
 def main(args: Sequence[str] | None = None) -> int:
-    """Entry point of ``safety_monitor_node`` (``ros2 run acorn_ros safety_monitor_node``)."""
-    return run_node(SafetyMonitorNode, args)
+    """Entry point of ``safety_monitor_node`` (``ros2 run acorn_ros safety_monitor_node``).
+
+    Like :func:`acorn_ros.runtime.run_node`, but SIGINT / SIGTERM do not shut the context down at
+    once: the node first drains what is queued (``DRAIN_S``), then finalises the bag, so nothing
+    received is lost.
+    """
+    apply_defaults()
+    import rclpy
+    from rclpy.exceptions import ParameterException
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = threading.Event()
+    rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
+    previous = {signum: signal.signal(signum, lambda *_: stop.set()) for signum in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    try:
+        try:
+            node = SafetyMonitorNode()
+        except (AcornError, ParameterException) as error:
+            print(f"error: {str(error).strip() or type(error).__name__}", file=sys.stderr, flush=True)
+            return EXIT_CONFIG_ERROR
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        deadline = time.monotonic() + DRAIN_S
+        while time.monotonic() < deadline and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+        executor.remove_node(node)
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    return 0
 
 
 if __name__ == "__main__":

@@ -14,8 +14,8 @@ safety_monitor_node:
     # compress to ~25-30 kB in zstd chunks: ~10-12 MB per 400-step episode (acorn.bag.images).
     image_recording: raw
     # Labels for bag names and metadata (the launcher sets them).
-    policy: unknown
-    noise: unknown
+    policy_name: unknown
+    noise_preset: unknown
     # WARN / ERROR thresholds; 0 disables one. AM-J in action units, AM-E in metres.
     am_j_warn: 0.0
     am_j_error: 0.0
