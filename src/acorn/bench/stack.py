@@ -1,0 +1,177 @@
+"""Episode steps/s of the full ROS 2 stack vs the bare in-process loop; real-time step period; DDS.
+
+Measured in one run, one after the other on this machine:
+
+1. bare loop: ``acorn.policy.rollout.run_episode`` (sim with one render per step, policy, noise)
+   over the same seeds, policy and resolution, in this process;
+2. lockstep: the same episodes through the stack (``acorn.launcher.Stack``: sim_bridge_node,
+   acorn_policy_node, noise_injector_node and, unless ``--no-record``, safety_monitor_node),
+   steps/s taken from the sim's own episode wall time (reset to end event); the ratio to (1)
+   (target >= 0.9);
+3. real-time: one episode in ``realtime`` mode: p50/p99/max of the sim's wall-clock step period
+   (target p99 <= 22 ms at 50 Hz) and the commands that missed their step;
+4. DDS transport (``--transport``): loss and latency of the camera topic between two processes
+   under Fast DDS defaults and under the profile the launcher ships.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+#: Targets of issue 5's benchmark.
+TARGET_RATIO = 0.9
+TARGET_P99_MS = 22.0
+
+
+@dataclass(frozen=True)
+class LoopTiming:
+    name: str
+    episodes: int
+    steps: int
+    seconds: float
+    successes: int
+
+    @property
+    def steps_per_second(self) -> float:
+        return self.steps / self.seconds if self.seconds > 0 else 0.0
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--policy", default="expert", help="checkpoint folder or 'expert' (default expert)")
+    parser.add_argument("--episodes", type=int, default=2, help="lockstep episodes per loop (default 2)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    parser.add_argument(
+        "--image-size", type=int, nargs=2, default=(480, 640), metavar=("H", "W"), help="frame size (default 480 640)"
+    )
+    parser.add_argument("--max-steps", type=int, default=400, help="step limit per episode (default 400)")
+    parser.add_argument("--realtime-steps", type=int, default=250, help="steps of the real-time episode (0: skip)")
+    parser.add_argument("--no-record", action="store_true", help="leave the safety monitor (bag recording) out")
+    parser.add_argument("--transport", action="store_true", help="also measure DDS transport (defaults vs profile)")
+    parser.add_argument("--transport-frames", type=int, default=250, help="frames per transport measurement")
+
+
+def time_bare_loop(policy_spec: str, seeds: list[int], size: tuple[int, int], max_steps: int) -> LoopTiming:
+    """The in-process loop (no ROS), the same episodes: sim + policy + noise none."""
+    from acorn.noise import NoiseSpec
+    from acorn.policy.checkpoint import load_policy
+    from acorn.policy.rollout import run_episode
+    from acorn.sim import SimConfig, TransferCubeSim
+
+    sim = TransferCubeSim(SimConfig(image_height=size[0], image_width=size[1], max_steps=max_steps))
+    policy = load_policy(policy_spec)
+    sim.reset(seeds[0])
+    sim.render()  # GL context made outside the timed loop (the node makes it before its first step too)
+    steps, successes, seconds = 0, 0, 0.0
+    for seed in seeds:
+        start = time.perf_counter()
+        result = run_episode(sim, policy, NoiseSpec.parse("none"), seed)
+        seconds += time.perf_counter() - start
+        steps += result.num_steps
+        successes += int(result.success)
+    sim.close()
+    return LoopTiming("bare in-process loop", len(seeds), steps, seconds, successes)
+
+
+def _stack_config(  # noqa: ANN202 - RunConfig, imported lazily
+    args: argparse.Namespace, *, mode: str, episodes: int, max_steps: int, bag_dir: Path, record: bool
+):
+    from acorn.launcher.config import RunConfig
+
+    return RunConfig(
+        policy=args.policy,
+        noise="none",
+        episodes=episodes,
+        seed=args.seed,
+        mode=mode,  # type: ignore[arg-type]
+        image_size=(args.image_size[0], args.image_size[1]),
+        max_steps=max_steps,
+        record=record,
+        bag_dir=bag_dir,
+    )
+
+
+def time_stack_lockstep(args: argparse.Namespace, work: Path) -> LoopTiming:
+    from acorn.launcher.stack import Stack, StackError
+
+    config = _stack_config(
+        args, mode="lockstep", episodes=args.episodes, max_steps=args.max_steps, bag_dir=work / "bags",
+        record=not args.no_record,
+    )
+    steps, successes, seconds = 0, 0, 0.0
+    with Stack(config, log_dir=work / "lockstep") as stack:
+        for index in range(args.episodes):
+            outcome = stack.run_episode(index)
+            if not outcome.valid:
+                raise StackError(f"lockstep episode {index} invalid: {outcome.reason} (logs in {work / 'lockstep'})")
+            steps += outcome.steps
+            seconds += outcome.wall_time_s
+            successes += int(outcome.success)
+    nodes = "4 nodes" if config.record else "3 nodes, no recording"
+    return LoopTiming(f"ROS stack, lockstep ({nodes})", args.episodes, steps, seconds, successes)
+
+
+def time_stack_realtime(args: argparse.Namespace, work: Path) -> dict[str, str]:
+    from acorn.launcher.stack import Stack, StackError
+
+    # The control loop's own period: without the recorder competing for the CPU.
+    config = _stack_config(
+        args, mode="realtime", episodes=1, max_steps=args.realtime_steps, bag_dir=work / "bags", record=False
+    )
+    with Stack(config, log_dir=work / "realtime") as stack:
+        outcome = stack.run_episode(0)
+    if not outcome.valid:
+        raise StackError(f"real-time episode invalid: {outcome.reason} (logs in {work / 'realtime'})")
+    return outcome.end_event
+
+
+def run(args: argparse.Namespace) -> int:
+    seeds = [args.seed + i for i in range(args.episodes)]
+    size = (args.image_size[0], args.image_size[1])
+    work = Path(tempfile.mkdtemp(prefix="acorn-bench-stack-"))
+    print(f"policy {args.policy}, {args.episodes} lockstep episodes (seeds {seeds[0]}..{seeds[-1]}), {size[0]}x{size[1]}, noise none")
+    bare = time_bare_loop(args.policy, seeds, size, args.max_steps)
+    stack = time_stack_lockstep(args, work)
+    print(f"{'loop':<40} {'episodes':>8} {'steps':>6} {'seconds':>8} {'steps/s':>8} {'success':>8}")
+    for timing in (bare, stack):
+        print(
+            f"{timing.name:<40} {timing.episodes:>8} {timing.steps:>6} {timing.seconds:>8.2f} "
+            f"{timing.steps_per_second:>8.1f} {timing.successes:>5}/{timing.episodes}"
+        )
+    ratio = stack.steps_per_second / bare.steps_per_second if bare.steps_per_second else 0.0
+    verdict = "meets" if ratio >= TARGET_RATIO else "below"
+    print(f"ratio ROS/bare: {ratio:.2f} ({verdict} the target {TARGET_RATIO})")
+    if stack.steps != bare.steps:
+        print(f"warning: the loops ran different step counts ({stack.steps} vs {bare.steps})")
+
+    if args.realtime_steps > 0:
+        end = time_stack_realtime(args, work)
+        p99 = float(end["period_p99_ms"])
+        verdict = "meets" if p99 <= TARGET_P99_MS else "above"
+        print(
+            f"real-time ({args.realtime_steps} steps at 50 Hz, 3 nodes): step period p50 {float(end['period_p50_ms']):.1f} ms, "
+            f"p99 {p99:.1f} ms ({verdict} the target {TARGET_P99_MS:.0f} ms), max {float(end['period_max_ms']):.1f} ms; "
+            f"missed commands {end['missed_commands']}/{end['steps']}, stale {end['stale_commands']}, "
+            f"rejected {end['rejected_commands']}"
+        )
+
+    if args.transport:
+        from acorn.launcher.domain import lease_domain
+        from acorn.launcher.transport import PROFILE_PATH, measure_image_transport
+
+        print(f"DDS transport of {size[0]}x{size[1]} rgb8 frames, sensor-data QoS, 50 Hz, two processes:")
+        for label, profile in (("Fast DDS defaults", None), ("shipped profile (SHM)", PROFILE_PATH)):
+            with lease_domain() as lease:
+                result = measure_image_transport(
+                    label.split()[0].lower(), profile=profile, domain_id=lease.domain_id,
+                    count=args.transport_frames, size=size, work_dir=work,
+                )
+            print(
+                f"  {label:<24} lost {result.lost}/{result.sent} ({100.0 * result.lost / result.sent:.1f} %), "
+                f"latency p50 {result.latency_p50_ms:.2f} ms, p99 {result.latency_p99_ms:.2f} ms"
+            )
+    print(f"(node logs in {work})")
+    return 0
