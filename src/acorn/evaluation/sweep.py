@@ -198,6 +198,7 @@ class _Run:
                     moved = move_aside(bag, out, label=label, noise=noise, reason=entry["reason"])
                     entry["bag"] = str(moved.target)
                 entry["run"] = self.run_id
+                entry["transfer"] = result.transfer
                 handle.write(json.dumps(entry) + "\n")
                 self.attempts.append(entry)
                 if not entry["valid"]:
@@ -207,8 +208,12 @@ class _Run:
         self.last_result_at = time.monotonic()
 
 
-def run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO = sys.stdout) -> int:
-    """Run (or resume) the sweep and write its report; returns the exit code (module docstring)."""
+def run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO | None = None) -> int:
+    """Run (or resume) the sweep and write its report; returns the exit code (module docstring).
+
+    Progress goes to ``out_stream`` (``sys.stdout`` at call time by default).
+    """
+    out_stream = sys.stdout if out_stream is None else out_stream
     from acorn.evaluation.machine import describe_machine
     from acorn.evaluation.report import write_report
 
