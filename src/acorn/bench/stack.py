@@ -4,7 +4,8 @@ Measured in one run, one after the other on this machine:
 
 1. bare loop: ``acorn.policy.rollout.run_episode`` (sim with one render per step, policy, noise)
    over the same seeds, policy and resolution, in this process;
-2. lockstep: the same episodes through the stack (``acorn.launcher.Stack``: sim_bridge_node,
+2. lockstep: the same episodes through the stack, interleaved with (1) seed by seed so that a
+   change in machine load hits both loops alike (``acorn.launcher.Stack``: sim_bridge_node,
    acorn_policy_node, noise_injector_node and, unless ``--no-record``, safety_monitor_node),
    steps/s taken from the sim's own episode wall time (reset to end event); the ratio to (1)
    (target >= 0.9);
@@ -54,26 +55,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--transport-frames", type=int, default=250, help="frames per transport measurement")
 
 
-def time_bare_loop(policy_spec: str, seeds: list[int], size: tuple[int, int], max_steps: int) -> LoopTiming:
-    """The in-process loop (no ROS), the same episodes: sim + policy + noise none."""
-    from acorn.noise import NoiseSpec
-    from acorn.policy.checkpoint import load_policy
-    from acorn.policy.rollout import run_episode
-    from acorn.sim import SimConfig, TransferCubeSim
+class BareLoop:
+    """The in-process loop (no ROS): sim with one render per step + policy + noise none."""
 
-    sim = TransferCubeSim(SimConfig(image_height=size[0], image_width=size[1], max_steps=max_steps))
-    policy = load_policy(policy_spec)
-    sim.reset(seeds[0])
-    sim.render()  # GL context made outside the timed loop (the node makes it before its first step too)
-    steps, successes, seconds = 0, 0, 0.0
-    for seed in seeds:
+    def __init__(self, policy_spec: str, size: tuple[int, int], max_steps: int, first_seed: int) -> None:
+        from acorn.policy.checkpoint import load_policy
+        from acorn.sim import SimConfig, TransferCubeSim
+
+        self.sim = TransferCubeSim(SimConfig(image_height=size[0], image_width=size[1], max_steps=max_steps))
+        self.policy = load_policy(policy_spec)
+        self.sim.reset(first_seed)
+        self.sim.render()  # GL context made outside the timed loop (the node makes it at its first reset)
+
+    def episode(self, seed: int) -> tuple[int, float, bool]:
+        """(steps, seconds, success) of one episode from ``seed``."""
+        from acorn.noise import NoiseSpec
+        from acorn.policy.rollout import run_episode
+
         start = time.perf_counter()
-        result = run_episode(sim, policy, NoiseSpec.parse("none"), seed)
-        seconds += time.perf_counter() - start
-        steps += result.num_steps
-        successes += int(result.success)
-    sim.close()
-    return LoopTiming("bare in-process loop", len(seeds), steps, seconds, successes)
+        result = run_episode(self.sim, self.policy, NoiseSpec.parse("none"), seed)
+        return result.num_steps, time.perf_counter() - start, bool(result.success)
+
+    def close(self) -> None:
+        self.sim.close()
 
 
 def _stack_config(  # noqa: ANN202 - RunConfig, imported lazily
@@ -94,24 +98,43 @@ def _stack_config(  # noqa: ANN202 - RunConfig, imported lazily
     )
 
 
-def time_stack_lockstep(args: argparse.Namespace, work: Path) -> LoopTiming:
+def time_lockstep(args: argparse.Namespace, work: Path) -> tuple[LoopTiming, LoopTiming, list[float]]:
+    """Bare and ROS episodes interleaved (bare seed s, ROS seed s, next seed ...), so a change of
+    machine load hits both loops alike; returns both timings and the per-seed ratios."""
     from acorn.launcher.stack import Stack, StackError
 
     config = _stack_config(
         args, mode="lockstep", episodes=args.episodes, max_steps=args.max_steps, bag_dir=work / "bags",
         record=not args.no_record,
     )
-    steps, successes, seconds = 0, 0, 0.0
-    with Stack(config, log_dir=work / "lockstep") as stack:
-        for index in range(args.episodes):
-            outcome = stack.run_episode(index)
-            if not outcome.valid:
-                raise StackError(f"lockstep episode {index} invalid: {outcome.reason} (logs in {work / 'lockstep'})")
-            steps += outcome.steps
-            seconds += outcome.wall_time_s
-            successes += int(outcome.success)
+    bare_loop = BareLoop(args.policy, config.image_size, args.max_steps, args.seed)
+    totals = {"bare": [0, 0.0, 0], "ros": [0, 0.0, 0]}
+    ratios: list[float] = []
+    compute, wait = [], []
+    try:
+        with Stack(config, log_dir=work / "lockstep") as stack:
+            for index in range(args.episodes):
+                steps, seconds, success = bare_loop.episode(args.seed + index)
+                totals["bare"] = [totals["bare"][0] + steps, totals["bare"][1] + seconds, totals["bare"][2] + success]
+                outcome = stack.run_episode(index)
+                if not outcome.valid:
+                    raise StackError(f"lockstep episode {index} invalid: {outcome.reason} (logs in {work / 'lockstep'})")
+                ros = totals["ros"]
+                totals["ros"] = [ros[0] + outcome.steps, ros[1] + outcome.wall_time_s, ros[2] + outcome.success]
+                ratios.append((outcome.steps / outcome.wall_time_s) / (steps / seconds))
+                compute.append(float(outcome.end_event.get("compute_p50_ms", "nan")))
+                wait.append(float(outcome.end_event.get("command_wait_p50_ms", "nan")))
+    finally:
+        bare_loop.close()
+    print(
+        f"ROS lockstep per step (median over steps, mean over episodes): sim step+render+publish "
+        f"{sum(compute) / len(compute):.1f} ms, waiting for the policy -> noise -> command round trip "
+        f"{sum(wait) / len(wait):.1f} ms"
+    )
     nodes = "4 nodes" if config.record else "3 nodes, no recording"
-    return LoopTiming(f"ROS stack, lockstep ({nodes})", args.episodes, steps, seconds, successes)
+    bare = LoopTiming("bare in-process loop", args.episodes, *totals["bare"])  # type: ignore[arg-type]
+    ros = LoopTiming(f"ROS stack, lockstep ({nodes})", args.episodes, *totals["ros"])  # type: ignore[arg-type]
+    return bare, ros, ratios
 
 
 def time_stack_realtime(args: argparse.Namespace, work: Path) -> dict[str, str]:
@@ -133,8 +156,7 @@ def run(args: argparse.Namespace) -> int:
     size = (args.image_size[0], args.image_size[1])
     work = Path(tempfile.mkdtemp(prefix="acorn-bench-stack-"))
     print(f"policy {args.policy}, {args.episodes} lockstep episodes (seeds {seeds[0]}..{seeds[-1]}), {size[0]}x{size[1]}, noise none")
-    bare = time_bare_loop(args.policy, seeds, size, args.max_steps)
-    stack = time_stack_lockstep(args, work)
+    bare, stack, ratios = time_lockstep(args, work)
     print(f"{'loop':<40} {'episodes':>8} {'steps':>6} {'seconds':>8} {'steps/s':>8} {'success':>8}")
     for timing in (bare, stack):
         print(
@@ -143,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
         )
     ratio = stack.steps_per_second / bare.steps_per_second if bare.steps_per_second else 0.0
     verdict = "meets" if ratio >= TARGET_RATIO else "below"
-    print(f"ratio ROS/bare: {ratio:.2f} ({verdict} the target {TARGET_RATIO})")
+    per_seed = ", ".join(f"{r:.2f}" for r in ratios)
+    print(f"ratio ROS/bare: {ratio:.2f} ({verdict} the target {TARGET_RATIO}); per seed, interleaved: {per_seed}")
     if stack.steps != bare.steps:
         print(f"warning: the loops ran different step counts ({stack.steps} vs {bare.steps})")
 

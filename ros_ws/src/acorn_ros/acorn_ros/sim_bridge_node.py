@@ -130,6 +130,8 @@ class SimBridgeNode(Node):
         self._current_messages: list[tuple[object, object]] = []  # (publisher, message) to re-send
         self._last_publish = time.monotonic()
         self._step_times: list[float] = []  # wall-clock time of each step of the episode [s]
+        self._waits: list[float] = []  # lockstep: observation published -> its command arrived [s]
+        self._computes: list[float] = []  # sim step + render + publish of each step [s]
         self._counters = {"rejected_commands": 0, "stale_commands": 0, "missed_commands": 0, "resends": 0}
         self._episode_start_wall = 0.0
 
@@ -159,6 +161,7 @@ class SimBridgeNode(Node):
         self._fresh_command = False
         self._counters = dict.fromkeys(self._counters, 0)
         self._step_times = [time.monotonic()]
+        self._waits, self._computes = [], []
         self._episode_start_wall = time.monotonic()
         self._tick += 1
         self._stamp_ns = self._start_stamp_ns = stamp_ns_of_tick(self._tick)
@@ -195,17 +198,21 @@ class SimBridgeNode(Node):
             values["period_p50_ms"] = _percentile_ms(periods, 50)
             values["period_p99_ms"] = _percentile_ms(periods, 99)
             values["period_max_ms"] = max(periods, default=0.0) * 1e3
+            values["compute_p50_ms"] = _percentile_ms(self._computes, 50)
+            values["command_wait_p50_ms"] = _percentile_ms(self._waits, 50)
         self._event_pub.publish(key_values_message("episode", values, self._stamp_ns))
 
     # -- stepping ---------------------------------------------------------------------------
 
     def _advance(self, command: np.ndarray) -> None:
+        started = time.monotonic()
         result = self._sim.step(command)
         self._step_times.append(time.monotonic())
         self._tick += 1
         self._stamp_ns = stamp_ns_of_tick(self._tick)
         self._max_reward = max(self._max_reward, result.reward)
         self._publish_observation(result.observation, reward=result.reward, success=result.success, done=result.done)
+        self._computes.append(time.monotonic() - started)
         if result.done:
             self._end_episode(success=result.success, reason="success" if result.success else "step_limit")
 
@@ -284,6 +291,7 @@ class SimBridgeNode(Node):
             self._held = command  # type: ignore[assignment]
             self._fresh_command = True
         if self._mode == "lockstep":
+            self._waits.append(time.monotonic() - self._last_publish)
             self._advance(self._held)
 
     def _on_halt(self, message: String) -> None:
