@@ -55,6 +55,7 @@ def test_colcon_build_installs_the_executables_config_and_launch_files(install_s
         assert (share / "config" / f"{node}.yaml").is_file(), node
 
 
+@pytest.mark.slow
 def test_every_executable_located_like_ros2_run_starts_and_stops_cleanly(
     install_space: Path, ros_env: dict[str, str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -158,13 +158,17 @@ def test_the_same_seed_gives_the_same_perturbations_in_a_later_episode(start_nod
     assert by_episode["0"] != by_episode["2"]
 
 
-def test_a_repeated_action_for_one_stamp_is_answered_once(start_node, make_probe) -> None:
-    start_node("noise_injector_node", {"preset": "light"})
+def test_a_repeated_action_or_observation_repeats_the_same_command_with_one_noise_event(start_node, make_probe) -> None:
+    start_node("noise_injector_node", {"preset": "custom", "p": 1.0, "sigma": 0.1})
     rig = FakeSimAndPolicy(make_probe())
     rig.start_episode(0, 1, DT_NS)
     rig.sim_step(0, 0, DT_NS)
     rig.act(DT_NS)
-    rig.act(DT_NS)  # the policy answered a re-sent observation a second time
     rig.wait_for_commands(1)
-    rig.probe.spin_for(0.3)
-    assert len(rig.commands) == 1 and len(rig.noise) == 1
+    rig.act(DT_NS)  # the policy answered a re-sent observation a second time
+    rig.sim_step(0, 0, DT_NS)  # the sim re-sent the observation: the first command may be lost
+    assert rig.probe.spin_until(lambda: len(rig.commands) >= 3, TIMEOUT)
+    rig.probe.spin_for(0.2)
+    first = joint_positions(rig.commands[0])
+    assert all(np.array_equal(joint_positions(c), first) for c in rig.commands)  # never re-drawn
+    assert len(rig.noise) == 1
