@@ -95,7 +95,8 @@ def wait_for_bag(bag_dir: Path, seed: int, timeout_s: float = BAG_CLOSE_TIMEOUT_
     """Wait until the bag of ``seed`` is finalised (its ``metadata.yaml``, written last, exists).
 
     The monitor closes a bag ``close_grace`` after it receives the episode's end event; it may
-    lag the launcher by a few steps, so stopping the stack at once would cut the bag short.
+    lag the launcher by a few steps, so stopping the stack at once would cut the bag short, and
+    resetting at once would put the next episode's first steps into it.
     """
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -170,8 +171,10 @@ def run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskRe
                         steps=outcome.steps, wall_time_s=time.monotonic() - episode_started,
                         sim_wall_time_s=outcome.wall_time_s, reason=reason, episode_id=outcome.episode_id,
                     )
-                    if not remaining[1:] or not valid:  # the stack stops next: let the monitor close the bag
-                        wait_for_bag(bag_dir, seed)
+                    # Before the next reset (or the stop): let the monitor close this bag. It keeps a
+                    # bag open for a grace period after the end event, and the next episode's first
+                    # messages would land in it if the reset came sooner (seen under load).
+                    wait_for_bag(bag_dir, seed)
                     result.outcomes.append(entry)
                     report(entry)
                     remaining.remove(seed)

@@ -1,0 +1,144 @@
+"""Where the time of lockstep episodes through the full stack goes: cProfile inside every node.
+
+``python -m acorn.evaluation.profiling --image-size 480 640 --episodes 1 --out DIR`` runs
+the launcher's stack once without profiling (the honest steps/s) and once with every node under
+``cProfile`` (a ``sitecustomize`` on the nodes' ``PYTHONPATH`` starts a profiler at interpreter
+start and dumps it at exit, so no node code changes), then prints, per node, how its wall time
+splits into waiting for DDS (``rcl_wait``) and the named costs below, and the top functions.
+
+cProfile slows Python-heavy code (often 1.3-2x), so its numbers are shares, not rates; the rate
+is the unprofiled run's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pstats
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+#: Started in every node process when ACORN_PROFILE_DIR is set.
+SITECUSTOMIZE = '''\
+import atexit, cProfile, os, sys
+_directory = os.environ.get("ACORN_PROFILE_DIR")
+if _directory:
+    _profile = cProfile.Profile()
+    _profile.enable()
+
+    def _acorn_dump_profile():
+        _profile.disable()
+        name = os.path.basename(sys.argv[0]) or "python"
+        _profile.dump_stats(os.path.join(_directory, f"{name}-{os.getpid()}.prof"))
+
+    atexit.register(_acorn_dump_profile)
+'''
+
+#: Named costs: label -> substrings of ``file:function`` whose *cumulative* time it is.
+COSTS: dict[str, tuple[str, ...]] = {
+    "start-up (imports)": ("<frozen importlib._bootstrap>:_find_and_load",),
+    "wait for DDS (idle)": ("rclpy._rclpy_pybind11.wait>",),
+    "render (mujoco.Renderer)": ("transfer_cube.py:render",),
+    "physics (mj_step1/2)": ("mujoco._functions.mj_step1>", "mujoco._functions.mj_step2>"),
+    "publish (serialise + DDS write)": ("rclpy._rclpy_pybind11.publish>",),
+    "take (DDS read + deserialise)": ("take_message>",),
+    "policy select_action": ("select_action",),
+    "recording (EpisodeRecorder.record)": ("recording.py:record",),
+    "bag chunk write (zstd + file)": ("writer.py:_flush_chunk",),
+    "safety terms (OnlineSafetyMonitor.step)": ("monitor.py:step",),
+}
+
+
+def _key_text(key: tuple[str, int, str]) -> str:
+    filename, _line, function = key
+    if filename == "~":
+        return function  # a builtin: "<built-in method rclpy._rclpy_pybind11.wait>"
+    if filename.startswith("<"):
+        return f"{filename}:{function}"
+    return f"{Path(filename).name}:{function}"
+
+
+def node_summary(path: Path, *, top: int = 12) -> str:
+    """A node profile as text: wall time, the named costs, the top functions by own time."""
+    stats = pstats.Stats(str(path))
+    entries = stats.stats  # type: ignore[attr-defined]  # key -> (cc, nc, tottime, cumtime, callers)
+    total = stats.total_tt  # type: ignore[attr-defined]
+    lines = [f"{path.stem}: {total:.1f} s profiled"]
+    for label, needles in COSTS.items():
+        cumulative = 0.0
+        for key, (_cc, _nc, _tt, cumtime, callers) in entries.items():
+            text = _key_text(key)
+            if any(needle in text for needle in needles):
+                # Count only outermost calls: skip entries called by another matching entry.
+                if not any(any(n in _key_text(c) for n in needles) for c in callers):
+                    cumulative += cumtime
+        if cumulative > 0.005 * total:
+            lines.append(f"  {label:<42} {cumulative:7.2f} s  {100 * cumulative / total:5.1f} %")
+    lines.append("  top own time:")
+    ranked = sorted(entries.items(), key=lambda item: item[1][2], reverse=True)[:top]
+    for key, (_cc, calls, tottime, _cum, _callers) in ranked:
+        lines.append(f"    {tottime:7.2f} s {100 * tottime / total:5.1f} %  {calls:>8}  {_key_text(key)[:90]}")
+    return "\n".join(lines)
+
+
+def run_stack(*, episodes: int, image_size: tuple[int, int], record: bool, profile_dir: Path | None,
+              log_dir: Path, bag_dir: Path) -> tuple[int, float, float]:
+    """Bring a lockstep expert stack up and run ``episodes``; returns (steps, episode wall s, bring-up s)."""
+    import os
+
+    from acorn.environment import apply_defaults
+
+    apply_defaults()
+    from acorn.launcher.config import RunConfig
+    from acorn.launcher.stack import Stack
+
+    env = dict(os.environ)
+    if profile_dir is not None:
+        site = Path(tempfile.mkdtemp(prefix="acorn-profile-site-"))
+        (site / "sitecustomize.py").write_text(SITECUSTOMIZE)
+        env["PYTHONPATH"] = os.pathsep.join([str(site), *filter(None, [env.get("PYTHONPATH", "")])])
+        env["ACORN_PROFILE_DIR"] = str(profile_dir)
+        profile_dir.mkdir(parents=True, exist_ok=True)
+    config = RunConfig(policy="expert", noise="normal", episodes=episodes, seed=0, mode="lockstep",
+                       image_size=image_size, record=record, bag_dir=bag_dir)
+    started = time.monotonic()
+    steps, wall = 0, 0.0
+    with Stack(config, log_dir=log_dir, env=env) as stack:
+        up = time.monotonic() - started
+        for index in range(episodes):
+            begin = time.monotonic()
+            outcome = stack.run_episode(index)
+            wall += time.monotonic() - begin
+            steps += outcome.steps
+        time.sleep(1.5)  # let the monitor close the last bag before the nodes stop
+    return steps, wall, up
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--image-size", type=int, nargs=2, default=(480, 640), metavar=("H", "W"))
+    parser.add_argument("--episodes", type=int, default=1)
+    parser.add_argument("--no-record", action="store_true", help="without the monitor (no bag)")
+    parser.add_argument("--skip-plain", action="store_true", help="only the profiled run")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args(argv)
+    size = (args.image_size[0], args.image_size[1])
+    out: Path = args.out
+    record = not args.no_record
+    if not args.skip_plain:
+        steps, wall, up = run_stack(episodes=args.episodes, image_size=size, record=record, profile_dir=None,
+                                    log_dir=out / "plain" / "logs", bag_dir=out / "plain" / "bags")
+        print(f"unprofiled: {steps} steps in {wall:.1f} s = {steps / wall:.1f} steps/s inside episodes "
+              f"(images {size[0]}x{size[1]}, recording {'on' if record else 'off'}; bring-up {up:.1f} s)")
+    steps, wall, up = run_stack(episodes=args.episodes, image_size=size, record=record,
+                                profile_dir=out / "profiles", log_dir=out / "profiled" / "logs",
+                                bag_dir=out / "profiled" / "bags")
+    print(f"profiled:   {steps} steps in {wall:.1f} s = {steps / wall:.1f} steps/s (cProfile overhead included)")
+    for path in sorted((out / "profiles").glob("*.prof")):
+        print(node_summary(path))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
