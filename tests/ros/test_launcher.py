@@ -133,12 +133,13 @@ def test_two_lockstep_expert_episodes_succeed_through_the_stack(tmp_path: Path) 
 
 @pytest.mark.slow
 @pytest.mark.ros
-def test_lockstep_without_noise_reproduces_the_in_process_loop_step_for_step(tmp_path: Path, ros_domain: int) -> None:
+@pytest.mark.parametrize("noise", ["none", "heavy"])
+def test_lockstep_reproduces_the_in_process_loop_step_for_step(tmp_path: Path, ros_domain: int, noise: str) -> None:
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
 
     from acorn import topics
-    from acorn.noise import NoiseSpec
+    from acorn.noise import NoiseSpec, perturb
     from acorn.policy.checkpoint import load_policy
     from acorn.policy.rollout import run_episode
     from acorn.sim import SimConfig, TransferCubeSim
@@ -153,8 +154,8 @@ def test_lockstep_without_noise_reproduces_the_in_process_loop_step_for_step(tmp
     sim_steps: list[DiagnosticArray] = probe.collect(DiagnosticArray, topics.SIM_STEP, STATE_QOS)
     try:
         process = acorn_run(
-            ["--policy", "expert", "--episodes", "2", "--seed", str(seeds[0]), "--no-record", "--domain-id",
-             str(ros_domain), *SMALL],
+            ["--policy", "expert", "--episodes", "2", "--seed", str(seeds[0]), "--noise", noise, "--no-record",
+             "--domain-id", str(ros_domain), *SMALL],
             tmp_path / "logs",
         )
         deadline = time.monotonic() + RUN_TIMEOUT
@@ -179,12 +180,14 @@ def test_lockstep_without_noise_reproduces_the_in_process_loop_step_for_step(tmp
     policy = load_policy("expert")
     expected_states: list[np.ndarray] = []
     expected_commands: list[np.ndarray] = []
+    spec = NoiseSpec.parse(noise)
     for seed in seeds:
-        result = run_episode(sim, policy, NoiseSpec.parse("none"), seed)
+        result = run_episode(sim, policy, spec, seed)
         replay = TransferCubeSim(SimConfig(render_images=False))
         expected_states.append(replay.reset(seed).qpos)
         for record in result.steps:
-            expected_commands.append(record.command)
+            # COMMAND carries the noised action; the sim executes it (or holds, as the loop does).
+            expected_commands.append(perturb(record.action, spec, seed=seed, step=record.step)[0])
             expected_states.append(replay.step(record.command).observation.qpos)
     sim.close()
     assert len(ros_states) == len(expected_states), "a different number of observations"

@@ -239,3 +239,19 @@ def test_bad_command_is_rejected_counted_and_the_last_valid_command_held(bad_com
     assert end["rejected_commands"] == "1"
     assert process.returncode() is None, "node crashed on a bad command"
     assert "rejected command" in process.log_text()
+
+
+def test_a_late_joiner_gets_the_last_episode_event(start_node, make_rig, make_probe) -> None:
+    start_node("sim_bridge_node", {"seed": 2, **SMALL_IMAGE})
+    rig = make_rig()
+    rig.reset()
+    rig.wait_for_steps(1)
+    rig.probe.wait_for_subscribers(rig.halt_pub, 1, TIMEOUT)
+    rig.halt_pub.publish(String(data="stop"))
+    rig.end_event()
+    late = make_probe()
+    events: list[DiagnosticArray] = late.collect(DiagnosticArray, topics.EPISODE_EVENTS, EVENT_SUBSCRIBER_QOS)
+    assert late.spin_until(lambda: bool(events), TIMEOUT), "transient-local event not delivered to a late joiner"
+    assert len(events) == 1
+    last = read_key_values(events[0])
+    assert (last["event"], last["seed"], last["reason"]) == ("end", "2", "halted: stop")
