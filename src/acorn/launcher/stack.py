@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -305,7 +306,18 @@ class Stack:
     def close(self) -> None:
         """Stop every node (SIGINT, then escalate) and release the domain. Idempotent."""
         if self.processes and not self.exit_codes:
-            self.exit_codes = stop_all(list(self.processes.values()))
+            try:
+                self.exit_codes = stop_all(list(self.processes.values()))
+            except KeyboardInterrupt:  # a second Ctrl-C: no more waiting, but nothing left behind
+                for process in self.processes.values():
+                    process.signal_group(signal.SIGKILL)
+                    process.popen.wait()
+                self.exit_codes = {name: int(p.popen.returncode) for name, p in self.processes.items()}
+                self._release()
+                raise
+        self._release()
+
+    def _release(self) -> None:
         if self._node is not None:
             import rclpy
 
