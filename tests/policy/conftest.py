@@ -42,8 +42,10 @@ def synthetic_batch(config: ACTConfig, batch: int = 2, seed: int = 0) -> dict[st
 
 
 @pytest.fixture(autouse=True)
-def _two_threads() -> None:
-    torch.set_num_threads(2)
+def _one_thread() -> None:
+    # One thread: the 2-core machine is shared, and OpenMP's spinning threads slow down many-fold
+    # when oversubscribed. Results do not depend on it (fixture tolerances hold either way).
+    torch.set_num_threads(1)
 
 
 @pytest.fixture()

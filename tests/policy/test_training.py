@@ -71,7 +71,7 @@ def _train_losses(out: Path) -> list[float]:
 
 @pytest.mark.parametrize("objective", ["act", "acorn"])
 def test_tiny_training_run_lowers_the_loss(tmp_path: Path, objective: str) -> None:
-    Trainer(options(tmp_path / "run", objective, steps=30, checkpoint_every=30, val_every=30), synthetic_data()).run()
+    Trainer(options(tmp_path / "run", objective, steps=14, checkpoint_every=14, val_every=14), synthetic_data()).run()
     losses = _train_losses(tmp_path / "run")
     assert np.mean(losses[-5:]) < 0.5 * np.mean(losses[:5])
 

@@ -23,6 +23,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--warmup", type=int, default=2, help="untimed runs first (default 2)")
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    parser.add_argument("--paper-batch-size", type=int, default=None,
+                        help="training batch timed for the paper config (default: 32 on CUDA, 4 on CPU, where "
+                             "batch 32 at 480x640 needs more memory than a small machine has; samples/s is "
+                             "printed so the two compare)")
 
 
 def _stats() -> dict[str, dict[str, np.ndarray]]:
@@ -67,6 +71,8 @@ def run(args: argparse.Namespace) -> int:
             if i >= args.warmup:
                 latencies.append(time.perf_counter() - start)
         b = config.batch_size
+        if name == "paper":
+            b = args.paper_batch_size or (32 if device.type == "cuda" else 4)
         batch = {"observation.state": torch.randn(b, 14, generator=gen).to(device),
                  "observation.images.top": torch.rand(b, 3, h, w, generator=gen).to(device),
                  "action": torch.randn(b, config.chunk_size, 14, generator=gen).to(device),
