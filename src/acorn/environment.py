@@ -11,6 +11,11 @@ import os
 import shlex
 import sys
 from collections.abc import MutableMapping
+from pathlib import Path
+
+#: Fast DDS profile with a shared-memory segment large enough for 480x640 frames (measured in
+#: acorn.launcher.transport: defaults lost about half of them, this profile none).
+FASTDDS_PROFILE = Path(__file__).resolve().parent / "launcher" / "fastdds_profile.xml"
 
 DEFAULTS: dict[str, str] = {
     # Headless MuJoCo rendering through EGL (Mesa llvmpipe on CPU machines).
@@ -20,6 +25,7 @@ DEFAULTS: dict[str, str] = {
     "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
     # Keep DDS discovery on this machine: tests and sweeps must never reach the network.
     "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+    "FASTRTPS_DEFAULT_PROFILES_FILE": str(FASTDDS_PROFILE),
 }
 
 
