@@ -150,3 +150,17 @@ def test_float16_export_stays_close_to_float32(tmp_path: Path) -> None:
     batch = {"observation.state": torch.zeros(1, 14), "observation.images.top": torch.full((1, 3, 32, 32), 0.5)}
     torch.testing.assert_close(load_checkpoint(tmp_path / "half").predict_action_chunk(batch),
                                policy.predict_action_chunk(batch), atol=2e-2, rtol=1e-2)
+
+
+def test_init_from_lerobot_checkpoint_keeps_its_weights_and_statistics(tmp_path: Path) -> None:
+    fixture = Path("/work/shared/fixtures/lerobot/legacy/dev")
+    if not fixture.is_dir():
+        pytest.skip("LeRobot fixtures not present")
+    trainer = Trainer(TrainOptions(objective="acorn", out=tmp_path / "ft", init=str(fixture), steps=1, batch_size=2,
+                                   progress=False), synthetic_data())
+    from acorn.policy.checkpoint import load_act_policy
+
+    reference = load_act_policy(fixture)
+    assert trainer.policy.config.chunk_size == 20 and trainer.policy.config.objective == "acorn"
+    torch.testing.assert_close(trainer.policy.model.action_head.weight, reference.model.action_head.weight)
+    torch.testing.assert_close(trainer.policy.stats["action"]["std"], reference.stats["action"]["std"])

@@ -35,6 +35,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="override an ACTConfig field, JSON value (e.g. --set curriculum_k=5 "
                              "--set contrastive_margin=0.1); repeatable")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="torch CPU threads (default: torch's choice; 1 is faster on a busy machine)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
 
@@ -61,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
 
     from acorn.policy.training import Trainer, TrainOptions, open_dataset
 
-    torch.set_num_threads(max(1, torch.get_num_threads()))
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
     overrides = _overrides(args.set)
     if args.lr is not None:
         overrides.update(optimizer_lr=args.lr, optimizer_lr_backbone=args.lr)
