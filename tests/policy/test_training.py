@@ -98,6 +98,14 @@ def test_resumed_run_continues_like_uninterrupted_run(tmp_path: Path) -> None:
     np.testing.assert_allclose(cut[4:], full[4:], rtol=1e-4, atol=1e-5)
 
 
+def test_resume_drops_log_rows_logged_after_the_checkpoint(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    Trainer(options(out, steps=2, checkpoint_every=1), synthetic_data()).run()
+    (out / "latest.json").write_text(json.dumps({"step": 1, "checkpoint": "checkpoints/step_00000001"}))
+    Trainer(options(out, steps=2, checkpoint_every=1), synthetic_data())
+    assert [int(r["step"]) for r in csv.DictReader((out / "train_log.csv").open())] == [1]
+
+
 def test_resume_with_other_objective_is_refused(tmp_path: Path) -> None:
     Trainer(options(tmp_path / "run", "act", steps=1), synthetic_data()).run()
     with pytest.raises(ConfigError, match="objective"):

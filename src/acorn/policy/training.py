@@ -253,8 +253,23 @@ class Trainer:
         policy = load_checkpoint(folder)
         self.optimizer = build_optimizer(policy)
         step = load_training_state(self.optimizer, folder)
+        self._truncate_log(step)
         print(f"resuming from {folder} at step {step}", file=sys.stderr)
         return policy, step
+
+    def _truncate_log(self, step: int) -> None:
+        """Drop log rows after ``step``: an interrupted run logged steps that will be redone."""
+        path = self.out / "train_log.csv"
+        if not path.exists():
+            return
+        with path.open(newline="") as handle:
+            rows = [row for row in csv.DictReader(handle) if int(row["step"]) <= step]
+        tmp = path.with_suffix(".csv.tmp")
+        with tmp.open("w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=LOG_FIELDS)
+            writer.writeheader()
+            writer.writerows(rows)
+        tmp.replace(path)
 
     # --- bookkeeping ------------------------------------------------------------------------
     def _write_run_json(self) -> None:
