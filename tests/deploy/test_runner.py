@@ -167,3 +167,16 @@ def test_realtime_runner_reraises_an_inference_error_in_the_caller():
             runner.step(0.0, 1)
     finally:
         runner.close()
+
+
+def test_realtime_act_gives_planned_actions_for_steps_without_an_observation():
+    policy = FakeChunkPolicy(chunk_size=20, n_action_steps=20)
+    runner = RealtimeRunner(policy, initial_latency_s=0.02)
+    try:
+        runner.offer(5.0, 0)
+        assert runner.wait_idle(2.0)
+        actions = [runner.act(t).action[0] for t in range(1, 4)]  # frames of steps 1-3 lost
+        assert actions == [6.0, 7.0, 8.0]
+        assert policy.calls == [5.0]
+    finally:
+        runner.close()

@@ -46,9 +46,9 @@ SIZE = 64
 START_NS = 100 * DT_NS
 
 
-def tiny_checkpoint(folder: Path) -> Path:
+def tiny_checkpoint(folder: Path, chunk_size: int = 8, n_action_steps: int = 4) -> Path:
     config = ACTConfig(
-        image_size=(SIZE, SIZE), chunk_size=8, n_action_steps=4, dim_model=32, n_heads=2, dim_feedforward=64,
+        image_size=(SIZE, SIZE), chunk_size=chunk_size, n_action_steps=n_action_steps, dim_model=32, n_heads=2, dim_feedforward=64,
         n_encoder_layers=1, n_decoder_layers=1, n_vae_encoder_layers=1, latent_dim=8, name="tiny",
     )
     rng = np.random.default_rng(0)
@@ -166,12 +166,18 @@ def test_wrong_image_size_and_joint_state_length_are_refused_with_a_log_line(sta
     sim.start_episode()
     stamp = START_NS
     small = image_message(np.zeros((32, 32, 3), np.uint8), stamp)
-    sim.publish_observation(0, image=small)
-    assert node.wait_for_output("refused image", TIMEOUT), node.log_tail()
-    assert "is 32x32, expected 64x64" in node.log_text()
     short = joint_state_message(JOINT_NAMES[:13], np.zeros(13), stamp + DT_NS)
-    sim.publish_observation(1, joints=short)
-    assert node.wait_for_output("refused joint state", TIMEOUT), node.log_tail()
+
+    def refused(what: str, send) -> bool:  # type: ignore[no-untyped-def]
+        for _ in range(int(TIMEOUT / 0.25)):  # re-sent like the sim does: a best-effort image can be lost
+            send()
+            if node.wait_for_output(what, 0.25):
+                return True
+        return False
+
+    assert refused("refused image", lambda: sim.publish_observation(0, image=small)), node.log_tail()
+    assert "is 32x32, expected 64x64" in node.log_text()
+    assert refused("refused joint state", lambda: sim.publish_observation(1, joints=short)), node.log_tail()
     # nothing was answered, and the node still works
     sim.wait_action(sim.publish_observation(2))
     assert [ns_from_time(a.header.stamp) for a in sim.actions] == [stamp + 2 * DT_NS]
@@ -210,7 +216,9 @@ def test_observation_before_the_episode_start_is_answered_once_the_start_arrives
 
 
 @pytest.mark.slow
-def test_realtime_node_keeps_answering_at_50_hz_once_the_first_chunk_landed(start_node, probe, checkpoint):
+def test_realtime_node_keeps_answering_at_50_hz_once_the_first_chunk_landed(start_node, probe, tmp_path):
+    # chunks of 50 (1 s of actions): an inference has a second to land, even on a loaded machine
+    checkpoint = tiny_checkpoint(tmp_path / "tiny_act_50", chunk_size=50, n_action_steps=50)
     start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE,
                                      "mode": "realtime", "initial_latency": 0.05})
     sim = FakeSim(probe)

@@ -7,7 +7,9 @@ chunks by a :class:`~acorn.deploy.chunking.ChunkPlan`.
   a pure function of the observations (what the lockstep ROS stack and the in-process loop share).
 * :class:`RealtimeRunner` never blocks the caller on inference: a worker thread predicts the next
   chunk from the newest observation while the current chunk is being executed, asked early
-  enough (by the measured latency) that the new chunk lands before the old one runs out.
+  enough (by the measured latency) that the new chunk lands before the old one runs out. Offering
+  observations (:meth:`RealtimeRunner.offer`) and taking actions (:meth:`RealtimeRunner.act`) are
+  separate, so every control step gets its planned action even when its camera frame is lost.
 """
 
 from __future__ import annotations
@@ -203,7 +205,19 @@ class RealtimeRunner:
         self.plan.reset()
 
     def step(self, observation: Any, step: int) -> StepResult:
-        """The action for ``step`` from the chunks available now; may start a prediction.
+        """:meth:`offer` the observation of ``step``, then :meth:`act` for it.
+
+        Raises:
+            RuntimeError: if the worker's last prediction failed (re-raised here, once).
+        """
+        chunks = self.offer(observation, step)
+        result = self.act(step)
+        result.chunks[:0] = chunks
+        return result
+
+    def offer(self, observation: Any, step: int) -> list[Chunk]:
+        """Hand over the newest complete observation (of ``step``); a prediction from it starts
+        if the worker is idle and the plan needs a chunk. Returns chunks that landed meanwhile.
 
         Raises:
             RuntimeError: if the worker's last prediction failed (re-raised here, once).
@@ -215,6 +229,16 @@ class RealtimeRunner:
             with self._condition:
                 self._job = (self._generation, step, observation)
                 self._condition.notify_all()
+        return chunks
+
+    def act(self, step: int) -> StepResult:
+        """The action for ``step`` from the chunks available now (no observation needed: a step
+        whose camera frame was lost still gets its planned action).
+
+        Raises:
+            RuntimeError: if the worker's last prediction failed (re-raised here, once).
+        """
+        chunks = self._collect()
         action = self.plan.action_for(step)
         return StepResult(action, chunks, self.plan.remaining(step), self._latency_s)
 

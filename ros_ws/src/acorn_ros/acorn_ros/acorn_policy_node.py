@@ -12,8 +12,10 @@ Modes (parameter ``mode``):
 
 - ``lockstep``: chunks are computed synchronously when the plan needs one (every
   ``n_action_steps``, or every step with temporal ensembling): the run is deterministic.
-- ``realtime``: chunks are computed ahead in a worker thread (:class:`acorn.deploy.RealtimeRunner`),
-  so the callback never waits for an inference; observations older than
+- ``realtime``: chunks are computed ahead in a worker thread (:class:`acorn.deploy.RealtimeRunner`)
+  from the newest paired observation, so the callback never waits for an inference. Every joint
+  state of the episode is answered with its step's planned action, also when its best-effort
+  camera frame was lost (the frame only matters for the next chunk). Observations older than
   ``max_observation_age`` (sim clock) are not acted on, warned about and counted. Until the
   episode's first chunk lands no action is published (the sim holds its position).
 
@@ -32,8 +34,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Duration
@@ -108,6 +111,14 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "margin_steps", 2, "realtime: extra steps of lead when asking for the next chunk", in_range(0, 1000, integer=True)
     ),
+    ParameterSpec(
+        "torch_threads", 0, "torch intra-op threads (0: torch's default, one per core)", in_range(0, 256, integer=True)
+    ),
+    ParameterSpec(
+        "warmup", True,
+        "run one inference on a blank observation at start-up (the first torch call is ~10x slower) and use its "
+        "latency as the realtime initial estimate",
+    ),
 )
 
 
@@ -156,16 +167,24 @@ class AcornPolicyNode(Node):
         ensemble = coeff if coeff >= 0.0 else None
 
         self._policy_spec: str = value("policy")
+        if value("torch_threads") and self._policy_spec != "expert":
+            import torch
+
+            torch.set_num_threads(int(value("torch_threads")))
         started = time.perf_counter()
         self._policy = load_deployable_policy(self._policy_spec, value("device"))
         load_s = time.perf_counter() - started
+        initial_latency = float(value("initial_latency"))
+        warmup_s = self._warm_up() if value("warmup") else None
+        if warmup_s is not None:
+            initial_latency = warmup_s
         if self._mode == "lockstep":
             self._runner: LockstepRunner | RealtimeRunner = LockstepRunner(self._policy, temporal_ensemble_coeff=ensemble)
         else:
             self._runner = RealtimeRunner(
                 self._policy,
                 temporal_ensemble_coeff=ensemble,
-                initial_latency_s=float(value("initial_latency")),
+                initial_latency_s=initial_latency,
                 margin_steps=int(value("margin_steps")),
             )
         self._gate = StalenessGate(max_age_s=float(value("max_observation_age")))
@@ -193,11 +212,32 @@ class AcornPolicyNode(Node):
             if plan.ensembling
             else f"n_action_steps={plan.n_action_steps}"
         )
+        warm = f", warm-up inference {warmup_s * 1e3:.0f} ms" if warmup_s is not None else ""
         self.get_logger().info(
-            f"{READY_MESSAGE}: policy={self._policy_spec} ({type(self._policy).__name__}, loaded in {load_s:.2f} s) "
+            f"{READY_MESSAGE}: policy={self._policy_spec} ({type(self._policy).__name__}, loaded in {load_s:.2f} s{warm}) "
             f"mode={self._mode} {chunking} image={self._height}x{self._width} "
             f"max_observation_age={self._gate.max_age_s} s"
         )
+
+    def _warm_up(self) -> float | None:
+        """One chunk prediction on a blank observation (chunking policies only); its latency [s].
+
+        The first forward pass of a torch model allocates and initialises kernels and takes
+        several times a normal one; doing it here keeps it out of the first episode.
+        """
+        from acorn.sim import Observation
+
+        if not hasattr(getattr(self._policy, "config", None), "n_action_steps"):
+            return None  # the expert plans per episode; nothing to warm
+        blank = Observation(
+            qpos=np.zeros(len(JOINT_NAMES)), qvel=np.zeros(len(JOINT_NAMES)),
+            image=np.zeros((self._height, self._width, 3), np.uint8), ee_positions=np.zeros((2, 3)),
+            step=0, cube_pose=np.zeros(7),
+        )
+        self._policy.predict_action_chunk(blank)  # type: ignore[attr-defined]  # the slow first call
+        started = time.perf_counter()
+        self._policy.predict_action_chunk(blank)  # type: ignore[attr-defined]
+        return time.perf_counter() - started
 
     # -- inputs -----------------------------------------------------------------------------
 
@@ -257,7 +297,10 @@ class AcornPolicyNode(Node):
             return
         qpos = np.array(message.position, dtype=np.float64)  # (14,)
         qvel = np.array(message.velocity, dtype=np.float64) if len(message.velocity) else np.zeros(len(JOINT_NAMES))
-        self._on_half(self._pairer.add_state(ns_from_time(message.header.stamp), _StateHalf(qpos, qvel)))
+        stamp = ns_from_time(message.header.stamp)
+        self._on_half(self._pairer.add_state(stamp, _StateHalf(qpos, qvel)))
+        if self._mode == "realtime":
+            self._act_realtime(stamp)
 
     def _on_sim_step(self, message: DiagnosticArray) -> None:
         values = read_key_values(message)
@@ -297,21 +340,64 @@ class AcornPolicyNode(Node):
     # -- acting -----------------------------------------------------------------------------
 
     def _act(self, pair: Pair[np.ndarray, _StateHalf]) -> None:
-        from acorn.sim import Observation
-
+        """A complete observation of the episode: lockstep answers it; realtime offers it."""
         episode = self._episode
         assert episode is not None  # callers check
         step = int(round((pair.stamp_ns - episode.start_ns) / DT_NS))
-        accepted, age_s = self._gate.accept(pair.stamp_ns)
+        if self._mode == "realtime":
+            if self._gate.age_s(pair.stamp_ns) <= self._gate.max_age_s:  # an old frame starts no chunk
+                self._run(lambda: self._runner.offer(self._observation(pair, step, episode), step), step, episode)  # type: ignore[union-attr]
+            return
+        self._answer(pair.stamp_ns, step, episode, lambda: self._runner.step(self._observation(pair, step, episode), step))
+
+    def _act_realtime(self, stamp_ns: int) -> None:
+        """Realtime: every joint state of the episode gets the planned action of its step, with or
+        without its camera frame (a lost best-effort frame costs no action)."""
+        episode = self._episode
+        if episode is None or not episode.active or stamp_ns < episode.start_ns or self._done.get(stamp_ns):
+            return
+        step = int(round((stamp_ns - episode.start_ns) / DT_NS))
+        self._answer(stamp_ns, step, episode, lambda: self._runner.act(step))  # type: ignore[union-attr]
+
+    def _answer(self, stamp_ns: int, step: int, episode: _Episode, compute: Callable[[], StepResult]) -> None:
+        accepted, age_s = self._gate.accept(stamp_ns)
         if not accepted:
             self.get_logger().warning(
                 f"not acting on the observation of step {step}: it is {age_s * 1e3:.0f} ms old "
                 f"(max_observation_age {self._gate.max_age_s * 1e3:.0f} ms; {self._gate.stale_count} stale so far)",
                 throttle_duration_sec=WARN_THROTTLE_S,
             )
-            self._publish_status(pair.stamp_ns, episode, step, StepResult(None), age_s)
+            self._publish_status(stamp_ns, episode, step, StepResult(None), age_s)
             return
-        observation = Observation(
+        result = self._run(compute, step, episode)
+        if result is None:
+            return
+        if result.action is None:
+            self._counters["waiting_steps"] += 1
+        else:
+            self._action_pub.publish(joint_state_message(JOINT_NAMES, result.action, stamp_ns))
+        self._publish_status(stamp_ns, episode, step, result, age_s)
+
+    def _run(self, compute: Callable[[], Any], step: int, episode: _Episode) -> Any:
+        """``compute()`` with inference failures logged, not raised; new chunks are published."""
+        try:
+            result = compute()
+        except Exception as error:  # noqa: BLE001 - a failing policy is reported, not a crash
+            self._counters["failed_inferences"] += 1
+            self.get_logger().error(
+                f"policy inference failed at step {step}: {error!r} ({self._counters['failed_inferences']} failures)",
+                throttle_duration_sec=WARN_THROTTLE_S,
+            )
+            return None
+        chunks = result.chunks if isinstance(result, StepResult) else result
+        for chunk in chunks:
+            self._chunk_pub.publish(self._chunk_message(chunk, episode))
+        return result
+
+    def _observation(self, pair: Pair[np.ndarray, _StateHalf], step: int, episode: _Episode) -> Any:
+        from acorn.sim import Observation
+
+        return Observation(
             qpos=pair.state.qpos,
             qvel=pair.state.qvel,
             image=pair.image,
@@ -319,22 +405,6 @@ class AcornPolicyNode(Node):
             step=step,
             cube_pose=sample_cube_pose(episode.seed),  # the start pose: the privileged expert plans from it
         )
-        try:
-            result = self._runner.step(observation, step)
-        except Exception as error:  # noqa: BLE001 - a failing policy is reported, not a crash
-            self._counters["failed_inferences"] += 1
-            self.get_logger().error(
-                f"policy inference failed at step {step}: {error!r} ({self._counters['failed_inferences']} failures)",
-                throttle_duration_sec=WARN_THROTTLE_S,
-            )
-            return
-        for chunk in result.chunks:
-            self._chunk_pub.publish(self._chunk_message(chunk, episode))
-        if result.action is None:
-            self._counters["waiting_steps"] += 1
-        else:
-            self._action_pub.publish(joint_state_message(JOINT_NAMES, result.action, pair.stamp_ns))
-        self._publish_status(pair.stamp_ns, episode, step, result, age_s)
 
     def _chunk_message(self, chunk: Chunk, episode: _Episode) -> JointTrajectory:
         message = JointTrajectory()

@@ -21,3 +21,6 @@ acorn_policy_node:
     # realtime: latency assumed before the first measurement [s], and extra lead steps.
     initial_latency: 0.2
     margin_steps: 2
+    # torch intra-op threads (0: torch's default); one inference on a blank frame at start-up.
+    torch_threads: 0
+    warmup: true
