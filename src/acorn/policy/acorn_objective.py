@@ -224,9 +224,12 @@ def acorn_loss(
     }
 
 
-def curriculum_curve(k: float, points: int = 400) -> tuple[list[float], list[float]]:
-    """(L_b, lambda_c) samples on a log grid 1e-4..10, for the paper's Fig. 2 plot."""
-    xs = [10 ** (-4 + 5 * i / (points - 1)) for i in range(points)]
+def curriculum_curve(k: float, points: int = 400, high: float = 10.0) -> tuple[list[float], list[float]]:
+    """(L_b, lambda_c) samples on a log grid 1e-4..``high``, for the paper's Fig. 2 plot."""
+    import math
+
+    span = math.log10(max(high, 1e-3)) + 4
+    xs = [10 ** (-4 + span * i / (points - 1)) for i in range(points)]
     ys = [float(curriculum_weight(x, k)) for x in xs]
     return xs, ys
 

@@ -429,10 +429,10 @@ def plot_training(log_path: Path, out: Path, *, curriculum_k: float) -> list[Pat
     written.append(out / "loss_curves.png")
 
     fig, ax = plt.subplots(figsize=(5, 4))
-    xs, ys = curriculum_curve(curriculum_k)
-    ax.plot(xs, ys, "-", color="black", label=f"lambda_c(L_b), k={curriculum_k:g}")
     lb = series("train", "baseline_loss")[1]
     lam = series("train", "lambda_c")[1]
+    xs, ys = curriculum_curve(curriculum_k, high=max([10.0, *lb]) * 1.2)
+    ax.plot(xs, ys, "-", color="black", label=f"lambda_c(L_b), k={curriculum_k:g}")
     if lb and len(lb) == len(lam):
         ax.scatter(lb, lam, s=6, c=range(len(lb)), cmap="viridis", label="training steps")
     ax.set_xscale("log")
