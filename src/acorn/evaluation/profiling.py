@@ -7,12 +7,33 @@ start and dumps it at exit, so no node code changes), then prints, per node, how
 splits into waiting for DDS (``rcl_wait``) and the named costs below, and the top functions.
 
 cProfile slows Python-heavy code (often 1.3-2x), so its numbers are shares, not rates; the rate
-is the unprofiled run's.
+is the unprofiled run's. The unprofiled run also reads every node's CPU time (``/proc``) before
+and after the episodes: CPU milliseconds per control step do not depend on how busy the machine
+is, and bound the machine's steps/s (cores / CPU per step) whatever the parallelism.
+
+Measured (2-core AMD EPYC shared with other jobs, load average 6-9; lockstep, NORMAL noise,
+recording on unless said; CPU ms per step: sim / policy / noise / monitor / launcher = total):
+
+=====================  ==================================  ========  ===================
+run                    CPU ms per step                      one stack  bound on 2 idle cores
+=====================  ==================================  ========  ===================
+expert 480x640         19.7 / 6.4 / 2.4 / 8.8 / 1.3 = 38.6  17.9/s    52 steps/s
+expert 480x640, no bag 19.4 / 6.3 / 2.4 / -   / 1.1 = 29.2  29.5/s    68 steps/s
+expert 120x160         14.2 / 5.4 / 2.4 / 7.4 / 1.1 = 30.6  31.8/s    65 steps/s
+compact ACT 480x640    22.2 / 13.1 / 2.5 / 9.9 / 1.5 = 49.2 15.3/s    41 steps/s
+=====================  ==================================  ========  ===================
+
+Where it goes (cProfile, expert 480x640): the sim node's render is ~85 % of its busy time
+(``mjr_render`` ~15 ms + ``mjr_readPixels`` ~12 ms a frame on llvmpipe; ``mjr_render`` barely
+shrinks at 120x160), physics < 1 ms a step; the expert's per-episode plan (~1.2 s) is most of
+its node's CPU; the monitor spends its time in rclpy's executor (one wake-up per message of 13
+recorded topics) and the recorder; DDS publish/take are a few percent everywhere.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import pstats
 import sys
 import tempfile
@@ -82,11 +103,20 @@ def node_summary(path: Path, *, top: int = 12) -> str:
     return "\n".join(lines)
 
 
-def run_stack(*, episodes: int, image_size: tuple[int, int], record: bool, profile_dir: Path | None,
-              log_dir: Path, bag_dir: Path) -> tuple[int, float, float]:
-    """Bring a lockstep expert stack up and run ``episodes``; returns (steps, episode wall s, bring-up s)."""
-    import os
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time [s] of process ``pid`` (all its threads), from /proc/<pid>/stat."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    ticks = int(fields[11]) + int(fields[12])  # utime, stime (fields 14 and 15 of proc(5))
+    return ticks / os.sysconf("SC_CLK_TCK")
 
+
+def run_stack(*, policy: str = "expert", episodes: int, image_size: tuple[int, int], record: bool, profile_dir: Path | None,
+              log_dir: Path, bag_dir: Path) -> tuple[int, float, float, dict[str, float]]:
+    """Bring a lockstep stack of ``policy`` up and run ``episodes`` (noise NORMAL, seeds from 0).
+
+    Returns (steps, episode wall [s], bring-up [s], CPU seconds per node spent inside the
+    episodes; "launcher" is this process).
+    """
     from acorn.environment import apply_defaults
 
     apply_defaults()
@@ -100,38 +130,57 @@ def run_stack(*, episodes: int, image_size: tuple[int, int], record: bool, profi
         env["PYTHONPATH"] = os.pathsep.join([str(site), *filter(None, [env.get("PYTHONPATH", "")])])
         env["ACORN_PROFILE_DIR"] = str(profile_dir)
         profile_dir.mkdir(parents=True, exist_ok=True)
-    config = RunConfig(policy="expert", noise="normal", episodes=episodes, seed=0, mode="lockstep",
+    config = RunConfig(policy=policy, noise="normal", episodes=episodes, seed=0, mode="lockstep",
                        image_size=image_size, record=record, bag_dir=bag_dir)
     started = time.monotonic()
     steps, wall = 0, 0.0
     with Stack(config, log_dir=log_dir, env=env) as stack:
         up = time.monotonic() - started
+        pids = {name: process.pid for name, process in stack.processes.items()}
+        before = {name: cpu_seconds(pid) for name, pid in pids.items()}
+        before["launcher"] = time.process_time()
         for index in range(episodes):
             begin = time.monotonic()
             outcome = stack.run_episode(index)
             wall += time.monotonic() - begin
             steps += outcome.steps
+        cpu = {name: cpu_seconds(pid) - before[name] for name, pid in pids.items()}
+        cpu["launcher"] = time.process_time() - before["launcher"]
         time.sleep(1.5)  # let the monitor close the last bag before the nodes stop
-    return steps, wall, up
+    return steps, wall, up, cpu
+
+
+def cpu_table(cpu: dict[str, float], steps: int) -> str:
+    """CPU milliseconds per control step, per process and in total."""
+    lines = [f"  {name:<22} {1000 * seconds / steps:6.1f} ms CPU / step" for name, seconds in cpu.items()]
+    total = sum(cpu.values())
+    lines.append(f"  {'total':<22} {1000 * total / steps:6.1f} ms CPU / step -> at most "
+                 f"{steps / total * (os.cpu_count() or 1):.0f} steps/s on {os.cpu_count()} cores if nothing else ran")
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--policy", default="expert", help="checkpoint folder or 'expert' (default)")
     parser.add_argument("--image-size", type=int, nargs=2, default=(480, 640), metavar=("H", "W"))
     parser.add_argument("--episodes", type=int, default=1)
     parser.add_argument("--no-record", action="store_true", help="without the monitor (no bag)")
     parser.add_argument("--skip-plain", action="store_true", help="only the profiled run")
+    parser.add_argument("--no-profile", action="store_true", help="only the unprofiled run (rate, CPU per step)")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)
     size = (args.image_size[0], args.image_size[1])
     out: Path = args.out
     record = not args.no_record
     if not args.skip_plain:
-        steps, wall, up = run_stack(episodes=args.episodes, image_size=size, record=record, profile_dir=None,
+        steps, wall, up, cpu = run_stack(policy=args.policy, episodes=args.episodes, image_size=size, record=record, profile_dir=None,
                                     log_dir=out / "plain" / "logs", bag_dir=out / "plain" / "bags")
         print(f"unprofiled: {steps} steps in {wall:.1f} s = {steps / wall:.1f} steps/s inside episodes "
               f"(images {size[0]}x{size[1]}, recording {'on' if record else 'off'}; bring-up {up:.1f} s)")
-    steps, wall, up = run_stack(episodes=args.episodes, image_size=size, record=record,
+        print(cpu_table(cpu, steps))
+    if args.no_profile:
+        return 0
+    steps, wall, up, _cpu = run_stack(policy=args.policy, episodes=args.episodes, image_size=size, record=record,
                                 profile_dir=out / "profiles", log_dir=out / "profiled" / "logs",
                                 bag_dir=out / "profiled" / "bags")
     print(f"profiled:   {steps} steps in {wall:.1f} s = {steps / wall:.1f} steps/s (cProfile overhead included)")
