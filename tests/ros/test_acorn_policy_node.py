@@ -249,3 +249,16 @@ def test_realtime_node_does_not_act_on_an_observation_older_than_the_limit(start
     assert node.wait_for_output("not acting on the observation of step 0", TIMEOUT), node.log_tail()
     assert probe.spin_until(lambda: any(read_key_values(s)["stale_observations"] == "1" for s in sim.status), TIMEOUT)
     assert sim.actions == []
+
+
+def test_package_config_file_sets_exactly_the_declared_parameters_with_their_types():
+    import yaml
+
+    from acorn_ros.acorn_policy_node import NODE_NAME, PARAMETERS
+
+    config = Path(__file__).resolve().parents[2] / "ros_ws/src/acorn_ros/config/acorn_policy_node.yaml"
+    values = yaml.safe_load(config.read_text())[NODE_NAME]["ros__parameters"]
+    declared = {spec.name: spec.default for spec in PARAMETERS}
+    assert values.keys() == declared.keys()
+    assert {name: type(value) for name, value in values.items()} == {n: type(v) for n, v in declared.items()}
+    assert values == declared  # the file documents the defaults

@@ -260,3 +260,31 @@ def test_acorn_watch_shows_the_live_safety_view(start_node, probe, ros_env, refe
     lines = [line for line in output.splitlines() if "AM-J" in line]
     assert len(lines) == 3, output
     assert "OK" in lines[0] and "ep 0" in lines[0]
+
+
+def test_package_config_file_sets_exactly_the_declared_parameters_with_their_types():
+    import yaml
+
+    from acorn_ros.safety_monitor_node import NODE_NAME, PARAMETERS
+
+    config = Path(__file__).resolve().parents[2] / "ros_ws/src/acorn_ros/config/safety_monitor_node.yaml"
+    values = yaml.safe_load(config.read_text())[NODE_NAME]["ros__parameters"]
+    declared = {spec.name: spec.default for spec in PARAMETERS}
+    assert values.keys() == declared.keys()
+    assert {name: type(value) for name, value in values.items()} == {n: type(v) for n, v in declared.items()}
+    assert values == declared  # the file documents the defaults
+
+
+def probe_exit(node) -> int | None:  # type: ignore[no-untyped-def]
+    try:
+        return node.popen.wait(timeout=TIMEOUT)
+    except subprocess.TimeoutExpired:
+        return None
+
+
+def test_invalid_image_recording_stops_the_node_with_the_choices(start_node):
+    node = start_node("safety_monitor_node", {"image_recording": "gif"}, wait_ready=False)
+    assert node.wait_for_output("error:", TIMEOUT), node.log_tail()
+    assert probe_exit(node) == 2
+    assert "raw, compressed, compressed:png, every_nth:N, off" in node.log_text()
+    assert "Traceback" not in node.log_text()
