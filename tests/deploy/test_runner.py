@@ -33,6 +33,8 @@ class FakeChunkPolicy:
 
 
 class FakeExpert:
+    chunk_size = 6
+
     def __init__(self) -> None:
         self.seeds: list[int | None] = []
 
@@ -41,6 +43,9 @@ class FakeExpert:
 
     def select_action(self, observation: float) -> np.ndarray:
         return np.full(14, observation)
+
+    def predict_action_chunk(self, observation: float) -> np.ndarray:
+        return np.repeat((observation + np.arange(self.chunk_size, dtype=float))[:, None], 14, axis=1)
 
 
 def test_lockstep_runner_answers_every_step_and_replans_every_n_action_steps():
@@ -178,5 +183,18 @@ def test_realtime_act_gives_planned_actions_for_steps_without_an_observation():
         actions = [runner.act(t).action[0] for t in range(1, 4)]  # frames of steps 1-3 lost
         assert actions == [6.0, 7.0, 8.0]
         assert policy.calls == [5.0]
+    finally:
+        runner.close()
+
+
+def test_single_action_policy_runs_select_action_in_lockstep_and_whole_chunks_in_realtime():
+    lockstep = LockstepRunner(FakeExpert())
+    assert lockstep.step(3.0, 0).chunks[0].actions.shape == (1, 14)
+    runner = RealtimeRunner(FakeExpert(), initial_latency_s=0.02)
+    try:
+        runner.offer(10.0, 0)
+        assert runner.wait_idle(2.0)
+        result = runner.act(2)
+        assert result.action is not None and result.action[0] == 12.0  # row 2 of the 6-row chunk
     finally:
         runner.close()

@@ -69,16 +69,24 @@ class StepResult:
     inference_latency_s: float = math.nan
 
 
-def chunking_for(policy: object, temporal_ensemble_coeff: float | None) -> tuple[ChunkingConfig, bool]:
+def chunking_for(
+    policy: object, temporal_ensemble_coeff: float | None, *, realtime: bool = False
+) -> tuple[ChunkingConfig, bool]:
     """The chunking of ``policy`` and whether it predicts chunks.
 
     A policy with a ``config`` holding ``n_action_steps`` (ACT, ours or LeRobot's) is run through
     ``predict_action_chunk``; ``temporal_ensemble_coeff`` overrides the config's own (None keeps
-    it) and ensembling replans every step. Any other policy (the scripted expert) is run through
-    ``select_action``, one-row chunks, so it behaves exactly as in the in-process loop.
+    it) and ensembling replans every step. Any other policy (the scripted expert) is run in
+    lockstep through ``select_action``, one-row chunks, so it behaves exactly as in the
+    in-process loop; in real time a one-row chunk would land after its step, so such a policy
+    is run through its ``predict_action_chunk`` (if it has one), executing whole chunks.
     """
     config = getattr(policy, "config", None)
     n_action_steps = getattr(config, "n_action_steps", None)
+    if n_action_steps is None and realtime and hasattr(policy, "predict_action_chunk"):
+        if temporal_ensemble_coeff is not None:
+            return ChunkingConfig(n_action_steps=1, temporal_ensemble_coeff=temporal_ensemble_coeff), True
+        return ChunkingConfig(n_action_steps=int(getattr(policy, "chunk_size", 1_000_000))), True
     if n_action_steps is None or not hasattr(policy, "predict_action_chunk"):
         if temporal_ensemble_coeff is not None:
             raise ConfigError(
@@ -176,7 +184,7 @@ class RealtimeRunner:
         period_s: float = CONTROL_PERIOD_S,
     ) -> None:
         self.policy = policy
-        config, chunked = chunking_for(policy, temporal_ensemble_coeff)
+        config, chunked = chunking_for(policy, temporal_ensemble_coeff, realtime=True)
         self.plan = ChunkPlan(config)
         self._predict = _predictor(policy, chunked)
         self._period_s = period_s
