@@ -153,6 +153,7 @@ def test_monitor_publishes_per_step_terms_equal_to_the_offline_monitor(start_nod
         assert values["inference_latency_ms"] == "12.5" or (step == 0 and values["inference_latency_ms"] == "nan")
 
 
+@pytest.mark.slow
 def test_without_references_terms_are_nan_and_the_node_says_so(start_node, probe):
     node = start_node("safety_monitor_node", {"record": False, **FAST})
     assert "UNAVAILABLE" in node.log_text()
@@ -176,6 +177,7 @@ def test_diagnostics_go_stale_when_inputs_stop(start_node, probe):
     assert "no step for" in stale.status[0].message
 
 
+@pytest.mark.slow
 def test_latency_over_the_threshold_warns(start_node, probe):
     start_node("safety_monitor_node", {"record": False, "latency_warn_ms": 10.0, "latency_error_ms": 100.0, **FAST})
     stack = FakeStack(probe)
