@@ -40,3 +40,44 @@ def test_a_real_sweep_gives_every_policy_the_same_noise_and_resumes(tmp_path: Pa
 
     assert main(argv) == 0  # resume: nothing left to run
     assert "2 finished already, 0 to run" in capsys.readouterr().out
+
+
+def _restore_sigint() -> None:  # the child of a test runner may inherit SIGINT ignored
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def test_an_interrupted_sweep_stops_cleanly_and_resumes_the_cut_episodes(tmp_path: Path) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "sweep"
+    command = [str(Path(sys.executable).parent / "acorn"), "eval", "--policy", "expert=expert", "--noise", "normal",
+               "--episodes", "2", "--batch-size", "2", "--image-size", "120", "160", "--out", str(out), "--no-plots"]
+    child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             start_new_session=True, preexec_fn=_restore_sigint)
+    lines = []
+    try:
+        assert child.stdout is not None
+        for line in child.stdout:  # interrupt during the second episode
+            lines.append(line)
+            if line.startswith("[1/2]"):
+                time.sleep(2.0)
+                os.killpg(child.pid, signal.SIGINT)  # what Ctrl-C does: the whole foreground group
+                break
+        rest, _ = child.communicate(timeout=60)
+        lines.append(rest)
+    finally:
+        if child.poll() is None:
+            os.killpg(child.pid, signal.SIGKILL)
+    assert child.returncode == 130, "".join(lines)
+    assert "interrupted; every stack was stopped" in "".join(lines)
+    assert main(["eval", *command[2:]]) == 0  # resume
+    moved = list((out / "aside").rglob("expert_normal_seed1_*.why.txt"))
+    assert len(moved) == 1 and "incomplete" in moved[0].read_text()
+    state = scan_condition(out, "expert", "normal", [0, 1])
+    assert sorted(state.done) == [0, 1] and state.moved == []

@@ -18,7 +18,9 @@ anything about the sweep: which seeds to run is the planner's, what is finished 
 from __future__ import annotations
 
 import multiprocessing
+import os
 import queue as queue_module
+import signal
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -82,6 +84,13 @@ def run_local(tasks: Sequence[Task], options: WorkerOptions, *, workers: int, on
                     except Exception as error:  # noqa: BLE001 - a dead worker process, a pickling error
                         result = failed_result(task, f"{type(error).__name__}: {error}")
                     on_result(task, result)
+        except KeyboardInterrupt:
+            # Ctrl-C reaches the workers too (one process group); SIGTERM or a signal to the
+            # driver alone does not: pass it on so every worker stops its stack now.
+            for process in list(getattr(pool, "_processes", {}).values()):
+                if process.is_alive():
+                    os.kill(process.pid, signal.SIGINT)
+            raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
             stop.set()

@@ -21,6 +21,7 @@ import json
 import os
 import sys
 import tarfile
+import threading
 import time
 import uuid
 from collections.abc import Iterator
@@ -208,6 +209,30 @@ class _Run:
         self.last_result_at = time.monotonic()
 
 
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM ends the sweep like Ctrl-C (main thread only; elsewhere a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    from acorn.launcher.run import sigterm_as_keyboard_interrupt
+
+    with sigterm_as_keyboard_interrupt():
+        yield
+
+
+def _dispatch(tasks: list[Task], options: WorkerOptions, config: SweepConfig, run: _Run) -> None:
+    if tasks and config.backend == "local":
+        from acorn.evaluation.backends import run_local
+
+        run_local(tasks, options, workers=config.workers, on_result=run.on_result, on_progress=run.on_progress)
+    elif tasks:
+        from acorn.evaluation.backends import run_ray
+
+        run_ray(tasks, options, address=config.address, workers=config.workers, on_result=run.on_result,
+                on_progress=run.on_progress)
+
+
 def run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO | None = None) -> int:
     """Run (or resume) the sweep and write its report; returns the exit code (module docstring).
 
@@ -251,15 +276,8 @@ def run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO | None = 
         started = time.monotonic()
         run.last_result_at = started
         try:
-            if tasks and config.backend == "local":
-                from acorn.evaluation.backends import run_local
-
-                run_local(tasks, options, workers=config.workers, on_result=run.on_result, on_progress=run.on_progress)
-            elif tasks:
-                from acorn.evaluation.backends import run_ray
-
-                run_ray(tasks, options, address=config.address, workers=config.workers, on_result=run.on_result,
-                        on_progress=run.on_progress)
+            with _sigterm_as_interrupt():
+                _dispatch(tasks, options, config, run)
         except KeyboardInterrupt:
             run.say("acorn eval: interrupted; every stack was stopped. Run the same command again to resume "
                     "(finished episodes are kept, half-written bags are redone).")

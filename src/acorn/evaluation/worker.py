@@ -107,6 +107,18 @@ def wait_for_bag(bag_dir: Path, seed: int, timeout_s: float = BAG_CLOSE_TIMEOUT_
 
 
 def run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskResult:
+    """Run every seed of ``task`` (see :func:`_run_task`); SIGTERM stops it like Ctrl-C."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return _run_task(task, options, progress)
+    from acorn.launcher.run import sigterm_as_keyboard_interrupt
+
+    with sigterm_as_keyboard_interrupt():
+        return _run_task(task, options, progress)
+
+
+def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskResult:
     """Run every seed of ``task``; never raises for an episode's failure (it becomes an outcome).
 
     ``progress``: an object with ``put(dict)`` (a queue) or a callable, given each outcome as it
