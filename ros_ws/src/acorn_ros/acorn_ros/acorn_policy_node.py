@@ -146,10 +146,13 @@ def load_deployable_policy(spec: str, device: str) -> object:
 
         if not torch.cuda.is_available():
             raise ConfigError(f"device {device!r} requested but torch sees no CUDA device; use device:=cpu")
-        model = getattr(policy, "policy", None)
-        if model is None or not hasattr(model, "to"):
-            raise ConfigError(f"policy {spec!r} cannot be moved to {device!r}; use device:=cpu")
-        model.to(device)
+        to_device = getattr(policy, "to", None)  # a runtime that moves its model and its input batches
+        if not callable(to_device):
+            raise ConfigError(
+                f"policy {spec!r} ({type(policy).__name__}) runs on CPU only: its runtime builds CPU input "
+                f"tensors, so device {device!r} is not supported; use device:=cpu"
+            )
+        to_device(device)
     return policy
 
 
