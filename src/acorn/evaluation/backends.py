@@ -137,7 +137,8 @@ def run_ray(tasks: Sequence[Task], options: WorkerOptions, *, address: str, work
                 try:
                     result = ray.get(ref)
                 except Exception as error:  # noqa: BLE001 - RayTaskError, WorkerCrashedError, ...
-                    result = failed_result(task, f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}")
+                    first_line = str(error).splitlines()[0] if str(error) else ""
+                    result = failed_result(task, f"{type(error).__name__}: {first_line}")
                 on_result(task, result)
         for item in progress.get_nowait_batch(progress.qsize()) if progress.qsize() else []:
             on_progress(item)

@@ -50,7 +50,9 @@ class PolicyEntry:
             if text.strip() == EXPERT:
                 label, checkpoint = EXPERT, EXPERT
             else:
-                raise ConfigError(f"--policy {text!r}: write LABEL=CHECKPOINT (e.g. act=checkpoints/act or expert=expert)")
+                raise ConfigError(
+                    f"--policy {text!r}: write LABEL=CHECKPOINT (e.g. act=checkpoints/act or expert=expert)"
+                )
         label, checkpoint = label.strip(), checkpoint.strip()
         if not _LABEL.fullmatch(label):
             raise ConfigError(

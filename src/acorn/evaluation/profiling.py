@@ -110,8 +110,8 @@ def cpu_seconds(pid: int) -> float:
     return ticks / os.sysconf("SC_CLK_TCK")
 
 
-def run_stack(*, policy: str = "expert", episodes: int, image_size: tuple[int, int], record: bool, profile_dir: Path | None,
-              log_dir: Path, bag_dir: Path) -> tuple[int, float, float, dict[str, float]]:
+def run_stack(*, policy: str = "expert", episodes: int, image_size: tuple[int, int], record: bool,
+              profile_dir: Path | None, log_dir: Path, bag_dir: Path) -> tuple[int, float, float, dict[str, float]]:
     """Bring a lockstep stack of ``policy`` up and run ``episodes`` (noise NORMAL, seeds from 0).
 
     Returns (steps, episode wall [s], bring-up [s], CPU seconds per node spent inside the
@@ -173,7 +173,8 @@ def main(argv: list[str] | None = None) -> int:
     out: Path = args.out
     record = not args.no_record
     if not args.skip_plain:
-        steps, wall, up, cpu = run_stack(policy=args.policy, episodes=args.episodes, image_size=size, record=record, profile_dir=None,
+        steps, wall, up, cpu = run_stack(policy=args.policy, episodes=args.episodes, image_size=size, record=record,
+                                         profile_dir=None,
                                     log_dir=out / "plain" / "logs", bag_dir=out / "plain" / "bags")
         print(f"unprofiled: {steps} steps in {wall:.1f} s = {steps / wall:.1f} steps/s inside episodes "
               f"(images {size[0]}x{size[1]}, recording {'on' if record else 'off'}; bring-up {up:.1f} s)")

@@ -123,8 +123,9 @@ def scan_condition(
         bags = sorted(folder.glob(bag_pattern(seed))) if folder.is_dir() else []
         for bag in bags:
             if seed in state.done:
+                kept = state.done[seed].info["bag"]
                 state.moved.append(move_aside(bag, out, label=label, noise=noise, stamp=stamp,
-                                              reason=f"a second bag of seed {seed}; kept {state.done[seed].info['bag']}"))
+                                              reason=f"a second bag of seed {seed}; kept {kept}"))
                 continue
             previous = (known or {}).get(seed)
             if previous is not None and Path(previous.info.get("bag", "")).resolve() == bag.resolve():

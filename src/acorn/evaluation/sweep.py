@@ -188,7 +188,8 @@ class _Run:
                 bag = Path(entry["bag"]) if entry.get("bag") else None
                 if entry["valid"]:
                     if bag is None or not bag.exists():
-                        entry.update(valid=False, reason=f"the stack ended the episode but no bag of seed {seed} came back")
+                        entry.update(valid=False,
+                                     reason=f"the stack ended the episode but no bag of seed {seed} came back")
                     else:
                         record, why = read_finished(bag, label=label, noise=noise, seed=seed)
                         if record is None:

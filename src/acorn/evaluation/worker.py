@@ -152,8 +152,9 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
         if bring_ups > 1:  # a failed bring-up or reset may have left a partial bag of a seed still to run
             for seed in remaining:
                 for leftover in sorted(bag_dir.glob(bag_pattern(seed))):
-                    move_aside(leftover, options.out if staging is None else staging.parent, label=task.policy.label,
-                               noise=task.noise, reason=f"left by stack attempt {bring_ups - 1} of task {task.name}")
+                    aside_root = options.out if staging is None else Path(f"{staging}-aside")
+                    move_aside(leftover, aside_root, label=task.policy.label, noise=task.noise,
+                               reason=f"left by stack attempt {bring_ups - 1} of task {task.name}")
         config = RunConfig(
             policy=task.policy.checkpoint, noise=task.noise, episodes=len(remaining), seed=remaining[0],
             mode=options.mode, image_size=options.image_size, max_steps=options.max_steps, record=True,
@@ -169,7 +170,8 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
                     try:
                         outcome = stack.run_episode(index)
                     except NodeDied as died:
-                        reason = f"node {died.process.name} died (exit {died.process.returncode()}); log {died.process.log_path}"
+                        process = died.process
+                        reason = f"node {process.name} died (exit {process.returncode()}); log {process.log_path}"
                         entry = _outcome(task, seed, reason=reason, wall_time_s=time.monotonic() - episode_started)
                         result.outcomes.append(entry)
                         report(entry)
@@ -183,10 +185,11 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
                         steps=outcome.steps, wall_time_s=time.monotonic() - episode_started,
                         sim_wall_time_s=outcome.wall_time_s, reason=reason, episode_id=outcome.episode_id,
                     )
-                    # Before the next reset (or the stop): let the monitor close this bag. It keeps a
-                    # bag open for a grace period after the end event, and the next episode's first
-                    # messages would land in it if the reset came sooner (seen under load).
-                    wait_for_bag(bag_dir, seed)
+                    if valid:
+                        # Before the next reset (or the stop): let the monitor close this bag. It keeps
+                        # a bag open for a grace period after the end event, and the next episode's
+                        # first messages would land in it if the reset came sooner (seen under load).
+                        wait_for_bag(bag_dir, seed)
                     result.outcomes.append(entry)
                     report(entry)
                     remaining.remove(seed)
@@ -209,7 +212,7 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
             entry["bag"] = str(bags[-1])
             if staging is not None:
                 result.bag_tars[entry["seed"]] = _tar_bag(bags[-1])
-    if staging is not None:  # its bags travel back as bytes; the logs of failed stacks are kept
+    if staging is not None:  # its bags travel back as bytes; logs and leftovers stay beside it
         shutil.rmtree(staging, ignore_errors=True)
     result.wall_s = time.monotonic() - started
     return result
