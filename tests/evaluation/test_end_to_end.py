@@ -81,3 +81,17 @@ def test_an_interrupted_sweep_stops_cleanly_and_resumes_the_cut_episodes(tmp_pat
     assert len(moved) == 1 and "incomplete" in moved[0].read_text()
     state = scan_condition(out, "expert", "normal", [0, 1])
     assert sorted(state.done) == [0, 1] and state.moved == []
+
+
+def test_a_node_that_refuses_its_checkpoint_makes_the_episodes_invalid_without_retries(tmp_path: Path) -> None:
+    empty = tmp_path / "not_a_checkpoint"
+    empty.mkdir()
+    out = tmp_path / "sweep"
+    code = main(["eval", "--policy", f"bad={empty}", "--noise", "normal", "--episodes", "2", "--image-size", "120",
+                 "160", "--out", str(out), "--no-plots"])
+    assert code == 1
+    document = json.loads((out / "report" / "scores.json").read_text())
+    assert [e["seed"] for e in document["invalid"]] == [0, 1]
+    assert all("acorn_policy_node exited with code 2" in e["reason"] for e in document["invalid"])
+    assert document["scores"]["groups"][0]["invalid"] == 2 and document["scores"]["groups"][0]["episodes"] == 0
+    assert [p.name for p in (out / "logs" / "bad" / "normal" / "seeds0-1").iterdir()] == ["stack1"]  # no retry

@@ -223,7 +223,8 @@ def write_report(folder: Path, records: Sequence[EpisodeRecord], *, policies: Se
     ]
     lines += ["## Invalid episodes (not scored)", ""]
     if invalid:
-        lines += [f"- {e['policy']} / {e['noise']} seed {e['seed']}: {e.get('reason', '')}" for e in invalid]
+        lines += [f"- {e['policy']} / {e['noise']} seed {e['seed']}: " + " ".join(str(e.get("reason", "")).split())
+                  for e in invalid]
     else:
         lines.append("none")
     lines += ["", "## Throughput (full ROS stack, recording on)", ""]

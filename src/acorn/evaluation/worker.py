@@ -129,6 +129,7 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
     apply_defaults()  # before rclpy / mujoco are imported by the stack
     from acorn.launcher.config import RunConfig
     from acorn.launcher.stack import NodeDied, Stack, StackError
+    from acorn_ros.runtime import EXIT_CONFIG_ERROR
 
     def report(outcome: dict[str, Any]) -> None:
         if progress is None:
@@ -197,8 +198,8 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
                         break  # a stalled loop: bring a fresh stack up for the rest
         except StackError as failure:
             result.error = str(failure)
-            if bring_ups > MAX_RESTARTS:
-                break
+            if isinstance(failure, NodeDied) and failure.process.returncode() == EXIT_CONFIG_ERROR:
+                break  # a node refused its parameters (bad checkpoint, ...): another try would too
         except Exception as failure:  # noqa: BLE001 - anything else ends the task; its seeds are reported
             result.error = "".join(traceback.format_exception_only(failure)).strip()
             break
