@@ -57,7 +57,8 @@ def test_an_interrupted_sweep_stops_cleanly_and_resumes_the_cut_episodes(tmp_pat
 
     out = tmp_path / "sweep"
     command = [str(Path(sys.executable).parent / "acorn"), "eval", "--policy", "expert=expert", "--noise", "normal",
-               "--episodes", "2", "--batch-size", "2", "--image-size", "120", "160", "--out", str(out), "--no-plots"]
+               "--episodes", "2", "--batch-size", "2", "--workers", "1", "--image-size", "120", "160", "--out", str(out),
+               "--no-plots"]
     child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                              start_new_session=True, preexec_fn=_restore_sigint)
     lines = []
@@ -87,8 +88,8 @@ def test_a_node_that_refuses_its_checkpoint_makes_the_episodes_invalid_without_r
     empty = tmp_path / "not_a_checkpoint"
     empty.mkdir()
     out = tmp_path / "sweep"
-    code = main(["eval", "--policy", f"bad={empty}", "--noise", "normal", "--episodes", "2", "--image-size", "120",
-                 "160", "--out", str(out), "--no-plots"])
+    code = main(["eval", "--policy", f"bad={empty}", "--noise", "normal", "--episodes", "2", "--workers", "1",
+                 "--image-size", "120", "160", "--out", str(out), "--no-plots"])
     assert code == 1
     document = json.loads((out / "report" / "scores.json").read_text())
     assert [e["seed"] for e in document["invalid"]] == [0, 1]

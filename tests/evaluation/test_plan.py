@@ -7,7 +7,15 @@ from pathlib import Path
 import pytest
 
 from acorn.errors import ConfigError
-from acorn.evaluation.plan import PolicyEntry, Task, check_plan, consecutive_runs, plan_tasks, sweep_seeds
+from acorn.evaluation.plan import (
+    PolicyEntry,
+    Task,
+    check_plan,
+    consecutive_runs,
+    effective_batch_size,
+    plan_tasks,
+    sweep_seeds,
+)
 
 POLICIES = (PolicyEntry("act", "expert"), PolicyEntry("acorn", "expert"))
 NOISES = ("light", "normal", "heavy")
@@ -83,3 +91,10 @@ def test_duplicate_labels_and_unknown_noise_are_refused() -> None:
         check_plan(POLICIES, ("loud",), 1, 0)
     with pytest.raises(ConfigError, match="episodes"):
         check_plan(POLICIES, ("normal",), 0, 0)
+
+
+def test_a_small_sweep_is_cut_so_every_worker_gets_a_task() -> None:
+    assert effective_batch_size(4, workers=2, batch_size=10) == 2
+    assert effective_batch_size(3, workers=2, batch_size=10) == 2
+    assert effective_batch_size(1, workers=4, batch_size=10) == 1
+    assert effective_batch_size(3000, workers=2, batch_size=10) == 10

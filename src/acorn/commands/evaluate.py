@@ -4,6 +4,7 @@ full ROS stack, resumable, on local workers or Ray, scored into Table I with con
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -11,6 +12,7 @@ from pathlib import Path
 from acorn.noise import NOISE_PRESETS
 
 MODES = ("lockstep", "realtime")
+DEFAULT_WORKERS = max(1, min(2, os.cpu_count() or 1))
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -32,8 +34,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         help=f"noise levels ({', '.join(NOISE_PRESETS)})")
     parser.add_argument("--episodes", type=int, required=True, help="episodes per (policy, noise)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
-    parser.add_argument("--workers", type=int, default=1,
-                        help="stacks in parallel (local processes, or Ray tasks in flight; default 1)")
+    parser.add_argument("--workers", type=int, default=DEFAULT_WORKERS,
+                        help="stacks in parallel (local processes, or Ray tasks in flight); default "
+                             f"{DEFAULT_WORKERS} (min(2, cores): on 2 cores 2 stacks gave 1.7x the steps/s of one)")
     parser.add_argument("--batch-size", type=int, default=10,
                         help="episodes per task: one stack bring-up (~10 s) per task (default 10)")
     parser.add_argument("--backend", choices=("local", "ray"), default="local", help="default local")

@@ -18,6 +18,7 @@ On disk (``--out DIR``)::
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -154,6 +155,17 @@ def plan_tasks(
                 policy, noise, seeds = batches[round_index]
                 tasks.append(Task(len(tasks), policy, noise, seeds))
     return tasks
+
+
+def effective_batch_size(pending: int, workers: int, batch_size: int) -> int:
+    """``batch_size``, made smaller when the sweep is too small to give every worker a task.
+
+    A sweep of 4 episodes on 2 workers runs as 2 tasks of 2, not 1 task of 4 (one stack
+    bring-up, ~10 s, buys a second stack working in parallel).
+    """
+    if pending <= 0:
+        return batch_size
+    return max(1, min(batch_size, math.ceil(pending / max(workers, 1))))
 
 
 # -- the output folder ----------------------------------------------------------------------

@@ -31,7 +31,15 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from acorn.errors import ConfigError
-from acorn.evaluation.plan import PolicyEntry, Task, bag_folder, check_plan, plan_tasks, sweep_seeds
+from acorn.evaluation.plan import (
+    PolicyEntry,
+    Task,
+    bag_folder,
+    check_plan,
+    effective_batch_size,
+    plan_tasks,
+    sweep_seeds,
+)
 from acorn.evaluation.resume import move_aside, read_finished, scan_condition
 from acorn.evaluation.worker import TOKEN_FILE, TaskResult, WorkerOptions
 from acorn.safety.records import EpisodeRecord
@@ -261,7 +269,8 @@ def run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO | None = 
                 done[(label, noise)] = state.done
                 pending[(label, noise)] = state.pending(config.seeds)
         skipped = sum(len(d) for d in done.values())
-        tasks = plan_tasks(config.policies, config.noises, pending, config.batch_size)
+        batch = effective_batch_size(sum(len(seeds) for seeds in pending.values()), config.workers, config.batch_size)
+        tasks = plan_tasks(config.policies, config.noises, pending, batch)
         total = sum(len(t.seeds) for t in tasks)
         run = _Run(config, out_stream, total, done, run_id=time.strftime("%Y%m%dT%H%M%S"))
         run.say(f"acorn eval: {len(labels)} policies x {len(config.noises)} noise levels x {config.episodes} episodes "
