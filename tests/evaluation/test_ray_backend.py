@@ -57,7 +57,7 @@ def ray_head(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[str]:
             pytest.fail(f"ray start failed ({start.returncode}):\n{output}")
         yield f"127.0.0.1:{port}"
     finally:
-        for signum, wait_s in ((signal.SIGTERM, 10.0), (signal.SIGKILL, 5.0)):
+        for signum, wait_s in ((signal.SIGTERM, 3.0), (signal.SIGKILL, 5.0)):
             try:
                 os.killpg(start.pid, signum)  # the head's daemons stay in the group ray start made
             except ProcessLookupError:
