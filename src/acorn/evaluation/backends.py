@@ -118,8 +118,11 @@ def run_ray(tasks: Sequence[Task], options: WorkerOptions, *, address: str, work
     if started_here:
         try:
             ray.init(address=address, log_to_driver=True)
-        except (ConnectionError, RuntimeError, ValueError) as error:
-            raise ConfigError(f"cannot connect to the Ray cluster at {address!r}: {error}") from error
+        except Exception as error:  # noqa: BLE001 - ConnectionError, AuthenticationError, ValueError, ...
+            raise ConfigError(
+                f"cannot connect to the Ray cluster at {address!r}: {str(error).strip()} (is `ray start --head` "
+                "running there? Ray 2.61 clusters use token auth: export the cluster's RAY_AUTH_TOKEN here too)"
+            ) from error
     try:
         remote = ray.remote(num_cpus=cpus_per_task, max_retries=0)(run_task)
         progress = Queue()
