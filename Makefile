@@ -46,6 +46,12 @@ colcon: setup
 clean:
 	rm -rf ros_ws/build ros_ws/install ros_ws/log
 
-# The main job on the shipped default (see README).
+# The main job on the shipped default: the compact ACT and ACT-ACORN checkpoints under NORMAL
+# noise through the full ROS stack, one bag per episode under bags/main/, then Table I and the
+# TDL plots under bags/main/report/. Running it again resumes (finished episodes are kept).
+MAIN_EPISODES ?= 3
 main: setup
-	$(ENV) $(VENV)/bin/acorn run --policy expert --noise normal --episodes 2 --seed 0
+	$(ENV) $(VENV)/bin/acorn eval \
+	  --policy act=checkpoints/act_compact --policy acorn=checkpoints/acorn_compact \
+	  --noise normal --episodes $(MAIN_EPISODES) --seed 1000 --workers 2 \
+	  --references checkpoints/references.safetensors --out bags/main
