@@ -62,6 +62,16 @@ class BagMetadata:
     custom_data: dict[str, str] = field(default_factory=dict)
 
 
+#: libyaml's safe loader when PyYAML was built with it (QoS texts make pure-Python parsing the
+#: slowest part of opening a bag), the pure-Python safe loader otherwise.
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def load_yaml(text: str) -> Any:
+    """``yaml.safe_load`` with libyaml's loader where available (same result, several times faster)."""
+    return yaml.load(text, Loader=_SAFE_LOADER)  # noqa: S506 - a safe loader
+
+
 def parse_qos_yaml(text: str, *, what: str) -> list[dict[str, Any]]:
     """Parse an ``offered_qos_profiles`` YAML string into a list of profile dicts.
 
@@ -71,7 +81,7 @@ def parse_qos_yaml(text: str, *, what: str) -> list[dict[str, Any]]:
     if not text.strip():
         return []
     try:
-        profiles = yaml.safe_load(text)
+        profiles = load_yaml(text)
     except yaml.YAMLError as error:
         raise BagError(f"{what}: offered_qos_profiles is not valid YAML: {error}") from None
     if not isinstance(profiles, list) or not all(isinstance(p, dict) for p in profiles):
@@ -147,7 +157,7 @@ def read_metadata(path: Path) -> BagMetadata:
         BagError: unreadable, not YAML, or missing the keys every version has.
     """
     try:
-        document = yaml.safe_load(path.read_text(encoding="utf-8"))
+        document = load_yaml(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
         raise BagError(f"{path}: cannot read rosbag2 metadata: {error}") from None
     info = document.get("rosbag2_bagfile_information") if isinstance(document, dict) else None

@@ -30,7 +30,7 @@ from mcap.reader import SeekingReader
 from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
-from acorn.bag.metadata import METADATA_FILE, BagMetadata, read_metadata
+from acorn.bag.metadata import METADATA_FILE, BagMetadata, load_yaml, read_metadata
 from acorn.bag.schemas import decoder_type_name, empty_typestore, register_schema
 from acorn.bag.writer import ACORN_METADATA_RECORD
 from acorn.errors import BagError
@@ -263,7 +263,7 @@ class BagReader:
             serialized = entry.metadata.get("rosbag2", {}).get("serialized_metadata")
             if serialized:
                 try:
-                    custom = (yaml.safe_load(serialized) or {}).get("custom_data") or {}
+                    custom = (load_yaml(serialized) or {}).get("custom_data") or {}
                     merged.update({str(k): str(v) for k, v in dict(custom).items()})
                 except (yaml.YAMLError, AttributeError, TypeError, ValueError):
                     self.warnings.append(f"{entry.path}: unreadable 'rosbag2' metadata record")

@@ -33,6 +33,7 @@ from acorn import __version__ as acorn_version
 from acorn.bag.metadata import (
     DEFAULT_QOS_YAML,
     TopicRecord,
+    load_yaml,
     parse_qos_yaml,
     render_metadata,
     write_metadata,
@@ -284,7 +285,7 @@ class BagWriter:
             try:
                 self._mcap.flush()
                 # rosbag2_storage_mcap embeds the same YAML in a 'rosbag2' metadata record.
-                info = yaml.safe_dump(yaml.safe_load(text)["rosbag2_bagfile_information"], sort_keys=False)
+                info = yaml.safe_dump(load_yaml(text)["rosbag2_bagfile_information"], sort_keys=False)
                 self._mcap.add_metadata("rosbag2", {"serialized_metadata": info})
                 self._mcap.finish()
                 self._file.fsync()
