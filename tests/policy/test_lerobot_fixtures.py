@@ -11,7 +11,7 @@ from safetensors.torch import load_file
 from acorn.policy.checkpoint import load_act_policy
 from acorn.policy.modeling_act import ACTPolicy
 
-FIXTURES = Path("/work/shared/fixtures/lerobot")
+FIXTURES = Path(__file__).resolve().parents[3] / "shared" / "fixtures" / "lerobot"
 FORMATS = ["legacy", "processor"]
 ATOL = 1e-5
 

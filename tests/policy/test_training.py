@@ -161,7 +161,7 @@ def test_float16_export_stays_close_to_float32(tmp_path: Path) -> None:
 
 
 def test_init_from_lerobot_checkpoint_keeps_its_weights_and_statistics(tmp_path: Path) -> None:
-    fixture = Path("/work/shared/fixtures/lerobot/legacy/dev")
+    fixture = Path(__file__).resolve().parents[3] / "shared" / "fixtures" / "lerobot" / "legacy" / "dev"
     if not fixture.is_dir():
         pytest.skip("LeRobot fixtures not present")
     trainer = Trainer(TrainOptions(objective="acorn", out=tmp_path / "ft", init=str(fixture), steps=1, batch_size=2,

@@ -73,7 +73,7 @@ def test_score_without_references_scores_rewards_only(bags: list[Path], capsys: 
 
 
 def test_score_of_a_bag_without_our_topics_is_a_clear_error(capsys: pytest.CaptureFixture[str]) -> None:
-    talker = Path("/work/shared/fixtures/realbags/rosbag2/talker")
+    talker = Path(__file__).resolve().parents[3] / "shared" / "fixtures" / "realbags" / "rosbag2" / "talker"
     if not talker.is_dir():
         pytest.skip("shared realbags fixtures not present")
     assert main(["score", str(talker)]) == 2
