@@ -2,7 +2,7 @@
 
 For step ``t`` with action ``a_t (14,)`` and end-effector positions ``p_t (6,)``:
 
-* ``am_j_step = ||a_t - a_ref,t||_2``, ``a_ref,t`` the nearest training action (exact, KD-tree);
+* ``am_j_step = ||a_t - a_ref,t||_2``, ``a_ref,t`` the nearest training action (exact);
 * ``am_e_step = ||p_t - p_ref,t||_2``, ``p_ref,t`` the nearest training EE sample [m];
 * running per-episode means of both (AM-J / AM-E of the episode so far: ``1/T sum_t``);
 * TDL: which joints are outside the expert band at step ``t`` (see
@@ -11,6 +11,14 @@ For step ``t`` with action ``a_t (14,)`` and end-effector positions ``p_t (6,)``
 
 Offline scoring (:mod:`acorn.safety.scoring`) uses the same functions on whole episodes and
 equals this monitor to rounding (tested to 1e-9).
+
+The monitor's nearest neighbours (:class:`ExactNearestIndex`) are a small KD-tree searched by a
+numba-compiled kernel: scipy's ``cKDTree.query`` spends ~45 us of Python-level overhead per
+call (argument checks, output allocation, thread dispatch) before its C++ search, which with
+two queries per step alone missed the 0.2 ms p99 step budget on the project machine; the
+compiled kernel is called with ~1 us overhead. Its answer is bit-identical to
+:func:`brute_force_nearest` (same summation order as numpy's, lowest index on ties; tested).
+Without numba it falls back to ``cKDTree`` (exact, not bit-identical: ~1e-16 rounding).
 """
 
 from __future__ import annotations
@@ -20,6 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
+
+try:  # numba is optional: without it the index falls back to scipy's cKDTree
+    from numba import njit
+except ImportError:  # pragma: no cover - exercised only where numba is absent
+    njit = None
 
 from acorn.data.references import TrainingReferences
 from acorn.errors import ConfigError
@@ -41,6 +54,190 @@ def brute_force_nearest(references: np.ndarray, points: np.ndarray) -> tuple[np.
         out_i[row] = int(np.argmin(distances))
         out_d[row] = distances[out_i[row]]
     return out_d, out_i
+
+
+# --- exact nearest neighbour, compiled --------------------------------------------------------
+# Node table columns of ExactNearestIndex._nodes (int64): split dimension (-1 on a leaf), left
+# child, right child, first and one-past-last row of the leaf in the permuted points.
+_DIM, _LEFT, _RIGHT, _START, _END = range(5)
+_LEAF_SIZE = 16  # measured best of 8 / 16 / 32 for 20 000 rows in 14-D and 6-D
+_STACK = 128  # > tree depth (a median split gives depth log2(N / 16) + 1: 60 for 1e19 rows)
+# Prune slack: a branch is skipped only when its lower bound is clearly above the best squared
+# distance, so rounding in the bound (relative <= D x 2^-53) and points whose sqrt equals the
+# best distance's (relative gap < 2^-51) are still visited and decided exactly.
+_SLACK_LOW = 1.0 - 1e-12
+_SLACK_HIGH = 1.0 + 1e-14
+
+
+def _squared_distance(points: np.ndarray, row: int, query: np.ndarray) -> float:
+    """``sum_k (points[row, k] - query[k])^2`` in numpy's pairwise-sum order (bit-equal to it).
+
+    numpy sums a contiguous run of ``n < 8`` values left to right and longer runs (up to 128) in
+    8 interleaved partial sums combined as ``((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))``,
+    then adds the remainder left to right.
+    """
+    dims = query.shape[0]
+    if dims < 8:
+        total = 0.0
+        for k in range(dims):
+            t = points[row, k] - query[k]
+            total += t * t
+        return total
+    t = points[row, 0] - query[0]
+    r0 = t * t
+    t = points[row, 1] - query[1]
+    r1 = t * t
+    t = points[row, 2] - query[2]
+    r2 = t * t
+    t = points[row, 3] - query[3]
+    r3 = t * t
+    t = points[row, 4] - query[4]
+    r4 = t * t
+    t = points[row, 5] - query[5]
+    r5 = t * t
+    t = points[row, 6] - query[6]
+    r6 = t * t
+    t = points[row, 7] - query[7]
+    r7 = t * t
+    k = 8
+    while k + 8 <= dims:  # scalars, not an array: no allocation per point
+        t = points[row, k] - query[k]
+        r0 += t * t
+        t = points[row, k + 1] - query[k + 1]
+        r1 += t * t
+        t = points[row, k + 2] - query[k + 2]
+        r2 += t * t
+        t = points[row, k + 3] - query[k + 3]
+        r3 += t * t
+        t = points[row, k + 4] - query[k + 4]
+        r4 += t * t
+        t = points[row, k + 5] - query[k + 5]
+        r5 += t * t
+        t = points[row, k + 6] - query[k + 6]
+        r6 += t * t
+        t = points[row, k + 7] - query[k + 7]
+        r7 += t * t
+        k += 8
+    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while k < dims:
+        t = points[row, k] - query[k]
+        total += t * t
+        k += 1
+    return total
+
+
+def _nearest(query: np.ndarray, points: np.ndarray, rows: np.ndarray, nodes: np.ndarray,
+             splits: np.ndarray) -> tuple[float, int]:
+    """Depth-first exact search with the incremental box bound; ``(distance, reference row)``."""
+    dims = query.shape[0]
+    stack_node = np.empty(_STACK, dtype=np.int64)
+    stack_bound = np.empty(_STACK)
+    stack_offset = np.zeros((_STACK, dims))  # per pending node: query-to-box offset per dim
+    offset = np.empty(dims)
+    best_sq = np.inf
+    best = np.inf
+    best_row = -1
+    top = 1
+    stack_node[0] = 0
+    stack_bound[0] = 0.0
+    while top > 0:
+        top -= 1
+        node = stack_node[top]
+        if stack_bound[top] * _SLACK_LOW > best_sq * _SLACK_HIGH:
+            continue
+        for k in range(dims):
+            offset[k] = stack_offset[top, k]
+        while nodes[node, _DIM] >= 0:
+            dim = nodes[node, _DIM]
+            gap = query[dim] - splits[node]
+            if gap < 0.0:  # left holds coordinates <= split, right >= split
+                near, far = nodes[node, _LEFT], nodes[node, _RIGHT]
+            else:
+                near, far = nodes[node, _RIGHT], nodes[node, _LEFT]
+            bound = 0.0
+            for k in range(dims):
+                o = gap if k == dim else offset[k]
+                bound += o * o
+            if bound * _SLACK_LOW <= best_sq * _SLACK_HIGH:
+                stack_node[top] = far
+                stack_bound[top] = bound
+                for k in range(dims):
+                    stack_offset[top, k] = offset[k]
+                stack_offset[top, dim] = gap
+                top += 1
+            node = near
+        for row in range(nodes[node, _START], nodes[node, _END]):
+            squared = _squared_distance(points, row, query)
+            if squared <= best_sq * _SLACK_HIGH:
+                distance = math.sqrt(squared)  # brute force compares sqrt'ed values: so do we
+                if distance < best or (distance == best and rows[row] < best_row):
+                    best, best_row = distance, rows[row]
+                    best_sq = min(best_sq, squared)
+    return best, best_row
+
+
+if njit is not None:
+    _squared_distance = njit(cache=True, nogil=True)(_squared_distance)
+    _nearest = njit(cache=True, nogil=True)(_nearest)
+
+
+class ExactNearestIndex:
+    """Exact Euclidean nearest neighbour of one point at a time among ``references (N, D)``.
+
+    :meth:`query` returns what :func:`brute_force_nearest` returns for one point, bit for bit
+    (distance and lowest index on ties), in ~10 us for 20 000 rows in 14-D on the project machine.
+    Built once (~0.1 s per 20 000 rows; the first instance also compiles the kernel, ~2 s, cached
+    on disk by numba). Without numba the query is scipy's ``cKDTree.query`` (exact, ~60 us).
+    """
+
+    def __init__(self, references: np.ndarray) -> None:
+        refs = np.ascontiguousarray(references, dtype=np.float64)
+        if refs.ndim != 2 or refs.shape[0] < 1 or refs.shape[1] < 1:
+            raise ConfigError(f"nearest-neighbour references must be (N >= 1, D >= 1), got {refs.shape}")
+        self.dims = int(refs.shape[1])
+        self.compiled = njit is not None
+        self._tree: cKDTree | None = None
+        if not self.compiled:
+            self._tree = cKDTree(refs)
+            return
+        nodes: list[list[int]] = []
+        splits: list[float] = []
+        order: list[np.ndarray] = []
+        count = 0
+        pending = [(np.arange(refs.shape[0]), -1, 0)]  # (rows, parent, which child slot)
+        while pending:  # median split along the widest dimension, children after parents
+            ids, parent, slot = pending.pop()
+            node = len(nodes)
+            nodes.append([-1, -1, -1, 0, 0])
+            splits.append(0.0)
+            if parent >= 0:
+                nodes[parent][slot] = node
+            if ids.shape[0] <= _LEAF_SIZE:
+                nodes[node][_START], nodes[node][_END] = count, count + ids.shape[0]
+                order.append(ids)
+                count += ids.shape[0]
+                continue
+            block = refs[ids]  # (n, D)
+            dim = int(np.argmax(block.max(axis=0) - block.min(axis=0)))
+            ids = ids[np.argsort(block[:, dim], kind="stable")]
+            half = ids.shape[0] // 2
+            nodes[node][_DIM] = dim
+            splits[node] = float(refs[ids[half], dim])
+            pending.append((ids[half:], node, _RIGHT))
+            pending.append((ids[:half], node, _LEFT))  # popped first: left leaves come first
+        permutation = np.concatenate(order)
+        self._points = np.ascontiguousarray(refs[permutation])  # (N, D) leaf by leaf
+        self._rows = permutation.astype(np.int64)  # (N,) original row of each permuted point
+        self._nodes = np.asarray(nodes, dtype=np.int64)  # (M, 5)
+        self._splits = np.asarray(splits, dtype=np.float64)  # (M,)
+        self.query(refs[0])  # compile (or load the cached kernel) now, not in the control loop
+
+    def query(self, point: np.ndarray) -> tuple[float, int]:
+        """``(distance, row)`` of the nearest reference to ``point (D,)`` (float64, contiguous)."""
+        if self._tree is not None:
+            distance, row = self._tree.query(point)
+            return float(distance), int(row)
+        return _nearest(point, self._points, self._rows, self._nodes, self._splits)
 
 
 def action_jumps(actions: np.ndarray) -> np.ndarray:
@@ -99,8 +296,8 @@ class OnlineSafetyMonitor:
 
     def __init__(self, references: TrainingReferences) -> None:
         self.references = references
-        self._action_tree = references.action_tree
-        self._ee_tree = references.ee_tree
+        self._action_index = ExactNearestIndex(references.actions)
+        self._ee_index = ExactNearestIndex(references.ee_positions)
         self._band_low = references.band_low
         self._band_high = references.band_high
         self._band_rows = references.band_length - 1  # steps past the band use its last row
@@ -140,8 +337,8 @@ class OnlineSafetyMonitor:
             ee_positions: ``(2, 3)`` or ``(6,)`` [left xyz, right xyz] [m] at step ``t``.
             step_index: the control step within the episode (selects the band row).
         """
-        # The two KD-tree queries are most of the cost (~50 us of scipy call overhead each on the
-        # project machine); everything else here is kept to scalar math on small arrays.
+        # Budget: p99 <= 0.2 ms per step (acorn bench monitor). The two nearest-neighbour queries
+        # are compiled (~10 us each); the rest is a handful of numpy calls on (14,) arrays.
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         p = np.asarray(ee_positions, dtype=np.float64).reshape(-1)
         if a.shape != (14,) or p.shape != (6,):
@@ -151,8 +348,8 @@ class OnlineSafetyMonitor:
             raise ConfigError("monitor input holds NaN or Inf")
         if step_index < 0:
             raise ConfigError(f"step index must be >= 0, got {step_index}")
-        am_j, j_index = self._action_tree.query(a)  # exact (eps=0), Euclidean, k=1
-        am_e, e_index = self._ee_tree.query(p)
+        am_j, j_index = self._action_index.query(a)  # exact, equal to brute force
+        am_e, e_index = self._ee_index.query(p)
         row = min(int(step_index), self._band_rows)
         outside = (a < self._band_low[row]) | (a > self._band_high[row])  # (14,)
         if self._previous is None:
