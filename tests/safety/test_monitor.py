@@ -14,6 +14,10 @@ from acorn.safety import (
     jump_spikes,
     nearest_distances,
 )
+from acorn.safety.monitor import ExactNearestIndex
+
+needs_numba = pytest.mark.skipif(not ExactNearestIndex(np.zeros((1, 2))).compiled,
+                                 reason="numba absent: the index is cKDTree (exact, not bit-equal)")
 
 
 def test_kd_tree_equals_brute_force(references: TrainingReferences) -> None:
@@ -23,6 +27,53 @@ def test_kd_tree_equals_brute_force(references: TrainingReferences) -> None:
     brute_d, brute_i = brute_force_nearest(references.actions, queries)
     np.testing.assert_allclose(tree_d, brute_d, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(tree_i, brute_i)
+
+
+def _random_walks(rng: np.random.Generator, rows: int, dims: int) -> np.ndarray:
+    return np.cumsum(rng.normal(0.0, 0.02, (rows, dims)), axis=0)  # (rows, dims)
+
+
+@needs_numba
+@pytest.mark.parametrize("dims", [3, 6, 14, 20])  # < 8 (sequential sum), 8-15, >= 16 summation
+def test_exact_index_is_bit_equal_to_brute_force(dims: int) -> None:
+    rng = np.random.default_rng(dims)
+    references = _random_walks(rng, 3000, dims)
+    queries = references[rng.integers(0, 3000, 300)] + rng.normal(0.0, 0.05, (300, dims))
+    index = ExactNearestIndex(references)
+    found = [index.query(q) for q in queries]
+    brute_d, brute_i = brute_force_nearest(references, queries)
+    np.testing.assert_array_equal(np.array([d for d, _ in found]), brute_d)  # bit for bit
+    np.testing.assert_array_equal(np.array([i for _, i in found]), brute_i)
+
+
+def test_exact_index_finds_far_away_points_exactly() -> None:
+    rng = np.random.default_rng(3)
+    references = _random_walks(rng, 2000, 14)
+    queries = rng.normal(0.0, 5.0, (50, 14))  # far outside the data: the whole tree is searched
+    index = ExactNearestIndex(references)
+    brute_d, brute_i = brute_force_nearest(references, queries)
+    for q, (d, i) in enumerate(index.query(point) for point in queries):
+        assert i == brute_i[q] and d == pytest.approx(brute_d[q], abs=1e-12)
+
+
+@needs_numba
+def test_exact_index_breaks_ties_on_the_lowest_row_like_argmin() -> None:
+    references = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [1.0, 0.0]] * 10)  # (40, 2)
+    index = ExactNearestIndex(references)
+    assert index.query(np.zeros(2)) == (1.0, 0)  # rows 0-3 (and their copies) all at distance 1
+    assert index.query(np.array([0.9, 0.0]))[1] == 0  # rows 0 and 3 equal: the lower one
+
+
+@needs_numba
+def test_exact_index_matches_nothing_for_nan_or_inf() -> None:
+    index = ExactNearestIndex(np.eye(3))
+    assert index.query(np.array([np.nan, 0.0, 0.0]))[1] == -1
+    assert index.query(np.array([0.0, np.inf, 0.0]))[1] == -1
+
+
+def test_exact_index_rejects_references_that_are_not_a_matrix() -> None:
+    with pytest.raises(ConfigError, match=r"references must be \(N >= 1, D >= 1\)"):
+        ExactNearestIndex(np.zeros(5))
 
 
 def test_step_terms_are_the_nearest_distances(references: TrainingReferences) -> None:
@@ -78,6 +129,9 @@ def test_wrong_shapes_and_nan_are_rejected(references: TrainingReferences) -> No
         monitor.step(np.zeros(7), np.zeros(6), 0)
     with pytest.raises(ConfigError, match="NaN"):
         monitor.step(np.full(14, np.nan), np.zeros(6), 0)
+    with pytest.raises(ConfigError, match="NaN or Inf"):
+        monitor.step(np.zeros(14), np.array([0.0, 0.0, np.inf, 0.0, 0.0, 0.0]), 0)
+    assert monitor.steps == 0  # a rejected step changes nothing
 
 
 def test_action_jumps_and_spikes_find_a_chunk_boundary() -> None:

@@ -1,12 +1,16 @@
 """Safety monitor per-step cost (KD-tree vs brute-force numpy) and recorder MB/s, in one run.
 
-Monitor part: one :meth:`OnlineSafetyMonitor.step` (AM-J and AM-E nearest neighbours, the TDL
-band test, the jump) per query against ``--references`` rows (default 20 000, the size of a
-50-episode x 400-step dataset), next to the same step with brute-force numpy nearest neighbours.
+Monitor part: one :meth:`OnlineSafetyMonitor.step` (AM-J and AM-E nearest neighbours by its
+compiled :class:`~acorn.safety.monitor.ExactNearestIndex`, the TDL band test, the jump) per query
+against ``--references`` rows (default 20 000, the size of a 50-episode x 400-step dataset), next
+to the same two searches plus band test by scipy's ``cKDTree.query`` and by brute-force numpy.
 References come from ``--references FILE`` (rows repeated or cut to the count) or, by default,
 synthetic demonstration-like trajectories (random walks of 400 steps, like the expert's smooth
 joint paths); queries are reference rows plus N(0, 0.05) noise, as a policy near the data gives.
-Every KD-tree answer is checked against brute force.
+Every monitor answer is checked against brute force: bit-equal distances and equal indices
+(1e-12 where numba is absent and the monitor falls back to cKDTree). Wall (perf_counter) and
+CPU (thread_time) percentiles come from the same steps; wall - cpu is time the OS gave to other
+processes.
 
 Recorder part: :func:`acorn.bag.throughput.measure_recorder` per image option (the bag
 package's measurement), skipped with ``--skip-recorder``.
@@ -75,9 +79,9 @@ def run(args: argparse.Namespace) -> int:
     ee = references.ee_positions[picks] + rng.normal(0.0, 0.01, (args.queries, 6))  # (Q, 6)
 
     start = time.perf_counter()
-    _ = references.action_tree, references.ee_tree
+    monitor = OnlineSafetyMonitor(references)  # builds the exact indices (and loads the kernel)
     build_s = time.perf_counter() - start
-    monitor = OnlineSafetyMonitor(references)
+    compiled = monitor._action_index.compiled  # noqa: SLF001 - which search the monitor runs
     kd_times: list[float] = []
     kd_cpu: list[float] = []
     kd_terms = []
@@ -88,34 +92,53 @@ def run(args: argparse.Namespace) -> int:
         kd_times.append(t1 - t0)
         kd_cpu.append(c1 - c0)
 
+    action_tree, ee_tree = references.action_tree, references.ee_tree
+    tree_times: list[float] = []
+    tree_cpu: list[float] = []
+    for q in range(args.queries):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        action_tree.query(actions[q])
+        ee_tree.query(ee[q])
+        low, high = references.band_at(q % 400)
+        _outside = (actions[q] < low) | (actions[q] > high)
+        tree_cpu.append(time.thread_time() - c0)
+        tree_times.append(time.perf_counter() - t0)
+
     brute_times: list[float] = []
     brute_cpu: list[float] = []
     mismatches = 0
+    tolerance = 0.0 if compiled else 1e-12
     for q in range(args.brute_queries):
         t0, c0 = time.perf_counter(), time.thread_time()
-        d_j, _ = brute_force_nearest(references.actions, actions[q])
-        d_e, _ = brute_force_nearest(references.ee_positions, ee[q])
+        d_j, i_j = brute_force_nearest(references.actions, actions[q])
+        d_e, i_e = brute_force_nearest(references.ee_positions, ee[q])
         low, high = references.band_at(q % 400)
         _outside = (actions[q] < low) | (actions[q] > high)
         brute_cpu.append(time.thread_time() - c0)
         brute_times.append(time.perf_counter() - t0)
-        if abs(d_j[0] - kd_terms[q].am_j_step) > 1e-12 or abs(d_e[0] - kd_terms[q].am_e_step) > 1e-12:
+        terms = kd_terms[q]
+        if (abs(d_j[0] - terms.am_j_step) > tolerance or abs(d_e[0] - terms.am_e_step) > tolerance
+                or i_j[0] != terms.nearest_action_index or i_e[0] != terms.nearest_ee_index):
             mismatches += 1
 
     kd, kd_c = _percentiles(kd_times), _percentiles(kd_cpu)
+    tree, tree_c = _percentiles(tree_times), _percentiles(tree_cpu)
     brute, brute_c = _percentiles(brute_times), _percentiles(brute_cpu)
+    name = "monitor (numba)" if compiled else "monitor (cKDTree)"
     print(f"safety monitor step, {references.actions.shape[0]} action / "
-          f"{references.ee_positions.shape[0]} EE references ({source}); KD-trees built in "
+          f"{references.ee_positions.shape[0]} EE references ({source}); exact indices built in "
           f"{build_s * 1e3:.1f} ms")
     print(f"{'method':<20}{'steps':>7}{'wall p50':>10}{'wall p99':>10}{'cpu p50':>10}{'cpu p99':>10}  [ms]")
-    for name, count, wall, cpu in (("KD-tree (cKDTree)", args.queries, kd, kd_c),
-                                   ("brute-force numpy", args.brute_queries, brute, brute_c)):
-        print(f"{name:<20}{count:>7}{wall[0]:>10.3f}{wall[1]:>10.3f}{cpu[0]:>10.3f}{cpu[1]:>10.3f}")
+    for label, count, wall, cpu in ((name, args.queries, kd, kd_c),
+                                    ("cKDTree.query", args.queries, tree, tree_c),
+                                    ("brute-force numpy", args.brute_queries, brute, brute_c)):
+        print(f"{label:<20}{count:>7}{wall[0]:>10.3f}{wall[1]:>10.3f}{cpu[0]:>10.3f}{cpu[1]:>10.3f}")
     verdict = "meets" if kd[1] <= TARGET_P99_MS else "misses"
-    print(f"speed-up (wall p50) x{brute[0] / kd[0]:.1f}; KD-tree wall p99 {kd[1]:.3f} ms {verdict} "
-          f"the {TARGET_P99_MS} ms target (cpu p99 {kd_c[1]:.3f} ms: wall - cpu is time the OS gave "
-          f"to other processes); KD-tree = brute force on {args.brute_queries - mismatches}/"
-          f"{args.brute_queries} steps")
+    print(f"speed-up vs brute force: wall p50 x{brute[0] / kd[0]:.1f}, cpu p50 x{brute_c[0] / kd_c[0]:.1f}, "
+          f"cpu p99 x{brute_c[1] / kd_c[1]:.1f} (cKDTree.query: cpu p50 x{brute_c[0] / tree_c[0]:.1f})")
+    print(f"monitor wall p99 {kd[1]:.3f} ms {verdict} the {TARGET_P99_MS} ms target (cpu p99 "
+          f"{kd_c[1]:.3f} ms); monitor = brute force on {args.brute_queries - mismatches}/"
+          f"{args.brute_queries} steps ({'bit-equal' if compiled else 'to 1e-12'}, same indices)")
     status = 0 if mismatches == 0 else 1
 
     if not args.skip_recorder:

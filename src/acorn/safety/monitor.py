@@ -69,8 +69,11 @@ _SLACK_LOW = 1.0 - 1e-12
 _SLACK_HIGH = 1.0 + 1e-14
 
 
-def _squared_distance(points: np.ndarray, row: int, query: np.ndarray) -> float:
+def _squared_distance(points: np.ndarray, row: int, query: np.ndarray, limit: float) -> float:
     """``sum_k (points[row, k] - query[k])^2`` in numpy's pairwise-sum order (bit-equal to it).
+
+    Returns early with a partial sum already ``> limit`` (the full sum is then ``> limit`` too:
+    adding non-negative terms never lowers a float sum), so callers test ``result <= limit``.
 
     numpy sums a contiguous run of ``n < 8`` values left to right and longer runs (up to 128) in
     8 interleaved partial sums combined as ``((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))``,
@@ -99,6 +102,9 @@ def _squared_distance(points: np.ndarray, row: int, query: np.ndarray) -> float:
     r6 = t * t
     t = points[row, 7] - query[7]
     r7 = t * t
+    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    if total > limit:  # the rest only adds to it: this point cannot be the nearest
+        return total
     k = 8
     while k + 8 <= dims:  # scalars, not an array: no allocation per point
         t = points[row, k] - query[k]
@@ -118,7 +124,7 @@ def _squared_distance(points: np.ndarray, row: int, query: np.ndarray) -> float:
         t = points[row, k + 7] - query[k + 7]
         r7 += t * t
         k += 8
-    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))  # again: dims >= 16 added more
     while k < dims:
         t = points[row, k] - query[k]
         total += t * t
@@ -167,8 +173,9 @@ def _nearest(query: np.ndarray, points: np.ndarray, rows: np.ndarray, nodes: np.
                 top += 1
             node = near
         for row in range(nodes[node, _START], nodes[node, _END]):
-            squared = _squared_distance(points, row, query)
-            if squared <= best_sq * _SLACK_HIGH:
+            limit = best_sq * _SLACK_HIGH
+            squared = _squared_distance(points, row, query, limit)
+            if squared <= limit:
                 distance = math.sqrt(squared)  # brute force compares sqrt'ed values: so do we
                 if distance < best or (distance == best and rows[row] < best_row):
                     best, best_row = distance, rows[row]
@@ -233,7 +240,11 @@ class ExactNearestIndex:
         self.query(refs[0])  # compile (or load the cached kernel) now, not in the control loop
 
     def query(self, point: np.ndarray) -> tuple[float, int]:
-        """``(distance, row)`` of the nearest reference to ``point (D,)`` (float64, contiguous)."""
+        """``(distance, row)`` of the nearest reference to ``point (D,)`` (float64).
+
+        A point holding NaN or +-Inf matches no reference: ``(inf, -1)`` from the compiled
+        search (scipy's fallback gives ``(inf, N)`` for Inf); callers check finiteness.
+        """
         if self._tree is not None:
             distance, row = self._tree.query(point)
             return float(distance), int(row)
@@ -344,12 +355,14 @@ class OnlineSafetyMonitor:
         if a.shape != (14,) or p.shape != (6,):
             raise ConfigError(f"monitor needs a (14,) action and (2, 3) or (6,) EE positions, got "
                               f"{np.shape(action)} and {np.shape(ee_positions)}")
-        if not math.isfinite(float(a.sum()) + float(p.sum())):  # NaN / Inf propagate into sums
-            raise ConfigError("monitor input holds NaN or Inf")
         if step_index < 0:
             raise ConfigError(f"step index must be >= 0, got {step_index}")
         am_j, j_index = self._action_index.query(a)  # exact, equal to brute force
         am_e, e_index = self._ee_index.query(p)
+        # NaN / Inf match no reference (row -1) and give an infinite distance: checked here, for
+        # free, instead of a finiteness pass over the inputs (~6 us)
+        if not (j_index >= 0 and e_index >= 0 and am_j < math.inf and am_e < math.inf):
+            raise ConfigError("monitor input holds NaN or Inf")
         row = min(int(step_index), self._band_rows)
         outside = (a < self._band_low[row]) | (a > self._band_high[row])  # (14,)
         if self._previous is None:
