@@ -71,6 +71,17 @@ def test_exact_index_matches_nothing_for_nan_or_inf() -> None:
     assert index.query(np.array([0.0, np.inf, 0.0]))[1] == -1
 
 
+def test_exact_index_without_numba_falls_back_to_ckdtree_exactly(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr("acorn.safety.monitor.njit", None)
+    rng = np.random.default_rng(4)
+    references = _random_walks(rng, 500, 6)
+    index = ExactNearestIndex(references)
+    point = references[123] + 0.01
+    brute_d, brute_i = brute_force_nearest(references, point)
+    distance, row = index.query(point)
+    assert not index.compiled and row == brute_i[0] and distance == pytest.approx(brute_d[0], abs=1e-12)
+
+
 def test_exact_index_rejects_references_that_are_not_a_matrix() -> None:
     with pytest.raises(ConfigError, match=r"references must be \(N >= 1, D >= 1\)"):
         ExactNearestIndex(np.zeros(5))

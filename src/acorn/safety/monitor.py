@@ -138,7 +138,8 @@ def _nearest(query: np.ndarray, points: np.ndarray, rows: np.ndarray, nodes: np.
     dims = query.shape[0]
     stack_node = np.empty(_STACK, dtype=np.int64)
     stack_bound = np.empty(_STACK)
-    stack_offset = np.zeros((_STACK, dims))  # per pending node: query-to-box offset per dim
+    stack_offset = np.empty((_STACK, dims))  # per pending node: query-to-box offset per dim
+    stack_offset[0] = 0.0
     offset = np.empty(dims)
     best_sq = np.inf
     best = np.inf
@@ -149,7 +150,8 @@ def _nearest(query: np.ndarray, points: np.ndarray, rows: np.ndarray, nodes: np.
     while top > 0:
         top -= 1
         node = stack_node[top]
-        if stack_bound[top] * _SLACK_LOW > best_sq * _SLACK_HIGH:
+        stack_bound_node = stack_bound[top]
+        if stack_bound_node * _SLACK_LOW > best_sq * _SLACK_HIGH:
             continue
         for k in range(dims):
             offset[k] = stack_offset[top, k]
@@ -160,10 +162,9 @@ def _nearest(query: np.ndarray, points: np.ndarray, rows: np.ndarray, nodes: np.
                 near, far = nodes[node, _LEFT], nodes[node, _RIGHT]
             else:
                 near, far = nodes[node, _RIGHT], nodes[node, _LEFT]
-            bound = 0.0
-            for k in range(dims):
-                o = gap if k == dim else offset[k]
-                bound += o * o
+            # The far child's box bound: this node's with dim's offset replaced by the gap
+            # (|gap| >= |offset[dim]|, so no cancellation: error ~ depth x 2^-53 x bound).
+            bound = stack_bound_node + (gap * gap - offset[dim] * offset[dim])
             if bound * _SLACK_LOW <= best_sq * _SLACK_HIGH:
                 stack_node[top] = far
                 stack_bound[top] = bound
@@ -184,8 +185,13 @@ def _nearest(query: np.ndarray, points: np.ndarray, rows: np.ndarray, nodes: np.
 
 
 if njit is not None:
-    _squared_distance = njit(cache=True, nogil=True)(_squared_distance)
-    _nearest = njit(cache=True, nogil=True)(_nearest)
+    _py_squared_distance, _py_nearest = _squared_distance, _nearest
+    try:  # cache the machine code next to this file or in numba's user cache dir
+        _squared_distance = njit(cache=True, nogil=True)(_py_squared_distance)
+        _nearest = njit(cache=True, nogil=True)(_py_nearest)
+    except RuntimeError:  # no writable cache location (read-only install): compile per process
+        _squared_distance = njit(nogil=True)(_py_squared_distance)
+        _nearest = njit(nogil=True)(_py_nearest)
 
 
 class ExactNearestIndex:
