@@ -169,6 +169,21 @@ class BagReplayer:
             time.sleep(0.02)
         return False
 
+    def wait_until_delivered(self, timeout_s: float) -> bool:
+        """Wait until every reliable subscriber acknowledged what was published; False on timeout.
+
+        Without it a replay that exits right after its last message can take samples still being
+        retransmitted (a subscriber matched late) down with the process.
+        """
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + timeout_s
+        for publisher in self.publishers.values():
+            left = max(0.0, deadline - time.monotonic())
+            if not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                return False
+        return True
+
     def play(self, *, rate: float = 1.0, should_continue: Callable[[], bool] = lambda: True) -> ReplayStats:
         """Publish one pass of the bag at ``rate`` x its original speed."""
         stats = ReplayStats(skipped_topics=dict(self.skipped))

@@ -67,6 +67,9 @@ def run(args: argparse.Namespace) -> int:
                   flush=True)
             if not args.loop or not rclpy.ok():
                 break
+        if rclpy.ok() and not replayer.wait_until_delivered(args.wait_timeout):
+            print(f"acorn replay: warning: not every subscriber acknowledged the last messages within "
+                  f"{args.wait_timeout} s", file=sys.stderr)
     except (KeyboardInterrupt, ExternalShutdownException):
         print("acorn replay: interrupted", file=sys.stderr)
         return 130

@@ -184,14 +184,39 @@ def _nearest(query: np.ndarray, points: np.ndarray, rows: np.ndarray, nodes: np.
     return best, best_row
 
 
+def _step_kernel(action: np.ndarray, ee: np.ndarray, previous: np.ndarray, has_previous: bool,
+                 band_low: np.ndarray, band_high: np.ndarray, row: int, outside: np.ndarray,
+                 a_points: np.ndarray, a_rows: np.ndarray, a_nodes: np.ndarray, a_splits: np.ndarray,
+                 e_points: np.ndarray, e_rows: np.ndarray, e_nodes: np.ndarray,
+                 e_splits: np.ndarray) -> tuple[float, int, float, int, float]:
+    """One monitor step in one compiled call: ``(am_j, action row, am_e, EE row, jump)``.
+
+    Writes ``outside (14,)`` (band test of ``band_low/high[row]``). The jump is
+    ``sqrt(sum_k (a_k - previous_k)^2)`` summed left to right (0.0 without a previous action).
+    """
+    am_j, j_row = _nearest(action, a_points, a_rows, a_nodes, a_splits)
+    am_e, e_row = _nearest(ee, e_points, e_rows, e_nodes, e_splits)
+    for k in range(action.shape[0]):
+        outside[k] = action[k] < band_low[row, k] or action[k] > band_high[row, k]
+    jump = 0.0
+    if has_previous:
+        for k in range(action.shape[0]):
+            t = action[k] - previous[k]
+            jump += t * t
+        jump = math.sqrt(jump)
+    return am_j, j_row, am_e, e_row, jump
+
+
 if njit is not None:
-    _py_squared_distance, _py_nearest = _squared_distance, _nearest
+    _py_squared_distance, _py_nearest, _py_step_kernel = _squared_distance, _nearest, _step_kernel
     try:  # cache the machine code next to this file or in numba's user cache dir
         _squared_distance = njit(cache=True, nogil=True)(_py_squared_distance)
         _nearest = njit(cache=True, nogil=True)(_py_nearest)
+        _step_kernel = njit(cache=True, nogil=True)(_py_step_kernel)
     except RuntimeError:  # no writable cache location (read-only install): compile per process
         _squared_distance = njit(nogil=True)(_py_squared_distance)
         _nearest = njit(nogil=True)(_py_nearest)
+        _step_kernel = njit(nogil=True)(_py_step_kernel)
 
 
 class ExactNearestIndex:
@@ -244,6 +269,11 @@ class ExactNearestIndex:
         self._nodes = np.asarray(nodes, dtype=np.int64)  # (M, 5)
         self._splits = np.asarray(splits, dtype=np.float64)  # (M,)
         self.query(refs[0])  # compile (or load the cached kernel) now, not in the control loop
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The compiled search's tree: ``points (N, D), rows (N,), nodes (M, 5), splits (M,)``."""
+        return self._points, self._rows, self._nodes, self._splits
 
     def query(self, point: np.ndarray) -> tuple[float, int]:
         """``(distance, row)`` of the nearest reference to ``point (D,)`` (float64).
@@ -318,6 +348,11 @@ class OnlineSafetyMonitor:
         self._band_low = references.band_low
         self._band_high = references.band_high
         self._band_rows = references.band_length - 1  # steps past the band use its last row
+        self._kernel_arrays: tuple[np.ndarray, ...] | None = None
+        if self._action_index.compiled and self._ee_index.compiled:
+            self._band_low = np.ascontiguousarray(self._band_low, dtype=np.float64)
+            self._band_high = np.ascontiguousarray(self._band_high, dtype=np.float64)
+            self._kernel_arrays = self._action_index.arrays + self._ee_index.arrays
         self.reset()
 
     def reset(self) -> None:
@@ -354,8 +389,8 @@ class OnlineSafetyMonitor:
             ee_positions: ``(2, 3)`` or ``(6,)`` [left xyz, right xyz] [m] at step ``t``.
             step_index: the control step within the episode (selects the band row).
         """
-        # Budget: p99 <= 0.2 ms per step (acorn bench monitor). The two nearest-neighbour queries
-        # are compiled (~10 us each); the rest is a handful of numpy calls on (14,) arrays.
+        # Budget: p99 <= 0.2 ms per step (acorn bench monitor). Compiled, the whole step is one
+        # kernel call (~25 us p50 on the project machine, most of it the 14-D search).
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         p = np.asarray(ee_positions, dtype=np.float64).reshape(-1)
         if a.shape != (14,) or p.shape != (6,):
@@ -363,19 +398,26 @@ class OnlineSafetyMonitor:
                               f"{np.shape(action)} and {np.shape(ee_positions)}")
         if step_index < 0:
             raise ConfigError(f"step index must be >= 0, got {step_index}")
-        am_j, j_index = self._action_index.query(a)  # exact, equal to brute force
-        am_e, e_index = self._ee_index.query(p)
-        # NaN / Inf match no reference (row -1) and give an infinite distance: checked here, for
-        # free, instead of a finiteness pass over the inputs (~6 us)
+        row = min(int(step_index), self._band_rows)
+        if self._kernel_arrays is not None:
+            outside = np.empty(14, dtype=np.bool_)
+            previous = self._previous
+            am_j, j_index, am_e, e_index, jump = _step_kernel(
+                a, p, a if previous is None else previous, previous is not None, self._band_low,
+                self._band_high, row, outside, *self._kernel_arrays)
+        else:
+            am_j, j_index = self._action_index.query(a)
+            am_e, e_index = self._ee_index.query(p)
+            outside = (a < self._band_low[row]) | (a > self._band_high[row])  # (14,)
+            if self._previous is None:
+                jump = 0.0
+            else:
+                delta = a - self._previous  # (14,)
+                jump = math.sqrt(float(delta @ delta))
+        # NaN / Inf match no reference (row -1 or N) and give an infinite distance: checked here,
+        # for free, instead of a finiteness pass over the inputs (~6 us)
         if not (j_index >= 0 and e_index >= 0 and am_j < math.inf and am_e < math.inf):
             raise ConfigError("monitor input holds NaN or Inf")
-        row = min(int(step_index), self._band_rows)
-        outside = (a < self._band_low[row]) | (a > self._band_high[row])  # (14,)
-        if self._previous is None:
-            jump = 0.0
-        else:
-            delta = a - self._previous  # (14,)
-            jump = math.sqrt(float(delta @ delta))
         self._previous = a
         self._steps += 1
         self._am_j_sum += float(am_j)
