@@ -82,6 +82,30 @@ def test_exact_index_without_numba_falls_back_to_ckdtree_exactly(monkeypatch: py
     assert not index.compiled and row == brute_i[0] and distance == pytest.approx(brute_d[0], abs=1e-12)
 
 
+def test_monitor_without_numba_gives_the_same_terms(references: TrainingReferences,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = np.random.default_rng(7)
+    steps = [(rng.normal(0, 0.2, 14), rng.normal(0, 0.2, 6), t) for t in range(6)]
+    compiled = OnlineSafetyMonitor(references)
+    monkeypatch.setattr("acorn.safety.monitor.njit", None)
+    fallback = OnlineSafetyMonitor(references)
+    for action, ee, t in steps:
+        a, b = compiled.step(action, ee, t), fallback.step(action, ee, t)
+        assert (a.nearest_action_index, a.nearest_ee_index) == (b.nearest_action_index, b.nearest_ee_index)
+        assert a.am_j_step == pytest.approx(b.am_j_step, abs=1e-12)
+        assert a.jump == pytest.approx(b.jump, abs=1e-12)
+        np.testing.assert_array_equal(a.outside, b.outside)
+
+
+def test_monitor_accepts_read_only_and_strided_inputs(references: TrainingReferences) -> None:
+    monitor = OnlineSafetyMonitor(references)
+    action = np.asfortranarray(np.tile(references.actions[4], (3, 1)))[1]  # (14,) strided view
+    ee = references.ee_positions[4].copy()
+    ee.flags.writeable = False
+    terms = monitor.step(action, ee, 0)
+    assert terms.am_j_step == 0.0 and terms.nearest_ee_index == 4
+
+
 def test_exact_index_rejects_references_that_are_not_a_matrix() -> None:
     with pytest.raises(ConfigError, match=r"references must be \(N >= 1, D >= 1\)"):
         ExactNearestIndex(np.zeros(5))

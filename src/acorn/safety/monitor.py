@@ -219,6 +219,17 @@ if njit is not None:
         _step_kernel = njit(nogil=True)(_py_step_kernel)
 
 
+def _kernel_input(values: np.ndarray) -> np.ndarray:
+    """``values`` as a flat, C-contiguous, writable float64 array (a copy only where needed).
+
+    numba compiles one specialisation per array layout and writability: normalising inputs keeps
+    the control loop on the one compiled at start-up (a read-only ROS message buffer or an
+    F-ordered row would otherwise trigger a ~1 s compile mid-episode).
+    """
+    flat = np.ascontiguousarray(values, dtype=np.float64).reshape(-1)
+    return flat if flat.flags.writeable else flat.copy()
+
+
 class ExactNearestIndex:
     """Exact Euclidean nearest neighbour of one point at a time among ``references (N, D)``.
 
@@ -284,7 +295,7 @@ class ExactNearestIndex:
         if self._tree is not None:
             distance, row = self._tree.query(point)
             return float(distance), int(row)
-        return _nearest(point, self._points, self._rows, self._nodes, self._splits)
+        return _nearest(_kernel_input(point), self._points, self._rows, self._nodes, self._splits)
 
 
 def action_jumps(actions: np.ndarray) -> np.ndarray:
@@ -353,6 +364,10 @@ class OnlineSafetyMonitor:
             self._band_low = np.ascontiguousarray(self._band_low, dtype=np.float64)
             self._band_high = np.ascontiguousarray(self._band_high, dtype=np.float64)
             self._kernel_arrays = self._action_index.arrays + self._ee_index.arrays
+            warm_up = _kernel_input(references.actions[0])
+            _step_kernel(warm_up, _kernel_input(references.ee_positions[0]), warm_up, True,
+                         self._band_low, self._band_high, 0, np.empty(14, dtype=np.bool_),
+                         *self._kernel_arrays)  # compile or load it now, not at the first step
         self.reset()
 
     def reset(self) -> None:
@@ -391,8 +406,8 @@ class OnlineSafetyMonitor:
         """
         # Budget: p99 <= 0.2 ms per step (acorn bench monitor). Compiled, the whole step is one
         # kernel call (~25 us p50 on the project machine, most of it the 14-D search).
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        p = np.asarray(ee_positions, dtype=np.float64).reshape(-1)
+        a = _kernel_input(action)
+        p = _kernel_input(ee_positions)
         if a.shape != (14,) or p.shape != (6,):
             raise ConfigError(f"monitor needs a (14,) action and (2, 3) or (6,) EE positions, got "
                               f"{np.shape(action)} and {np.shape(ee_positions)}")
