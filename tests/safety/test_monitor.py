@@ -111,6 +111,12 @@ def test_exact_index_rejects_references_that_are_not_a_matrix() -> None:
         ExactNearestIndex(np.zeros(5))
 
 
+@needs_numba
+def test_exact_index_rejects_a_point_of_the_wrong_dimension() -> None:
+    with pytest.raises(ConfigError, match="must have 3 values"):
+        ExactNearestIndex(np.eye(3)).query(np.zeros(4))
+
+
 def test_step_terms_are_the_nearest_distances(references: TrainingReferences) -> None:
     monitor = OnlineSafetyMonitor(references)
     action = references.actions[17] + 0.05

@@ -295,7 +295,10 @@ class ExactNearestIndex:
         if self._tree is not None:
             distance, row = self._tree.query(point)
             return float(distance), int(row)
-        return _nearest(_kernel_input(point), self._points, self._rows, self._nodes, self._splits)
+        flat = _kernel_input(point)
+        if flat.shape != (self.dims,):  # the kernel does not bounds-check: refuse here
+            raise ConfigError(f"query point must have {self.dims} values, got shape {np.shape(point)}")
+        return _nearest(flat, self._points, self._rows, self._nodes, self._splits)
 
 
 def action_jumps(actions: np.ndarray) -> np.ndarray:
