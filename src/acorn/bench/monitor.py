@@ -11,7 +11,7 @@ Every monitor answer is checked against brute force: bit-equal distances and equ
 (1e-12 where numba is absent and the monitor falls back to cKDTree). Wall (perf_counter) and
 CPU (thread_time) percentiles come from the same steps; wall - cpu is time the OS gave to other
 processes. Brute force allocates two (rows, 14) temporaries per query; where glibc
-returns them to the OS each time (heap trimming, seen in this process once numba is loaded) it
+returns them to the OS each time (heap trimming, seen in this benchmark's process) it
 pays page faults too: ~4.0 ms instead of ~2.2 ms p50 on the project machine with 20 000 rows
 (``MALLOC_TRIM_THRESHOLD_=128000000 MALLOC_MMAP_THRESHOLD_=64000000`` gives the lower figure).
 
