@@ -11,7 +11,7 @@ VENV_FLAGS ?=
 ENV = eval "$$(PYTHONPATH=src $(PY) -m acorn.environment)" &&
 GL_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
 
-.PHONY: setup system-packages test test-all main colcon clean
+.PHONY: setup system-packages test test-e2e test-all main colcon clean
 
 setup: $(VENV)/.installed
 
@@ -36,6 +36,14 @@ system-packages:
 # The fast default suite (slow tests excluded by pyproject's addopts).
 test: setup
 	$(ENV) $(PY) -m pytest -q
+
+# End-to-end checks through real processes and DDS that the issues name (slow-marked: ~5 min):
+# whole episodes through the launcher, ROS = in-process loop, clean shutdown, killed node,
+# `ros2 run`-style start, a real sweep with resume, a Ray sweep against a loopback head.
+E2E_TESTS := tests/ros/test_launcher.py tests/ros/test_colcon_and_ros2_run.py \
+	tests/evaluation/test_end_to_end.py tests/evaluation/test_ray_backend.py
+test-e2e: setup
+	$(ENV) $(PY) -m pytest -q -m slow $(E2E_TESTS)
 
 test-all: setup
 	$(ENV) $(PY) -m pytest -q -m ''
