@@ -36,7 +36,7 @@ from acorn_ros.messages import (  # noqa: E402
     read_key_values,
     time_from_ns,
 )
-from acorn_ros.qos import EVENT_QOS, IMAGE_QOS, STATE_QOS  # noqa: E402
+from acorn_ros.qos import EVENT_QOS, IMAGE_QOS, SAFETY_QOS, STATE_QOS  # noqa: E402
 
 from ros_support import Probe  # noqa: E402
 
@@ -65,8 +65,10 @@ class FakeStack:
     def __init__(self, probe: Probe, *, images: bool = False, recording: bool = False) -> None:
         self.probe = probe
         self.safety: list[DiagnosticArray] = []
+        # Transient local like the monitor's writer: a step message published before the writer has
+        # matched this reader (discovery completes per side) is still delivered.
         safety_subscription = probe.node.create_subscription(DiagnosticArray, topics.SAFETY, self.safety.append,
-                                                             STATE_QOS)
+                                                             SAFETY_QOS)
         self.diagnostics: list[DiagnosticArray] = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.halts: list[String] = probe.collect(String, topics.HALT, STATE_QOS)
         self.event_pub = probe.node.create_publisher(DiagnosticArray, topics.EPISODE_EVENTS, EVENT_QOS)

@@ -7,6 +7,8 @@
   reliable, keep last ``STATE_DEPTH``.
 - Episode events: reliable + transient local, keep last 1, so a late joiner gets the last event.
 - ``/clock``: reliable, keep last 1 (compatible with rclpy's best-effort TimeSource subscription).
+- The live safety topic: reliable + transient local, keep last 1, so a viewer that joins late
+  (or whose match completes after the writer's) gets the current state at once.
 """
 
 from __future__ import annotations
@@ -26,6 +28,12 @@ STATE_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH, reliability=ReliabilityPolicy.RELIABLE
 )
 EVENT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+SAFETY_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,
     reliability=ReliabilityPolicy.RELIABLE,

@@ -67,7 +67,7 @@ from acorn.deploy.recording import EpisodeRecorder, describe_image_recording, pa
 from acorn.errors import AcornError, BagError, ConfigError
 from acorn.sim.constants import JOINT_NAMES
 from acorn_ros.messages import DT_NS, format_value, key_values_message, ns_from_time, read_key_values
-from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, IMAGE_QOS, STATE_QOS
+from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, IMAGE_QOS, SAFETY_QOS, STATE_QOS
 from acorn_ros.runtime import EXIT_CONFIG_ERROR, READY_MESSAGE, ParameterSpec, declare_parameters, in_range, one_of
 
 NODE_NAME = "safety_monitor_node"
@@ -217,7 +217,7 @@ class SafetyMonitorNode(Node):
         self._close_at: float | None = None
         self._early: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=50)
 
-        self._safety_pub = self.create_publisher(DiagnosticArray, topics.SAFETY, STATE_QOS)
+        self._safety_pub = self.create_publisher(DiagnosticArray, topics.SAFETY, SAFETY_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self._halt_pub = self.create_publisher(String, topics.HALT, STATE_QOS)
         handlers: dict[str, Callable[[Any], None]] = {
