@@ -128,6 +128,12 @@ def run_node(factory: Callable[[], object], args: Sequence[str] | None = None) -
         rclpy.spin(node)  # type: ignore[arg-type]
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # A signal that lands while rclpy is inside a C++ call (e.g. converting a message it
+        # takes) surfaces as pybind11's RuntimeError rather than KeyboardInterrupt. After the
+        # signal handler has shut the context down that is a clean stop; otherwise a real error.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             close = getattr(node, "close", None)
