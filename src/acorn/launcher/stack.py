@@ -196,7 +196,14 @@ class Stack:
                 pass
 
     def _spin(self, seconds: float) -> None:
-        self._executor.spin_once(timeout_sec=seconds)
+        try:
+            self._executor.spin_once(timeout_sec=seconds)
+        except RuntimeError as error:
+            # Ctrl-C / SIGTERM (raised as KeyboardInterrupt) landing while rclpy converts a taken
+            # message in C++ surfaces as pybind11's conversion error: it is still the interrupt.
+            if "Unable to convert call argument" in str(error):
+                raise KeyboardInterrupt from error
+            raise
 
     def check_processes(self) -> None:
         """Raise :class:`NodeDied` if any node has exited."""
