@@ -101,3 +101,28 @@ def test_load_policy_wraps_checkpoint_for_deployment(saved: tuple[ACTPolicy, Pat
     _, folder = saved
     runtime = load_policy(folder)
     assert runtime.config.chunk_size == 8 and hasattr(runtime, "select_action")
+
+
+def test_read_act_config_reads_ours_and_lerobots_without_loading_weights(saved: tuple[ACTPolicy, Path]) -> None:
+    from acorn.policy.config_files import read_act_config
+
+    policy, folder = saved
+    (folder / "model.safetensors").write_bytes(b"")  # the weights are not read
+    assert read_act_config(folder) == policy.config
+    lerobot = Path(__file__).resolve().parents[3] / "shared" / "fixtures" / "lerobot" / "legacy" / "dev"
+    if lerobot.is_dir():
+        assert read_act_config(lerobot).n_action_steps == json.loads((lerobot / "config.json").read_text())["n_action_steps"]
+
+
+@pytest.mark.parametrize(
+    ("content", "match"),
+    [("{not json", "not valid JSON"), ("[1, 2]", "JSON list, expected an object"), ('{"a": 1}', "neither an acorn-act")],
+)
+def test_read_act_config_names_what_is_wrong(tmp_path: Path, content: str, match: str) -> None:
+    from acorn.policy.config_files import read_act_config
+
+    (tmp_path / "config.json").write_text(content)
+    with pytest.raises(CheckpointError, match=match):
+        read_act_config(tmp_path)
+    with pytest.raises(CheckpointError, match="no readable config.json"):
+        read_act_config(tmp_path / "missing")

@@ -96,14 +96,22 @@ class FakeSim:
                   "success": False, "reason": ""}
         self.event_pub.publish(key_values_message("episode", values, START_NS))
 
-    def publish_observation(self, step: int, *, image: Any = None, joints: Any = None) -> int:
+    def publish_observation(self, step: int, *, image: Any = None, joints: Any = None, with_image: bool = True) -> int:
         stamp = START_NS + step * DT_NS
         pixels, qpos = observation_inputs(step)
         self._last = (joints or joint_state_message(JOINT_NAMES, qpos, stamp, velocities=np.zeros(14)),
-                      image or image_message(pixels, stamp))
-        self.joint_pub.publish(self._last[0])
-        self.image_pub.publish(self._last[1])
+                      (image or image_message(pixels, stamp)) if with_image else None)
+        self._publish_last()
         return stamp
+
+    def _publish_last(self) -> None:
+        self.joint_pub.publish(self._last[0])
+        if self._last[1] is not None:
+            self.image_pub.publish(self._last[1])
+
+    def publish_sim_step(self, step: int, *, done: bool = False, image: bool = True) -> None:
+        values = {"episode_id": 0, "step": step, "reward": 0, "success": False, "done": done, "image": image}
+        self.step_pub.publish(key_values_message("sim_step", values, START_NS + step * DT_NS))
 
     def wait_action(self, stamp: int) -> JointState:
         """Wait for the action answering ``stamp``; like sim_bridge_node in lockstep, re-send the
@@ -113,9 +121,21 @@ class FakeSim:
         for _ in range(int(TIMEOUT / 0.25)):
             if self.probe.spin_until(found, 0.25):
                 return next(a for a in self.actions if ns_from_time(a.header.stamp) == stamp)
-            self.joint_pub.publish(self._last[0])
-            self.image_pub.publish(self._last[1])
+            self._publish_last()
         raise AssertionError(f"no action for stamp {stamp} within {TIMEOUT} s")
+
+
+def expected_actions(checkpoint: Path, steps: int) -> np.ndarray:
+    """The in-process runner's actions for the fake observations of steps 0..steps-1 (every frame given)."""
+    runner = LockstepRunner(load_policy(checkpoint))
+    runner.reset(seed=3)
+    actions = []
+    for step in range(steps):
+        image, qpos = observation_inputs(step)
+        observation = Observation(qpos=qpos, qvel=np.zeros(14), image=image, ee_positions=np.zeros((2, 3)),
+                                  step=step, cube_pose=np.zeros(7))
+        actions.append(runner.step(observation, step).action)
+    return np.stack(actions)  # (steps, 14)
 
 
 @pytest.fixture
@@ -149,15 +169,39 @@ def test_lockstep_node_actions_equal_the_in_process_runner(start_node, probe, ch
     received = []
     for step in range(5):
         received.append(joint_positions(sim.wait_action(sim.publish_observation(step))))
-    runner = LockstepRunner(load_policy(checkpoint))
-    runner.reset(seed=3)
-    expected = []
-    for step in range(5):
-        image, qpos = observation_inputs(step)
-        observation = Observation(qpos=qpos, qvel=np.zeros(14), image=image, ee_positions=np.zeros((2, 3)),
-                                  step=step, cube_pose=np.zeros(7))
-        expected.append(runner.step(observation, step).action)
-    np.testing.assert_allclose(np.stack(received), np.stack(expected), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(np.stack(received), expected_actions(checkpoint, 5), rtol=0, atol=1e-6)
+
+
+def test_lockstep_node_needs_a_frame_only_where_it_replans(start_node, probe, checkpoint):
+    # The sim renders only the frames of steps 0, 4, 8 (image_period = n_action_steps = 4): the
+    # other steps are answered from their joint state alone, with the same actions as when
+    # every frame comes.
+    start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE})
+    sim = FakeSim(probe)
+    sim.start_episode()
+    received = []
+    for step in range(9):
+        stamp = sim.publish_observation(step, with_image=step % 4 == 0)
+        sim.publish_sim_step(step, image=step % 4 == 0)
+        received.append(joint_positions(sim.wait_action(stamp)))
+    np.testing.assert_allclose(np.stack(received), expected_actions(checkpoint, 9), rtol=0, atol=1e-6)
+    probe.spin_for(0.3)  # the chunk and anything extra would arrive now
+    assert [ns_from_time(c.header.stamp) for c in sim.chunks] == [START_NS, START_NS + 4 * DT_NS, START_NS + 8 * DT_NS]
+    assert len(sim.actions) == 9  # each step answered once (re-sent observations included)
+
+
+def test_a_step_that_needs_a_chunk_but_gets_no_frame_is_an_error_naming_image_period(start_node, probe, checkpoint):
+    node = start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE})
+    sim = FakeSim(probe)
+    sim.start_episode()
+    for step in range(4):
+        sim.publish_sim_step(step)
+        sim.wait_action(sim.publish_observation(step))
+    sim.publish_sim_step(4, image=False)  # step 4 replans (n_action_steps 4), but no frame comes
+    sim.publish_observation(4, with_image=False)
+    assert node.wait_for_output("needs a new chunk", TIMEOUT), node.log_tail()
+    assert "image_period" in node.log_text() and "every 4 steps" in node.log_text()
+    assert len(sim.actions) == 4 and "Traceback" not in node.log_text()
 
 
 def test_wrong_image_size_and_joint_state_length_are_refused_with_a_log_line(start_node, probe, checkpoint):

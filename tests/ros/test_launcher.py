@@ -22,6 +22,7 @@ from acorn.launcher.run import summary_table
 from acorn.launcher.stack import EpisodeOutcome
 
 SMALL = ["--image-size", "96", "128"]
+SHIPPED_ACT = Path(__file__).resolve().parents[2] / "checkpoints" / "act_compact"
 RUN_TIMEOUT = 240
 
 
@@ -47,6 +48,31 @@ def test_parameters_file_sets_the_first_seed_once_and_the_same_mode_on_sim_and_p
     assert document["acorn_policy_node"]["ros__parameters"]["mode"] == "realtime"
     assert document["noise_injector_node"]["ros__parameters"] == {"preset": "heavy"}
     assert "safety_monitor_node" not in document
+
+
+def test_the_sim_renders_only_the_frames_a_lockstep_chunking_policy_replans_from(tmp_path: Path) -> None:
+    from acorn.launcher.config import camera_image_period
+    from acorn.policy.checkpoint import save_checkpoint
+    from acorn.policy.configuration_act import ACTConfig
+    from acorn.policy.modeling_act import ACTPolicy
+
+    def checkpoint(name: str, **fields: object) -> Path:
+        config = ACTConfig(image_size=(32, 32), chunk_size=8, dim_model=16, n_heads=2, dim_feedforward=32,
+                           n_encoder_layers=1, n_decoder_layers=1, n_vae_encoder_layers=1, latent_dim=4, **fields)
+        stats = {key: {"mean": np.zeros(shape, np.float32), "std": np.ones(shape, np.float32)}
+                 for key, shape in (("observation.state", 14), ("action", 14), ("observation.images.top", (3, 1, 1)))}
+        return save_checkpoint(ACTPolicy(config, stats), tmp_path / name)
+
+    queue = checkpoint("queue", n_action_steps=6)
+    ensembled = checkpoint("ensembled", n_action_steps=1, temporal_ensemble_coeff=0.01)
+    assert camera_image_period(RunConfig(policy=str(queue))) == 6
+    assert node_parameters(RunConfig(policy=str(queue)))["sim_bridge_node"]["image_period"] == 6
+    assert camera_image_period(RunConfig(policy=str(ensembled))) == 1
+    assert camera_image_period(RunConfig(policy=str(queue), mode="realtime")) == 1
+    assert camera_image_period(RunConfig(policy="expert")) == 1
+    assert camera_image_period(RunConfig(policy=str(queue), image_period=2)) == 2
+    with pytest.raises(ConfigError, match="image_period"):
+        RunConfig(image_period=0)
 
 
 def test_monitor_gets_bag_dir_and_labels_when_recording(tmp_path: Path) -> None:
@@ -133,8 +159,15 @@ def test_two_lockstep_expert_episodes_succeed_through_the_stack(tmp_path: Path) 
 
 @pytest.mark.slow
 @pytest.mark.ros
-@pytest.mark.parametrize("noise", ["none", "heavy"])
-def test_lockstep_reproduces_the_in_process_loop_step_for_step(tmp_path: Path, ros_domain: int, noise: str) -> None:
+@pytest.mark.parametrize(
+    ("policy", "noise"), [("expert", "none"), ("expert", "heavy"), (str(SHIPPED_ACT), "normal")], ids=["expert-none", "expert-heavy", "act-normal"]
+)
+def test_lockstep_reproduces_the_in_process_loop_step_for_step(
+    tmp_path: Path, ros_domain: int, policy: str, noise: str
+) -> None:
+    # The ACT case also checks that rendering only the frames the policy replans from (the
+    # launcher's automatic image_period, 50 here) changes nothing: the in-process loop renders
+    # every step.
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
 
@@ -154,7 +187,7 @@ def test_lockstep_reproduces_the_in_process_loop_step_for_step(tmp_path: Path, r
     sim_steps: list[DiagnosticArray] = probe.collect(DiagnosticArray, topics.SIM_STEP, STATE_QOS)
     try:
         process = acorn_run(
-            ["--policy", "expert", "--episodes", "2", "--seed", str(seeds[0]), "--noise", noise, "--no-record",
+            ["--policy", policy, "--episodes", "2", "--seed", str(seeds[0]), "--noise", noise, "--no-record",
              "--domain-id", str(ros_domain), *SMALL],
             tmp_path / "logs",
         )
@@ -177,12 +210,12 @@ def test_lockstep_reproduces_the_in_process_loop_step_for_step(tmp_path: Path, r
     ros_states = by_stamp(joint_states)
     ros_commands = by_stamp([m for m in commands if ns_from_time(m.header.stamp) not in final])
     sim = TransferCubeSim(SimConfig(image_height=96, image_width=128))
-    policy = load_policy("expert")
+    loaded = load_policy(policy)
     expected_states: list[np.ndarray] = []
     expected_commands: list[np.ndarray] = []
     spec = NoiseSpec.parse(noise)
     for seed in seeds:
-        result = run_episode(sim, policy, spec, seed)
+        result = run_episode(sim, loaded, spec, seed)
         replay = TransferCubeSim(SimConfig(render_images=False))
         expected_states.append(replay.reset(seed).qpos)
         for record in result.steps:

@@ -25,6 +25,8 @@ def test_defaults_are_the_documented_ones():
         ("end_on_success", 1, "end_on_success must be a bool"),
         ("render_images", "yes", "render_images must be a bool"),
         ("render_quality", "pretty", "fast, original"),
+        ("image_period", 0, "image_period must be a positive int"),
+        ("image_period", 2.0, "image_period must be a positive int"),
     ],
 )
 def test_invalid_field_raises_config_error_naming_it(field, value, match):

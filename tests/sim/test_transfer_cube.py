@@ -102,6 +102,22 @@ def test_render_images_false_gives_no_image(state_sim):
     assert state_sim.reset(0).image is None
 
 
+def test_image_period_renders_only_the_multiples_of_it_and_the_same_frames():
+    every = TransferCubeSim(SimConfig(image_height=48, image_width=64))
+    sparse = TransferCubeSim(SimConfig(image_height=48, image_width=64, image_period=3))
+    hold = every.reset(0).qpos
+    assert sparse.reset(0).image is not None  # step 0 always has its frame
+    for step in range(1, 8):
+        frame, maybe = every.step(hold).observation, sparse.step(hold).observation
+        if step % 3 == 0:
+            np.testing.assert_array_equal(maybe.image, frame.image)
+        else:
+            assert maybe.image is None
+        np.testing.assert_array_equal(maybe.qpos, frame.qpos)
+    every.close()
+    sparse.close()
+
+
 def test_episode_ends_after_max_steps():
     sim = TransferCubeSim(SimConfig(max_steps=3, render_images=False))
     hold = sim.reset(0).qpos

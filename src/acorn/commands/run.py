@@ -29,6 +29,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--image-size", type=int, nargs=2, metavar=("H", "W"), default=(480, 640), help="camera size (default 480 640)"
     )
     parser.add_argument("--max-steps", type=int, default=400, help="control steps per episode (default 400)")
+    parser.add_argument(
+        "--image-period", type=int, default=None,
+        help="the sim renders a camera frame every N steps (default: in lockstep a chunking policy's n_action_steps, "
+        "the only frames it looks at; else 1)",
+    )
     parser.add_argument("--domain-id", type=int, default=None, help="use this ROS domain as it is, without checking that it is free (to watch the run with "
         "your own tools); default: a free one is leased")
     parser.add_argument("--log-dir", type=Path, default=None, help="node logs (default: a new temp folder)")
@@ -59,5 +64,6 @@ def _run(args: argparse.Namespace) -> int:
         domain_id=args.domain_id,
         startup_timeout_s=args.startup_timeout,
         stall_timeout_s=args.stall_timeout,
+        image_period=args.image_period,
     )
     return run(config, log_dir=args.log_dir, summary_json=args.summary_json)

@@ -47,6 +47,8 @@ class RunConfig:
         domain_id: ROS domain to use as it is, unchecked (None: a free one is leased).
         startup_timeout_s: how long nodes may take to come up and discover each other [s].
         stall_timeout_s: an episode with no sim step for this long is marked invalid [s].
+        image_period: the sim renders a camera frame every this many steps; None chooses it
+            (:func:`camera_image_period`): a lockstep chunking policy's ``n_action_steps``, else 1.
     """
 
     policy: str = "expert"
@@ -62,6 +64,7 @@ class RunConfig:
     domain_id: int | None = None
     startup_timeout_s: float = 60.0
     stall_timeout_s: float = 60.0
+    image_period: int | None = None
 
     def __post_init__(self) -> None:
         if not self.policy.strip():
@@ -81,6 +84,8 @@ class RunConfig:
             raise ConfigError(f"image size must be two sides in 1..4096 px, got {self.image_size}")
         if self.max_steps < 1:
             raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
+        if self.image_period is not None and (isinstance(self.image_period, bool) or self.image_period < 1):
+            raise ConfigError(f"image_period must be a positive number of steps (or None: automatic), got {self.image_period}")
         if self.references is not None and not Path(self.references).is_file():
             raise ConfigError(f"references file {self.references} does not exist (make one with `acorn references`)")
 
@@ -88,6 +93,28 @@ class RunConfig:
     def nodes(self) -> tuple[str, ...]:
         """The nodes this run starts."""
         return NODES if self.record else tuple(n for n in NODES if n != MONITOR_NODE)
+
+
+def camera_image_period(config: RunConfig) -> int:
+    """Every how many steps the sim renders a frame for ``config``'s run.
+
+    In lockstep a chunking policy without temporal ensembling looks only at the frames of the
+    steps it replans at (multiples of ``n_action_steps``, from the episode's step 0) and answers
+    the others from the joint state alone, so rendering just those frames gives the same run at
+    a fraction of the cost (rendering is most of a sim step on the CPU). Real time, ensembling
+    and the scripted expert get every frame. An explicit ``config.image_period`` wins.
+
+    Raises:
+        CheckpointError: the policy's checkpoint config cannot be read.
+    """
+    if config.image_period is not None:
+        return config.image_period
+    if config.mode != "lockstep" or config.policy == "expert":
+        return 1
+    from acorn.policy.config_files import read_act_config
+
+    act = read_act_config(config.policy)
+    return 1 if act.temporal_ensemble_coeff is not None else act.n_action_steps
 
 
 def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
@@ -101,6 +128,7 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
             "image_width": width,
             "max_steps": config.max_steps,
             "publish_images": True,
+            "image_period": camera_image_period(config),
         },
         POLICY_NODE: {
             "policy": config.policy,

@@ -22,12 +22,12 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from acorn.errors import CheckpointError, ConfigError
+from acorn.policy.config_files import ACORN_FORMAT as FORMAT
+from acorn.policy.config_files import CONFIG_FILE, read_config_json
 from acorn.policy.configuration_act import ACTION_KEY, IMAGE_KEY, STATE_KEY, ACTConfig
 from acorn.policy.modeling_act import ACTPolicy
 
-FORMAT = "acorn-act"
 VERSION = 1
-CONFIG_FILE = "config.json"
 MODEL_FILE = "model.safetensors"
 STATS_FILE = "stats.safetensors"
 
@@ -66,15 +66,10 @@ def save_checkpoint(policy: ACTPolicy, folder: str | Path, *, metadata: dict[str
 def read_header(folder: str | Path) -> dict[str, Any]:
     """The parsed ``config.json`` of one of our checkpoints (checked format and version)."""
     path = Path(folder)
-    try:
-        header = json.loads((path / CONFIG_FILE).read_text())
-    except OSError as error:
-        raise CheckpointError(f"{path} is not a checkpoint folder: no readable {CONFIG_FILE} ({error})") from error
-    except ValueError as error:
-        raise CheckpointError(f"{path / CONFIG_FILE} is not valid JSON ({error})") from error
-    if not isinstance(header, dict) or header.get("format") != FORMAT:
+    header = read_config_json(path)
+    if header.get("format") != FORMAT:
         raise CheckpointError(f"{path / CONFIG_FILE} is not an {FORMAT} checkpoint config (format "
-                              f"{header.get('format') if isinstance(header, dict) else None!r})")
+                              f"{header.get('format')!r})")
     if header.get("version") != VERSION:
         raise CheckpointError(f"{path} has checkpoint version {header.get('version')!r}; this build reads {VERSION}")
     return header

@@ -14,7 +14,6 @@ Two formats:
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -23,21 +22,20 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file
 
 from acorn.errors import CheckpointError, ConfigError
+from acorn.policy.config_files import CONFIG_FILE, is_lerobot_config, read_config_json
 from acorn.policy.configuration_act import ACTION_KEY, IMAGE_KEY, STATE_KEY, ACTConfig
 from acorn.policy.modeling_act import ACTPolicy
 
 MODEL_FILE = "model.safetensors"
-CONFIG_FILE = "config.json"
 _FEATURES = (STATE_KEY, IMAGE_KEY, ACTION_KEY)
 
 
 def is_lerobot_checkpoint(path: Path) -> bool:
     """True when ``path/config.json`` is a LeRobot policy config (it has ``"type"``)."""
     try:
-        values = json.loads((path / CONFIG_FILE).read_text())
-    except (OSError, ValueError):
+        return is_lerobot_config(read_config_json(path))
+    except CheckpointError:
         return False
-    return isinstance(values, dict) and "type" in values and "input_features" in values
 
 
 def _read_safetensors(path: Path) -> dict[str, torch.Tensor]:
@@ -96,12 +94,7 @@ def load_lerobot_policy(folder: str | Path, **config_overrides: Any) -> ACTPolic
     config, missing statistics or weights that do not fit the config.
     """
     path = Path(folder)
-    try:
-        values = json.loads((path / CONFIG_FILE).read_text())
-    except OSError as error:
-        raise CheckpointError(f"{path} has no readable {CONFIG_FILE} ({error})") from error
-    except ValueError as error:
-        raise CheckpointError(f"{path / CONFIG_FILE} is not valid JSON ({error})") from error
+    values = read_config_json(path)
     try:
         config = ACTConfig.from_lerobot_json(values)
         if config_overrides:

@@ -25,8 +25,12 @@ class SimConfig:
         end_on_success: end the episode at the first step whose reward is 4.
         render_quality: ``"fast"`` (no shadows, reflections or multisampling; the default) or
             ``"original"`` (the model's own visual settings, as gym-aloha renders).
-        render_images: render the top camera into every observation; False leaves
+        render_images: render the top camera into observations; False leaves
             ``Observation.image`` as None (state-only use such as the expert replay).
+        image_period: render only observations whose episode step is a multiple of this (1:
+            every step). A policy that executes chunks of n actions looks at one frame in n,
+            and rendering is most of a step's cost on the CPU, so the lockstep stack renders
+            those frames only (the reset observation, step 0, always has one).
     """
 
     image_height: int = 480
@@ -35,6 +39,7 @@ class SimConfig:
     end_on_success: bool = True
     render_quality: RenderQuality = "fast"
     render_images: bool = True
+    image_period: int = 1
 
     def __post_init__(self) -> None:
         for name in ("image_height", "image_width"):
@@ -45,6 +50,8 @@ class SimConfig:
                 raise ConfigError(f"SimConfig.{name} must be in [1, {MAX_IMAGE_SIDE}] px, got {value}")
         if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int) or self.max_steps < 1:
             raise ConfigError(f"SimConfig.max_steps must be a positive int, got {self.max_steps!r}")
+        if isinstance(self.image_period, bool) or not isinstance(self.image_period, int) or self.image_period < 1:
+            raise ConfigError(f"SimConfig.image_period must be a positive int [steps], got {self.image_period!r}")
         for name in ("end_on_success", "render_images"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"SimConfig.{name} must be a bool, got {getattr(self, name)!r}")

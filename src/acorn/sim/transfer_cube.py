@@ -43,7 +43,8 @@ class Observation:
         qpos: ``(14,)`` arm joint positions [rad] and normalised gripper positions (0 closed,
             1 open), in ``JOINT_NAMES`` order.
         qvel: ``(14,)`` joint velocities [rad/s] and normalised gripper velocities [1/s].
-        image: ``(H, W, 3)`` uint8 RGB top-camera frame, or None when rendering is off.
+        image: ``(H, W, 3)`` uint8 RGB top-camera frame, or None when rendering is off or the
+            step is not one of the rendered ones (``SimConfig.image_period``).
         ee_positions: ``(2, 3)`` world positions [m] of the [left, right] ``gripper_link``
             bodies (the wrist_rotate joint frame that the mocap welds of the expert model hold;
             the fingertips are about 0.1 m further along the gripper's x axis).
@@ -169,11 +170,15 @@ class TransferCubeSim:
         return Observation(
             qpos=joint_qpos,
             qvel=joint_qvel,
-            image=self.render() if self.config.render_images else None,
+            image=self.render() if self.renders_step(self._step) else None,
             ee_positions=self.data.xpos[self._ee_body_ids].copy(),  # (2, 3)
             step=self._step,
             cube_pose=qpos[self._cube_qpos : self._cube_qpos + 7].copy(),
         )
+
+    def renders_step(self, step: int) -> bool:
+        """Whether the observation of episode step ``step`` carries a camera frame."""
+        return self.config.render_images and step % self.config.image_period == 0
 
     def render(self) -> np.ndarray:
         """``(H, W, 3)`` uint8 RGB frame of the top camera for the current state."""

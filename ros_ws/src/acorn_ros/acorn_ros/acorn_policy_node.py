@@ -11,7 +11,11 @@ refused_joint_states, waiting_steps).
 Modes (parameter ``mode``):
 
 - ``lockstep``: chunks are computed synchronously when the plan needs one (every
-  ``n_action_steps``, or every step with temporal ensembling): the run is deterministic.
+  ``n_action_steps``, or every step with temporal ensembling): the run is deterministic. A step
+  whose action is already planned is answered from its joint state alone, without waiting for
+  (or needing) its camera frame, so the sim may render only the frames a new chunk is computed
+  from (its ``image_period``); a step that needs a chunk but for which the sim says no frame
+  comes (SIM_STEP ``image`` false) is logged as an error naming the fix.
 - ``realtime``: chunks are computed ahead in a worker thread (:class:`acorn.deploy.RealtimeRunner`)
   from the newest paired observation, so the callback never waits for an inference. Every joint
   state of the episode is answered with its step's planned action, also when its best-effort
@@ -197,6 +201,7 @@ class AcornPolicyNode(Node):
         self._sim_step_seen = False  # a sim that publishes SIM_STEP marks the terminal observation
         self._done: dict[int, bool] = {}  # stamp -> SIM_STEP's done flag (recent steps)
         self._awaiting_step: dict[int, Pair[np.ndarray, _StateHalf]] = {}  # paired, SIM_STEP not yet in
+        self._last_lockstep_ns = -1  # lockstep: newest stamp answered (or claimed for an answer)
         self._counters = {"refused_images": 0, "refused_joint_states": 0, "waiting_steps": 0, "failed_inferences": 0}
 
         self._action_pub = self.create_publisher(JointState, topics.POLICY_ACTION, STATE_QOS)
@@ -301,9 +306,25 @@ class AcornPolicyNode(Node):
         qpos = np.array(message.position, dtype=np.float64)  # (14,)
         qvel = np.array(message.velocity, dtype=np.float64) if len(message.velocity) else np.zeros(len(JOINT_NAMES))
         stamp = ns_from_time(message.header.stamp)
-        self._on_half(self._pairer.add_state(stamp, _StateHalf(qpos, qvel)))
+        state = _StateHalf(qpos, qvel)
         if self._mode == "realtime":
+            self._on_half(self._pairer.add_state(stamp, state))
             self._act_realtime(stamp)
+        elif self._planned_step(stamp) is not None:
+            if stamp > self._last_lockstep_ns:  # a re-sent observation is answered once
+                self._last_lockstep_ns = stamp
+                self._on_half(Pair(stamp, None, state))  # type: ignore[arg-type]  # no frame needed
+        else:
+            self._on_half(self._pairer.add_state(stamp, state))
+
+    def _planned_step(self, stamp_ns: int) -> int | None:
+        """Lockstep: the episode step of ``stamp_ns`` if its action is already planned (no new
+        chunk, hence no camera frame, is needed for it); None otherwise."""
+        episode = self._episode
+        if episode is None or not episode.active or stamp_ns < episode.start_ns:
+            return None
+        step = int(round((stamp_ns - episode.start_ns) / DT_NS))
+        return None if self._runner.plan.needs_chunk(step) else step
 
     def _on_sim_step(self, message: DiagnosticArray) -> None:
         values = read_key_values(message)
@@ -311,11 +332,28 @@ class AcornPolicyNode(Node):
         done = values.get("done", "false").lower() == "true"
         self._sim_step_seen = True
         self._done[stamp] = done
+        if values.get("image", "true").lower() == "false" and not done and self._mode == "lockstep":
+            self._check_frame_not_needed(stamp)
         while len(self._done) > 64:
             del self._done[min(self._done)]
         pair = self._awaiting_step.pop(stamp, None)
         if pair is not None and not done:
             self._dispatch(pair)
+
+    def _check_frame_not_needed(self, stamp_ns: int) -> None:
+        """The sim publishes no frame for ``stamp_ns``: an error if a new chunk is due there."""
+        episode = self._episode
+        if episode is None or not episode.active or stamp_ns < episode.start_ns:
+            return
+        step = int(round((stamp_ns - episode.start_ns) / DT_NS))
+        if self._runner.plan.needs_chunk(step):
+            plan = self._runner.plan.config
+            every = "every step (temporal ensembling)" if plan.ensembling else f"every {plan.n_action_steps} steps"
+            self.get_logger().error(
+                f"step {step} needs a new chunk but the sim publishes no camera frame for it: this policy "
+                f"replans {every}; set sim_bridge_node's image_period to 1 or to a divisor of that",
+                throttle_duration_sec=WARN_THROTTLE_S,
+            )
 
     def _on_half(self, pair: Pair[np.ndarray, _StateHalf] | None) -> None:
         if pair is None:
@@ -351,6 +389,7 @@ class AcornPolicyNode(Node):
             if self._gate.age_s(pair.stamp_ns) <= self._gate.max_age_s:  # an old frame starts no chunk
                 self._run(lambda: self._runner.offer(self._observation(pair, step, episode), step), step, episode)  # type: ignore[union-attr]
             return
+        self._last_lockstep_ns = max(self._last_lockstep_ns, pair.stamp_ns)
         self._answer(pair.stamp_ns, step, episode, lambda: self._runner.step(self._observation(pair, step, episode), step))
 
     def _act_realtime(self, stamp_ns: int) -> None:

@@ -3,7 +3,10 @@
 Per control step it publishes, all with the same sim-time stamp t = n * DT (n counts the
 observations this node has published since it started, from 1, monotonic across episodes):
 ``/clock``, SIM_STEP (episode id, step, reward of the transition into this observation, success,
-done), EE_POSES, JOINT_STATES and CAMERA_IMAGE (see ``acorn.topics``). Episode start/end go to
+done, image: whether a camera frame goes with it), EE_POSES, JOINT_STATES and CAMERA_IMAGE (see
+``acorn.topics``). CAMERA_IMAGE carries a frame on the episode steps that are multiples of
+``image_period`` (default 1: every step; the lockstep launcher sets it to a chunking policy's
+``n_action_steps``, the only steps whose frame such a policy looks at). Episode start/end go to
 EPISODE_EVENTS (reliable, transient local: a late joiner gets the last event).
 
 Commands (COMMAND, sensor_msgs/JointState with 14 positions, stamp = the observation answered):
@@ -68,7 +71,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("image_height", 480, "camera frame height [px]", in_range(1, 4096, integer=True)),
     ParameterSpec("image_width", 640, "camera frame width [px]", in_range(1, 4096, integer=True)),
     ParameterSpec("render_quality", "fast", "fast (no shadows/reflections) or original", one_of(*RENDER_QUALITIES)),
-    ParameterSpec("publish_images", True, "render and publish the camera image every step"),
+    ParameterSpec("publish_images", True, "render and publish camera images"),
+    ParameterSpec(
+        "image_period", 1, "publish a camera frame on episode steps that are multiples of this (1: every step)",
+        in_range(1, 10**6, integer=True),
+    ),
     ParameterSpec("max_steps", 400, "control steps after which an episode ends", in_range(1, 10**7, integer=True)),
     ParameterSpec("end_on_success", True, "end an episode at the first step with reward 4"),
     ParameterSpec(
@@ -104,6 +111,7 @@ class SimBridgeNode(Node):
                 end_on_success=value("end_on_success"),
                 render_quality=value("render_quality"),
                 render_images=self._publish_images,
+                image_period=value("image_period"),
             )
         )  # loads the MJCF (~0.1 s); the GL context is made on the first render
 
@@ -142,6 +150,7 @@ class SimBridgeNode(Node):
             self.create_timer(1.0 / value("control_rate"), self._on_control_timer)
         self.get_logger().info(
             f"{READY_MESSAGE}: mode={self._mode} image={value('image_height')}x{value('image_width')} "
+            f"every {value('image_period')} step(s) "
             f"max_steps={value('max_steps')} next seed={value('seed')}; waiting for {topics.RESET_SERVICE}"
         )
 
@@ -226,6 +235,7 @@ class SimBridgeNode(Node):
             "reward": reward,
             "success": success,
             "done": done,
+            "image": observation.image is not None,
         }
         messages: list[tuple[object, object]] = [
             (self._clock_pub, clock),

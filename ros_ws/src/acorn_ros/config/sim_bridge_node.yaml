@@ -8,6 +8,7 @@ sim_bridge_node:
     image_width: 640          # [px]
     render_quality: fast      # fast | original
     publish_images: true
+    image_period: 1           # a camera frame on episode steps that are multiples of this
     max_steps: 400            # control steps (DT = 0.02 s) per episode
     end_on_success: true
     resend_period: 0.25       # lockstep: re-send the current observation after this idle time [s]

@@ -1,0 +1,60 @@
+"""Reading a checkpoint folder's ``config.json`` without torch (ours or LeRobot's).
+
+The loaders (:mod:`acorn.policy.checkpoint`, :mod:`acorn.policy.lerobot`) and the launcher (which
+only needs a checkpoint's chunking to decide which camera frames to render) share these.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from acorn.errors import CheckpointError, ConfigError
+from acorn.policy.configuration_act import ACTConfig
+
+CONFIG_FILE = "config.json"
+#: ``format`` of our own checkpoints' config.json.
+ACORN_FORMAT = "acorn-act"
+
+
+def read_config_json(folder: str | Path) -> dict[str, Any]:
+    """The parsed ``config.json`` of the checkpoint folder ``folder`` (a JSON object).
+
+    Raises:
+        CheckpointError: the file is missing or unreadable, not JSON, or not a JSON object.
+    """
+    path = Path(folder) / CONFIG_FILE
+    try:
+        values = json.loads(path.read_text())
+    except OSError as error:
+        raise CheckpointError(f"{Path(folder)} is not a checkpoint folder: no readable {CONFIG_FILE} ({error})") from error
+    except ValueError as error:
+        raise CheckpointError(f"{path} is not valid JSON ({error})") from error
+    if not isinstance(values, dict):
+        raise CheckpointError(f"{path} holds a JSON {type(values).__name__}, expected an object")
+    return values
+
+
+def is_lerobot_config(values: dict[str, Any]) -> bool:
+    """True for a LeRobot policy config (it has ``"type"`` and ``"input_features"``)."""
+    return "type" in values and "input_features" in values
+
+
+def read_act_config(folder: str | Path) -> ACTConfig:
+    """The :class:`ACTConfig` of a checkpoint folder, ours or LeRobot's, without loading weights.
+
+    Raises:
+        CheckpointError: no readable config, or one that is neither format.
+    """
+    values = read_config_json(folder)
+    try:
+        if is_lerobot_config(values):
+            return ACTConfig.from_lerobot_json(values)
+        if values.get("format") == ACORN_FORMAT and isinstance(values.get("config"), dict):
+            return ACTConfig.from_dict(values["config"])
+    except (ConfigError, TypeError) as error:
+        raise CheckpointError(f"{Path(folder) / CONFIG_FILE}: invalid config ({error})") from error
+    raise CheckpointError(
+        f"{Path(folder) / CONFIG_FILE} is neither an {ACORN_FORMAT} checkpoint config nor a LeRobot policy config"
+    )
