@@ -75,6 +75,20 @@ def test_the_sim_renders_only_the_frames_a_lockstep_chunking_policy_replans_from
         RunConfig(image_period=0)
 
 
+def test_cpu_threads_bound_every_nodes_numeric_libraries_and_the_policys_torch() -> None:
+    from acorn.launcher.config import node_environment
+
+    limited = RunConfig(cpu_threads=1)
+    assert node_environment(limited, {"A": "b"}) == {
+        "A": "b", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"
+    }
+    assert node_parameters(limited)["acorn_policy_node"]["torch_threads"] == 1
+    assert node_environment(RunConfig(), {"A": "b"}) == {"A": "b"}
+    assert "torch_threads" not in node_parameters(RunConfig())["acorn_policy_node"]
+    with pytest.raises(ConfigError, match="cpu_threads"):
+        RunConfig(cpu_threads=0)
+
+
 def test_monitor_gets_bag_dir_and_labels_when_recording(tmp_path: Path) -> None:
     monitor = node_parameters(RunConfig(noise="light", bag_dir=tmp_path))["safety_monitor_node"]
     assert monitor == {"bag_dir": str(tmp_path.resolve()), "policy_name": "expert", "noise_preset": "light"}

@@ -34,6 +34,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="the sim renders a camera frame every N steps (default: in lockstep a chunking policy's n_action_steps, "
         "the only frames it looks at; else 1)",
     )
+    parser.add_argument(
+        "--cpu-threads", type=int, default=None,
+        help="threads of each node's torch/OpenMP/OpenBLAS (default: their own, one per core)",
+    )
     parser.add_argument("--domain-id", type=int, default=None, help="use this ROS domain as it is, without checking that it is free (to watch the run with "
         "your own tools); default: a free one is leased")
     parser.add_argument("--log-dir", type=Path, default=None, help="node logs (default: a new temp folder)")
@@ -65,5 +69,6 @@ def _run(args: argparse.Namespace) -> int:
         startup_timeout_s=args.startup_timeout,
         stall_timeout_s=args.stall_timeout,
         image_period=args.image_period,
+        cpu_threads=args.cpu_threads,
     )
     return run(config, log_dir=args.log_dir, summary_json=args.summary_json)

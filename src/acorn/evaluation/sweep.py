@@ -282,6 +282,8 @@ def run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO | None = 
             startup_timeout_s=config.startup_timeout_s, stall_timeout_s=config.stall_timeout_s,
             transfer="shared" if config.backend == "local" else config.transfer,  # type: ignore[arg-type]
             token=token,
+            # Local stacks share this machine's cores; Ray places tasks on machines it knows.
+            cpu_threads=max(1, (os.cpu_count() or 1) // config.workers) if config.backend == "local" else None,
         )
         started = time.monotonic()
         run.last_result_at = started

@@ -49,6 +49,7 @@ class WorkerOptions:
     stall_timeout_s: float = 60.0
     transfer: Transfer = "shared"
     token: str = ""  # contents of <out>/.sweep-token; "auto" transfer: shared if this worker reads it
+    cpu_threads: int | None = None  # per node's numeric libraries (RunConfig.cpu_threads)
 
 
 def resolve_transfer(options: WorkerOptions) -> Literal["shared", "bytes"]:
@@ -160,7 +161,7 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
             policy=task.policy.checkpoint, noise=task.noise, episodes=len(remaining), seed=remaining[0],
             mode=options.mode, image_size=options.image_size, max_steps=options.max_steps, record=True,
             bag_dir=bag_dir, references=options.references, startup_timeout_s=options.startup_timeout_s,
-            stall_timeout_s=options.stall_timeout_s,
+            stall_timeout_s=options.stall_timeout_s, cpu_threads=options.cpu_threads,
         )
         up_started = time.monotonic()
         try:

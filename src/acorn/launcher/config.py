@@ -49,6 +49,10 @@ class RunConfig:
         stall_timeout_s: an episode with no sim step for this long is marked invalid [s].
         image_period: the sim renders a camera frame every this many steps; None chooses it
             (:func:`camera_image_period`): a lockstep chunking policy's ``n_action_steps``, else 1.
+        cpu_threads: threads each node's numeric libraries (torch, OpenMP, OpenBLAS) may use;
+            None leaves their defaults (one per core). Stacks that run side by side should share
+            the cores (the sweep gives each ``cores // workers``): oversubscribed torch threads
+            doubled the policy node's CPU per step in a measurement.
     """
 
     policy: str = "expert"
@@ -65,6 +69,7 @@ class RunConfig:
     startup_timeout_s: float = 60.0
     stall_timeout_s: float = 60.0
     image_period: int | None = None
+    cpu_threads: int | None = None
 
     def __post_init__(self) -> None:
         if not self.policy.strip():
@@ -86,6 +91,8 @@ class RunConfig:
             raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
         if self.image_period is not None and (isinstance(self.image_period, bool) or self.image_period < 1):
             raise ConfigError(f"image_period must be a positive number of steps (or None: automatic), got {self.image_period}")
+        if self.cpu_threads is not None and (isinstance(self.cpu_threads, bool) or self.cpu_threads < 1):
+            raise ConfigError(f"cpu_threads must be a positive number of threads (or None: the libraries' default), got {self.cpu_threads}")
         if self.references is not None and not Path(self.references).is_file():
             raise ConfigError(f"references file {self.references} does not exist (make one with `acorn references`)")
 
@@ -117,6 +124,17 @@ def camera_image_period(config: RunConfig) -> int:
     return 1 if act.temporal_ensemble_coeff is not None else act.n_action_steps
 
 
+#: Environment variables that bound the threads of the nodes' numeric libraries.
+THREAD_VARIABLES: Final[tuple[str, ...]] = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def node_environment(config: RunConfig, env: dict[str, str]) -> dict[str, str]:
+    """``env`` with the thread limits of ``config.cpu_threads`` (unchanged when it is None)."""
+    if config.cpu_threads is None:
+        return env
+    return {**env, **dict.fromkeys(THREAD_VARIABLES, str(config.cpu_threads))}
+
+
 def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
     """Per node, the parameters this run sets on top of the package defaults."""
     height, width = config.image_size
@@ -138,6 +156,8 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
         },
         NOISE_NODE: {"preset": config.noise},
     }
+    if config.cpu_threads is not None:
+        parameters[POLICY_NODE]["torch_threads"] = config.cpu_threads
     if config.record:
         monitor: dict[str, object] = {
             "bag_dir": str(Path(config.bag_dir).resolve()),

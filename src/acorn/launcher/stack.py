@@ -33,6 +33,7 @@ from acorn.launcher.config import (
     SIM_NODE,
     RunConfig,
     node_command,
+    node_environment,
     node_parameter_files,
     write_parameters_file,
 )
@@ -132,6 +133,7 @@ class Stack:
         env["ROS_DOMAIN_ID"] = str(self._lease.domain_id)
         env["PYTHONUNBUFFERED"] = "1"
         env = with_stack_profile(env)  # shared memory large enough for camera frames
+        env = node_environment(self.config, env)
         # The launcher's own participant too (read when rclpy creates it).
         for name in PROFILE_VARIABLES:
             if name in env:
