@@ -115,6 +115,22 @@ def test_act_runtime_runs_a_short_episode_in_the_real_sim(make_config, stats) ->
     assert all(step.refused is None for step in result.steps)
 
 
+def test_rendering_only_the_frames_the_queue_replans_from_gives_the_same_episode(make_config, stats) -> None:  # type: ignore[no-untyped-def]
+    torch.manual_seed(0)
+    config = make_config(image_size=(48, 64), chunk_size=5, n_action_steps=3)
+    stats["action"]["mean"] = _action().astype(np.float32)
+    stats["action"]["std"][:] = 0.05
+    runtime = ACTRuntime(ACTPolicy(config, stats))
+    assert runtime.image_period == 3
+    results = []
+    for period in (1, runtime.image_period):
+        with TransferCubeSim(SimConfig(image_height=48, image_width=64, max_steps=10, image_period=period)) as sim:
+            results.append(run_episode(sim, runtime, NoiseSpec.parse("normal"), seed=3))
+    every, sparse = results
+    np.testing.assert_array_equal(np.stack([s.action for s in sparse.steps]), np.stack([s.action for s in every.steps]))
+    np.testing.assert_array_equal(np.stack([s.command for s in sparse.steps]), np.stack([s.command for s in every.steps]))
+
+
 def test_act_runtime_chunk_has_config_shape(make_config, stats) -> None:  # type: ignore[no-untyped-def]
     torch.manual_seed(0)
     runtime = ACTRuntime(ACTPolicy(make_config(image_size=(48, 64)), stats))

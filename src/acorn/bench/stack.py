@@ -2,8 +2,9 @@
 
 Measured in one run, one after the other on this machine:
 
-1. bare loop: ``acorn.policy.rollout.run_episode`` (sim with one render per step, policy, noise)
-   over the same seeds, policy and resolution, in this process;
+1. bare loop: ``acorn.policy.rollout.run_episode`` (sim, policy, noise) over the same seeds,
+   policy and resolution, in this process, its sim rendering the same frames as the stack's
+   (the launcher's ``image_period``: every ``n_action_steps``-th for a chunking ACT);
 2. lockstep: the same episodes through the stack, interleaved with (1) seed by seed so that a
    change in machine load hits both loops alike (``acorn.launcher.Stack``: sim_bridge_node,
    acorn_policy_node, noise_injector_node and, unless ``--no-record``, safety_monitor_node),
@@ -56,13 +57,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 class BareLoop:
-    """The in-process loop (no ROS): sim with one render per step + policy + noise none."""
+    """The in-process loop (no ROS): sim rendering every ``image_period``-th frame + policy + noise none."""
 
-    def __init__(self, policy_spec: str, size: tuple[int, int], max_steps: int, first_seed: int) -> None:
+    def __init__(self, policy_spec: str, size: tuple[int, int], max_steps: int, first_seed: int,
+                 image_period: int = 1) -> None:
         from acorn.policy.checkpoint import load_policy
         from acorn.sim import SimConfig, TransferCubeSim
 
-        self.sim = TransferCubeSim(SimConfig(image_height=size[0], image_width=size[1], max_steps=max_steps))
+        self.sim = TransferCubeSim(
+            SimConfig(image_height=size[0], image_width=size[1], max_steps=max_steps, image_period=image_period)
+        )
         self.policy = load_policy(policy_spec)
         self.sim.reset(first_seed)
         self.sim.render()  # GL context made outside the timed loop (the node makes it at its first reset)
@@ -101,13 +105,14 @@ def _stack_config(  # noqa: ANN202 - RunConfig, imported lazily
 def time_lockstep(args: argparse.Namespace, work: Path) -> tuple[LoopTiming, LoopTiming, list[float]]:
     """Bare and ROS episodes interleaved (bare seed s, ROS seed s, next seed ...), so a change of
     machine load hits both loops alike; returns both timings and the per-seed ratios."""
+    from acorn.launcher.config import camera_image_period
     from acorn.launcher.stack import Stack, StackError
 
     config = _stack_config(
         args, mode="lockstep", episodes=args.episodes, max_steps=args.max_steps, bag_dir=work / "bags",
         record=not args.no_record,
     )
-    bare_loop = BareLoop(args.policy, config.image_size, args.max_steps, args.seed)
+    bare_loop = BareLoop(args.policy, config.image_size, args.max_steps, args.seed, camera_image_period(config))
     totals = {"bare": [0, 0.0, 0], "ros": [0, 0.0, 0]}
     ratios: list[float] = []
     compute, wait = [], []

@@ -41,7 +41,9 @@ def run(args: argparse.Namespace) -> int:
     successes = 0
     rewards: list[int] = []
     started = time.perf_counter()
-    with TransferCubeSim(SimConfig(max_steps=args.max_steps)) as sim:
+    # Only the frames the policy looks at are rendered (same actions, a fraction of the time).
+    image_period = int(getattr(policy, "image_period", 1))
+    with TransferCubeSim(SimConfig(max_steps=args.max_steps, image_period=image_period)) as sim:
         for i in range(args.episodes):
             seed = args.seed + i
             result = run_episode(sim, policy, spec, seed)

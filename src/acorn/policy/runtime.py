@@ -48,9 +48,22 @@ class ACTRuntime:
         self.policy.reset()
 
     def select_action(self, observation: Any) -> np.ndarray:
-        """The action ``(14,)`` for this step (queue of ``n_action_steps`` or ensembling)."""
-        action = self.policy.select_action(self._batch(observation))  # (1, 14)
+        """The action ``(14,)`` for this step (queue of ``n_action_steps`` or ensembling).
+
+        While the queue holds actions the observation is not looked at, so it may come without
+        a camera frame (a sim with ``image_period = n_action_steps`` renders only the frames a
+        chunk is predicted from).
+        """
+        queued = self.policy.temporal_ensembler is None and bool(self.policy._action_queue)
+        batch = {} if queued else self._batch(observation)
+        action = self.policy.select_action(batch)  # (1, 14)
         return action[0].numpy().astype(np.float64)
+
+    @property
+    def image_period(self) -> int:
+        """Every how many steps :meth:`select_action` looks at a camera frame (from an episode's
+        step 0): ``n_action_steps`` with the action queue, 1 with temporal ensembling."""
+        return 1 if self.config.temporal_ensemble_coeff is not None else self.config.n_action_steps
 
     def predict_action_chunk(self, observation: Any) -> np.ndarray:
         """A fresh chunk ``(k, 14)`` for this observation; does not touch the queue."""
