@@ -20,8 +20,8 @@ from acorn import topics
 from acorn.bag import messages
 from acorn.bag.episodes import RECORDED_TOPICS
 from acorn.bag.writer import BagWriter
+from acorn.sim.constants import DT_NS  # one control period [ns], exact
 
-DT_NS = 20_000_000  # 50 Hz control step [ns]
 JOINTS = 14
 CHUNK = 100  # ACT chunk size k: a chunk message every CHUNK_EVERY steps
 CHUNK_EVERY = 1  # ACT with temporal ensembling queries every step; the worst case for size

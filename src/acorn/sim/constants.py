@@ -25,6 +25,8 @@ MOCAP_MODEL_XML: Final[Path] = ASSETS_DIR / "bimanual_viperx_end_effector_transf
 
 #: Control period [s] (50 Hz). The model's own timestep (0.002 s) gives 10 substeps.
 DT: Final[float] = 0.02
+#: The same period in nanoseconds, exact: stamps of consecutive control steps differ by this.
+DT_NS: Final[int] = 20_000_000
 
 #: The 14 command / observation entries in gym-aloha's order. Arm joints are absolute joint
 #: positions [rad]; the two grippers are normalised finger positions (0 closed, 1 open).

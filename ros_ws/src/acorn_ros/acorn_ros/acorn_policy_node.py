@@ -51,6 +51,7 @@ from sensor_msgs.msg import Image, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from acorn import topics
+from acorn.deploy.episodes import Episode, EpisodeEventError, EpisodeTracker
 from acorn.deploy.pairing import ObservationPairer, Pair
 from acorn.deploy.runner import Chunk, LockstepRunner, RealtimeRunner, StepResult
 from acorn.deploy.staleness import StalenessGate
@@ -126,14 +127,6 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
 )
 
 
-@dataclass
-class _Episode:
-    episode_id: int
-    seed: int
-    start_ns: int
-    active: bool = True
-
-
 @dataclass(frozen=True)
 class _StateHalf:
     qpos: np.ndarray  # (14,)
@@ -196,7 +189,7 @@ class AcornPolicyNode(Node):
             )
         self._gate = StalenessGate(max_age_s=float(value("max_observation_age")))
         self._pairer: ObservationPairer[np.ndarray, _StateHalf] = ObservationPairer()
-        self._episode: _Episode | None = None
+        self._episodes = EpisodeTracker()
         self._held: Pair[np.ndarray, _StateHalf] | None = None  # paired before its start event
         self._sim_step_seen = False  # a sim that publishes SIM_STEP marks the terminal observation
         self._done: dict[int, bool] = {}  # stamp -> SIM_STEP's done flag (recent steps)
@@ -252,29 +245,23 @@ class AcornPolicyNode(Node):
     def _on_clock(self, message: Clock) -> None:
         self._gate.observe_clock(ns_from_time(message.clock))
 
+    @property
+    def _episode(self) -> Episode | None:
+        return self._episodes.episode
+
     def _on_episode(self, message: DiagnosticArray) -> None:
-        values = read_key_values(message)
-        event = values.get("event")
         try:
-            episode_id, seed = int(values.get("episode_id", "")), int(values.get("seed", ""))
-        except ValueError:
-            self.get_logger().warning(f"ignoring an episode event without integer episode_id/seed: {values}")
+            change = self._episodes.apply(read_key_values(message), ns_from_time(message.header.stamp))
+        except EpisodeEventError as error:
+            self.get_logger().warning(f"ignoring {error}")
             return
-        stamp = ns_from_time(message.header.stamp)
-        if event == "start":
-            if self._episode is not None and self._episode.episode_id == episode_id and self._episode.start_ns == stamp:
-                return  # the same start again (transient-local re-delivery)
-            self._episode = _Episode(episode_id, seed, stamp)
-            self._runner.reset(seed=seed)
-            self.get_logger().info(f"episode {episode_id} (seed {seed}) started: queue reset")
+        episode = self._episodes.episode
+        if change == "started" and episode is not None:
+            self._runner.reset(seed=episode.seed)
+            self.get_logger().info(f"episode {episode.episode_id} (seed {episode.seed}) started: queue reset")
             held, self._held = self._held, None
-            if held is not None and held.stamp_ns >= stamp:
+            if held is not None and held.stamp_ns >= episode.start_ns:
                 self._act(held)
-        elif event == "end":
-            if self._episode is not None and self._episode.episode_id == episode_id:
-                self._episode.active = False
-        else:
-            self.get_logger().warning(f"ignoring an episode event {event!r} (expected start or end)")
 
     def _on_image(self, message: Image) -> None:
         problem = image_problem(message, height=self._height, width=self._width)
@@ -321,9 +308,9 @@ class AcornPolicyNode(Node):
         """Lockstep: the episode step of ``stamp_ns`` if its action is already planned (no new
         chunk, hence no camera frame, is needed for it); None otherwise."""
         episode = self._episode
-        if episode is None or not episode.active or stamp_ns < episode.start_ns:
+        if episode is None or not episode.covers(stamp_ns):
             return None
-        step = int(round((stamp_ns - episode.start_ns) / DT_NS))
+        step = episode.step_of(stamp_ns)
         return None if self._runner.plan.needs_chunk(step) else step
 
     def _on_sim_step(self, message: DiagnosticArray) -> None:
@@ -343,9 +330,9 @@ class AcornPolicyNode(Node):
     def _check_frame_not_needed(self, stamp_ns: int) -> None:
         """The sim publishes no frame for ``stamp_ns``: an error if a new chunk is due there."""
         episode = self._episode
-        if episode is None or not episode.active or stamp_ns < episode.start_ns:
+        if episode is None or not episode.covers(stamp_ns):
             return
-        step = int(round((stamp_ns - episode.start_ns) / DT_NS))
+        step = episode.step_of(stamp_ns)
         if self._runner.plan.needs_chunk(step):
             plan = self._runner.plan.config
             every = "every step (temporal ensembling)" if plan.ensembling else f"every {plan.n_action_steps} steps"
@@ -373,7 +360,7 @@ class AcornPolicyNode(Node):
 
     def _dispatch(self, pair: Pair[np.ndarray, _StateHalf]) -> None:
         episode = self._episode
-        if episode is None or not episode.active or pair.stamp_ns < episode.start_ns:
+        if episode is None or not episode.covers(pair.stamp_ns):
             self._held = pair  # answered if the next start event says it belongs to that episode
             return
         self._act(pair)
@@ -384,7 +371,7 @@ class AcornPolicyNode(Node):
         """A complete observation of the episode: lockstep answers it; realtime offers it."""
         episode = self._episode
         assert episode is not None  # callers check
-        step = int(round((pair.stamp_ns - episode.start_ns) / DT_NS))
+        step = episode.step_of(pair.stamp_ns)
         if self._mode == "realtime":
             if self._gate.age_s(pair.stamp_ns) <= self._gate.max_age_s:  # an old frame starts no chunk
                 self._run(lambda: self._runner.offer(self._observation(pair, step, episode), step), step, episode)  # type: ignore[union-attr]
@@ -396,12 +383,12 @@ class AcornPolicyNode(Node):
         """Realtime: every joint state of the episode gets the planned action of its step, with or
         without its camera frame (a lost best-effort frame costs no action)."""
         episode = self._episode
-        if episode is None or not episode.active or stamp_ns < episode.start_ns or self._done.get(stamp_ns):
+        if episode is None or not episode.covers(stamp_ns) or self._done.get(stamp_ns):
             return
-        step = int(round((stamp_ns - episode.start_ns) / DT_NS))
+        step = episode.step_of(stamp_ns)
         self._answer(stamp_ns, step, episode, lambda: self._runner.act(step))  # type: ignore[union-attr]
 
-    def _answer(self, stamp_ns: int, step: int, episode: _Episode, compute: Callable[[], StepResult]) -> None:
+    def _answer(self, stamp_ns: int, step: int, episode: Episode, compute: Callable[[], StepResult]) -> None:
         accepted, age_s = self._gate.accept(stamp_ns)
         if not accepted:
             self.get_logger().warning(
@@ -420,7 +407,7 @@ class AcornPolicyNode(Node):
             self._action_pub.publish(joint_state_message(JOINT_NAMES, result.action, stamp_ns))
         self._publish_status(stamp_ns, episode, step, result, age_s)
 
-    def _run(self, compute: Callable[[], Any], step: int, episode: _Episode) -> Any:
+    def _run(self, compute: Callable[[], Any], step: int, episode: Episode) -> Any:
         """``compute()`` with inference failures logged, not raised; new chunks are published."""
         try:
             result = compute()
@@ -436,7 +423,7 @@ class AcornPolicyNode(Node):
             self._chunk_pub.publish(self._chunk_message(chunk, episode))
         return result
 
-    def _observation(self, pair: Pair[np.ndarray, _StateHalf], step: int, episode: _Episode) -> Any:
+    def _observation(self, pair: Pair[np.ndarray, _StateHalf], step: int, episode: Episode) -> Any:
         from acorn.sim import Observation
 
         return Observation(
@@ -448,7 +435,7 @@ class AcornPolicyNode(Node):
             cube_pose=sample_cube_pose(episode.seed),  # the start pose: the privileged expert plans from it
         )
 
-    def _chunk_message(self, chunk: Chunk, episode: _Episode) -> JointTrajectory:
+    def _chunk_message(self, chunk: Chunk, episode: Episode) -> JointTrajectory:
         message = JointTrajectory()
         message.header.stamp = time_from_ns(episode.start_ns + chunk.anchor_step * DT_NS)
         message.joint_names = list(JOINT_NAMES)
@@ -463,7 +450,7 @@ class AcornPolicyNode(Node):
         message.points = points
         return message
 
-    def _publish_status(self, stamp_ns: int, episode: _Episode, step: int, result: StepResult, age_s: float) -> None:
+    def _publish_status(self, stamp_ns: int, episode: Episode, step: int, result: StepResult, age_s: float) -> None:
         latency = result.inference_latency_s
         values: dict[str, object] = {
             "inference_latency_ms": latency * 1e3 if not math.isnan(latency) else math.nan,

@@ -15,6 +15,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseArray
 from sensor_msgs.msg import Image, JointState
 
+from acorn.sim.constants import DT_NS  # one control period [ns], exact
+
 NANOSECONDS_PER_SECOND = 1_000_000_000
 
 
@@ -63,9 +65,6 @@ def read_key_values(array: DiagnosticArray) -> dict[str, str]:
 
 
 # -- stamps of control steps --------------------------------------------------------------
-
-#: One control period (acorn.sim.DT = 0.02 s) in nanoseconds, exact.
-DT_NS = 20_000_000
 
 
 def stamp_ns_of_tick(tick: int) -> int:

@@ -42,7 +42,6 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
@@ -63,10 +62,11 @@ from acorn import topics
 from acorn.environment import apply_defaults
 from acorn.deploy.monitoring import HALT_METRICS, SAFETY_KEYS, HaltRule, InputWatchdog, JumpTracker, Level, Thresholds
 from acorn.deploy.pairing import ObservationPairer
+from acorn.deploy.episodes import Episode, EpisodeEventError, EpisodeTracker
 from acorn.deploy.recording import EpisodeRecorder, describe_image_recording, parse_image_recording
 from acorn.errors import AcornError, BagError, ConfigError
 from acorn.sim.constants import JOINT_NAMES
-from acorn_ros.messages import DT_NS, format_value, key_values_message, ns_from_time, read_key_values
+from acorn_ros.messages import format_value, key_values_message, ns_from_time, read_key_values
 from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, IMAGE_QOS, SAFETY_QOS, STATE_QOS
 from acorn_ros.runtime import EXIT_CONFIG_ERROR, READY_MESSAGE, ParameterSpec, declare_parameters, in_range, one_of
 
@@ -151,14 +151,6 @@ def _versions() -> dict[str, str]:
     return versions
 
 
-@dataclass
-class _Episode:
-    episode_id: int
-    seed: int
-    start_ns: int
-    active: bool = True
-
-
 class SafetyMonitorNode(Node):
     """See the module docstring."""
 
@@ -207,7 +199,7 @@ class SafetyMonitorNode(Node):
         self._record_failed = ""
 
         self._pairer: ObservationPairer[np.ndarray, np.ndarray] = ObservationPairer()
-        self._episode: _Episode | None = None
+        self._episodes = EpisodeTracker()
         self._latest_stamp_ns = 0
         self._policy_status: dict[str, float] = {"inference_latency_ms": math.nan, "observation_age_ms": math.nan}
         self._worst = Level.OK
@@ -285,21 +277,22 @@ class SafetyMonitorNode(Node):
             self._record_failed = str(error)
             self.get_logger().error(f"recording {name} failed: {error}", throttle_duration_sec=WARN_THROTTLE_S)
 
+    @property
+    def _episode(self) -> Episode | None:
+        return self._episodes.episode
+
     def _on_episode(self, message: DiagnosticArray) -> None:
         values = read_key_values(message)
         try:
-            episode_id, seed = int(values.get("episode_id", "")), int(values.get("seed", ""))
-        except ValueError:
-            self.get_logger().warning(f"ignoring an episode event without integer episode_id/seed: {values}")
+            change = self._episodes.apply(values, ns_from_time(message.header.stamp))
+        except EpisodeEventError as error:
+            self.get_logger().warning(f"ignoring {error}")
             return
-        stamp = ns_from_time(message.header.stamp)
-        event = values.get("event")
-        if event == "start":
-            if self._episode is not None and (self._episode.episode_id, self._episode.start_ns) == (episode_id, stamp):
-                return  # transient-local re-delivery of the same start
-            self._start_episode(_Episode(episode_id, seed, stamp))
-        elif event == "end" and self._episode is not None and self._episode.episode_id == episode_id:
-            self._episode.active = False
+        episode = self._episodes.episode
+        if change == "started" and episode is not None:
+            self._start_episode(episode)
+        elif change == "ended" and episode is not None:
+            episode_id = episode.episode_id
             if self._recorder is not None and self._recorder.is_open:
                 outcome = {key: values.get(key, "") for key in ("steps", "max_reward", "success", "reason")}
                 self._recorder.end_episode(outcome)
@@ -309,8 +302,7 @@ class SafetyMonitorNode(Node):
                 f"{self._last_values.get('am_j_mean', math.nan)}, AM-E mean {self._last_values.get('am_e_mean', math.nan)}"
             )
 
-    def _start_episode(self, episode: _Episode) -> None:
-        self._episode = episode
+    def _start_episode(self, episode: Episode) -> None:
         self._latest_stamp_ns = max(self._latest_stamp_ns, episode.start_ns)
         if self._monitor is not None:
             self._monitor.reset()
@@ -369,13 +361,13 @@ class SafetyMonitorNode(Node):
 
     def _on_step(self, stamp_ns: int, action: np.ndarray, ee_positions: np.ndarray) -> None:
         episode = self._episode
-        if episode is None or not episode.active or stamp_ns < episode.start_ns:
+        if episode is None or not episode.covers(stamp_ns):
             # Before its episode's start event (events and steps travel on different topics):
             # kept and computed when the start arrives, if it belongs to that episode.
             self._early.append((stamp_ns, action, ee_positions))
             return
         self._watchdog.feed(time.monotonic())
-        step = int(round((stamp_ns - episode.start_ns) / DT_NS))
+        step = episode.step_of(stamp_ns)
         values: dict[str, object] = {"episode_id": episode.episode_id, "step": step, "action_signal": self._action_signal}
         if self._monitor is not None:
             try:

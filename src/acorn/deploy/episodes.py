@@ -1,0 +1,73 @@
+"""Which episode a node is in, from the sim's EPISODE_EVENTS (start / end) messages.
+
+The policy node and the safety monitor both follow episodes the same way: a ``start`` opens a
+new episode (its re-delivery by the transient-local topic is recognised and ignored), the
+matching ``end`` closes it, and observations count as the episode's only from its start stamp on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from acorn.sim.constants import DT_NS
+
+Change = Literal["started", "repeated", "ended", "other"]
+
+
+class EpisodeEventError(ValueError):
+    """An EPISODE_EVENTS message that cannot be followed (no integer episode_id / seed, unknown event)."""
+
+
+@dataclass
+class Episode:
+    """One episode: its id and seed, the stamp of its reset observation, whether it is running."""
+
+    episode_id: int
+    seed: int
+    start_ns: int
+    active: bool = True
+
+    def step_of(self, stamp_ns: int) -> int:
+        """The episode step of the observation stamped ``stamp_ns`` (0 = the reset observation)."""
+        return int(round((stamp_ns - self.start_ns) / DT_NS))
+
+    def covers(self, stamp_ns: int) -> bool:
+        """Whether an observation stamped ``stamp_ns`` belongs to this episode while it runs."""
+        return self.active and stamp_ns >= self.start_ns
+
+
+@dataclass
+class EpisodeTracker:
+    """The current episode, updated by :meth:`apply` for each EPISODE_EVENTS message."""
+
+    episode: Episode | None = None
+
+    def apply(self, values: dict[str, str], stamp_ns: int) -> Change:
+        """Apply one event (its key/values and header stamp); what it changed.
+
+        ``started``: a new episode began (``self.episode`` is it); ``repeated``: the current
+        episode's start again; ``ended``: the current episode ended; ``other``: an end of another
+        episode (nothing changes).
+
+        Raises:
+            EpisodeEventError: the event lacks integer ``episode_id`` / ``seed`` or is neither
+                ``start`` nor ``end``.
+        """
+        try:
+            episode_id, seed = int(values.get("episode_id", "")), int(values.get("seed", ""))
+        except ValueError:
+            raise EpisodeEventError(f"an episode event without integer episode_id/seed: {values}") from None
+        event = values.get("event")
+        current = self.episode
+        if event == "start":
+            if current is not None and (current.episode_id, current.start_ns) == (episode_id, stamp_ns):
+                return "repeated"  # transient-local re-delivery
+            self.episode = Episode(episode_id, seed, stamp_ns)
+            return "started"
+        if event == "end":
+            if current is not None and current.episode_id == episode_id:
+                current.active = False
+                return "ended"
+            return "other"
+        raise EpisodeEventError(f"an episode event {event!r} (expected start or end): {values}")
