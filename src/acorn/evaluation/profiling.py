@@ -111,7 +111,8 @@ def cpu_seconds(pid: int) -> float:
 
 
 def run_stack(*, policy: str = "expert", episodes: int, image_size: tuple[int, int], record: bool,
-              profile_dir: Path | None, log_dir: Path, bag_dir: Path) -> tuple[int, float, float, dict[str, float]]:
+              profile_dir: Path | None, log_dir: Path, bag_dir: Path, image_period: int | None = None,
+              cpu_threads: int | None = None) -> tuple[int, float, float, dict[str, float]]:
     """Bring a lockstep stack of ``policy`` up and run ``episodes`` (noise NORMAL, seeds from 0).
 
     Returns (steps, episode wall [s], bring-up [s], CPU seconds per node spent inside the
@@ -131,7 +132,8 @@ def run_stack(*, policy: str = "expert", episodes: int, image_size: tuple[int, i
         env["ACORN_PROFILE_DIR"] = str(profile_dir)
         profile_dir.mkdir(parents=True, exist_ok=True)
     config = RunConfig(policy=policy, noise="normal", episodes=episodes, seed=0, mode="lockstep",
-                       image_size=image_size, record=record, bag_dir=bag_dir)
+                       image_size=image_size, record=record, bag_dir=bag_dir, image_period=image_period,
+                       cpu_threads=cpu_threads)
     started = time.monotonic()
     steps, wall = 0, 0.0
     with Stack(config, log_dir=log_dir, env=env) as stack:
@@ -167,15 +169,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-record", action="store_true", help="without the monitor (no bag)")
     parser.add_argument("--skip-plain", action="store_true", help="only the profiled run")
     parser.add_argument("--no-profile", action="store_true", help="only the unprofiled run (rate, CPU per step)")
+    parser.add_argument("--image-period", type=int, default=None,
+                        help="camera frame every N steps (default: the launcher's choice, see RunConfig)")
+    parser.add_argument("--cpu-threads", type=int, default=None, help="threads per node's numeric libraries")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)
+    tuning = {"image_period": args.image_period, "cpu_threads": args.cpu_threads}
     size = (args.image_size[0], args.image_size[1])
     out: Path = args.out
     record = not args.no_record
     if not args.skip_plain:
         steps, wall, up, cpu = run_stack(policy=args.policy, episodes=args.episodes, image_size=size, record=record,
-                                         profile_dir=None,
-                                    log_dir=out / "plain" / "logs", bag_dir=out / "plain" / "bags")
+                                         profile_dir=None, log_dir=out / "plain" / "logs",
+                                         bag_dir=out / "plain" / "bags", **tuning)
         print(f"unprofiled: {steps} steps in {wall:.1f} s = {steps / wall:.1f} steps/s inside episodes "
               f"(images {size[0]}x{size[1]}, recording {'on' if record else 'off'}; bring-up {up:.1f} s)")
         print(cpu_table(cpu, steps))
@@ -183,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     steps, wall, up, _cpu = run_stack(policy=args.policy, episodes=args.episodes, image_size=size, record=record,
                                 profile_dir=out / "profiles", log_dir=out / "profiled" / "logs",
-                                bag_dir=out / "profiled" / "bags")
+                                bag_dir=out / "profiled" / "bags", **tuning)
     print(f"profiled:   {steps} steps in {wall:.1f} s = {steps / wall:.1f} steps/s (cProfile overhead included)")
     for path in sorted((out / "profiles").glob("*.prof")):
         print(node_summary(path))
