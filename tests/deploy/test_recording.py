@@ -134,6 +134,18 @@ def test_next_start_closes_the_previous_bag_with_its_outcome(tmp_path):
     assert rec.finished == [tmp_path / "p_n_seed0_ep0000"]
 
 
+def test_next_episodes_first_steps_arriving_before_its_start_go_to_its_bag_not_the_ended_one(tmp_path):
+    rec, writers = recorder(tmp_path)
+    rec.start_episode(episode_id=0, seed=0, stamp_ns=0, policy="p", noise="n")
+    rec.record(JOINTS, cdr(20_000_000))
+    rec.end_episode({"success": "false"}, end_stamp_ns=40_000_000)
+    rec.record(JOINTS, cdr(40_000_000))  # the ended episode's final observation: still its own
+    rec.record(JOINTS, cdr(60_000_000))  # the next reset observation, ahead of its start event
+    rec.start_episode(episode_id=1, seed=1, stamp_ns=60_000_000, policy="p", noise="n")
+    assert [m[1] for m in writers[0].messages] == [20_000_000, 40_000_000]
+    assert [m[1] for m in writers[1].messages] == [60_000_000]
+
+
 def test_unrecorded_topic_is_refused(tmp_path):
     rec, _ = recorder(tmp_path)
     with pytest.raises(BagError, match="not recorded"):

@@ -31,6 +31,9 @@ from typing import Final, Literal, Protocol
 
 from acorn.errors import BagError, ConfigError
 
+#: Logged by safety_monitor_node once every recorded topic's subscription has matched a publisher
+#: (the launcher waits for it: what is published before the match is not in the bag).
+RECORDING_READY: Final = "recording ready: every recorded topic is matched"
 IMAGE_MODES: Final[tuple[str, ...]] = ("raw", "compressed", "compressed:png", "every_nth:N", "off")
 _CDR_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec (LE)
 _CDR_STAMP_BE = struct.Struct(">iI")
@@ -195,6 +198,7 @@ class EpisodeRecorder:
         self._buffer: deque[tuple[str, int, bytes]] = deque(maxlen=buffer_messages)
         self._writer: Writer | None = None
         self._start_ns = 0
+        self._end_ns: int | None = None  # stamp of the open episode's end event, once it came
         self._frame_index = 0
         self.current_path: Path | None = None
         self.finished: list[Path] = []
@@ -224,7 +228,7 @@ class EpisodeRecorder:
                     writer.add_topic(self.images.topic(name), self.images.msgtype)
                 continue
             writer.add_topic(name, msgtype)
-        self._writer, self._start_ns, self._frame_index = writer, stamp_ns, 0
+        self._writer, self._start_ns, self._end_ns, self._frame_index = writer, stamp_ns, None, 0
         self.current_path = path
         buffered = [item for item in self._buffer if item[1] >= stamp_ns]
         self._buffer.clear()
@@ -236,22 +240,29 @@ class EpisodeRecorder:
         """Record one message (raw CDR) of ``topic``; its stamp is the log time unless given.
 
         Messages stamped before the open episode's start are dropped (a late straggler of the
-        previous episode); with no bag open they are buffered.
+        previous episode). With no bag open, or stamped after the open episode's end, they are
+        buffered for the next episode (its first steps can arrive before its start event while
+        the previous bag is still open).
         """
         if topic not in self.topics:
             raise BagError(f"topic {topic} is not recorded; recorded: {', '.join(sorted(self.topics))}")
         stamp = cdr_stamp_ns(cdr) if log_time_ns is None else log_time_ns
-        if self._writer is None:
+        if self._writer is None or (self._end_ns is not None and stamp > self._end_ns):
             self._buffer.append((topic, stamp, bytes(cdr)))
             return
         if stamp < self._start_ns:
             return
         self._write(topic, stamp, cdr)
 
-    def end_episode(self, outcome: Mapping[str, str]) -> None:
-        """Store the episode's outcome in the open bag's metadata (closed later by :meth:`close`)."""
+    def end_episode(self, outcome: Mapping[str, str], *, end_stamp_ns: int | None = None) -> None:
+        """Store the episode's outcome in the open bag's metadata (closed later by :meth:`close`).
+
+        ``end_stamp_ns``: the end event's stamp (the episode's last observation); messages
+        stamped later belong to the next episode and are held for it.
+        """
         if self._writer is not None:
             self._writer.metadata.update({f"end_{key}": value for key, value in outcome.items()})
+            self._end_ns = end_stamp_ns
 
     def close(self) -> Path | None:
         """Finalise the open bag, if any; return its path."""

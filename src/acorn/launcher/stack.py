@@ -37,6 +37,7 @@ from acorn.launcher.config import (
     node_parameter_files,
     write_parameters_file,
 )
+from acorn.deploy.recording import RECORDING_READY
 from acorn.launcher.domain import DomainLease, lease_domain
 from acorn.launcher.processes import NodeProcess, stop_all
 from acorn.launcher.transport import PROFILE_VARIABLES, with_stack_profile
@@ -226,10 +227,10 @@ class Stack:
                 missing.append(f"{publisher} publishing {topic}")
             if subscriber not in subscribers:
                 missing.append(f"{subscriber} subscribing to {topic}")
-        if self.config.record:
-            for topic in (topics.JOINT_STATES, topics.COMMAND):
-                if MONITOR_NODE not in {i.node_name for i in node.get_subscriptions_info_by_topic(topic)}:
-                    missing.append(f"{MONITOR_NODE} subscribing to {topic}")
+        if self.config.record and RECORDING_READY not in self.processes[MONITOR_NODE].log_text():
+            # Only the monitor knows when its readers have matched every writer; a step published
+            # before that would be missing from the bag.
+            missing.append(f"{MONITOR_NODE} matched to every recorded topic")
         if not self._reset_client.service_is_ready():
             missing.append(f"service {topics.RESET_SERVICE}")
         if self._event_sub.get_publisher_count() < 1:

@@ -63,7 +63,12 @@ from acorn.environment import apply_defaults
 from acorn.deploy.monitoring import HALT_METRICS, SAFETY_KEYS, HaltRule, InputWatchdog, JumpTracker, Level, Thresholds
 from acorn.deploy.pairing import ObservationPairer
 from acorn.deploy.episodes import Episode, EpisodeEventError, EpisodeTracker
-from acorn.deploy.recording import EpisodeRecorder, describe_image_recording, parse_image_recording
+from acorn.deploy.recording import (
+    RECORDING_READY,
+    EpisodeRecorder,
+    describe_image_recording,
+    parse_image_recording,
+)
 from acorn.errors import AcornError, BagError, ConfigError
 from acorn.sim.constants import JOINT_NAMES
 from acorn_ros.messages import format_value, key_values_message, ns_from_time, read_key_values
@@ -219,13 +224,17 @@ class SafetyMonitorNode(Node):
             self._action_topic: self._on_action,
         }
         # Episode events first: when an event and a step are ready together, the event is served first.
+        self._unmatched: dict[str, Any] = {}  # recorded topic -> its subscription, until it has a publisher
         for name in sorted(RECORDED_TOPICS, key=lambda topic: topic != topics.EPISODE_EVENTS):
             message_type, _, qos = RECORDED_TOPICS[name]
             if self._recorder is None and name not in handlers:
                 continue
-            self.create_subscription(
+            subscription = self.create_subscription(
                 message_type, name, self._raw_callback(name, message_type, handlers.get(name)), qos, raw=True
             )
+            if self._recorder is not None:
+                self._unmatched[name] = subscription
+        self._match_timer = self.create_timer(0.05, self._on_match_timer) if self._unmatched else None
         self.create_timer(float(value("diagnostics_period")), self._on_diagnostics_timer)
 
         terms = "AM-J/AM-E/TDL from " + self._references_path if self._monitor else (
@@ -242,6 +251,14 @@ class SafetyMonitorNode(Node):
         self.get_logger().info(
             f"{READY_MESSAGE}: a_t = {self._action_signal} ({self._action_topic}); {terms}; {recording}; {halt}"
         )
+
+    def _on_match_timer(self) -> None:
+        """Log RECORDING_READY once every recorded topic has a matched publisher (then stop)."""
+        self._unmatched = {name: s for name, s in self._unmatched.items() if s.get_publisher_count() < 1}
+        if not self._unmatched and self._match_timer is not None:
+            self._match_timer.cancel()
+            self._match_timer = None
+            self.get_logger().info(f"{RECORDING_READY} ({len(RECORDED_TOPICS)} topics)")
 
     def _load_monitor(self, path: str) -> Any:
         if not path:
@@ -295,7 +312,7 @@ class SafetyMonitorNode(Node):
             episode_id = episode.episode_id
             if self._recorder is not None and self._recorder.is_open:
                 outcome = {key: values.get(key, "") for key in ("steps", "max_reward", "success", "reason")}
-                self._recorder.end_episode(outcome)
+                self._recorder.end_episode(outcome, end_stamp_ns=ns_from_time(message.header.stamp))
                 self._close_at = time.monotonic() + self._close_grace_s
             self.get_logger().info(
                 f"episode {episode_id} ended ({values.get('reason', '')}): AM-J mean "
