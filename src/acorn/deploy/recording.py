@@ -186,7 +186,7 @@ class EpisodeRecorder:
         images: ImageRecording,
         metadata: Mapping[str, str],
         writer_factory: WriterFactory | None = None,
-        buffer_messages: int = 256,
+        buffer_messages: int = 4096,
     ) -> None:
         self.bag_dir = Path(bag_dir)
         self.topics = dict(topics)

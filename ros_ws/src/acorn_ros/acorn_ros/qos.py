@@ -4,7 +4,11 @@
   in lockstep the sim bridge re-sends the current observation while it waits, so a loss costs
   one re-send period, never a deadlock.
 - Per-step state (joint states, end-effector poses, sim step, commands, actions, noise events):
-  reliable, keep last ``STATE_DEPTH``.
+  reliable, keep last ``STATE_DEPTH``. Reliable keep-last still drops the oldest sample once a
+  reader lags by more than the depth, and the lockstep loop does not wait for the recorder:
+  with depth 50 a sweep at ~100 steps/s lost up to 42 steps of a bag when the safety monitor
+  fell behind (start-up, two stacks on two cores). 1000 steps (more than two 400-step episodes)
+  costs little memory (≤ ~6 MB for the largest per-step message, a 50-row chunk).
 - Episode events: reliable + transient local, keep last 1, so a late joiner gets the last event.
 - ``/clock``: reliable, keep last 1 (compatible with rclpy's best-effort TimeSource subscription).
 - The live safety topic: reliable + transient local, keep last 1, so a viewer that joins late
@@ -21,7 +25,7 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
-STATE_DEPTH = 50
+STATE_DEPTH = 1000
 
 IMAGE_QOS: QoSProfile = qos_profile_sensor_data
 STATE_QOS = QoSProfile(
