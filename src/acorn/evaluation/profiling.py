@@ -23,6 +23,21 @@ expert 120x160         14.2 / 5.4 / 2.4 / 7.4 / 1.1 = 30.6  31.8/s    65 steps/s
 compact ACT 480x640    22.2 / 13.1 / 2.5 / 9.9 / 1.5 = 49.2 15.3/s    41 steps/s
 =====================  ==================================  ========  ===================
 
+After rendering only the frames a chunking policy replans from (``RunConfig.image_period``) and
+bounding each node's threads (``RunConfig.cpu_threads``), measured one after the other with one
+of the two cores busy training (6000-step compact ACT, 3 episodes, ``--cpu-threads 1``):
+
+=====================  ==================================  ========  ===================
+run                    CPU ms per step                      one stack  bound on 2 idle cores
+=====================  ==================================  ========  ===================
+``--image-period 1``   19.2 / 6.0 / 2.5 / 9.0 / 1.4 = 38.1  32.9/s    53 steps/s
+``--image-period 50``  3.0 / 3.9 / 1.8 / 3.6 / 1.2 = 13.4   105.4/s   149 steps/s
+=====================  ==================================  ========  ===================
+
+(the monitor's share falls too: with a frame every 50 steps it compresses 8 raw frames an
+episode instead of 400). Torch's default of one thread per core, with two stacks side by side,
+doubled the policy node's CPU per step (7.9 vs 4.0 ms) in the same conditions.
+
 Where it goes (cProfile, expert 480x640): the sim node's render is ~85 % of its busy time
 (``mjr_render`` ~15 ms + ``mjr_readPixels`` ~12 ms a frame on llvmpipe; ``mjr_render`` barely
 shrinks at 120x160), physics < 1 ms a step; the expert's per-episode plan (~1.2 s) is most of
