@@ -57,7 +57,7 @@ clean:
 # The main job on the shipped default: the compact ACT and ACT-ACORN checkpoints under NORMAL
 # noise through the full ROS stack, one bag per episode under bags/main/, then Table I and the
 # TDL plots under bags/main/report/. Running it again resumes (finished episodes are kept).
-MAIN_EPISODES ?= 3
+MAIN_EPISODES ?= 10
 main: setup
 	$(ENV) $(VENV)/bin/acorn eval \
 	  --policy act=checkpoints/act_compact --policy acorn=checkpoints/acorn_compact \
