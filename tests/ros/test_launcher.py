@@ -71,6 +71,8 @@ def test_the_sim_renders_only_the_frames_a_lockstep_chunking_policy_replans_from
     assert camera_image_period(RunConfig(policy=str(queue), mode="realtime")) == 1
     assert camera_image_period(RunConfig(policy="expert")) == 1
     assert camera_image_period(RunConfig(policy=str(queue), image_period=2)) == 2
+    (tmp_path / "broken").mkdir()  # the policy node refuses it with its own error; the sim renders every frame
+    assert camera_image_period(RunConfig(policy=str(tmp_path / "broken"))) == 1
     with pytest.raises(ConfigError, match="image_period"):
         RunConfig(image_period=0)
 

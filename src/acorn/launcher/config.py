@@ -109,18 +109,21 @@ def camera_image_period(config: RunConfig) -> int:
     steps it replans at (multiples of ``n_action_steps``, from the episode's step 0) and answers
     the others from the joint state alone, so rendering just those frames gives the same run at
     a fraction of the cost (rendering is most of a sim step on the CPU). Real time, ensembling
-    and the scripted expert get every frame. An explicit ``config.image_period`` wins.
-
-    Raises:
-        CheckpointError: the policy's checkpoint config cannot be read.
+    and the scripted expert get every frame. An explicit ``config.image_period`` wins. A
+    checkpoint whose config cannot be read gets every frame: the policy node then refuses it
+    with its own error, as for any bad checkpoint.
     """
     if config.image_period is not None:
         return config.image_period
     if config.mode != "lockstep" or config.policy == "expert":
         return 1
+    from acorn.errors import CheckpointError
     from acorn.policy.config_files import read_act_config
 
-    act = read_act_config(config.policy)
+    try:
+        act = read_act_config(config.policy)
+    except CheckpointError:
+        return 1
     return 1 if act.temporal_ensemble_coeff is not None else act.n_action_steps
 
 
