@@ -66,13 +66,14 @@ def run_local(tasks: Sequence[Task], options: WorkerOptions, *, workers: int, on
     context = multiprocessing.get_context("spawn")
     with context.Manager() as manager:
         progress = manager.Queue()
+        cancel = manager.Event()  # set on interrupt: a task a new worker takes up after it does nothing
         stop = threading.Event()
         drainer = threading.Thread(target=_drain, args=(progress, on_progress, stop), daemon=True)
         drainer.start()
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, max_tasks_per_child=1)
         try:
             futures: dict[Future[TaskResult], Task] = {
-                pool.submit(run_task, task, options, progress): task for task in tasks
+                pool.submit(run_task, task, options, progress, cancel): task for task in tasks
             }
             pending = set(futures)
             while pending:
@@ -85,11 +86,16 @@ def run_local(tasks: Sequence[Task], options: WorkerOptions, *, workers: int, on
                         result = failed_result(task, f"{type(error).__name__}: {error}")
                     on_result(task, result)
         except KeyboardInterrupt:
+            cancel.set()
+            for future in futures:
+                future.cancel()
             # Ctrl-C reaches the workers too (one process group); SIGTERM or a signal to the
-            # driver alone does not: pass it on so every worker stops its stack now.
+            # driver alone does not: pass it on so every worker stops its stack now. SIGTERM,
+            # which workers treat like Ctrl-C: a sweep started in the background (nohup, `&`)
+            # has SIGINT ignored in every process it starts.
             for process in list(getattr(pool, "_processes", {}).values()):
                 if process.is_alive():
-                    os.kill(process.pid, signal.SIGINT)
+                    os.kill(process.pid, signal.SIGTERM)
             raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)

@@ -107,9 +107,16 @@ def wait_for_bag(bag_dir: Path, seed: int, timeout_s: float = BAG_CLOSE_TIMEOUT_
     return False
 
 
-def run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskResult:
-    """Run every seed of ``task`` (see :func:`_run_task`); SIGTERM stops it like Ctrl-C."""
+def run_task(task: Task, options: WorkerOptions, progress: Any = None, cancel: Any = None) -> TaskResult:
+    """Run every seed of ``task`` (see :func:`_run_task`); SIGTERM stops it like Ctrl-C.
+
+    ``cancel``: an event (``is_set()``); when it is set before the task starts (the sweep was
+    interrupted after the pool had already queued this task) nothing is run.
+    """
     import threading
+
+    if cancel is not None and cancel.is_set():
+        return TaskResult(task=task.name)
 
     if threading.current_thread() is not threading.main_thread():
         return _run_task(task, options, progress)
