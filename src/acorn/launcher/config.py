@@ -121,10 +121,9 @@ def camera_image_period(config: RunConfig) -> int:
     from acorn.policy.config_files import read_act_config
 
     try:
-        act = read_act_config(config.policy)
+        return read_act_config(config.policy).n_action_steps  # 1 with ensembling (ACTConfig checks)
     except CheckpointError:
         return 1
-    return 1 if act.temporal_ensemble_coeff is not None else act.n_action_steps
 
 
 #: Environment variables that bound the threads of the nodes' numeric libraries.

@@ -62,8 +62,8 @@ class ACTRuntime:
     @property
     def image_period(self) -> int:
         """Every how many steps :meth:`select_action` looks at a camera frame (from an episode's
-        step 0): ``n_action_steps`` with the action queue, 1 with temporal ensembling."""
-        return 1 if self.config.temporal_ensemble_coeff is not None else self.config.n_action_steps
+        step 0): ``n_action_steps``, which temporal ensembling forces to 1 (ACTConfig checks)."""
+        return self.config.n_action_steps
 
     def predict_action_chunk(self, observation: Any) -> np.ndarray:
         """A fresh chunk ``(k, 14)`` for this observation; does not touch the queue."""
