@@ -86,26 +86,10 @@ def _squared_distance(points: np.ndarray, row: int, query: np.ndarray, limit: fl
             t = points[row, k] - query[k]
             total += t * t
         return total
-    t = points[row, 0] - query[0]
-    r0 = t * t
-    t = points[row, 1] - query[1]
-    r1 = t * t
-    t = points[row, 2] - query[2]
-    r2 = t * t
-    t = points[row, 3] - query[3]
-    r3 = t * t
-    t = points[row, 4] - query[4]
-    r4 = t * t
-    t = points[row, 5] - query[5]
-    r5 = t * t
-    t = points[row, 6] - query[6]
-    r6 = t * t
-    t = points[row, 7] - query[7]
-    r7 = t * t
-    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    if total > limit:  # the rest only adds to it: this point cannot be the nearest
-        return total
-    k = 8
+    # Lanes start at 0.0: 0.0 + t*t is exactly t*t, so the sums equal numpy's bit for bit.
+    r0 = r1 = r2 = r3 = r4 = r5 = r6 = r7 = 0.0
+    total = 0.0
+    k = 0
     while k + 8 <= dims:  # scalars, not an array: no allocation per point
         t = points[row, k] - query[k]
         r0 += t * t
@@ -124,7 +108,9 @@ def _squared_distance(points: np.ndarray, row: int, query: np.ndarray, limit: fl
         t = points[row, k + 7] - query[k + 7]
         r7 += t * t
         k += 8
-    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))  # again: dims >= 16 added more
+        total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        if total > limit:  # the rest only adds to it: this point cannot be the nearest
+            return total
     while k < dims:
         t = points[row, k] - query[k]
         total += t * t
