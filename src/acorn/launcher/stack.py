@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from acorn import topics
+from acorn.deploy.recording import RECORDING_READY
 from acorn.environment import DEFAULTS
 from acorn.errors import AcornError
 from acorn.launcher.config import (
@@ -37,7 +38,6 @@ from acorn.launcher.config import (
     node_parameter_files,
     write_parameters_file,
 )
-from acorn.deploy.recording import RECORDING_READY
 from acorn.launcher.domain import DomainLease, lease_domain
 from acorn.launcher.processes import NodeProcess, stop_all
 from acorn.launcher.transport import PROFILE_VARIABLES, with_stack_profile

@@ -297,21 +297,23 @@ class AcornPolicyNode(Node):
         if self._mode == "realtime":
             self._on_half(self._pairer.add_state(stamp, state))
             self._act_realtime(stamp)
-        elif self._planned_step(stamp) is not None:
+        elif self._is_planned(stamp):
             if stamp > self._last_lockstep_ns:  # a re-sent observation is answered once
                 self._last_lockstep_ns = stamp
                 self._on_half(Pair(stamp, None, state))  # type: ignore[arg-type]  # no frame needed
         else:
             self._on_half(self._pairer.add_state(stamp, state))
 
-    def _planned_step(self, stamp_ns: int) -> int | None:
-        """Lockstep: the episode step of ``stamp_ns`` if its action is already planned (no new
-        chunk, hence no camera frame, is needed for it); None otherwise."""
+    def _episode_step(self, stamp_ns: int) -> int | None:
+        """The step of ``stamp_ns`` in the running episode, or None when no episode covers it."""
         episode = self._episode
-        if episode is None or not episode.covers(stamp_ns):
-            return None
-        step = episode.step_of(stamp_ns)
-        return None if self._runner.plan.needs_chunk(step) else step
+        return episode.step_of(stamp_ns) if episode is not None and episode.covers(stamp_ns) else None
+
+    def _is_planned(self, stamp_ns: int) -> bool:
+        """Lockstep: whether the action of ``stamp_ns`` is already planned (no new chunk, hence no
+        camera frame, is needed for it)."""
+        step = self._episode_step(stamp_ns)
+        return step is not None and not self._runner.plan.needs_chunk(step)
 
     def _on_sim_step(self, message: DiagnosticArray) -> None:
         values = read_key_values(message)
@@ -329,11 +331,8 @@ class AcornPolicyNode(Node):
 
     def _check_frame_not_needed(self, stamp_ns: int) -> None:
         """The sim publishes no frame for ``stamp_ns``: an error if a new chunk is due there."""
-        episode = self._episode
-        if episode is None or not episode.covers(stamp_ns):
-            return
-        step = episode.step_of(stamp_ns)
-        if self._runner.plan.needs_chunk(step):
+        step = self._episode_step(stamp_ns)
+        if step is not None and self._runner.plan.needs_chunk(step):
             plan = self._runner.plan.config
             every = "every step (temporal ensembling)" if plan.ensembling else f"every {plan.n_action_steps} steps"
             self.get_logger().error(
