@@ -107,3 +107,32 @@ def test_interval_plot_is_written(tmp_path: Path, records: list[EpisodeRecord]) 
     files = write_report(tmp_path / "report", records, policies=["act", "acorn"], noises=["normal"],
                          references=None, command=COMMAND, machine={}, sweep=sweep, invalid=[], plots=True)
     assert files["plots/intervals.png"].stat().st_size > 1000
+
+
+def test_paired_comparison_counts_discordant_episodes_and_tests_them(records: list[EpisodeRecord]) -> None:
+    from acorn.evaluation.report import paired_comparisons
+    from acorn.evaluation.statistics import mcnemar_exact
+
+    [entry] = paired_comparisons(records, None, policies=["act", "acorn"], noises=["normal"])
+    # act succeeds on seeds 0, 2; acorn on 0, 2, 3
+    assert (entry["both"], entry["only_first"], entry["only_second"], entry["neither"]) == (2, 0, 1, 1)
+    assert entry["mcnemar_p"] == mcnemar_exact(0, 1) == 1.0
+    assert entry["sr_difference"] == pytest.approx(25.0)
+    # ACR-F over each policy's own failed episodes: act fails 1, 3 (110, 130); acorn fails 1 (125)
+    assert entry["acr_f"]["difference"] == pytest.approx(125.0 - 120.0)
+
+
+def test_paired_comparison_leaves_out_episodes_one_policy_lacks(records: list[EpisodeRecord]) -> None:
+    from acorn.evaluation.report import paired_comparisons
+
+    partial = [r for r in records if not (r.policy == "acorn" and r.seed == 3)]
+    [entry] = paired_comparisons(partial, None, policies=["act", "acorn"], noises=["normal"])
+    assert entry["episodes"] == 3
+
+
+def test_report_has_the_paired_section(tmp_path: Path, records: list[EpisodeRecord]) -> None:
+    files = _write(tmp_path, records, [])
+    text = files["report.md"].read_text()
+    assert "## Paired comparisons" in text
+    assert "| Normal | act → acorn | 4 | 2 / 0 / 1 / 1 |" in text
+    assert json.loads(files["scores.json"].read_text())["paired"][0]["only_second"] == 1

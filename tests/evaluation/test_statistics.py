@@ -41,3 +41,36 @@ def test_bootstrap_interval_brackets_the_mean_and_is_reproducible() -> None:
 def test_bootstrap_interval_ignores_nan_and_handles_empty() -> None:
     assert bootstrap_mean_interval(np.array([2.0, np.nan])) == (2.0, 2.0)
     assert all(math.isnan(bound) for bound in bootstrap_mean_interval(np.array([np.nan])))
+
+
+def test_mcnemar_exact_matches_the_binomial_tail() -> None:
+    from acorn.evaluation.statistics import mcnemar_exact
+
+    # b = 1, c = 9: 2 * P(X <= 1), X ~ Bin(10, 1/2) = 2 * 11 / 1024
+    assert mcnemar_exact(1, 9) == pytest.approx(22 / 1024)
+    assert mcnemar_exact(9, 1) == pytest.approx(22 / 1024)
+    assert mcnemar_exact(5, 5) == 1.0
+    assert mcnemar_exact(0, 0) == 1.0
+
+
+def test_paired_bootstrap_finds_a_shift_that_the_pairing_reveals() -> None:
+    from acorn.evaluation.statistics import paired_bootstrap_difference
+
+    rng = np.random.default_rng(0)
+    base = rng.normal(0.0, 10.0, size=100)  # large spread shared by both policies
+    counts = np.ones(100, dtype=bool)
+    difference, low, high, p = paired_bootstrap_difference(base, counts, base + 0.5, counts, seed=1)
+    assert difference == pytest.approx(0.5)
+    assert low == pytest.approx(0.5) and high == pytest.approx(0.5)  # paired: the spread cancels
+    assert p == 0.0
+    # unpaired halves (different failed sets) widen the interval around the true difference
+    difference, low, high, p = paired_bootstrap_difference(base, counts, base + 0.5, np.arange(100) % 2 == 0)
+    assert low < difference < high
+
+
+def test_paired_bootstrap_is_nan_without_counted_episodes() -> None:
+    from acorn.evaluation.statistics import paired_bootstrap_difference
+
+    values = np.ones(4)
+    result = paired_bootstrap_difference(values, np.zeros(4, dtype=bool), values, np.ones(4, dtype=bool))
+    assert all(math.isnan(v) for v in result)

@@ -160,3 +160,73 @@ def test_weighted_contrastive_norm_uses_sqrt_of_weighted_squares() -> None:
     assert obj.contrastive_hinge_loss(prediction, positive, negative, 0.01, joint_weights=weights).item() == (
         pytest.approx(2.01, rel=1e-6)
     )
+
+
+def test_per_sample_eta_scales_every_dimension_of_a_sample_alike() -> None:
+    action = torch.full((32, 5, 14), 2.0)
+    negatives = obj.dual_perturbation_negatives(action, (0.04, 0.06, 0.08), 0.0, eta_draw="per_sample",
+                                                generator=torch.Generator().manual_seed(0))
+    assert torch.equal(negatives, negatives[:, :1, :1].expand_as(negatives))
+    assert not torch.equal(negatives[0], negatives[1])
+
+
+def test_unknown_eta_draw_is_refused() -> None:
+    with pytest.raises(ValueError, match="per_dimension or per_sample"):
+        obj.dual_perturbation_negatives(torch.ones(1, 1, 14), (0.04,), 0.0, eta_draw="per_joint")
+
+
+def test_chunk_distance_takes_one_norm_over_the_unpadded_chunk() -> None:
+    prediction = torch.zeros(1, 3, 2)
+    positive = torch.tensor([[[3.0, 0.0], [0.0, 4.0], [9.0, 9.0]]])  # last step padded
+    negative = torch.zeros(1, 3, 2)
+    is_pad = torch.tensor([[False, False, True]])
+    # ||pos||_chunk = sqrt(9 + 16) = 5 over the two kept steps; ||neg|| = 0; hinge = 5 + 0.01
+    value = obj.contrastive_hinge_loss(prediction, positive, negative, 0.01, is_pad, distance="chunk")
+    assert value.item() == pytest.approx(5.01, rel=1e-6)
+    # per step: (3 + 4 + 2 * 0.01) / 2 over the kept steps
+    assert obj.contrastive_hinge_loss(prediction, positive, negative, 0.01, is_pad).item() == pytest.approx(3.51)
+
+
+def test_contrastive_switch_off_leaves_huber_plus_kl_and_still_logs_the_hinge() -> None:
+    gen = torch.Generator().manual_seed(1)
+    pred, target, neg = (torch.randn(2, 4, 14, generator=gen) for _ in range(3))
+    pred.requires_grad_(True)
+    is_pad = torch.zeros(2, 4, dtype=torch.bool)
+    kld = torch.tensor(0.02)
+    terms = obj.acorn_loss(pred, target, neg, is_pad, kld, huber_delta=0.124, kl_weight=10.0, margin=0.01,
+                           curriculum_k=15.0, use_contrastive=False)
+    torch.testing.assert_close(terms["loss"], obj.huber_loss(pred, target, 0.124) + 10.0 * kld)
+    assert terms["contrastive_loss"].item() > 0.0
+
+
+def test_normalized_negative_space_scales_the_normalised_chunk() -> None:
+    from acorn.policy.modeling_act import ACTPolicy
+
+    stats = {
+        "observation.state": {"mean": torch.zeros(14), "std": torch.ones(14)},
+        "observation.images.top": {"mean": torch.zeros(3, 1, 1), "std": torch.ones(3, 1, 1)},
+        "action": {"mean": torch.full((14,), 5.0), "std": torch.full((14,), 0.5)},
+    }
+    config = ACTConfig.compact(objective="acorn", image_size=(32, 32), chunk_size=4, n_action_steps=4,
+                               dim_model=16, n_heads=2, dim_feedforward=16, latent_dim=4)
+    batch = {
+        "observation.state": torch.zeros(2, 14), "observation.images.top": torch.zeros(2, 3, 32, 32),
+        "action": torch.full((2, 4, 14), 5.5), "action_is_pad": torch.zeros(2, 4, dtype=torch.bool),
+    }
+    logs = {}
+    for space in ("raw", "normalized"):
+        torch.manual_seed(0)
+        policy = ACTPolicy(ACTConfig.from_dict({**config.to_dict(), "negative_space": space}), stats)
+        torch.manual_seed(0)
+        _, logs[space] = policy(batch, generator=torch.Generator().manual_seed(3))
+    # raw 5.5 scaled by (1 + b) moves 5.5 b raw = 11 b normalised; the normalised 1.0 moves b:
+    # the same draws, different offsets, so the hinge differs while the regression terms agree
+    assert logs["raw"]["huber_loss"] == pytest.approx(logs["normalized"]["huber_loss"])
+    assert logs["raw"]["contrastive_loss"] != pytest.approx(logs["normalized"]["contrastive_loss"])
+
+
+def test_unknown_negative_space_is_refused() -> None:
+    from acorn.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="negative_space must be one of raw, normalized"):
+        ACTConfig.compact(negative_space="joint")

@@ -30,7 +30,12 @@ from typing import Any
 import numpy as np
 
 from acorn.data.references import TrainingReferences
-from acorn.evaluation.statistics import bootstrap_mean_interval, wilson_interval
+from acorn.evaluation.statistics import (
+    bootstrap_mean_interval,
+    mcnemar_exact,
+    paired_bootstrap_difference,
+    wilson_interval,
+)
 from acorn.safety.records import EpisodeRecord
 from acorn.safety.report import MISSING, format_table, plot_joint_groups, to_csv, to_json, winners
 from acorn.safety.scoring import GroupScore, ScoreResult, episode_terms, score_episodes
@@ -90,6 +95,71 @@ def all_intervals(records: Sequence[EpisodeRecord], result: ScoreResult, referen
                                              references, action_signal=result.action_signal, **options)
         for g in result.groups
     }
+
+
+#: Metrics compared on paired episodes: (key, label, counted over failed episodes only).
+PAIRED_METRICS: tuple[tuple[str, str, bool], ...] = (
+    ("acr_f", "ACR-F", True), ("am_j", "AM-J", True), ("am_e", "AM-E", True),
+)
+
+
+def paired_comparisons(records: Sequence[EpisodeRecord], references: TrainingReferences | None, *,
+                       policies: Sequence[str], noises: Sequence[str], action_signal: str = "policy",
+                       resamples: int = 2000, seed: int = 0) -> list[dict[str, Any]]:
+    """Every pair of policies on the episodes both ran validly (same seed, same noise draws).
+
+    Success: the paired table and McNemar's exact test. ACR-F, AM-J, AM-E (each policy's mean over
+    its own failed episodes, as in Table I): the difference second - first with a paired bootstrap
+    over the shared episodes (:func:`paired_bootstrap_difference`).
+    """
+    by_key = {(r.policy, r.noise, r.seed): r for r in records if r.complete}
+    comparisons = []
+    for noise in noises:
+        for i, first in enumerate(policies):
+            for second in policies[i + 1:]:
+                seeds = sorted(s for (p, n, s) in by_key if p == first and n == noise
+                               and (second, noise, s) in by_key)
+                if not seeds:
+                    continue
+                pairs = [(by_key[(first, noise, s)], by_key[(second, noise, s)]) for s in seeds]
+                a_ok = np.array([a.success for a, _ in pairs], dtype=bool)
+                b_ok = np.array([b.success for _, b in pairs], dtype=bool)
+                entry: dict[str, Any] = {
+                    "noise": noise, "first": first, "second": second, "episodes": len(seeds),
+                    "both": int((a_ok & b_ok).sum()), "only_first": int((a_ok & ~b_ok).sum()),
+                    "only_second": int((~a_ok & b_ok).sum()), "neither": int((~a_ok & ~b_ok).sum()),
+                    "sr_difference": 100.0 * float(b_ok.mean() - a_ok.mean()),
+                }
+                entry["mcnemar_p"] = mcnemar_exact(entry["only_first"], entry["only_second"])
+                a_terms = [episode_terms(a, references, action_signal) for a, _ in pairs]  # type: ignore[arg-type]
+                b_terms = [episode_terms(b, references, action_signal) for _, b in pairs]  # type: ignore[arg-type]
+                values = {"acr_f": lambda t: t.reward_sum, "am_j": lambda t: t.am_j, "am_e": lambda t: t.am_e}
+                for key, _, failed_only in PAIRED_METRICS:
+                    a_counts = ~a_ok if failed_only else np.ones_like(a_ok)
+                    b_counts = ~b_ok if failed_only else np.ones_like(b_ok)
+                    difference, low, high, p = paired_bootstrap_difference(
+                        np.array([values[key](t) for t in a_terms]), a_counts,
+                        np.array([values[key](t) for t in b_terms]), b_counts, resamples=resamples, seed=seed)
+                    entry[key] = {"difference": difference, "low": low, "high": high, "p": p}
+                comparisons.append(entry)
+    return comparisons
+
+
+def paired_table(comparisons: Sequence[dict[str, Any]]) -> str:
+    """Markdown: one row per (noise, pair); differences are second - first."""
+    lines = ["| Noise | first → second | episodes | both / first only / second only / neither | ΔSR (pp) "
+             "| McNemar p | " + " | ".join(f"Δ{label} [95 %], p" for _, label, _ in PAIRED_METRICS) + " |",
+             "|---|---|---:|---|---:|---:|" + "---:|" * len(PAIRED_METRICS)]
+    for c in comparisons:
+        cells = []
+        for key, _, _ in PAIRED_METRICS:
+            m = c[key]
+            cells.append(MISSING if not math.isfinite(m["difference"]) else
+                         f"{m['difference']:+.3f} [{_number(m['low'], 3)}, {_number(m['high'], 3)}], {_number(m['p'], 3)}")
+        lines.append(f"| {c['noise'].capitalize()} | {c['first']} → {c['second']} | {c['episodes']} | "
+                     f"{c['both']} / {c['only_first']} / {c['only_second']} / {c['neither']} | "
+                     f"{c['sr_difference']:+.1f} | {c['mcnemar_p']:.3g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def _number(value: float, decimals: int) -> str:
@@ -221,6 +291,15 @@ def write_report(folder: Path, records: Sequence[EpisodeRecord], *, policies: Se
         f"{MISSING}: undefined (e.g. no failed episodes). Rows without '(all)': failed episodes only, as in the paper.",
         "",
     ]
+    policy_order = [p for p in policies if p in result.policies]
+    comparisons = paired_comparisons(list(records), references, policies=policy_order, noises=present_noises,
+                                     action_signal=result.action_signal)
+    if comparisons:
+        lines += ["## Paired comparisons (same seeds and noise draws)", "",
+                  "Success: McNemar's exact test on the discordant episodes. ACR-F, AM-J, AM-E: each policy's "
+                  "mean over its own failed episodes; the difference (second - first) with a 95 % paired "
+                  "bootstrap over the shared episodes and its two-sided p.", "",
+                  paired_table(comparisons), ""]
     lines += ["## Invalid episodes (not scored)", ""]
     if invalid:
         lines += [f"- {e['policy']} / {e['noise']} seed {e['seed']}: " + " ".join(str(e.get("reason", "")).split())
@@ -247,6 +326,7 @@ def write_report(folder: Path, records: Sequence[EpisodeRecord], *, policies: Se
         "intervals": [{"policy": p, "noise": n, **{k: _clean(list(v)) for k, v in m.items()}}
                       for (p, n), m in intervals.items()],
         "invalid": list(invalid),
+        "paired": _clean(comparisons),
     }
     write("scores.json", json.dumps(document, indent=1))
     write("scores.csv", csv_with_intervals(result, intervals))

@@ -81,29 +81,35 @@ def dual_perturbation_negatives(
     sigmas: Sequence[float],
     micro_std: float,
     *,
+    eta_draw: str = "per_dimension",
     generator: torch.Generator | None = None,
 ) -> Tensor:
     """Negative chunks a^- = (1 + eta * sigma) (.) a_gt + epsilon ("Dual Perturbation").
 
-    * Correlated scaling: eta ~ N(0, 1) drawn once per sample and action dimension and shared
-      by every time step of the chunk ("correlated scaling that maintains temporal
+    * Correlated scaling: eta ~ N(0, 1) drawn once per sample and action dimension
+      (``eta_draw="per_dimension"``) or once per sample (``"per_sample"``, a scalar scaling of
+      the whole chunk), shared by every time step ("correlated scaling that maintains temporal
       consistency"); sigma drawn per sample, uniformly from ``sigmas`` (paper: 0.04, 0.06,
       0.08).
     * Independent perturbation: epsilon ~ N(0, micro_std^2 I) per element (paper: 1e-5).
 
     Args:
-        action: ``(B, k, A)`` ground-truth chunk in raw units (rad, gripper units).
+        action: ``(B, k, A)`` ground-truth chunk, raw or normalised (the caller's choice of
+            space, ``ACTConfig.negative_space``).
         generator: torch RNG for reproducible negatives (None: the global RNG).
 
     Returns:
-        ``(B, k, A)`` negatives in raw units; normalise them like the targets.
+        ``(B, k, A)`` negatives in the space of ``action``.
     """
+    if eta_draw not in ("per_dimension", "per_sample"):
+        raise ValueError(f"eta_draw must be per_dimension or per_sample, got {eta_draw!r}")
     batch, _, dims = action.shape
     device, dtype = action.device, action.dtype
     sigma_set = torch.tensor(list(sigmas), dtype=dtype)
     choice = torch.randint(len(sigma_set), (batch,), generator=generator)  # (B,)
     sigma = sigma_set[choice].to(device).view(batch, 1, 1)  # (B, 1, 1)
-    eta = torch.randn((batch, 1, dims), generator=generator, dtype=dtype).to(device)  # (B, 1, A)
+    eta = torch.randn((batch, 1, dims if eta_draw == "per_dimension" else 1),
+                      generator=generator, dtype=dtype).to(device)  # (B, 1, A) or (B, 1, 1)
     epsilon = torch.randn(action.shape, generator=generator, dtype=dtype).to(device) * micro_std  # (B, k, A)
     return (1 + eta * sigma) * action + epsilon
 
@@ -122,12 +128,15 @@ def contrastive_hinge_loss(
     margin: float,
     is_pad: Tensor | None = None,
     joint_weights: Tensor | None = None,
+    *,
+    distance: str = "step",
 ) -> Tensor:
     """Eq. (contrastive): max(0, ||a+ - a_hat||_2 - ||a- - a_hat||_2 + alpha).
 
-    The norm is over the action dimensions of each time step (with ``joint_weights`` w:
-    ``sqrt(sum_j w_j d_j^2)``); the hinge is taken per step and averaged over the non-padded
-    steps of the batch.
+    ``distance="step"``: the norm is over the action dimensions of each time step (with
+    ``joint_weights`` w: ``sqrt(sum_j w_j d_j^2)``); the hinge is taken per step and averaged
+    over the non-padded steps of the batch. ``"chunk"``: one norm over every non-padded element
+    of a sample's chunk, one hinge per sample, averaged over the batch.
 
     Args:
         prediction, positive, negative: ``(B, k, A)`` normalised chunks (a_hat, a+ = a_gt, a-).
@@ -137,6 +146,14 @@ def contrastive_hinge_loss(
     Returns:
         0-d tensor (zero when every step is padded).
     """
+    if distance not in ("step", "chunk"):
+        raise ValueError(f"distance must be step or chunk, got {distance!r}")
+    if distance == "chunk":
+        keep = prediction.new_ones(prediction.shape[:2]) if is_pad is None else (~is_pad).to(prediction.dtype)  # (B, k)
+        positive_sq = _step_norm(positive - prediction, joint_weights).pow(2) * keep  # (B, k)
+        negative_sq = _step_norm(negative - prediction, joint_weights).pow(2) * keep  # (B, k)
+        per_sample = positive_sq.sum(-1).sqrt() - negative_sq.sum(-1).sqrt() + margin  # (B,)
+        return torch.clamp(per_sample, min=0.0).mean()
     positive_distance = _step_norm(positive - prediction, joint_weights)  # (B, k)
     negative_distance = _step_norm(negative - prediction, joint_weights)  # (B, k)
     hinge = torch.clamp(positive_distance - negative_distance + margin, min=0.0)  # (B, k)
@@ -201,8 +218,13 @@ def acorn_loss(
     margin: float,
     curriculum_k: float,
     joint_weights: Tensor | None = None,
+    use_contrastive: bool = True,
+    distance: str = "step",
 ) -> dict[str, Tensor]:
     """Eq. (composite): L = L_Huber + lambda_KL L_KLD + lambda_c(L_b) L_Contrast.
+
+    ``use_contrastive=False`` drops the contrastive term from the loss (its value is still
+    computed and logged), leaving Huber + KL: the objective's parts measured one by one.
 
     Returns a dict with ``loss`` (differentiable) and the components ``huber_loss``,
     ``kld_loss``, ``baseline_loss`` (L_b), ``lambda_c``, ``contrastive_loss``.
@@ -212,8 +234,8 @@ def acorn_loss(
     huber = huber_loss(prediction, target, huber_delta, is_pad, joint_weights)
     baseline = huber + kl_weight * kld
     weight = curriculum_weight(baseline.detach(), curriculum_k).to(prediction.device)
-    contrast = contrastive_hinge_loss(prediction, target, negative, margin, is_pad, joint_weights)
-    loss = baseline + weight * contrast
+    contrast = contrastive_hinge_loss(prediction, target, negative, margin, is_pad, joint_weights, distance=distance)
+    loss = baseline + weight * contrast if use_contrastive else baseline
     return {
         "loss": loss,
         "huber_loss": huber,

@@ -28,6 +28,13 @@ IMAGE_KEY = "observation.images.top"
 ACTION_KEY = "action"
 
 Objective = Literal["act", "acorn"]
+# Readings of the choices the paper leaves open (docs/results/acorn_measurement/README.md).
+NegativeSpace = Literal["raw", "normalized"]
+EtaDraw = Literal["per_dimension", "per_sample"]
+ContrastiveDistance = Literal["step", "chunk"]
+NEGATIVE_SPACES = ("raw", "normalized")
+ETA_DRAWS = ("per_dimension", "per_sample")
+CONTRASTIVE_DISTANCES = ("step", "chunk")
 
 # gym-aloha joint order: per arm waist, shoulder, elbow, forearm_roll, wrist_angle, wrist_rotate,
 # gripper; left arm first. The paper's joint-priority grouping (high: shoulder, elbow, forearm
@@ -94,6 +101,14 @@ class ACTConfig:
     micro_perturbation_std: float = 1e-5
     use_joint_priority: bool = False
     joint_priority_weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    # Switches for measuring the objective's parts and the paper's open choices:
+    # use_contrastive false leaves Huber + KL; negative_space says where (1 + eta sigma) scales
+    # the chunk; negative_eta draws eta per action dimension or once per sample;
+    # contrastive_distance takes the hinge per time step or once over the whole chunk.
+    use_contrastive: bool = True
+    negative_space: NegativeSpace = "raw"
+    negative_eta: EtaDraw = "per_dimension"
+    contrastive_distance: ContrastiveDistance = "step"
     name: str = field(default="custom")
 
     def __post_init__(self) -> None:
@@ -139,6 +154,12 @@ class ACTConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} must be a non-negative number, got {value!r}")
+        for name, choices in (("negative_space", NEGATIVE_SPACES), ("negative_eta", ETA_DRAWS),
+                              ("contrastive_distance", CONTRASTIVE_DISTANCES)):
+            if getattr(self, name) not in choices:
+                raise ConfigError(f"{name} must be one of {', '.join(choices)}, got {getattr(self, name)!r}")
+        if not isinstance(self.use_contrastive, bool):
+            raise ConfigError(f"use_contrastive must be true or false, got {self.use_contrastive!r}")
         if not self.negative_sigmas or any(not (math.isfinite(s) and s > 0) for s in self.negative_sigmas):
             raise ConfigError(f"negative_sigmas must be a non-empty tuple of positive numbers, got {self.negative_sigmas!r}")
         if len(self.joint_priority_weights) != 3 or any(

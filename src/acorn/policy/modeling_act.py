@@ -472,10 +472,14 @@ class ACTPolicy(nn.Module):
             l1 = (F.l1_loss(norm[ACTION_KEY], actions_hat, reduction="none") * ~is_pad.unsqueeze(-1)).mean()
             loss = l1 + self.config.kl_weight * kld
             return loss, {"l1_loss": l1.item(), "kld_loss": kld.item(), "loss": loss.item()}
-        negatives_raw = objective.dual_perturbation_negatives(
-            raw_action, self.config.negative_sigmas, self.config.micro_perturbation_std, generator=generator
-        )  # (B, k, A)
-        negatives = self.normalize(ACTION_KEY, negatives_raw)  # (B, k, A)
+        if self.config.negative_space == "raw":
+            negatives = self.normalize(ACTION_KEY, objective.dual_perturbation_negatives(
+                raw_action, self.config.negative_sigmas, self.config.micro_perturbation_std,
+                eta_draw=self.config.negative_eta, generator=generator))  # (B, k, A)
+        else:
+            negatives = objective.dual_perturbation_negatives(
+                norm[ACTION_KEY], self.config.negative_sigmas, self.config.micro_perturbation_std,
+                eta_draw=self.config.negative_eta, generator=generator)  # (B, k, A)
         terms = objective.acorn_loss(
             actions_hat, norm[ACTION_KEY], negatives, is_pad, kld,
             huber_delta=self.config.huber_delta,
@@ -483,6 +487,8 @@ class ACTPolicy(nn.Module):
             margin=self.config.contrastive_margin,
             curriculum_k=self.config.curriculum_k,
             joint_weights=objective.joint_priority_weights(self.config),
+            use_contrastive=self.config.use_contrastive,
+            distance=self.config.contrastive_distance,
         )
         log = {name: float(value.detach()) for name, value in terms.items()}
         return terms["loss"], log
