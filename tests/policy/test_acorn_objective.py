@@ -230,3 +230,20 @@ def test_unknown_negative_space_is_refused() -> None:
 
     with pytest.raises(ConfigError, match="negative_space must be one of raw, normalized"):
         ACTConfig.compact(negative_space="joint")
+
+
+def test_element_average_divides_the_step_hinge_by_the_action_dims() -> None:
+    gen = torch.Generator().manual_seed(2)
+    pred, pos, neg = (torch.randn(3, 5, 14, generator=gen) for _ in range(3))
+    is_pad = torch.zeros(3, 5, dtype=torch.bool)
+    is_pad[0, 3:] = True
+    per_step = obj.contrastive_hinge_loss(pred, pos, neg, 0.5, is_pad)
+    per_element = obj.contrastive_hinge_loss(pred, pos, neg, 0.5, is_pad, average="elements")
+    torch.testing.assert_close(per_element, per_step / 14)
+
+
+def test_element_average_with_a_chunk_hinge_is_refused() -> None:
+    from acorn.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="needs contrastive_distance 'step'"):
+        ACTConfig.compact(contrastive_distance="chunk", contrastive_average="elements")

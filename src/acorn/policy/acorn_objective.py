@@ -130,13 +130,16 @@ def contrastive_hinge_loss(
     joint_weights: Tensor | None = None,
     *,
     distance: str = "step",
+    average: str = "steps",
 ) -> Tensor:
     """Eq. (contrastive): max(0, ||a+ - a_hat||_2 - ||a- - a_hat||_2 + alpha).
 
     ``distance="step"``: the norm is over the action dimensions of each time step (with
     ``joint_weights`` w: ``sqrt(sum_j w_j d_j^2)``); the hinge is taken per step and averaged
     over the non-padded steps of the batch. ``"chunk"``: one norm over every non-padded element
-    of a sample's chunk, one hinge per sample, averaged over the batch.
+    of a sample's chunk, one hinge per sample, averaged over the batch. ``average="elements"``
+    (with ``"step"``) divides the summed per-step hinges by the non-padded steps times the action
+    dims, the count Huber and L1 are averaged over, instead of by the steps.
 
     Args:
         prediction, positive, negative: ``(B, k, A)`` normalised chunks (a_hat, a+ = a_gt, a-).
@@ -148,6 +151,9 @@ def contrastive_hinge_loss(
     """
     if distance not in ("step", "chunk"):
         raise ValueError(f"distance must be step or chunk, got {distance!r}")
+    if average not in ("steps", "elements"):
+        raise ValueError(f"average must be steps or elements, got {average!r}")
+    per_step_divisor = prediction.shape[-1] if average == "elements" else 1
     if distance == "chunk":
         keep = prediction.new_ones(prediction.shape[:2]) if is_pad is None else (~is_pad).to(prediction.dtype)  # (B, k)
         positive_sq = _step_norm(positive - prediction, joint_weights).pow(2) * keep  # (B, k)
@@ -158,9 +164,9 @@ def contrastive_hinge_loss(
     negative_distance = _step_norm(negative - prediction, joint_weights)  # (B, k)
     hinge = torch.clamp(positive_distance - negative_distance + margin, min=0.0)  # (B, k)
     if is_pad is None:
-        return hinge.mean()
+        return hinge.mean() / per_step_divisor
     valid = (~is_pad).to(hinge.dtype)  # (B, k)
-    return (hinge * valid).sum() / valid.sum().clamp(min=1.0)
+    return (hinge * valid).sum() / valid.sum().clamp(min=1.0) / per_step_divisor
 
 
 def curriculum_weight(baseline_loss: Tensor | float, k: float) -> Tensor:
@@ -220,6 +226,7 @@ def acorn_loss(
     joint_weights: Tensor | None = None,
     use_contrastive: bool = True,
     distance: str = "step",
+    average: str = "steps",
 ) -> dict[str, Tensor]:
     """Eq. (composite): L = L_Huber + lambda_KL L_KLD + lambda_c(L_b) L_Contrast.
 
@@ -234,7 +241,8 @@ def acorn_loss(
     huber = huber_loss(prediction, target, huber_delta, is_pad, joint_weights)
     baseline = huber + kl_weight * kld
     weight = curriculum_weight(baseline.detach(), curriculum_k).to(prediction.device)
-    contrast = contrastive_hinge_loss(prediction, target, negative, margin, is_pad, joint_weights, distance=distance)
+    contrast = contrastive_hinge_loss(prediction, target, negative, margin, is_pad, joint_weights, distance=distance,
+                                      average=average)
     loss = baseline + weight * contrast if use_contrastive else baseline
     return {
         "loss": loss,

@@ -32,9 +32,11 @@ Objective = Literal["act", "acorn"]
 NegativeSpace = Literal["raw", "normalized"]
 EtaDraw = Literal["per_dimension", "per_sample"]
 ContrastiveDistance = Literal["step", "chunk"]
+ContrastiveAverage = Literal["steps", "elements"]
 NEGATIVE_SPACES = ("raw", "normalized")
 ETA_DRAWS = ("per_dimension", "per_sample")
 CONTRASTIVE_DISTANCES = ("step", "chunk")
+CONTRASTIVE_AVERAGES = ("steps", "elements")
 
 # gym-aloha joint order: per arm waist, shoulder, elbow, forearm_roll, wrist_angle, wrist_rotate,
 # gripper; left arm first. The paper's joint-priority grouping (high: shoulder, elbow, forearm
@@ -104,11 +106,14 @@ class ACTConfig:
     # Switches for measuring the objective's parts and the paper's open choices:
     # use_contrastive false leaves Huber + KL; negative_space says where (1 + eta sigma) scales
     # the chunk; negative_eta draws eta per action dimension or once per sample;
-    # contrastive_distance takes the hinge per time step or once over the whole chunk.
+    # contrastive_distance takes the hinge per time step or once over the whole chunk;
+    # contrastive_average divides the per-step hinges by the steps or, as Huber and L1 are
+    # averaged, by the elements (steps x action dims).
     use_contrastive: bool = True
     negative_space: NegativeSpace = "raw"
     negative_eta: EtaDraw = "per_dimension"
     contrastive_distance: ContrastiveDistance = "step"
+    contrastive_average: ContrastiveAverage = "steps"
     name: str = field(default="custom")
 
     def __post_init__(self) -> None:
@@ -155,9 +160,13 @@ class ACTConfig:
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} must be a non-negative number, got {value!r}")
         for name, choices in (("negative_space", NEGATIVE_SPACES), ("negative_eta", ETA_DRAWS),
-                              ("contrastive_distance", CONTRASTIVE_DISTANCES)):
+                              ("contrastive_distance", CONTRASTIVE_DISTANCES),
+                              ("contrastive_average", CONTRASTIVE_AVERAGES)):
             if getattr(self, name) not in choices:
                 raise ConfigError(f"{name} must be one of {', '.join(choices)}, got {getattr(self, name)!r}")
+        if self.contrastive_distance == "chunk" and self.contrastive_average == "elements":
+            raise ConfigError("contrastive_average 'elements' divides per-step hinges; it needs "
+                              "contrastive_distance 'step' (a chunk hinge is one value per sample)")
         if not isinstance(self.use_contrastive, bool):
             raise ConfigError(f"use_contrastive must be true or false, got {self.use_contrastive!r}")
         if not self.negative_sigmas or any(not (math.isfinite(s) and s > 0) for s in self.negative_sigmas):

@@ -489,6 +489,7 @@ class ACTPolicy(nn.Module):
             joint_weights=objective.joint_priority_weights(self.config),
             use_contrastive=self.config.use_contrastive,
             distance=self.config.contrastive_distance,
+            average=self.config.contrastive_average,
         )
         log = {name: float(value.detach()) for name, value in terms.items()}
         return terms["loss"], log

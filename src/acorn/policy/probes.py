@@ -62,6 +62,10 @@ def probe_policy(policy: ACTPolicy, samples: Any, indices: np.ndarray, *, batch_
                                      ("err_post", "err_prior", "err_prior_raw", "grad_huber_sq", "grad_hinge_sq")}
     phase_err = torch.zeros(PHASES, dims)
     phase_count = torch.zeros(PHASES)
+    phase_active = torch.zeros(PHASES)
+    phase_steps = torch.zeros(PHASES)
+    horizon_active = torch.zeros(PHASES)  # by position in the chunk, in quarters
+    horizon_steps = torch.zeros(PHASES)
     offsets: dict[str, list[np.ndarray]] = {"raw": [], "normalized": []}
     dots = norms_h = norms_c = 0.0
     active = steps = 0
@@ -84,7 +88,7 @@ def probe_policy(policy: ACTPolicy, samples: Any, indices: np.ndarray, *, batch_
         sums["err_post"] += _masked_mean_abs(posterior.detach() - target, keep)
         sums["err_prior"] += _masked_mean_abs(prior - target, keep)
         sums["err_prior_raw"] += _masked_mean_abs((prior - target) * std, keep)
-        kl_total += float(objective.kl_divergence(mu, log_sigma_x2)) if mu is not None else 0.0
+        kl_total += float(objective.kl_divergence(mu, log_sigma_x2).detach()) if mu is not None else 0.0
         for item_index, sample_index in enumerate(part):
             episode = int(samples._episode_of[int(sample_index)])
             t = int(samples._step_of[int(sample_index)])
@@ -103,12 +107,12 @@ def probe_policy(policy: ACTPolicy, samples: Any, indices: np.ndarray, *, batch_
             offsets[name].append((negative - target).abs()[keep].numpy())
         negative = raw_neg if config.negative_space == "raw" else norm_neg
         huber = objective.huber_loss(posterior, target, config.huber_delta, batch["action_is_pad"])
-        baseline = huber.detach() + config.kl_weight * (float(objective.kl_divergence(mu, log_sigma_x2))
+        baseline = huber.detach() + config.kl_weight * (float(objective.kl_divergence(mu, log_sigma_x2).detach())
                                                         if mu is not None else 0.0)
         weight = objective.curriculum_weight(baseline, config.curriculum_k)
         hinge = weight * objective.contrastive_hinge_loss(
             posterior, target, negative, config.contrastive_margin, batch["action_is_pad"],
-            distance=config.contrastive_distance)
+            distance=config.contrastive_distance, average=config.contrastive_average)
         grad_h = torch.autograd.grad(huber, posterior, retain_graph=True)[0]  # (B, k, A)
         grad_c = torch.autograd.grad(hinge, posterior)[0] if hinge.requires_grad else torch.zeros_like(grad_h)
         sums["grad_huber_sq"] += grad_h.pow(2).sum((0, 1))
@@ -117,11 +121,24 @@ def probe_policy(policy: ACTPolicy, samples: Any, indices: np.ndarray, *, batch_
         norms_h += float(grad_h.pow(2).sum())
         norms_c += float(grad_c.pow(2).sum())
         with torch.no_grad():
-            d_pos = torch.linalg.vector_norm(target - posterior, dim=-1)
-            d_neg = torch.linalg.vector_norm(negative - posterior, dim=-1)
+            d_pos = torch.linalg.vector_norm(target - posterior, dim=-1) * keep  # (B, k)
+            d_neg = torch.linalg.vector_norm(negative - posterior, dim=-1) * keep
+            if config.contrastive_distance == "chunk":  # one hinge per sample: all its steps on or off
+                d_pos = d_pos.pow(2).sum(-1, keepdim=True).sqrt().expand_as(d_neg)
+                d_neg = d_neg.pow(2).sum(-1, keepdim=True).sqrt().expand_as(d_pos)
             on = ((d_pos - d_neg + config.contrastive_margin) > 0) & keep
         active += int(on.sum())
         steps += int(keep.sum())
+        quarter = torch.arange(on.shape[1]) * PHASES // on.shape[1]  # (k,)
+        for q in range(PHASES):
+            horizon_active[q] += float(on[:, quarter == q].sum())
+            horizon_steps[q] += float(keep[:, quarter == q].sum())
+        for item_index, sample_index in enumerate(part):
+            episode = int(samples._episode_of[int(sample_index)])
+            t = int(samples._step_of[int(sample_index)])
+            phase = min(PHASES - 1, t * PHASES // samples.dataset.episodes[episode].length)
+            phase_active[phase] += float(on[item_index].sum())
+            phase_steps[phase] += float(keep[item_index].sum())
         batches += 1
     result = {
         "samples": int(len(indices)),
@@ -136,6 +153,8 @@ def probe_policy(policy: ACTPolicy, samples: Any, indices: np.ndarray, *, batch_
         "grad_cosine": dots / max(1e-30, (norms_h * norms_c) ** 0.5),
         "grad_ratio": (norms_c / max(norms_h, 1e-30)) ** 0.5,
         "hinge_active_fraction": active / max(steps, 1),
+        "hinge_active_by_phase": (phase_active / phase_steps.clamp(min=1)).tolist(),
+        "hinge_active_by_chunk_quarter": (horizon_active / horizon_steps.clamp(min=1)).tolist(),
     }
     return result
 
@@ -157,10 +176,15 @@ def _format(name: str, result: dict[str, Any]) -> str:
     phases = result["err_prior_raw_by_phase"]
     lines.append("prior error (raw, mean over joints) by episode phase: "
                  + ", ".join(f"Q{i + 1} {float(np.mean(p)):.4f}" for i, p in enumerate(phases)))
+    lines.append("hinge on (% of steps) by episode phase: " + ", ".join(
+        f"Q{i + 1} {100 * v:.1f}" for i, v in enumerate(result["hinge_active_by_phase"]))
+        + "; by position in the chunk: " + ", ".join(
+        f"Q{i + 1} {100 * v:.1f}" for i, v in enumerate(result["hinge_active_by_chunk_quarter"])))
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
+    from acorn.commands.train import _overrides
     from acorn.policy.checkpoint import load_act_policy
     from acorn.policy.training import open_dataset, split_episodes
 
@@ -179,8 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     results: dict[str, Any] = {}
     for spec in args.policy:
         name, _, path = spec.rpartition("=")
-        overrides = {k: json.loads(v) if v[:1] in "[{0123456789-tfn" else v
-                     for k, v in (item.split("=", 1) for item in args.set)}
+        overrides = _overrides(args.set)
         policy = load_act_policy(path, objective="acorn", **overrides).float()
         samples = data.make_samples(val, policy.config.chunk_size, policy.config.image_size)
         rng = np.random.default_rng(args.seed)
