@@ -23,6 +23,7 @@ COMMANDS: dict[str, str] = {
     "rollout": "rollout",
     "run": "run",
     "score": "score",
+    "export": "export",
     "replay": "replay",
     "watch": "watch",
     "eval": "evaluate",

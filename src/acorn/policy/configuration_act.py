@@ -29,6 +29,17 @@ ACTION_KEY = "action"
 
 Objective = Literal["act", "acorn"]
 
+#: The normalisation of every feature type; the only one this ACT implements.
+LEROBOT_NORMALIZATION_MAPPING = {"VISUAL": "MEAN_STD", "STATE": "MEAN_STD", "ACTION": "MEAN_STD"}
+# ACTConfig fields that a LeRobot config.json holds under the same name, in LeRobot's order
+# (after vision_backbone and pretrained_backbone_weights).
+_LEROBOT_MODEL_FIELDS = (
+    "chunk_size", "n_action_steps", "replace_final_stride_with_dilation", "pre_norm", "dim_model",
+    "n_heads", "dim_feedforward", "feedforward_activation", "n_encoder_layers", "n_decoder_layers",
+    "use_vae", "latent_dim", "n_vae_encoder_layers", "temporal_ensemble_coeff", "dropout",
+    "kl_weight", "optimizer_lr", "optimizer_weight_decay", "optimizer_lr_backbone",
+)
+
 # gym-aloha joint order: per arm waist, shoulder, elbow, forearm_roll, wrist_angle, wrist_rotate,
 # gripper; left arm first. The paper's joint-priority grouping (high: shoulder, elbow, forearm
 # roll; secondary: waist, wrist angle, wrist rotate; grippers) indexes this order.
@@ -230,19 +241,49 @@ class ACTConfig:
         if any(mode != "MEAN_STD" for mode in mapping.values()):
             raise ConfigError(f"only MEAN_STD normalisation is supported, got {mapping}")
         image_shape = inputs[IMAGE_KEY]["shape"]
-        model_fields = (
-            "chunk_size", "n_action_steps", "vision_backbone", "replace_final_stride_with_dilation",
-            "pre_norm", "dim_model", "n_heads", "dim_feedforward", "feedforward_activation",
-            "n_encoder_layers", "n_decoder_layers", "use_vae", "latent_dim", "n_vae_encoder_layers",
-            "temporal_ensemble_coeff", "dropout", "kl_weight", "optimizer_lr",
-            "optimizer_weight_decay", "optimizer_lr_backbone",
-        )
+        model_fields = ("vision_backbone", *_LEROBOT_MODEL_FIELDS)
         kwargs: dict[str, Any] = {k: values[k] for k in model_fields if k in values}
         kwargs["state_dim"] = int(inputs[STATE_KEY]["shape"][0])
         kwargs["action_dim"] = int(outputs[ACTION_KEY]["shape"][0])
         kwargs["image_size"] = (int(image_shape[1]), int(image_shape[2]))
         kwargs["name"] = "lerobot"
         return cls(**kwargs)
+
+    def to_lerobot_json(self) -> dict[str, Any]:
+        """This config as LeRobot 0.4's ``config.json`` of an ACT (``"type": "act"``).
+
+        The inverse of :meth:`from_lerobot_json` for the model fields, in the key order LeRobot
+        writes. The ACORN objective's fields and ``batch_size`` have no LeRobot counterpart and
+        are left out. ``pretrained_backbone_weights`` is null: the weights are in the checkpoint,
+        and a name there would make LeRobot download ImageNet weights when it builds the model.
+        """
+        height, width = self.image_size
+        values: dict[str, Any] = {
+            "type": "act",
+            "n_obs_steps": 1,
+            "input_features": {
+                STATE_KEY: {"type": "STATE", "shape": [self.state_dim]},
+                IMAGE_KEY: {"type": "VISUAL", "shape": [3, height, width]},
+            },
+            "output_features": {ACTION_KEY: {"type": "ACTION", "shape": [self.action_dim]}},
+            "device": "cpu",
+            "use_amp": False,
+            "use_peft": False,
+            "push_to_hub": False,
+            "repo_id": None,
+            "private": None,
+            "tags": None,
+            "license": None,
+            "pretrained_path": None,
+            "chunk_size": self.chunk_size,
+            "n_action_steps": self.n_action_steps,
+            "normalization_mapping": dict(LEROBOT_NORMALIZATION_MAPPING),
+            "vision_backbone": self.vision_backbone,
+            "pretrained_backbone_weights": None,
+        }
+        for name in _LEROBOT_MODEL_FIELDS:
+            values.setdefault(name, getattr(self, name))
+        return values
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
