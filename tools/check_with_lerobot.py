@@ -37,13 +37,43 @@ def check_checkpoint(exported: str, ours: str) -> float:
     return difference
 
 
+def _decode_with_pyav(video_path, timestamps, tolerance_s, backend=None):  # type: ignore[no-untyped-def]
+    """Stand-in for LeRobot's decoder where neither torchcodec nor torchvision.io.VideoReader
+    loads: PyAV decodes the frames at the given timestamps, with LeRobot's tolerance check."""
+    import av
+
+    with av.open(str(video_path)) as container:
+        stream = container.streams.video[0]
+        container.seek(int(min(timestamps) / stream.time_base), stream=stream, backward=True)
+        loaded = []
+        for frame in container.decode(stream):
+            loaded.append((float(frame.pts * stream.time_base), frame.to_ndarray(format="rgb24")))
+            if loaded[-1][0] >= max(timestamps):
+                break
+    frames = []
+    for ts in timestamps:
+        time, pixels = min(loaded, key=lambda item: abs(item[0] - ts))
+        if abs(time - ts) >= tolerance_s:
+            raise RuntimeError(f"no frame within {tolerance_s} s of {ts} in {video_path}")
+        frames.append(torch.from_numpy(pixels).permute(2, 0, 1).float() / 255)
+    return torch.stack(frames)
+
+
 def check_dataset(root: str) -> None:
+    import importlib.util
+
+    import lerobot.datasets.lerobot_dataset as module
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    dataset = LeRobotDataset("acorn/export", root=root)
+    if importlib.util.find_spec("torchcodec") is None:
+        module.decode_video_frames = _decode_with_pyav
+        print("note: torchcodec missing, frames decoded with the PyAV stand-in")
+    dataset = LeRobotDataset("acorn/export", root=root,
+                             delta_timestamps={"action": [i / 50 for i in range(10)]})
     print(dataset)
     print("episodes", dataset.num_episodes, "frames", dataset.num_frames, "fps", dataset.fps)
     item = dataset[len(dataset) - 1]
+    print("tasks:", list(dataset.meta.tasks.index), "episode 0:", dict(dataset.meta.episodes[0]))
     for key, value in item.items():
         print(f"  {key}: {tuple(value.shape) if hasattr(value, 'shape') else value!r}"
               f" {getattr(value, 'dtype', '')}")

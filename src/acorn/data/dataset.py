@@ -45,7 +45,7 @@ class EpisodeArrays:
     success: np.ndarray  # (T,) next.success
 
 
-def _read_json(path: Path) -> Any:
+def read_json(path: Path) -> Any:
     if not path.is_file():
         raise DatasetError(f"dataset file {path} is missing (not an acorn dataset, or its write "
                            "was interrupted: collect it again with --overwrite)")
@@ -75,7 +75,8 @@ class EpisodeDataset:
 
     @classmethod
     def open(cls, path: str | Path) -> EpisodeDataset:
-        """Open and validate a dataset folder.
+        """Open and validate a dataset folder: ours, or LeRobot's format v3.0
+        (:class:`acorn.data.lerobot_v3.LeRobotV3Dataset`).
 
         Raises:
             DatasetError: missing folder or file, corrupt metadata, or an unknown format version
@@ -85,9 +86,15 @@ class EpisodeDataset:
         if not root.is_dir():
             raise DatasetError(f"dataset folder {root} does not exist (create it with acorn collect)")
         info_path = root / fmt.INFO_PATH
-        info = _read_json(info_path)
+        info = read_json(info_path)
+        from acorn.data.lerobot_v3 import CODEBASE_VERSION, LeRobotV3Dataset, is_lerobot_v3
+
+        if is_lerobot_v3(info):
+            return LeRobotV3Dataset.open_v3(root, info)
         if not isinstance(info, dict) or info.get("acorn_format") != fmt.FORMAT_NAME:
-            raise DatasetError(f"{info_path} does not describe an {fmt.FORMAT_NAME}")
+            raise DatasetError(f"{info_path} describes neither an {fmt.FORMAT_NAME} nor a LeRobot dataset of "
+                               f"codebase_version {CODEBASE_VERSION!r} (got {info.get('codebase_version')!r})"
+                               if isinstance(info, dict) else f"{info_path} does not describe a dataset")
         if info.get("format_version") != fmt.FORMAT_VERSION:
             raise DatasetError(f"{info_path}: unknown format version {info.get('format_version')!r}; "
                                f"this acorn reads version {fmt.FORMAT_VERSION}")
@@ -107,7 +114,7 @@ class EpisodeDataset:
         if [e.index for e in episodes] != list(range(len(episodes))) or not episodes:
             raise DatasetError(f"{episodes_path}: episode indices must run 0..N-1 (N >= 1)")
         stats_path = root / fmt.STATS_PATH
-        raw_stats = _read_json(stats_path)
+        raw_stats = read_json(stats_path)
         try:
             stats = {key: {name: np.asarray(raw_stats[key][name], dtype=np.float32)
                            for name in ("mean", "std", "min", "max")}

@@ -86,3 +86,61 @@ def read_frames(path: Path, *, expected: int | None = None) -> np.ndarray:
     if not frames:
         raise DatasetError(f"video file {path} has no frames")
     return np.stack(frames)  # (T, H, W, 3)
+
+
+def concatenate_videos(inputs: list[Path], output: Path) -> None:
+    """Join MP4 files of one codec and size into ``output`` without re-encoding.
+
+    The packets are copied through FFmpeg's concat demuxer, as LeRobot's
+    ``concatenate_video_files`` does, so every frame decodes to the same pixels as in its own
+    file and file ``k`` starts at the summed duration of the files before it.
+    """
+    if not inputs:
+        raise DatasetError("no video to concatenate")
+    if output.exists():
+        raise DatasetError(f"{output} exists already, not overwriting")
+    listing = output.with_name(output.name + ".ffconcat")
+    listing.write_text("ffconcat version 1.0\n" + "".join(f"file '{p.resolve()}'\n" for p in inputs))
+    try:
+        with av.open(str(listing), format="concat", options={"safe": "0"}) as source, \
+                av.open(str(output), mode="w", options={"movflags": "faststart"}) as target:
+            video = source.streams.video[0]
+            stream = target.add_stream_from_template(template=video, opaque=True)
+            stream.time_base = video.time_base
+            for packet in source.demux(video):
+                if packet.dts is None:  # the demuxer's flush packet
+                    continue
+                packet.stream = stream
+                target.mux(packet)
+    except av.FFmpegError as error:
+        output.unlink(missing_ok=True)
+        raise DatasetError(f"cannot concatenate {len(inputs)} videos into {output}: {error}") from error
+    finally:
+        listing.unlink(missing_ok=True)
+
+
+def read_frame_range(path: Path, *, start: int, count: int, fps: int) -> np.ndarray:
+    """Decode frames ``start .. start+count-1`` (by time, frame ``i`` at ``i / fps`` s) of ``path``.
+
+    Seeks to the key frame at or before ``start`` (an episode of a concatenated file starts
+    with one) and decodes from there: ``(count, H, W, 3)`` uint8 RGB.
+    """
+    if not path.is_file():
+        raise DatasetError(f"video file {path} is missing")
+    frames: list[np.ndarray] = []
+    try:
+        with av.open(str(path)) as container:
+            stream = container.streams.video[0]
+            container.seek(int(start / fps / stream.time_base), stream=stream, backward=True)
+            for frame in container.decode(stream):
+                index = round(float(frame.pts * stream.time_base) * fps)
+                if index >= start + count:
+                    break
+                if index >= start:
+                    frames.append(frame.to_ndarray(format="rgb24"))
+    except av.FFmpegError as error:
+        raise DatasetError(f"video file {path} cannot be decoded: {error}") from error
+    if len(frames) != count:
+        raise DatasetError(f"video file {path} has {len(frames)} frames in [{start}, {start + count}), "
+                           f"expected {count}")
+    return np.stack(frames)  # (count, H, W, 3)

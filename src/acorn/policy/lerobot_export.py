@@ -19,9 +19,6 @@ them, and LeRobot's own ``migrate_policy_normalization`` writes the same two for
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +30,7 @@ from acorn.policy.config_files import CONFIG_FILE
 from acorn.policy.configuration_act import ACTION_KEY, LEROBOT_NORMALIZATION_MAPPING
 from acorn.policy.lerobot import MODEL_FILE
 from acorn.policy.modeling_act import NORM_EPS, ACTPolicy
+from acorn.staging import new_folder
 
 PREPROCESSOR_FILE = "policy_preprocessor.json"
 POSTPROCESSOR_FILE = "policy_postprocessor.json"
@@ -70,15 +68,6 @@ def processor_files(config: dict[str, Any]) -> dict[str, dict[str, Any]]:
     return {PREPROCESSOR_FILE: preprocessor, POSTPROCESSOR_FILE: postprocessor}
 
 
-def _readable_as_umask_allows(folder: Path) -> None:
-    # mkdtemp makes the folder 0700 and safetensors its files 0600; an export is for sharing
-    umask = os.umask(0)
-    os.umask(umask)
-    folder.chmod(0o777 & ~umask)
-    for path in folder.iterdir():
-        path.chmod(0o666 & ~umask)
-
-
 def save_lerobot_checkpoint(policy: ACTPolicy, folder: str | Path) -> Path:
     """Write ``policy`` to the new folder ``folder`` in LeRobot 0.4's processor format.
 
@@ -89,26 +78,17 @@ def save_lerobot_checkpoint(policy: ACTPolicy, folder: str | Path) -> Path:
     Raises:
         CheckpointError: ``folder`` exists already.
     """
-    target = Path(folder)
-    if target.exists():
-        raise CheckpointError(f"{target} exists already, not overwriting (choose another output folder)")
-    target.parent.mkdir(parents=True, exist_ok=True)
     config = policy.config.to_lerobot_json()
     weights = {f"model.{k}": v.detach().cpu().to(torch.float32).contiguous()
                for k, v in policy.model.state_dict().items()}
     stats = {f"{feature}.{stat}": tensor.detach().cpu().to(torch.float32).contiguous()
              for feature, values in policy.stats.items() for stat, tensor in values.items()}
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-    try:
+    target = Path(folder)
+    with new_folder(target, CheckpointError) as staging:
         (staging / CONFIG_FILE).write_text(json.dumps(config, indent=4))
         save_file(weights, str(staging / MODEL_FILE))
         for name, content in processor_files(config).items():
             (staging / name).write_text(json.dumps(content, indent=2))
         for name in (NORMALIZER_STATE_FILE, UNNORMALIZER_STATE_FILE):
             save_file(stats, str(staging / name))
-        _readable_as_umask_allows(staging)
-        staging.rename(target)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
     return target
