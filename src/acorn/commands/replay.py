@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from acorn.errors import ConfigError
 
@@ -12,7 +13,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "replay", help="republish a bag's messages (and /clock) on live ROS 2 topics with their timing"
     )
-    parser.add_argument("bag", help="bag directory or .mcap file")
+    parser.add_argument("bag", type=Path,
+                        help="bag directory or .mcap file, or a folder holding exactly one bag at any depth")
     parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1.0)")
     parser.add_argument("--loop", action="store_true", help="replay again and again until Ctrl-C")
     parser.add_argument("--topics", nargs="+", metavar="TOPIC", help="replay only these topics (default: all)")
@@ -27,9 +29,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def _one_bag(path: Path) -> Path:
+    from acorn.bag.discovery import find_bags
 
+    bags = find_bags([path])
+    if len(bags) > 1:
+        shown = ", ".join(str(b) for b in bags[:3]) + (", ..." if len(bags) > 3 else "")
+        raise ConfigError(f"{path} holds {len(bags)} bags ({shown}); acorn replay plays one: give one of them")
+    if bags[0] != path:
+        print(f"acorn replay: found 1 bag in {path}: {bags[0]}", file=sys.stderr)
+    return bags[0]
+
+
+def run(args: argparse.Namespace) -> int:
     if not args.rate > 0:
         raise ConfigError(f"--rate must be > 0, got {args.rate}")
     if args.wait_for_subscribers < 0 or args.delay < 0 or args.wait_timeout <= 0:
@@ -43,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     from acorn.bag import BagReader
     from acorn.bag.replay import BagReplayer
 
-    reader = BagReader(Path(args.bag))
+    reader = BagReader(_one_bag(args.bag))
     for warning in reader.warnings:
         print(f"acorn replay: warning: {warning}", file=sys.stderr)
     rclpy.init()

@@ -11,7 +11,9 @@ from pathlib import Path
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "score", help="SR, ACR, ACR-F, AM-J, AM-E, TDL from bags, grouped by policy and noise")
-    parser.add_argument("bags", nargs="+", type=Path, metavar="BAG", help="rosbag2 folders or .mcap files")
+    parser.add_argument("bags", nargs="+", type=Path, metavar="BAG",
+                        help="rosbag2 folders, .mcap files, or folders holding bags at any depth (e.g. the "
+                             "OUT/bags of acorn eval)")
     parser.add_argument("--references", type=Path, default=None,
                         help="training references (acorn references); without them only SR, ACR and "
                              "ACR-F are scored")
@@ -53,7 +55,12 @@ def run(args: argparse.Namespace) -> int:
     if args.plots is not None and args.references is None:
         raise ConfigError("--plots draws the expert band: give --references FILE too")
     references = TrainingReferences.load(args.references) if args.references else None
-    records = _read_records(list(args.bags), args.policy)
+    from acorn.bag.discovery import find_bags
+
+    bags = find_bags(args.bags)
+    print(f"found {len(bags)} bag{'s' if len(bags) != 1 else ''} in {', '.join(map(str, args.bags))}",
+          file=sys.stderr)
+    records = _read_records(bags, args.policy)
     for record in records:
         if not record.complete:
             where = record.info.get("bag", record.info.get("path", ""))
