@@ -31,8 +31,34 @@ COMMANDS: dict[str, str] = {
 }
 
 
+DESCRIPTION = ("ACT-ACORN on ROS 2: collect expert data, train ACT / ACT-ACORN, run policies through the ROS 2 "
+               "stack, score the paper's safety metrics, and exchange checkpoints and datasets with LeRobot. "
+               "'acorn COMMAND --help' describes each command.")
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """Adds "(default: X)" to an option's help unless the text already names its default."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        unset = action.default is None or action.default is False or action.default == argparse.SUPPRESS
+        if "default" in text or unset or not action.option_strings:
+            return action.help
+        value = action.default
+        shown = " ".join(map(str, value)) if isinstance(value, (list, tuple)) else str(value)
+        return f"{text} (default: {shown.replace('%', '%%')})"
+
+
+def _plain_help(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = HelpFormatter
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                _plain_help(sub)
+
+
 def _build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="acorn", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="acorn", description=DESCRIPTION)
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     wanted = next((arg for arg in argv if not arg.startswith("-")), None)
     for name, module_name in COMMANDS.items():
@@ -48,6 +74,7 @@ def _build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
             subparsers.add_parser(name, help="(not available in this build)")
             continue
         module.add_parser(subparsers)
+    _plain_help(parser)
     return parser
 
 

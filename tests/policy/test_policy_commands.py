@@ -69,8 +69,11 @@ def test_rollout_command_prints_episodes_and_summary(tmp_path: Path, capsys: pyt
 
 
 def test_rollout_command_with_unknown_noise_lists_presets(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["rollout", "--policy", "expert", "--episodes", "1", "--noise", "storm"]) == 2
-    assert "none, light, normal, heavy" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as refused:  # argparse refuses it before anything loads
+        main(["rollout", "--policy", "expert", "--episodes", "1", "--noise", "storm"])
+    assert refused.value.code == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'storm'" in err and all(name in err for name in ("none", "light", "normal", "heavy"))
 
 
 def test_load_policy_expert_gives_the_scripted_expert() -> None:

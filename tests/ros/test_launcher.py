@@ -123,6 +123,8 @@ def test_summary_marks_invalid_episodes_and_scores_only_valid_ones() -> None:
     table = summary_table(outcomes, planned=3)
     assert "INVALID" in table
     assert "success 1/1 valid episodes (2 of 3 not scored)" in table
+    # the table numbers episodes as the progress lines do ("episode 1/3 seed 0: ...")
+    assert [line.split()[0] for line in table.splitlines()[1:3]] == ["1/3", "2/3"]
 
 
 # -- whole runs ------------------------------------------------------------------------------

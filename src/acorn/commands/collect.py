@@ -29,8 +29,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from acorn.data.collect import collect
+    from acorn.data.collect import check_arguments, collect
 
+    image_size = (args.image_size[0], args.image_size[1])
+    check_arguments(args.out, episodes=args.episodes, seed=args.seed, image_size=image_size, workers=args.workers,
+                    overwrite=args.overwrite)
     command = "acorn " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     bar = tqdm(total=args.episodes, desc="collect", unit="episode", disable=args.no_progress)
 
@@ -41,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         report = collect(args.out, episodes=args.episodes, seed=args.seed,
-                         image_size=(args.image_size[0], args.image_size[1]), workers=args.workers,
+                         image_size=image_size, workers=args.workers,
                          overwrite=args.overwrite, command=command, progress=progress)
     finally:
         bar.close()

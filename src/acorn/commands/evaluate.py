@@ -24,7 +24,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "four ROS nodes, W stacks in parallel (each in its own ROS domain), recording one bag per episode under "
         "OUT/bags/<policy>/<noise>/. Running the same command again resumes: finished episodes (complete, "
         "readable bags) are skipped, half-written ones moved to OUT/aside/ and redone. Writes OUT/report/: "
-        "Table I in Markdown with 95%% intervals (SR Wilson, means bootstrap), JSON, CSV, plots, the command, "
+        "Table I in Markdown with 95% intervals (SR Wilson, means bootstrap), JSON, CSV, plots, the command, "
         "the machine and the throughput (control steps/s through the full stack, recording on).",
     )
     parser.add_argument("--policy", action="append", required=True, metavar="LABEL=CKPT",
@@ -40,7 +40,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--batch-size", type=int, default=10,
                         help="episodes per task: one stack bring-up (~10 s) per task (default 10)")
     parser.add_argument("--backend", choices=("local", "ray"), default="local", help="default local")
-    parser.add_argument("--address", default="", help="Ray head address HOST:PORT (or 'auto') for --backend ray")
+    parser.add_argument("--address", default="", help="Ray head address HOST:PORT (or 'auto') for --backend ray (default: none; --backend ray needs it)")
     parser.add_argument("--ray-transfer", choices=("auto", "shared", "bytes"), default="auto",
                         help="how Ray tasks deliver bags: shared (write into --out, which every node must see), "
                              "bytes (return them through Ray), auto (shared where a task sees --out; default)")

@@ -6,6 +6,7 @@ import argparse
 import time
 
 from acorn.errors import ConfigError
+from acorn.noise import NOISE_PRESETS
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -14,7 +15,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--policy", required=True, help="checkpoint folder (ours or LeRobot's) or 'expert'")
     parser.add_argument("--episodes", type=int, default=10, help="number of episodes (default 10)")
-    parser.add_argument("--noise", default="none", help="noise preset: none, light, normal, heavy (default none)")
+    parser.add_argument("--noise", default="none", choices=list(NOISE_PRESETS), type=str.lower,
+                        help="noise preset: p and sigma of the paper's Gaussian action noise (default none)")
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the first episode; episode i uses seed+i for the sim and the noise")
     parser.add_argument("--max-steps", type=int, default=400, help="control steps per episode (default 400)")

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from acorn.environment import apply_defaults
-from acorn.data.writer import DatasetWriter, EpisodeRecorder, RecordedEpisode
+from acorn.data.writer import DatasetWriter, EpisodeRecorder, RecordedEpisode, check_target
 from acorn.errors import ConfigError, DatasetError
 
 FPS = 50  # 1 / acorn.sim.DT
@@ -99,6 +99,13 @@ def record_episode(seed: int, staging: Path, image_size: tuple[int, int]) -> Rec
 
 
 # -- main side --------------------------------------------------------------------------------
+def check_arguments(root: Path, *, episodes: int, seed: int, image_size: tuple[int, int], workers: int,
+                    overwrite: bool) -> None:
+    """Refuse bad arguments or an existing output folder before any work (or progress bar) starts."""
+    _check(episodes, seed, image_size, workers)
+    check_target(Path(root), overwrite=overwrite)
+
+
 def _check(episodes: int, seed: int, image_size: tuple[int, int], workers: int) -> None:
     if episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {episodes}")

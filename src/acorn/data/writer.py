@@ -186,6 +186,27 @@ def package_versions() -> dict[str, str]:
             "pyarrow": pa.__version__, "python": platform.python_version()}
 
 
+def check_target(root: Path, *, overwrite: bool) -> bool:
+    """Whether writing a dataset at ``root`` replaces an existing one (True) or not (False).
+
+    Raises:
+        DatasetError: ``root`` is a file, a non-empty folder without ``overwrite``, or a
+            non-empty folder that holds no acorn dataset (never deleted, even with ``overwrite``).
+    """
+    if not root.exists():
+        return False
+    if not root.is_dir():
+        raise DatasetError(f"{root} exists and is not a folder, not writing a dataset there")
+    if not any(root.iterdir()):
+        return False
+    if not overwrite:
+        raise DatasetError(f"{root} exists already, not overwriting (pass --overwrite)")
+    if not (root / fmt.INFO_PATH).is_file() and not (root / STAGING_DIR).is_dir():
+        raise DatasetError(f"{root} is not empty and holds no acorn dataset; refusing to delete it "
+                           "even with --overwrite (choose another --out)")
+    return True
+
+
 class DatasetWriter:
     """Create a dataset folder and add episodes to it; a context manager.
 
@@ -203,17 +224,8 @@ class DatasetWriter:
                  command: str | None = None, overwrite: bool = False,
                  extra: dict[str, Any] | None = None) -> None:
         root = Path(root)
-        if root.exists():
-            if not root.is_dir():
-                raise DatasetError(f"{root} exists and is not a folder, not writing a dataset there")
-            if any(root.iterdir()):
-                if not overwrite:
-                    raise DatasetError(f"{root} exists already, not overwriting (pass --overwrite)")
-                if not (root / fmt.INFO_PATH).is_file() and not (root / STAGING_DIR).is_dir():
-                    raise DatasetError(
-                        f"{root} is not empty and holds no acorn dataset; refusing to delete it "
-                        "even with --overwrite (choose another --out)")
-                shutil.rmtree(root)
+        if check_target(root, overwrite=overwrite):
+            shutil.rmtree(root)
         self.root = root
         self.fps = int(fps)
         self.image_size = (int(image_size[0]), int(image_size[1]))

@@ -40,13 +40,19 @@ def sigterm_as_keyboard_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+def episode_label(index: int, planned: int) -> str:
+    """``"3/10"`` for episode index 2 of 10: what the progress lines and the table both show."""
+    return f"{index + 1}/{planned}"
+
+
 def summary_table(outcomes: list[EpisodeOutcome], planned: int) -> str:
     """The per-episode table and the success count over valid episodes."""
     rows = [f"{'episode':>7}  {'seed':>6}  {'result':<8}  {'reward':>6}  {'steps':>5}  {'steps/s':>7}  reason"]
     for o in outcomes:
         result = ("success" if o.success else "fail") if o.valid else "INVALID"
         rows.append(
-            f"{o.index:>7}  {o.seed:>6}  {result:<8}  {o.max_reward:>6}  {o.steps:>5}  {o.steps_per_s:>7.1f}  {o.reason}"
+            f"{episode_label(o.index, planned):>7}  {o.seed:>6}  {result:<8}  {o.max_reward:>6}  {o.steps:>5}  "
+            f"{o.steps_per_s:>7.1f}  {o.reason}"
         )
     valid = [o for o in outcomes if o.valid]
     successes = sum(o.success for o in valid)
@@ -84,7 +90,7 @@ def run(
 
                     def progress(step: int, index: int = index) -> None:
                         if tty:
-                            print(f"\repisode {index + 1}/{config.episodes}: step {step}", end="", file=out, flush=True)
+                            print(f"\repisode {episode_label(index, config.episodes)}: step {step}", end="", file=out, flush=True)
 
                     try:
                         outcome = stack.run_episode(index, on_progress=progress)
@@ -98,7 +104,7 @@ def run(
                         print("\r", end="", file=out)
                     result = ("success" if outcome.success else "fail") if outcome.valid else "INVALID"
                     say(
-                        f"episode {index + 1}/{config.episodes} seed {outcome.seed}: {result}, reward "
+                        f"episode {episode_label(index, config.episodes)} seed {outcome.seed}: {result}, reward "
                         f"{outcome.max_reward}, {outcome.steps} steps, {outcome.steps_per_s:.1f} steps/s ({outcome.reason})"
                     )
                     if not outcome.valid:

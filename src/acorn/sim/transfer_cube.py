@@ -11,6 +11,8 @@ the end effectors, the rendered scene) therefore matches the new state.
 
 from __future__ import annotations
 
+import atexit
+import weakref
 from dataclasses import dataclass
 
 import mujoco
@@ -69,6 +71,12 @@ class StepResult:
     reward: int
     done: bool
     success: bool
+
+
+def _close_at_exit(sim: weakref.ref[TransferCubeSim]) -> None:
+    alive = sim()
+    if alive is not None:
+        alive.close()
 
 
 class TransferCubeSim:
@@ -208,6 +216,10 @@ class TransferCubeSim:
             renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
             renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         self._renderer = renderer
+        # Registered after the renderer made its GL context, so this runs before the
+        # eglTerminate that mujoco.egl registers then (atexit is last-in, first-out): a renderer
+        # left to __del__ at exit finds EGL gone and prints "Exception ignored ...".
+        atexit.register(_close_at_exit, weakref.ref(self))
         return renderer
 
     def close(self) -> None:
