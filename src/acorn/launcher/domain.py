@@ -1,10 +1,15 @@
 """Picking a free ROS_DOMAIN_ID, so runs and tests on one machine never see each other.
 
 A domain is taken when (a) another process of this machine holds its lock file (an advisory
-``flock`` under the temp folder, released by the kernel when the holder exits, even on SIGKILL),
+``flock`` in a per-user folder, released by the kernel when the holder exits, even on SIGKILL),
 or (b) a DDS participant already uses it: Fast DDS (and every RTPS implementation) binds the
 unicast metatraffic port ``7410 + 250 * domain`` for the first participant of the domain, so
 if that UDP port cannot be bound, someone is talking in that domain.
+
+The lock folder belongs to the user (``acorn-ros-domains-<uid>``, mode 0700, refused when it is a
+link, someone else's, or open to others) and lock files are opened with ``O_NOFOLLOW`` and mode
+0600: in a shared /tmp another user can neither hold our domains nor plant links for us to follow.
+(Users still never share a domain: (b) covers everyone's DDS participants.)
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import fcntl
 import os
 import random
 import socket
+import stat
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +29,7 @@ from acorn.errors import ConfigError
 #: Domains that are tried (0 is the ROS default that casual users share; above 101 the RTPS
 #: ports run into Linux's ephemeral range).
 DOMAIN_RANGE = range(1, 102)
-LOCK_DIR = Path(tempfile.gettempdir()) / "acorn-ros-domains"
+LOCK_DIR = Path(tempfile.gettempdir()) / f"acorn-ros-domains-{os.getuid()}"
 
 
 def discovery_port(domain_id: int) -> int:
@@ -63,9 +69,30 @@ class DomainLease:
         self.release()
 
 
+def _private_lock_dir(folder: Path) -> Path:
+    """``folder``, created mode 0700 if missing; refused unless it is our own private folder."""
+    try:
+        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    except FileExistsError:  # a link or a file where the folder should be
+        pass
+    info = os.lstat(folder)
+    if not stat.S_ISDIR(info.st_mode) or info.st_uid != os.getuid() or info.st_mode & 0o077:
+        raise ConfigError(
+            f"domain lock folder {folder} is not a private folder of this user (it must be a directory, "
+            f"owned by uid {os.getuid()}, mode 0700; found mode {stat.filemode(info.st_mode)}, owner uid "
+            f"{info.st_uid}); remove it and run again"
+        )
+    return folder
+
+
 def _try_lock(domain_id: int) -> int | None:
-    LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    fd = os.open(LOCK_DIR / f"{domain_id}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+    path = _private_lock_dir(LOCK_DIR) / f"{domain_id}.lock"
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
+    except OSError as error:
+        if error.errno == errno.ELOOP:
+            raise ConfigError(f"domain lock file {path} is a symbolic link; remove it and run again") from None
+        raise
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
