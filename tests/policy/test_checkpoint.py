@@ -126,3 +126,16 @@ def test_read_act_config_names_what_is_wrong(tmp_path: Path, content: str, match
         read_act_config(tmp_path)
     with pytest.raises(CheckpointError, match="no readable config.json"):
         read_act_config(tmp_path / "missing")
+
+
+def test_a_checkpoint_config_without_image_size_is_refused_naming_the_field(saved: tuple[ACTPolicy, Path]) -> None:
+    from acorn.policy.config_files import read_act_config
+
+    _, folder = saved
+    values = json.loads((folder / "config.json").read_text())
+    del values["config"]["image_size"]
+    (folder / "config.json").write_text(json.dumps(values))
+    with pytest.raises(CheckpointError, match=r"invalid config \(ACTConfig fields missing: \['image_size'\]"):
+        read_act_config(folder)
+    with pytest.raises(CheckpointError, match=r"missing: \['image_size'\]"):
+        load_checkpoint(folder)

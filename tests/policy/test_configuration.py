@@ -51,3 +51,25 @@ def test_unknown_field_in_dict_is_refused() -> None:
 def test_unknown_preset_lists_the_choices() -> None:
     with pytest.raises(ConfigError, match="available: compact, paper"):
         ACTConfig.preset("huge")
+
+
+@pytest.mark.parametrize("field", ["image_size", "kl_weight", "use_vae", "objective", "temporal_ensemble_coeff", "dim_model"])
+def test_a_missing_field_in_our_config_is_named_not_defaulted(field: str) -> None:
+    values = ACTConfig.compact().to_dict()
+    del values[field]
+    with pytest.raises(ConfigError, match=rf"ACTConfig fields missing: \['{field}'\]"):
+        ACTConfig.from_dict(values)
+
+
+def test_a_lerobot_config_without_a_model_field_gets_lerobots_default() -> None:
+    from acorn.policy.configuration_act import LEROBOT_ACT_DEFAULTS
+
+    values = {
+        "type": "act", "dim_model": 256, "n_heads": 8,
+        "input_features": {"observation.state": {"shape": [14]}, "observation.images.top": {"shape": [3, 96, 128]}},
+        "output_features": {"action": {"shape": [14]}},
+    }
+    config = ACTConfig.from_lerobot_json(values)
+    assert config.dim_model == 256 and config.image_size == (96, 128)
+    assert (config.chunk_size, config.kl_weight, config.use_vae) == (
+        LEROBOT_ACT_DEFAULTS["chunk_size"], LEROBOT_ACT_DEFAULTS["kl_weight"], LEROBOT_ACT_DEFAULTS["use_vae"])

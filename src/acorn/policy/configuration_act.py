@@ -36,6 +36,17 @@ JOINT_PRIORITY_HIGH = (1, 2, 3, 8, 9, 10)
 JOINT_PRIORITY_SECONDARY = (0, 4, 5, 7, 11, 12)
 JOINT_PRIORITY_GRIPPER = (6, 13)
 
+#: LeRobot's ``ACTConfig`` defaults (lerobot/policies/act/configuration_act.py) of every model field
+#: read from a LeRobot config.json: the one place a LeRobot checkpoint's missing field is filled.
+LEROBOT_ACT_DEFAULTS: dict[str, Any] = {
+    "chunk_size": 100, "n_action_steps": 100, "vision_backbone": "resnet18",
+    "replace_final_stride_with_dilation": False, "pre_norm": False, "dim_model": 512, "n_heads": 8,
+    "dim_feedforward": 3200, "feedforward_activation": "relu", "n_encoder_layers": 4, "n_decoder_layers": 1,
+    "use_vae": True, "latent_dim": 32, "n_vae_encoder_layers": 4, "temporal_ensemble_coeff": None,
+    "dropout": 0.1, "kl_weight": 10.0, "optimizer_lr": 1e-5, "optimizer_weight_decay": 1e-4,
+    "optimizer_lr_backbone": 1e-5,
+}
+
 
 @dataclass
 class ACTConfig:
@@ -202,11 +213,24 @@ class ACTConfig:
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ACTConfig:
-        """Build from :meth:`to_dict` output; unknown keys raise ``ValueError`` naming them."""
+        """Build from :meth:`to_dict` output: every field must be there, and nothing else.
+
+        A missing field is never defaulted: a checkpoint trained at 96x128 whose ``image_size``
+        went missing would otherwise run on 480x640 input without a word.
+
+        Raises:
+            ConfigError: naming the missing or unknown fields.
+        """
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
             raise ConfigError(f"unknown ACTConfig fields {unknown}; known: {sorted(known)}")
+        missing = sorted(known - set(values))
+        if missing:
+            raise ConfigError(
+                f"ACTConfig fields missing: {missing}; a checkpoint config must give every field "
+                "(re-save it with acorn train, or add them with the values it was trained with)"
+            )
         return cls(**values)
 
     @classmethod
@@ -230,14 +254,8 @@ class ACTConfig:
         if any(mode != "MEAN_STD" for mode in mapping.values()):
             raise ConfigError(f"only MEAN_STD normalisation is supported, got {mapping}")
         image_shape = inputs[IMAGE_KEY]["shape"]
-        model_fields = (
-            "chunk_size", "n_action_steps", "vision_backbone", "replace_final_stride_with_dilation",
-            "pre_norm", "dim_model", "n_heads", "dim_feedforward", "feedforward_activation",
-            "n_encoder_layers", "n_decoder_layers", "use_vae", "latent_dim", "n_vae_encoder_layers",
-            "temporal_ensemble_coeff", "dropout", "kl_weight", "optimizer_lr",
-            "optimizer_weight_decay", "optimizer_lr_backbone",
-        )
-        kwargs: dict[str, Any] = {k: values[k] for k in model_fields if k in values}
+        # A field LeRobot's config.json leaves out takes LeRobot's own default (what LeRobot would load).
+        kwargs: dict[str, Any] = {k: values.get(k, default) for k, default in LEROBOT_ACT_DEFAULTS.items()}
         kwargs["state_dim"] = int(inputs[STATE_KEY]["shape"][0])
         kwargs["action_dim"] = int(outputs[ACTION_KEY]["shape"][0])
         kwargs["image_size"] = (int(image_shape[1]), int(image_shape[2]))
