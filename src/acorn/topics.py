@@ -51,6 +51,9 @@ EPISODE_EVENT_KEYS: Final = (
     "success",
     "reason",  # why it ended: "success", "step_limit", "halted: ...", "" at start
 )
+#: An end event also carries, per topic the sim published in the episode, ``sent:<topic>`` = the
+#: messages it published there (re-sends included), which the recorder puts next to its own count.
+SENT_KEY_PREFIX: Final = "sent:"
 NOISE_EVENT_KEYS: Final = ("episode_id", "step", "preset", "p", "sigma", "activated", "beta")
 POLICY_STATUS_KEYS: Final = (
     "inference_latency_ms",

@@ -9,6 +9,8 @@ from acorn.bag import messages
 from acorn.deploy.recording import (
     EpisodeRecorder,
     bag_name,
+    expected_bag_bytes,
+    message_losses,
     cdr_stamp_ns,
     describe_image_recording,
     parse_image_recording,
@@ -150,3 +152,86 @@ def test_unrecorded_topic_is_refused(tmp_path):
     rec, _ = recorder(tmp_path)
     with pytest.raises(BagError, match="not recorded"):
         rec.record("/other", cdr(0))
+
+
+# -- nothing lost silently: unwritable folders, full disks, message counts --------------------
+
+
+def real_recorder(bag_dir: Path, **kwargs) -> EpisodeRecorder:
+    return EpisodeRecorder(bag_dir, topics=TOPICS, image_topic=IMAGE, images=parse_image_recording("raw"),
+                           metadata={"policy": "expert"}, **kwargs)
+
+
+def joints(stamp_ns: int) -> bytes:
+    return messages.joint_state(stamp_ns, ["j"], np.zeros(1))
+
+
+def test_a_bag_dir_that_is_a_regular_file_is_refused_at_construction(tmp_path):
+    (tmp_path / "bags").write_text("")
+    with pytest.raises(ConfigError, match=r"bag_dir .*bags is a file, not a folder; give a folder"):
+        real_recorder(tmp_path / "bags")
+
+
+def test_a_bag_dir_under_proc_is_refused_at_construction():
+    with pytest.raises(ConfigError, match=r"bag_dir /proc/acorn-bags is not writable \(.*\); give a folder"):
+        real_recorder(Path("/proc/acorn-bags"))
+
+
+def test_an_episode_is_refused_when_the_folder_lacks_the_expected_bag_size(small_disk):
+    rec = real_recorder(small_disk.path, expected_bag_bytes=10 * 2**20)
+    with pytest.raises(BagError, match=r"MiB free, an episode's bag needs about 10\.0 MiB; free space there"):
+        rec.start_episode(episode_id=0, seed=0, stamp_ns=0, policy="expert", noise="none")
+    assert "10.0 MiB" in rec.failure and not rec.is_open
+
+
+def test_a_write_that_hits_a_full_disk_stops_the_episode_with_the_reason(small_disk):
+    from acorn.bag import BagReader
+
+    rec = real_recorder(small_disk.path)
+    path = rec.start_episode(episode_id=0, seed=0, stamp_ns=0, policy="expert", noise="none")
+    noise = np.random.default_rng(0).integers(0, 256, (200, 200, 3), dtype=np.uint8)  # incompressible
+    with pytest.raises(BagError, match=r"writing .* failed: .*No space left on device.*not recorded"):
+        for step in range(1000):
+            rec.record(IMAGE, messages.image(step * 20_000_000, noise))
+    assert "No space left on device" in rec.failure and not rec.is_open
+    rec.record(JOINTS, joints(20_000_000))  # later messages of the episode are dropped, not raised again
+    assert not (path / "metadata.yaml").exists()
+    try:
+        closed = BagReader(path).closed
+    except BagError:  # nothing readable
+        closed = False
+    assert not closed
+
+
+def test_the_bag_metadata_holds_sent_and_recorded_counts_and_names_the_lost_topic(tmp_path):
+    from acorn.bag import BagReader
+
+    rec = real_recorder(tmp_path)
+    rec.start_episode(episode_id=0, seed=0, stamp_ns=0, policy="expert", noise="none")
+    pixels = np.zeros((4, 4, 3), dtype=np.uint8)
+    for step in range(3):
+        rec.record(JOINTS, joints(step * 20_000_000))
+    rec.record(IMAGE, messages.image(0, pixels))
+    rec.record(IMAGE, messages.image(40_000_000, pixels))
+    rec.end_episode({"steps": "2"}, end_stamp_ns=40_000_000, sent={JOINTS: 3, IMAGE: 3})
+    path = rec.close()
+    metadata = BagReader(path).metadata
+    assert (metadata[f"sent:{IMAGE}"], metadata[f"recorded:{IMAGE}"]) == ("3", "2")
+    assert message_losses(metadata) == {IMAGE: (2, 3)}
+    assert metadata["lost_messages"] == f"{IMAGE} 2/3"
+
+
+def test_publication_sequence_numbers_count_what_a_publisher_sent_when_the_sim_does_not(tmp_path):
+    rec, writers = recorder(tmp_path)
+    rec.start_episode(episode_id=0, seed=0, stamp_ns=0, policy="expert", noise="none")
+    for step, sequence in enumerate([10, 11, 13]):  # 12 never arrived
+        rec.record(JOINTS, cdr(step * 20_000_000), sequence=sequence)
+    rec.end_episode({}, end_stamp_ns=40_000_000)
+    rec.close()
+    assert message_losses(writers[0].metadata) == {JOINTS: (3, 4)}
+
+
+def test_expected_bag_size_grows_with_frames_and_steps():
+    small = expected_bag_bytes(image_size=(96, 128), max_steps=400, image_period=1)
+    assert expected_bag_bytes(image_size=(480, 640), max_steps=400, image_period=1) > 5 * small
+    assert expected_bag_bytes(image_size=(96, 128), max_steps=400, image_period=50) < small

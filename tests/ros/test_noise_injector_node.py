@@ -75,8 +75,10 @@ def run_episode(rig: FakeSimAndPolicy, episode_id: int, seed: int, first_tick: i
     [
         ({"preset": "medium"}, "'medium' is not one of: none, light, normal, heavy, custom"),
         ({"preset": "custom", "p": 1.5, "sigma": 0.1}, "parameter 'p': 1.5 must be [0.0, 1.0]"),
+        ({"presett": "heavy"},
+         "noise_injector_node has no parameter 'presett' (misspelled?); its parameters: p, preset, sigma, start_type_description_service, use_sim_time"),
     ],
-    ids=["unknown_preset", "p_above_one"],
+    ids=["unknown_preset", "p_above_one", "misspelled_name"],
 )
 def test_invalid_noise_parameters_stop_the_node_at_start_up(ros_env, tmp_path, params, message) -> None:
     process = NodeProcess.start(
@@ -172,3 +174,4 @@ def test_a_repeated_action_or_observation_repeats_the_same_command_with_one_nois
     first = joint_positions(rig.commands[0])
     assert all(np.array_equal(joint_positions(c), first) for c in rig.commands)  # never re-drawn
     assert len(rig.noise) == 1
+

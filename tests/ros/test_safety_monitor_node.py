@@ -292,3 +292,29 @@ def test_invalid_image_recording_stops_the_node_with_the_choices(start_node):
     assert probe_exit(node) == 2
     assert "raw, compressed, compressed:png, every_nth:N, off" in node.log_text()
     assert "Traceback" not in node.log_text()
+
+
+def test_a_bag_dir_that_is_a_regular_file_stops_the_node_at_start_up(start_node, tmp_path):
+    (tmp_path / "bags").write_text("")
+    node = start_node("safety_monitor_node", {"bag_dir": str(tmp_path / "bags")}, wait_ready=False)
+    assert node.wait_for_output("error:", TIMEOUT), node.log_tail()
+    assert probe_exit(node) == 2
+    assert "bags is a file, not a folder; give a folder to record into" in node.log_text()
+    assert "Traceback" not in node.log_text()
+
+
+def test_the_bag_holds_the_sent_and_recorded_counts_per_topic_and_names_the_losses(start_node, probe, tmp_path):
+    node = start_node("safety_monitor_node", {"bag_dir": str(tmp_path / "bags"), "policy_name": "expert",
+                                              "noise_preset": "none", **FAST})
+    stack = FakeStack(probe, recording=True)
+    stack.event("start", seed=11)
+    stamps = run_steps(stack, 5)
+    end = {"event": "end", "episode_id": 0, "seed": 11, "steps": 4, "max_reward": 0, "success": True,
+           "reason": "success", f"{topics.SENT_KEY_PREFIX}{topics.JOINT_STATES}": 7}  # the sim says it sent 7
+    stack.event_pub.publish(key_values_message("episode", end, stamps[-1]))
+    assert node.wait_for_output("bag finalised", TIMEOUT), node.log_tail()
+    metadata = BagReader(tmp_path / "bags" / "expert_none_seed11_ep0000").metadata
+    assert (metadata[f"sent:{topics.JOINT_STATES}"], metadata[f"recorded:{topics.JOINT_STATES}"]) == ("7", "5")
+    # No count from the sim for the policy's actions: the publication sequence numbers say 5 were sent.
+    assert (metadata[f"sent:{topics.POLICY_ACTION}"], metadata[f"recorded:{topics.POLICY_ACTION}"]) == ("5", "5")
+    assert metadata["lost_messages"] == f"{topics.JOINT_STATES} 5/7"

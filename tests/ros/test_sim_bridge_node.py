@@ -255,3 +255,15 @@ def test_a_late_joiner_gets_the_last_episode_event(start_node, make_rig, make_pr
     assert len(events) == 1
     last = read_key_values(events[0])
     assert (last["event"], last["seed"], last["reason"]) == ("end", "2", "halted: stop")
+
+
+def test_the_end_event_counts_the_messages_published_on_each_topic_in_the_episode(start_node, make_rig) -> None:
+    start_node("sim_bridge_node", {"mode": "realtime", "max_steps": 25, **SMALL_IMAGE})
+    rig = make_rig()
+    rig.reset()
+    end = rig.end_event()
+    prefix = topics.SENT_KEY_PREFIX
+    # The reset observation and one per step, on every per-step topic (a frame every step here).
+    for topic in (topics.JOINT_STATES, topics.SIM_STEP, topics.EE_POSES, topics.CLOCK, topics.CAMERA_IMAGE):
+        assert end[f"{prefix}{topic}"] == "26", topic
+    assert len(rig.joint_states) == 26  # what a reliable reader got

@@ -17,23 +17,42 @@ this module decides what is written, when a bag opens and closes, and with which
   (JPEG, or ``compressed:png``, as sensor_msgs/CompressedImage on ``<topic>/compressed``),
   ``every_nth:N`` (every N-th frame from the episode start; combinable: ``compressed,every_nth:5``),
   ``off``.
+* Nothing is lost silently: :func:`check_bag_dir` proves the folder takes files (the node calls
+  it at start-up); before each episode the folder must have room for the expected bag
+  (:meth:`EpisodeRecorder.start_episode`); a failed write stops the episode's recording and
+  raises :class:`BagError` with the reason once (the node logs it after :data:`RECORDING_FAILED`,
+  which the launcher looks for). At close the bag's metadata gets, per topic, the messages the
+  publishers sent in the episode (``sent:<topic>``: the sim's own counts from its end event, or
+  the span of the publication sequence numbers received) next to those the recorder received for
+  it (``recorded:<topic>``, before ``every_nth`` thinning), and ``lost_messages`` summing up the
+  topics that lost some (:func:`message_losses` reads them back).
 """
 
 from __future__ import annotations
 
 import re
+import shutil
 import struct
+import tempfile
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final, Literal, Protocol
 
+from acorn import topics
 from acorn.errors import BagError, ConfigError
 
 #: Logged by safety_monitor_node once every recorded topic's subscription has matched a publisher
 #: (the launcher waits for it: what is published before the match is not in the bag).
 RECORDING_READY: Final = "recording ready: every recorded topic is matched"
+#: Starts the line safety_monitor_node logs when an episode's recording fails (the launcher looks
+#: for ``f"{RECORDING_FAILED} for episode {id}: {reason}"``).
+RECORDING_FAILED: Final = "recording failed"
+#: Bag metadata keys of the per-topic counts (``sent:/acorn/joint_states`` ...).
+SENT_PREFIX: Final = topics.SENT_KEY_PREFIX
+RECORDED_PREFIX: Final = "recorded:"
+LOST_KEY: Final = "lost_messages"
 IMAGE_MODES: Final[tuple[str, ...]] = ("raw", "compressed", "compressed:png", "every_nth:N", "off")
 _CDR_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec (LE)
 _CDR_STAMP_BE = struct.Struct(">iI")
@@ -148,6 +167,67 @@ def bag_name(policy: str, noise: str, seed: int, episode_id: int) -> str:
     return f"{clean(policy_label)}_{clean(noise)}_seed{seed}_ep{episode_id:04d}"
 
 
+def check_bag_dir(bag_dir: Path) -> None:
+    """Create ``bag_dir`` if needed and prove a file can be written there.
+
+    Raises:
+        ConfigError: naming the folder and why (a regular file, no permission, a read-only or
+            virtual file system such as /proc).
+    """
+    if bag_dir.exists() and not bag_dir.is_dir():
+        raise ConfigError(f"bag_dir {bag_dir} is a file, not a folder; give a folder to record into")
+    try:
+        bag_dir.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=bag_dir):
+            pass
+    except OSError as error:
+        raise ConfigError(
+            f"bag_dir {bag_dir} is not writable ({error.strerror or error}); give a folder this user can write"
+        ) from None
+
+
+def check_free_space(bag_dir: Path, needed_bytes: int) -> None:
+    """Raise :class:`BagError` when ``bag_dir``'s file system has less than ``needed_bytes`` free."""
+    free = shutil.disk_usage(bag_dir).free
+    if free < needed_bytes:
+        raise BagError(
+            f"{bag_dir} has {free / 2**20:.1f} MiB free, an episode's bag needs about {needed_bytes / 2**20:.1f} MiB; "
+            "free space there or record elsewhere (acorn run --bag-dir)"
+        )
+
+
+def expected_bag_bytes(*, image_size: tuple[int, int], max_steps: int, image_period: int) -> int:
+    """A generous size [bytes] of one episode's bag with raw images (what the free-space check asks).
+
+    Measured (``acorn bench monitor``): rendered 480x640 frames take 25-30 kB in zstd chunks and a
+    step's other messages ~2 kB; a tenth of the raw frame size and 4 kB per step cover both.
+    """
+    height, width = image_size
+    frames = max_steps // image_period + 1
+    return frames * height * width * 3 // 10 + (max_steps + 1) * 4096
+
+
+def message_losses(metadata: Mapping[str, str]) -> dict[str, tuple[int, int]]:
+    """Topic -> (recorded, sent) for every topic whose bag holds fewer messages than were sent."""
+    losses: dict[str, tuple[int, int]] = {}
+    for key, value in metadata.items():
+        if not key.startswith(SENT_PREFIX):
+            continue
+        topic = key[len(SENT_PREFIX):]
+        try:
+            sent, recorded = int(value), int(metadata.get(RECORDED_PREFIX + topic, "0"))
+        except ValueError:
+            continue
+        if recorded < sent:
+            losses[topic] = (recorded, sent)
+    return losses
+
+
+def describe_losses(losses: Mapping[str, tuple[int, int]]) -> str:
+    """``"/acorn/camera/top/image_raw 197/214; ..."`` (recorded/sent), "" when nothing was lost."""
+    return "; ".join(f"{topic} {recorded}/{sent}" for topic, (recorded, sent) in sorted(losses.items()))
+
+
 class Writer(Protocol):
     """What the recorder needs of acorn.bag.BagWriter."""
 
@@ -175,6 +255,11 @@ class EpisodeRecorder:
             seed, and at the end its outcome, are added.
         writer_factory: ``(path, metadata) -> writer`` (acorn.bag.BagWriter by default).
         buffer_messages: messages held while no bag is open (the reset step racing the event).
+        expected_bag_bytes: free space an episode needs (0: no check); a finished bag that was
+            larger raises it.
+
+    Raises:
+        ConfigError: ``bag_dir`` cannot take files (:func:`check_bag_dir`).
     """
 
     def __init__(
@@ -187,15 +272,19 @@ class EpisodeRecorder:
         metadata: Mapping[str, str],
         writer_factory: WriterFactory | None = None,
         buffer_messages: int = 4096,
+        expected_bag_bytes: int = 0,
     ) -> None:
         self.bag_dir = Path(bag_dir)
+        check_bag_dir(self.bag_dir)
+        self.expected_bag_bytes = expected_bag_bytes
         self.topics = dict(topics)
         self.image_topic = image_topic
         self.images = images
         self._compressor = images.compressor()
         self.metadata = dict(metadata)
         self._factory = writer_factory or _bag_writer
-        self._buffer: deque[tuple[str, int, bytes]] = deque(maxlen=buffer_messages)
+        self._buffer: deque[tuple[str, int, bytes, int | None]] = deque(maxlen=buffer_messages)
+        self._pending: list[tuple[str, int, bytes, int | None]] = []
         self._writer: Writer | None = None
         self._start_ns = 0
         self._end_ns: int | None = None  # stamp of the open episode's end event, once it came
@@ -204,6 +293,10 @@ class EpisodeRecorder:
         self.finished: list[Path] = []
         self.written = 0
         self.bytes_written = 0
+        self.failure = ""  # why the current (or last) episode's recording failed; "" when it did not
+        self._received: dict[str, int] = {}  # source topic -> messages received for the open episode
+        self._sequences: dict[str, tuple[int, int]] = {}  # topic -> (first, last) publication sequence number
+        self._sent: dict[str, int] = {}  # topic -> messages sent in the episode (the sim's end event)
 
     @property
     def is_open(self) -> bool:
@@ -214,14 +307,23 @@ class EpisodeRecorder:
         """Close any open bag and open the bag of a new episode starting at ``stamp_ns``.
 
         Raises:
-            BagError: the bag exists already (never overwritten) or cannot be created.
+            BagError: the bag exists already (never overwritten), cannot be created, or the folder
+                has less free space than an episode's bag needs (:attr:`failure` says why).
         """
         self.close()
+        self.failure = ""
+        self._received, self._sequences, self._sent = {}, {}, {}
+        self._buffer_for(stamp_ns)
         path = self.bag_dir / bag_name(policy, noise, seed, episode_id)
         metadata = {**self.metadata, "episode_id": str(episode_id), "seed": str(seed),
                     "start_stamp_ns": str(stamp_ns), "image_recording": describe_image_recording(self.images)}
-        self.bag_dir.mkdir(parents=True, exist_ok=True)
-        writer = self._factory(path, metadata)
+        try:
+            self.bag_dir.mkdir(parents=True, exist_ok=True)
+            check_free_space(self.bag_dir, self.expected_bag_bytes)
+            writer = self._factory(path, metadata)
+        except (BagError, OSError) as error:
+            self.failure = str(error)
+            raise BagError(self.failure) from None
         for name, msgtype in self.topics.items():
             if name == self.image_topic:
                 if self.images.mode != "off":
@@ -230,14 +332,21 @@ class EpisodeRecorder:
             writer.add_topic(name, msgtype)
         self._writer, self._start_ns, self._end_ns, self._frame_index = writer, stamp_ns, None, 0
         self.current_path = path
-        buffered = [item for item in self._buffer if item[1] >= stamp_ns]
-        self._buffer.clear()
-        for topic, log_time_ns, cdr in sorted(buffered, key=lambda item: item[1]):
-            self._write(topic, log_time_ns, cdr)
+        for topic, log_time_ns, cdr, sequence in self._pending:
+            self._write(topic, log_time_ns, cdr, sequence)
+        self._pending = []
         return path
 
-    def record(self, topic: str, cdr: bytes, *, log_time_ns: int | None = None) -> None:
+    def _buffer_for(self, stamp_ns: int) -> None:
+        """Move the buffered messages of the episode starting at ``stamp_ns`` to ``_pending``."""
+        self._pending = sorted((item for item in self._buffer if item[1] >= stamp_ns), key=lambda item: item[1])
+        self._buffer.clear()
+
+    def record(self, topic: str, cdr: bytes, *, log_time_ns: int | None = None, sequence: int | None = None) -> None:
         """Record one message (raw CDR) of ``topic``; its stamp is the log time unless given.
+
+        ``sequence``: the publisher's publication sequence number (DDS), when known: the span of
+        an episode's numbers is what the publisher sent, for topics the sim does not count.
 
         Messages stamped before the open episode's start are dropped (a late straggler of the
         previous episode). With no bag open, or stamped after the open episode's end, they are
@@ -248,36 +357,64 @@ class EpisodeRecorder:
             raise BagError(f"topic {topic} is not recorded; recorded: {', '.join(sorted(self.topics))}")
         stamp = cdr_stamp_ns(cdr) if log_time_ns is None else log_time_ns
         if self._writer is None or (self._end_ns is not None and stamp > self._end_ns):
-            self._buffer.append((topic, stamp, bytes(cdr)))
+            self._buffer.append((topic, stamp, bytes(cdr), sequence))
             return
         if stamp < self._start_ns:
             return
-        self._write(topic, stamp, cdr)
+        self._write(topic, stamp, cdr, sequence)
 
-    def end_episode(self, outcome: Mapping[str, str], *, end_stamp_ns: int | None = None) -> None:
+    def end_episode(
+        self, outcome: Mapping[str, str], *, end_stamp_ns: int | None = None, sent: Mapping[str, int] | None = None
+    ) -> None:
         """Store the episode's outcome in the open bag's metadata (closed later by :meth:`close`).
 
         ``end_stamp_ns``: the end event's stamp (the episode's last observation); messages
-        stamped later belong to the next episode and are held for it.
+        stamped later belong to the next episode and are held for it. ``sent``: topic -> messages
+        its publisher sent in the episode (the sim's counts in its end event).
         """
         if self._writer is not None:
             self._writer.metadata.update({f"end_{key}": value for key, value in outcome.items()})
             self._end_ns = end_stamp_ns
+            self._sent = dict(sent or {})
+
+    def count_metadata(self) -> dict[str, str]:
+        """``sent:<topic>``, ``recorded:<topic>`` and ``lost_messages`` of the open episode so far."""
+        sent = {topic: last - first + 1 for topic, (first, last) in self._sequences.items()}
+        sent.update(self._sent)
+        metadata = {f"{SENT_PREFIX}{topic}": str(count) for topic, count in sorted(sent.items())}
+        metadata.update({f"{RECORDED_PREFIX}{topic}": str(self._received.get(topic, 0)) for topic in sorted(sent)})
+        metadata[LOST_KEY] = describe_losses(message_losses(metadata))
+        return metadata
 
     def close(self) -> Path | None:
-        """Finalise the open bag, if any; return its path."""
+        """Finalise the open bag, if any; return its path.
+
+        Raises:
+            BagError: finalising failed (a full disk); :attr:`failure` says why.
+        """
         writer, self._writer = self._writer, None
         if writer is None:
             return None
-        writer.close()
         path = self.current_path
         assert path is not None  # set together with the writer
-        self.finished.append(path)
         self.current_path = None
+        writer.metadata.update(self.count_metadata())
+        try:
+            writer.close()
+        except OSError as error:
+            self.failure = f"finalising {path} failed: {error}"
+            raise BagError(self.failure) from None
+        self.finished.append(path)
+        if path.is_dir():
+            self.expected_bag_bytes = max(self.expected_bag_bytes, sum(f.stat().st_size for f in path.iterdir()))
         return path
 
-    def _write(self, topic: str, log_time_ns: int, cdr: bytes) -> None:
+    def _write(self, topic: str, log_time_ns: int, cdr: bytes, sequence: int | None = None) -> None:
         assert self._writer is not None  # callers check
+        self._received[topic] = self._received.get(topic, 0) + 1
+        if sequence is not None:
+            first, last = self._sequences.get(topic, (sequence, sequence))
+            self._sequences[topic] = (min(first, sequence), max(last, sequence))
         if topic == self.image_topic:
             keep = self.images.keep(self._frame_index)
             self._frame_index += 1
@@ -286,9 +423,24 @@ class EpisodeRecorder:
             if self._compressor is not None:
                 cdr = self._compressor(bytes(cdr))
             topic = self.images.topic(topic)
-        self._writer.write(topic, log_time_ns, cdr)
+        try:
+            self._writer.write(topic, log_time_ns, cdr)
+        except OSError as error:
+            self._abandon(f"writing {self.current_path} failed: {error}")
         self.written += 1
         self.bytes_written += len(cdr)
+
+    def _abandon(self, reason: str) -> None:
+        """Stop recording the open episode after a failed write; raise :class:`BagError` (reason)."""
+        writer, self._writer = self._writer, None
+        self.failure = reason
+        self.current_path = None
+        try:
+            if writer is not None:
+                writer.close()
+        except OSError:
+            pass  # the bag stays incomplete: the reader says so and it is never scored
+        raise BagError(f"{reason}; the rest of this episode is not recorded (free space, or record elsewhere)")
 
 
 def _bag_writer(path: Path, metadata: dict[str, str]) -> Writer:

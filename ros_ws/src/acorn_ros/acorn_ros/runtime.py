@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from acorn.environment import apply_defaults
-from acorn.errors import AcornError
+from acorn.errors import AcornError, ConfigError
 
 #: Exit code of a node that refused its configuration.
 EXIT_CONFIG_ERROR = 2
@@ -73,7 +73,9 @@ def declare_parameters(node: object, specs: Sequence[ParameterSpec]) -> None:
     """Register the validation callback, then declare every parameter of ``specs`` on ``node``.
 
     Raises rclpy's InvalidParameterValueException / InvalidParameterTypeException for a refused
-    default or override; :func:`run_node` turns those into one clear line.
+    default or override, and :class:`~acorn.errors.ConfigError` for an override (``-p`` or a
+    parameters file) of a parameter the node does not declare; :func:`run_node` turns those into
+    one clear line.
     """
     from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 
@@ -103,6 +105,23 @@ def declare_parameters(node: object, specs: Sequence[ParameterSpec]) -> None:
             for spec in specs
         ],
     )
+    refuse_undeclared_overrides(node)
+
+
+def refuse_undeclared_overrides(node: object) -> None:
+    """Raise :class:`ConfigError` naming every override no declared parameter takes.
+
+    rclpy keeps an override of an undeclared name and ignores it, so ``-p presett:=heavy`` would
+    run with the default preset without a word. It offers no public view of the overrides.
+    """
+    overrides = getattr(node, "_parameter_overrides", {})
+    unknown = sorted(name for name in overrides if not node.has_parameter(name))  # type: ignore[attr-defined]
+    if unknown:
+        known = sorted(name for name in node._parameters)  # type: ignore[attr-defined]
+        raise ConfigError(
+            f"{node.get_name()} has no parameter {', '.join(repr(n) for n in unknown)} "  # type: ignore[attr-defined]
+            f"(misspelled?); its parameters: {', '.join(known)}"
+        )
 
 
 def run_node(factory: Callable[[], object], args: Sequence[str] | None = None) -> int:

@@ -29,7 +29,11 @@ its CDR bytes are written untouched (:class:`acorn.deploy.recording.EpisodeRecor
 episode, ``<bag_dir>/<policy>_<noise>_seed<seed>_ep<id>``, opened at the episode's start event
 and finalised ``close_grace`` seconds after its end event, at the next start, or on
 SIGINT/SIGTERM. Metadata: policy, noise, seed, episode id, versions, image recording, action
-signal, references, and the episode's outcome.
+signal, references, the episode's outcome, and per topic the messages sent (the sim's counts in
+its end event, else the span of the publication sequence numbers) next to those recorded.
+``bag_dir`` must take files at start-up, and each episode needs ``expected_bag_mb`` free there;
+a recording that fails is logged as ``recording failed for episode <id>: <reason>`` (the launcher
+marks that episode invalid).
 """
 
 from __future__ import annotations
@@ -64,6 +68,7 @@ from acorn.deploy.monitoring import HALT_METRICS, SAFETY_KEYS, HaltRule, InputWa
 from acorn.deploy.pairing import ObservationPairer
 from acorn.deploy.episodes import Episode, EpisodeEventError, EpisodeTracker
 from acorn.deploy.recording import (
+    RECORDING_FAILED,
     RECORDING_READY,
     EpisodeRecorder,
     describe_image_recording,
@@ -121,6 +126,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("record", True, "record every episode to an MCAP bag under bag_dir"),
     ParameterSpec("bag_dir", "bags", "folder of the per-episode MCAP bags (empty: do not record)"),
     ParameterSpec(
+        "expected_bag_mb", 20.0, "free space [MiB] bag_dir must have before an episode (0: no check)", in_range(0.0),
+    ),
+    ParameterSpec(
         "image_recording", "raw",
         "raw | compressed | compressed:png | none (off), optionally ',every_nth:N' (or every_nth:N alone)", _image_recording,
     ),
@@ -144,6 +152,15 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("diagnostics_period", 0.5, "period of /diagnostics [s]", in_range(0.01, 60.0)),
     ParameterSpec("close_grace", 0.5, "seconds after an episode's end event before its bag is finalised", in_range(0.0, 60.0)),
 )
+
+
+#: What rmw reports when it has no publication sequence number (rmw's UNSUPPORTED is UINT64_MAX).
+_NO_SEQUENCE = (0, 2**64 - 1)
+
+
+def _sequence_number(info: dict[str, Any]) -> int | None:
+    number = info.get("publication_sequence_number")
+    return None if number is None or number in _NO_SEQUENCE else int(number)
 
 
 def _versions() -> dict[str, str]:
@@ -200,8 +217,10 @@ class SafetyMonitorNode(Node):
                     "action_signal": self._action_signal, "references": self._references_path,
                     **_versions(),
                 },
+                expected_bag_bytes=int(float(value("expected_bag_mb")) * 2**20),
             )
         self._record_failed = ""
+        self._bag_episode_id = -1  # the episode whose bag is (or was last) open
 
         self._pairer: ObservationPairer[np.ndarray, np.ndarray] = ObservationPairer()
         self._episodes = EpisodeTracker()
@@ -276,23 +295,29 @@ class SafetyMonitorNode(Node):
 
     # -- inputs -----------------------------------------------------------------------------
 
-    def _raw_callback(self, name: str, message_type: type, handler: Callable[[Any], None] | None) -> Callable[[bytes], None]:
-        def callback(data: bytes) -> None:
+    def _raw_callback(
+        self, name: str, message_type: type, handler: Callable[[Any], None] | None
+    ) -> Callable[[bytes, dict[str, Any]], None]:
+        def callback(data: bytes, info: dict[str, Any]) -> None:
             if handler is not None:
                 handler(deserialize_message(data, message_type))
             if self._recorder is not None:
                 log_time = self._latest_stamp_ns if name == topics.HALT else None  # String has no stamp
-                self._record(name, data, log_time)
+                self._record(name, data, log_time, _sequence_number(info))
 
         return callback
 
-    def _record(self, name: str, data: bytes, log_time_ns: int | None = None) -> None:
+    def _record(self, name: str, data: bytes, log_time_ns: int | None = None, sequence: int | None = None) -> None:
         assert self._recorder is not None  # callers check
         try:
-            self._recorder.record(name, data, log_time_ns=log_time_ns)
+            self._recorder.record(name, data, log_time_ns=log_time_ns, sequence=sequence)
         except (BagError, OSError) as error:
-            self._record_failed = str(error)
-            self.get_logger().error(f"recording {name} failed: {error}", throttle_duration_sec=WARN_THROTTLE_S)
+            self._recording_failed(str(error))
+
+    def _recording_failed(self, reason: str) -> None:
+        """Log the episode's failed recording once, in the form the launcher looks for."""
+        self._record_failed = reason
+        self._log_final(f"{RECORDING_FAILED} for episode {self._bag_episode_id}: {reason}", error=True)
 
     @property
     def _episode(self) -> Episode | None:
@@ -312,7 +337,9 @@ class SafetyMonitorNode(Node):
             episode_id = episode.episode_id
             if self._recorder is not None and self._recorder.is_open:
                 outcome = {key: values.get(key, "") for key in ("steps", "max_reward", "success", "reason")}
-                self._recorder.end_episode(outcome, end_stamp_ns=ns_from_time(message.header.stamp))
+                sent = {key[len(topics.SENT_KEY_PREFIX):]: int(count) for key, count in values.items()
+                        if key.startswith(topics.SENT_KEY_PREFIX) and count.isdigit()}
+                self._recorder.end_episode(outcome, end_stamp_ns=ns_from_time(message.header.stamp), sent=sent)
                 self._close_at = time.monotonic() + self._close_grace_s
             self.get_logger().info(
                 f"episode {episode_id} ended ({values.get('reason', '')}): AM-J mean "
@@ -328,6 +355,7 @@ class SafetyMonitorNode(Node):
         self._close_at = None
         if self._recorder is not None:
             self._close_bag()  # the previous episode's, if its grace has not run out yet
+            self._bag_episode_id = episode.episode_id
             try:
                 path = self._recorder.start_episode(
                     episode_id=episode.episode_id, seed=episode.seed, stamp_ns=episode.start_ns,
@@ -336,8 +364,7 @@ class SafetyMonitorNode(Node):
                 self._record_failed = ""
                 self.get_logger().info(f"episode {episode.episode_id} (seed {episode.seed}): recording {path}")
             except (AcornError, OSError) as error:
-                self._record_failed = str(error)
-                self.get_logger().error(f"episode {episode.episode_id}: cannot open its bag: {error}; not recording it")
+                self._recording_failed(f"cannot open its bag: {error}")
         early = sorted((item for item in self._early if item[0] >= episode.start_ns), key=lambda item: item[0])
         self._early.clear()
         for stamp_ns, action, ee_positions in early:
@@ -467,8 +494,7 @@ class SafetyMonitorNode(Node):
         try:
             path = self._recorder.close()
         except (AcornError, OSError) as error:
-            self._record_failed = str(error)
-            self._log_final(f"finalising the bag failed: {error}", error=True)
+            self._recording_failed(str(error))
             return
         if path is not None:
             self._log_final(f"bag finalised: {path}")

@@ -141,6 +141,7 @@ class SimBridgeNode(Node):
         self._waits: list[float] = []  # lockstep: observation published -> its command arrived [s]
         self._computes: list[float] = []  # sim step + render + publish of each step [s]
         self._counters = {"rejected_commands": 0, "stale_commands": 0, "missed_commands": 0, "resends": 0}
+        self._sent: dict[str, int] = {}  # topic -> messages published in the episode (for the recorder's check)
         self._episode_start_wall = 0.0
 
         if self._mode == "lockstep":
@@ -169,6 +170,7 @@ class SimBridgeNode(Node):
         self._held = observation.qpos.copy()  # holding the start pose until a command arrives
         self._fresh_command = False
         self._counters = dict.fromkeys(self._counters, 0)
+        self._sent = {}
         self._step_times = [time.monotonic()]
         self._waits, self._computes = [], []
         self._episode_start_wall = time.monotonic()
@@ -203,6 +205,7 @@ class SimBridgeNode(Node):
         if event == "end":
             periods = np.diff(self._step_times).tolist() if len(self._step_times) > 1 else []
             values.update(self._counters)
+            values.update({f"{topics.SENT_KEY_PREFIX}{topic}": count for topic, count in self._sent.items()})
             values["wall_time_s"] = time.monotonic() - self._episode_start_wall
             values["period_p50_ms"] = _percentile_ms(periods, 50)
             values["period_p99_ms"] = _percentile_ms(periods, 99)
@@ -248,8 +251,7 @@ class SimBridgeNode(Node):
         ]
         if observation.image is not None:
             messages.append((self._image_pub, image_message(observation.image, stamp, frame_id=self._camera_frame_id)))
-        for publisher, message in messages:
-            publisher.publish(message)  # type: ignore[attr-defined]
+        self._publish_all(messages)
         self._current_messages = messages
         self._last_publish = time.monotonic()
 
@@ -257,9 +259,14 @@ class SimBridgeNode(Node):
         if not self._running or time.monotonic() - self._last_publish < self._resend_period:
             return
         self._counters["resends"] += 1
-        for publisher, message in self._current_messages:
-            publisher.publish(message)  # type: ignore[attr-defined]
+        self._publish_all(self._current_messages)
         self._last_publish = time.monotonic()
+
+    def _publish_all(self, messages: list[tuple[object, object]]) -> None:
+        for publisher, message in messages:
+            publisher.publish(message)  # type: ignore[attr-defined]
+            topic = publisher.topic_name  # type: ignore[attr-defined]
+            self._sent[topic] = self._sent.get(topic, 0) + 1
 
     def _on_control_timer(self) -> None:
         if not self._running:

@@ -10,6 +10,9 @@ safety_monitor_node:
     # One rosbag2 MCAP bag per episode: <bag_dir>/<policy>_<noise>_seed<seed>_ep<id>.
     record: true
     bag_dir: bags
+    # Free space [MiB] bag_dir must have before each episode (0: no check); the launcher sets it
+    # from the image size and step limit (acorn.deploy.recording.expected_bag_bytes).
+    expected_bag_mb: 20.0
     # raw | compressed | compressed:png | none, optionally ",every_nth:N". Raw rendered frames
     # compress to ~25-30 kB in zstd chunks: ~10-12 MB per 400-step episode (acorn.bag.images).
     image_recording: raw
