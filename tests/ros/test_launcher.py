@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 import yaml
 
-from acorn.errors import ConfigError
+from acorn.deploy.recording import expected_bag_bytes
+from acorn.errors import CheckpointError, ConfigError
 from acorn.launcher.config import RunConfig, node_parameters, package_config_dir, write_parameters_file
 from acorn.launcher.domain import discovery_port, lease_domain
-from acorn.launcher.run import summary_table
+from acorn.launcher.run import run, summary_table
 from acorn.launcher.stack import EpisodeOutcome
 
 SMALL = ["--image-size", "96", "128"]
@@ -93,7 +94,9 @@ def test_cpu_threads_bound_every_nodes_numeric_libraries_and_the_policys_torch()
 
 def test_monitor_gets_bag_dir_and_labels_when_recording(tmp_path: Path) -> None:
     monitor = node_parameters(RunConfig(noise="light", bag_dir=tmp_path))["safety_monitor_node"]
-    assert monitor == {"bag_dir": str(tmp_path.resolve()), "policy_name": "expert", "noise_preset": "light"}
+    expected_mb = expected_bag_bytes(image_size=(480, 640), max_steps=400, image_period=1) / 2**20
+    assert monitor == {"bag_dir": str(tmp_path.resolve()), "policy_name": "expert", "noise_preset": "light",
+                       "expected_bag_mb": expected_mb}
 
 
 def test_every_node_has_a_package_default_parameters_file() -> None:
@@ -115,6 +118,39 @@ def test_a_domain_whose_discovery_port_is_bound_is_not_leased() -> None:
             lease_domain(busy)
 
 
+def test_a_domain_id_outside_0_to_232_is_refused_by_the_configuration() -> None:
+    with pytest.raises(ConfigError, match=r"ROS domain id must be in 0\.\.232, got 500; leave --domain-id out"):
+        RunConfig(domain_id=500)
+
+
+def test_acorn_run_refuses_a_bad_domain_id_before_printing_anything() -> None:
+    done = subprocess.run([sys.executable, "-m", "acorn.cli", "run", "--policy", "expert", "--domain-id", "500"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stdout == ""
+    assert "ROS domain id must be in 0..232, got 500" in done.stderr
+
+
+def test_a_checkpoint_missing_a_config_field_is_refused_before_any_node_starts(tmp_path: Path) -> None:
+    folder = tmp_path / "ckpt"
+    folder.mkdir()
+    (folder / "config.json").write_text(json.dumps({"format": "acorn-act", "config": {"chunk_size": 8}}))
+    logs = tmp_path / "logs"
+    with pytest.raises(CheckpointError, match=r"ACTConfig fields missing: \[.*'dim_model'"):
+        run(RunConfig(policy=str(folder)), log_dir=logs)
+    assert not logs.exists()  # no node was started (they would have written logs there)
+
+
+def test_a_checkpoint_without_its_weights_is_refused(tmp_path: Path) -> None:
+    from acorn.policy.config_files import check_checkpoint
+
+    folder = tmp_path / "ckpt"
+    folder.mkdir()
+    (folder / "config.json").write_text((SHIPPED_ACT / "config.json").read_text())
+    with pytest.raises(CheckpointError, match=r"lacks model\.safetensors, stats\.safetensors; give a complete"):
+        check_checkpoint(folder)
+
+
 def test_summary_marks_invalid_episodes_and_scores_only_valid_ones() -> None:
     outcomes = [
         EpisodeOutcome(index=0, seed=0, valid=True, success=True, max_reward=4, steps=200, reason="success", wall_time_s=4.0),
@@ -123,6 +159,19 @@ def test_summary_marks_invalid_episodes_and_scores_only_valid_ones() -> None:
     table = summary_table(outcomes, planned=3)
     assert "INVALID" in table
     assert "success 1/1 valid episodes (2 of 3 not scored)" in table
+
+
+def test_summary_shows_the_steps_each_bag_holds_and_flags_lost_messages() -> None:
+    outcomes = [
+        EpisodeOutcome(index=0, seed=0, valid=True, success=True, max_reward=4, steps=200, reason="success",
+                       wall_time_s=4.0, bag_steps=200, lost_messages="/acorn/camera/top/image_raw 190/201"),
+        EpisodeOutcome(index=1, seed=1, reason="node acorn_policy_node died", bag_steps=25),
+    ]
+    rows = summary_table(outcomes, planned=2).splitlines()
+    assert rows[0].split()[5:7] == ["in", "bag"]
+    assert rows[1].split()[5] == "200" and rows[1].endswith("; LOST /acorn/camera/top/image_raw 190/201")
+    assert rows[2].split()[4:6] == ["0", "25"]
+    assert rows[-1].startswith("LOST messages: 1 episode bag(s)")
 
 
 # -- whole runs ------------------------------------------------------------------------------
@@ -284,3 +333,52 @@ def test_a_killed_node_makes_the_launcher_fail_loudly_and_the_episode_invalid(tm
     assert episodes[-1]["valid"] is False and "acorn_policy_node died" in episodes[-1]["reason"]
     assert "INVALID" in out
     assert_no_process_left(pids)
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_a_clean_recorded_run_reports_the_bag_steps_loses_nothing_and_removes_its_temporary_logs(tmp_path: Path) -> None:
+    summary = tmp_path / "summary.json"
+    command = [sys.executable, "-m", "acorn.cli", "run", "--policy", "expert", "--episodes", "1", "--bag-dir",
+               str(tmp_path / "bags"), "--summary-json", str(summary), *SMALL]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=RUN_TIMEOUT,
+                          env={**os.environ, "TMPDIR": str(tmp_path)})
+    assert done.returncode == 0, done.stdout + done.stderr
+    episode = json.loads(summary.read_text())["episodes"][0]
+    assert episode["valid"] and episode["bag_steps"] == episode["steps"] > 0
+    assert episode["lost_messages"] == ""
+    assert f"{episode['steps']} steps ({episode['steps']} in its bag)" in done.stdout
+    assert not list(tmp_path.glob("acorn-run-*")), "the temporary log folder was left behind"
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_a_full_disk_makes_the_episode_invalid_and_the_run_fail(tmp_path: Path, small_disk) -> None:
+    if not small_disk.real:
+        pytest.skip("the nodes are separate processes: a full disk needs a real tmpfs (run as root)")
+    summary = tmp_path / "summary.json"
+    process = acorn_run(["--policy", "expert", "--episodes", "2", "--bag-dir", str(small_disk.path),
+                         "--summary-json", str(summary), *SMALL], tmp_path / "logs")
+    out, err = process.communicate(timeout=RUN_TIMEOUT)
+    assert process.returncode == 1, out + err
+    assert "success 2/2" not in out
+    invalid = [e for e in json.loads(summary.read_text())["episodes"] if not e["valid"]]
+    assert len(invalid) == 1 and invalid[0]["reason"].startswith("recording failed: ")
+    assert "MiB free" in invalid[0]["reason"] or "No space left on device" in invalid[0]["reason"]
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_a_killed_episode_reports_the_steps_its_bag_holds(tmp_path: Path) -> None:
+    logs = tmp_path / "logs"
+    summary = tmp_path / "summary.json"
+    process = acorn_run(["--policy", "expert", "--episodes", "1", "--bag-dir", str(tmp_path / "bags"),
+                         "--summary-json", str(summary), *SMALL], logs)
+    wait_for_file_text(logs / "sim_bridge_node.log", "episode 0 started", 90)
+    time.sleep(1.5)
+    os.kill(node_pids(logs)["acorn_policy_node"], signal.SIGKILL)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 1, out + err
+    episode = json.loads(summary.read_text())["episodes"][-1]
+    assert episode["valid"] is False and episode["bag_steps"] > 0
+    assert episode["seed"] == 0 and episode["episode_id"] == 0

@@ -40,7 +40,7 @@ import numpy as np
 from acorn import topics
 from acorn.bag.messages import time_ns_of, values_of
 from acorn.bag.reader import BagReader
-from acorn.errors import BagError
+from acorn.errors import AcornError, BagError
 from acorn.safety.records import EpisodeRecord
 
 #: Every topic the monitor records, with its message type.
@@ -287,3 +287,64 @@ def _record(
         complete=complete,
         info=info,
     )
+
+
+def answers_terminal_observation(record: EpisodeRecord) -> bool:
+    """True when the only flaw the reader found is a command stamped with the *final*
+    observation (the one after the last executed command, SIM_STEP ``done``).
+
+    The live stack answers that observation too (the policy and noise nodes do not know it is
+    the last), the sim never executes it, and :func:`acorn.bag.read_episode_records` counts it
+    as a broken step (no following SIM_STEP). Such a bag is whole: closed, with its end event,
+    ``T`` rows matching the end event's step count, and the one "broken" step is step ``T``.
+    """
+    info = record.info
+    return (
+        bool(info.get("bag_closed")) and bool(info.get("end_event")) and "steps_claimed" not in info
+        and list(info.get("broken_steps", [])) == [record.length]
+    )
+
+
+def read_finished(bag: Path, *, label: str, noise: str, seed: int) -> tuple[EpisodeRecord | None, str]:
+    """The bag's record if it is one complete episode of ``seed``, else ``(None, why not)``.
+
+    The record is labelled with the sweep's ``label`` and ``noise`` (the folder says which
+    condition the bag belongs to; the bag's own labels are kept in ``info["metadata"]``).
+    """
+    try:
+        records = read_episode_records(bag, policy=label)
+    except (AcornError, OSError) as error:
+        return None, f"unreadable: {error}"
+    why = why_unfinished(records, seed)
+    if why:
+        return None, why
+    records[0].noise = noise
+    return records[0], ""
+
+
+def why_unfinished(records: list[EpisodeRecord], seed: int) -> str:
+    """Why ``records`` (one bag's) are not one complete episode of ``seed``; "" when they are.
+
+    A record whose only flaw is the answered terminal observation is marked complete here.
+    """
+    if len(records) != 1:
+        return f"holds {len(records)} episodes, expected 1"
+    record = records[0]
+    if not record.complete and answers_terminal_observation(record):
+        record.complete = True
+        record.info["terminal_command_ignored"] = True
+    if not record.complete:
+        info = record.info
+        parts = []
+        if not info.get("bag_closed", True):
+            parts.append("bag not closed")
+        if not info.get("end_event", True):
+            parts.append("no end event")
+        if info.get("broken_steps"):
+            parts.append(f"{len(info['broken_steps'])} broken steps")
+        if "steps_claimed" in info:
+            parts.append(f"{record.length} of {info['steps_claimed']} steps")
+        return "incomplete: " + (", ".join(parts) or "reader says incomplete")
+    if record.seed != seed:
+        return f"holds seed {record.seed}, its name says {seed}"
+    return ""

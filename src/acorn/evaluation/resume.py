@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from acorn.errors import AcornError
+from acorn.bag.episodes import answers_terminal_observation, read_finished  # noqa: F401 - part of this module's API
 from acorn.evaluation.plan import bag_folder, bag_pattern
 from acorn.safety.records import EpisodeRecord
 
@@ -40,58 +40,6 @@ class ConditionState:
     def pending(self, seeds: Sequence[int]) -> list[int]:
         """The planned seeds without a finished episode."""
         return [seed for seed in seeds if seed not in self.done]
-
-
-def answers_terminal_observation(record: EpisodeRecord) -> bool:
-    """True when the only flaw the reader found is a command stamped with the *final*
-    observation (the one after the last executed command, SIM_STEP ``done``).
-
-    The live stack answers that observation too (the policy and noise nodes do not know it is
-    the last), the sim never executes it, and :func:`acorn.bag.read_episode_records` counts it
-    as a broken step (no following SIM_STEP). Such a bag is whole: closed, with its end event,
-    ``T`` rows matching the end event's step count, and the one "broken" step is step ``T``.
-    """
-    info = record.info
-    return (
-        bool(info.get("bag_closed")) and bool(info.get("end_event")) and "steps_claimed" not in info
-        and list(info.get("broken_steps", [])) == [record.length]
-    )
-
-
-def read_finished(bag: Path, *, label: str, noise: str, seed: int) -> tuple[EpisodeRecord | None, str]:
-    """The bag's record if it is one complete episode of ``seed``, else ``(None, why not)``.
-
-    The record is labelled with the sweep's ``label`` and ``noise`` (the folder says which
-    condition the bag belongs to; the bag's own labels are kept in ``info["metadata"]``).
-    """
-    from acorn.bag import read_episode_records  # imported on use: it pulls in mcap
-
-    try:
-        records = read_episode_records(bag, policy=label)
-    except (AcornError, OSError) as error:
-        return None, f"unreadable: {error}"
-    if len(records) != 1:
-        return None, f"holds {len(records)} episodes, expected 1"
-    record = records[0]
-    if not record.complete and answers_terminal_observation(record):
-        record.complete = True
-        record.info["terminal_command_ignored"] = True
-    if not record.complete:
-        info = record.info
-        parts = []
-        if not info.get("bag_closed", True):
-            parts.append("bag not closed")
-        if not info.get("end_event", True):
-            parts.append("no end event")
-        if info.get("broken_steps"):
-            parts.append(f"{len(info['broken_steps'])} broken steps")
-        if "steps_claimed" in info:
-            parts.append(f"{record.length} of {info['steps_claimed']} steps")
-        return None, "incomplete: " + (", ".join(parts) or "reader says incomplete")
-    if record.seed != seed:
-        return None, f"holds seed {record.seed}, its name says {seed}"
-    record.noise = noise
-    return record, ""
 
 
 def move_aside(bag: Path, out: Path, *, label: str, noise: str, reason: str, stamp: str | None = None) -> Moved:

@@ -15,6 +15,7 @@ from typing import Final, Literal, get_args
 
 import yaml
 
+from acorn.deploy.recording import expected_bag_bytes
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS
 
@@ -93,6 +94,10 @@ class RunConfig:
             raise ConfigError(f"image_period must be a positive number of steps (or None: automatic), got {self.image_period}")
         if self.cpu_threads is not None and (isinstance(self.cpu_threads, bool) or self.cpu_threads < 1):
             raise ConfigError(f"cpu_threads must be a positive number of threads (or None: the libraries' default), got {self.cpu_threads}")
+        if self.domain_id is not None and not 0 <= self.domain_id <= 232:
+            raise ConfigError(
+                f"ROS domain id must be in 0..232, got {self.domain_id}; leave --domain-id out to lease a free one"
+            )
         if self.references is not None and not Path(self.references).is_file():
             raise ConfigError(f"references file {self.references} does not exist (make one with `acorn references`)")
 
@@ -124,6 +129,18 @@ def camera_image_period(config: RunConfig) -> int:
         return read_act_config(config.policy).n_action_steps  # 1 with ensembling (ACTConfig checks)
     except CheckpointError:
         return 1
+
+
+def check_policy(config: RunConfig) -> None:
+    """Refuse a checkpoint that would not load, before any node starts (the expert always loads).
+
+    Raises:
+        CheckpointError: naming what is wrong with the checkpoint.
+    """
+    if config.policy != "expert":
+        from acorn.policy.config_files import check_checkpoint
+
+        check_checkpoint(config.policy)
 
 
 #: Environment variables that bound the threads of the nodes' numeric libraries.
@@ -166,6 +183,9 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
             "policy_name": config.policy,
             "noise_preset": config.noise,
         }
+        monitor["expected_bag_mb"] = expected_bag_bytes(
+            image_size=config.image_size, max_steps=config.max_steps, image_period=camera_image_period(config)
+        ) / 2**20
         if config.references is not None:
             monitor["references"] = str(Path(config.references).resolve())
         parameters[MONITOR_NODE] = monitor

@@ -1,13 +1,18 @@
 """The launcher's main loop: bring the stack up, run the episodes, print the summary.
 
 Exit codes: 0 when every episode ran to its end (success or not: that is a result), 1 when an
-episode is invalid (a node died, the loop stalled) or the stack could not start, 130 after
-Ctrl-C / SIGTERM (the nodes are stopped either way).
+episode is invalid (a node died, the loop stalled, its recording failed or its bag is not whole:
+the run stops there) or the stack could not start, 130 after Ctrl-C / SIGTERM (the nodes are
+stopped either way). A bad checkpoint or domain id is refused before anything starts (the ``acorn``
+command's exit code 2). An episode whose bag holds fewer messages on a topic than its publisher
+sent is flagged (``LOST``) in its line and the summary. The temporary log folder is removed after
+a run that exits 0 (``log_dir`` given: always kept).
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 import signal
 import sys
 import tempfile
@@ -18,8 +23,8 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import TextIO
 
-from acorn.launcher.config import RunConfig
-from acorn.launcher.stack import EpisodeOutcome, NodeDied, Stack, StackError
+from acorn.launcher.config import RunConfig, check_policy
+from acorn.launcher.stack import EpisodeOutcome, NodeDied, Stack, StackError, check_bag
 
 EXIT_OK = 0
 EXIT_INVALID = 1
@@ -42,11 +47,12 @@ def sigterm_as_keyboard_interrupt() -> Iterator[None]:
 
 def summary_table(outcomes: list[EpisodeOutcome], planned: int) -> str:
     """The per-episode table and the success count over valid episodes."""
-    rows = [f"{'episode':>7}  {'seed':>6}  {'result':<8}  {'reward':>6}  {'steps':>5}  {'steps/s':>7}  reason"]
+    rows = [f"{'episode':>7}  {'seed':>6}  {'result':<8}  {'reward':>6}  {'steps':>5}  {'in bag':>6}  {'steps/s':>7}  reason"]
     for o in outcomes:
-        result = ("success" if o.success else "fail") if o.valid else "INVALID"
+        in_bag = "-" if o.bag_steps is None else str(o.bag_steps)
         rows.append(
-            f"{o.index:>7}  {o.seed:>6}  {result:<8}  {o.max_reward:>6}  {o.steps:>5}  {o.steps_per_s:>7.1f}  {o.reason}"
+            f"{o.index:>7}  {o.seed:>6}  {result_word(o):<8}  {o.max_reward:>6}  {o.steps:>5}  {in_bag:>6}  "
+            f"{o.steps_per_s:>7.1f}  {o.reason}" + (f"; LOST {o.lost_messages}" if o.lost_messages else "")
         )
     valid = [o for o in outcomes if o.valid]
     successes = sum(o.success for o in valid)
@@ -54,7 +60,14 @@ def summary_table(outcomes: list[EpisodeOutcome], planned: int) -> str:
         f"success {successes}/{len(valid)} valid episodes"
         + (f" ({planned - len(valid)} of {planned} not scored)" if len(valid) < planned else "")
     )
+    lossy = [o for o in outcomes if o.lost_messages]
+    if lossy:
+        rows.append(f"LOST messages: {len(lossy)} episode bag(s) hold fewer messages than were sent (see 'LOST' above)")
     return "\n".join(rows)
+
+
+def result_word(outcome: EpisodeOutcome) -> str:
+    return ("success" if outcome.success else "fail") if outcome.valid else "INVALID"
 
 
 def run(
@@ -64,7 +77,13 @@ def run(
     summary_json: Path | None = None,
     out: TextIO = sys.stdout,
 ) -> int:
-    """Run ``config.episodes`` episodes through the ROS stack; returns the exit code."""
+    """Run ``config.episodes`` episodes through the ROS stack; returns the exit code.
+
+    Raises:
+        CheckpointError: the policy's checkpoint would not load (before anything is started).
+    """
+    check_policy(config)
+    temporary_logs = log_dir is None
     log_dir = Path(log_dir) if log_dir is not None else Path(tempfile.mkdtemp(prefix="acorn-run-"))
     outcomes: list[EpisodeOutcome] = []
     code = EXIT_OK
@@ -74,11 +93,13 @@ def run(
         print(text, file=out, flush=True)
 
     tty = out.isatty()
+    stack: Stack | None = None
     with sigterm_as_keyboard_interrupt():
         try:
             say(f"starting {', '.join(config.nodes)} (logs: {log_dir})")
             started = time.monotonic()
-            with Stack(config, log_dir=log_dir) as stack:
+            stack = Stack(config, log_dir=log_dir)
+            with stack:
                 say(f"stack up in ROS domain {stack.domain_id} after {time.monotonic() - started:.1f} s")
                 for index in range(config.episodes):
 
@@ -89,17 +110,18 @@ def run(
                     try:
                         outcome = stack.run_episode(index, on_progress=progress)
                     except NodeDied as died:
-                        outcomes.append(
-                            EpisodeOutcome(index=index, seed=config.seed + index, reason=f"node {died.process.name} died")
-                        )
+                        killed = stack.current or EpisodeOutcome(index=index, seed=config.seed + index)
+                        killed.invalidate(f"node {died.process.name} died")
+                        outcomes.append(killed)
                         raise
                     outcomes.append(outcome)
                     if tty:
                         print("\r", end="", file=out)
-                    result = ("success" if outcome.success else "fail") if outcome.valid else "INVALID"
+                    in_bag = "" if outcome.bag_steps is None else f" ({outcome.bag_steps} in its bag)"
                     say(
-                        f"episode {index + 1}/{config.episodes} seed {outcome.seed}: {result}, reward "
-                        f"{outcome.max_reward}, {outcome.steps} steps, {outcome.steps_per_s:.1f} steps/s ({outcome.reason})"
+                        f"episode {index + 1}/{config.episodes} seed {outcome.seed}: {result_word(outcome)}, reward "
+                        f"{outcome.max_reward}, {outcome.steps} steps{in_bag}, {outcome.steps_per_s:.1f} steps/s "
+                        f"({outcome.reason})" + (f"; LOST {outcome.lost_messages}" if outcome.lost_messages else "")
                     )
                     if not outcome.valid:
                         code = EXIT_INVALID
@@ -110,6 +132,11 @@ def run(
         except StackError as failure:
             code = EXIT_INVALID
             error = str(failure)
+    if stack is not None and config.record and outcomes and outcomes[-1].bag_steps is None:
+        # A node died mid-episode: the stack is stopped and the monitor finalised what it had.
+        last = outcomes[-1]
+        if last.episode_id >= 0:
+            check_bag(last, stack.bag_path(last), stack.recording_failure(last.episode_id))
     if error is not None:
         print(f"acorn run: {error}", file=sys.stderr, flush=True)
     if outcomes:
@@ -118,4 +145,8 @@ def run(
         Path(summary_json).write_text(
             json.dumps({"exit_code": code, "error": error, "episodes": [asdict(o) for o in outcomes]}, indent=2)
         )
+    if temporary_logs and code == EXIT_OK:
+        shutil.rmtree(log_dir, ignore_errors=True)
+    elif temporary_logs:
+        print(f"acorn run: node logs kept in {log_dir}", file=sys.stderr, flush=True)
     return code

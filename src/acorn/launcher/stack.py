@@ -10,6 +10,9 @@ the monitor finalises its bag.
 :meth:`Stack.run_episode` resets the sim (its ``seed`` parameter was set once; each reset uses
 and increments it) and waits for the episode's end event. A node that exits, or a loop that
 stops stepping for ``stall_timeout_s``, makes the episode invalid: it is reported, never scored.
+When recording, it then waits for the monitor to finalise the episode's bag and reads it back
+(:func:`check_bag`): a recording that failed or a bag that is not one whole episode makes the
+episode invalid too; the steps the bag holds and the messages it lost are reported.
 """
 
 from __future__ import annotations
@@ -24,7 +27,8 @@ from pathlib import Path
 from typing import Any
 
 from acorn import topics
-from acorn.deploy.recording import RECORDING_READY
+from acorn.bag.metadata import METADATA_FILE
+from acorn.deploy.recording import RECORDING_FAILED, RECORDING_READY, bag_name, describe_losses, message_losses
 from acorn.environment import DEFAULTS
 from acorn.errors import AcornError
 from acorn.launcher.config import (
@@ -33,6 +37,7 @@ from acorn.launcher.config import (
     POLICY_NODE,
     SIM_NODE,
     RunConfig,
+    check_policy,
     node_command,
     node_environment,
     node_parameter_files,
@@ -43,6 +48,9 @@ from acorn.launcher.processes import NodeProcess, stop_all
 from acorn.launcher.transport import PROFILE_VARIABLES, with_stack_profile
 
 RESET_TIMEOUT_S = 20.0
+#: How long the monitor may take to finalise a bag after the episode's end event [s] (it waits
+#: ``close_grace``, 0.5 s by default, then writes the summary).
+BAG_CLOSE_TIMEOUT_S = 15.0
 #: (topic, node that must publish it, node that must subscribe to it) for the control loop.
 LOOP_ENDPOINTS: tuple[tuple[str, str, str], ...] = (
     (topics.CAMERA_IMAGE, SIM_NODE, POLICY_NODE),
@@ -71,6 +79,14 @@ class EpisodeOutcome:
     reason: str = ""
     wall_time_s: float = 0.0
     end_event: dict[str, str] = field(default_factory=dict)
+    bag: str = ""
+    bag_steps: int | None = None  # the steps its bag holds (None: not recorded, or unreadable)
+    lost_messages: str = ""  # "<topic> <recorded>/<sent>; ..." where the bag holds fewer than were sent
+
+    def invalidate(self, reason: str) -> None:
+        """Mark the episode not to be scored, saying why."""
+        self.valid = False
+        self.reason = reason
 
     @property
     def steps_per_s(self) -> float:
@@ -106,6 +122,7 @@ class Stack:
         self._current_step = 0
         self._last_where: tuple[str | None, str | None] = (None, None)
         self.exit_codes: dict[str, int] = {}
+        self.current: EpisodeOutcome | None = None  # the episode running (or last run)
 
     @property
     def domain_id(self) -> int:
@@ -127,6 +144,7 @@ class Stack:
         self.close()
 
     def _start(self) -> None:
+        check_policy(self.config)  # a bad checkpoint is refused before any node starts
         self._lease = lease_domain(self.config.domain_id, check=False)
         env = dict(self._base_env)
         for name, value in DEFAULTS.items():
@@ -280,6 +298,7 @@ class Stack:
         message = self._reset()  # "episode <id> seed <seed>"
         words = message.split()
         outcome.episode_id, outcome.seed = int(words[1]), int(words[3])
+        self.current = outcome
         self._last_step_wall = time.monotonic()
         last_progress = 0.0
         while True:
@@ -309,7 +328,34 @@ class Stack:
         outcome.success = end["success"] == "true"
         outcome.reason = end["reason"]
         outcome.valid = True
+        if self.config.record:
+            self._wait_for_bag(outcome)
+            check_bag(outcome, self.bag_path(outcome), self.recording_failure(outcome.episode_id))
         return outcome
+
+    def bag_path(self, outcome: EpisodeOutcome) -> Path:
+        """Where the monitor writes the bag of ``outcome``'s episode."""
+        name = bag_name(self.config.policy, self.config.noise, outcome.seed, outcome.episode_id)
+        return Path(self.config.bag_dir).resolve() / name
+
+    def recording_failure(self, episode_id: int) -> str | None:
+        """Why the monitor could not record episode ``episode_id`` (from its log), or None."""
+        if MONITOR_NODE not in self.processes:
+            return None
+        marker = f"{RECORDING_FAILED} for episode {episode_id}: "
+        for line in self.processes[MONITOR_NODE].log_text().splitlines():
+            if marker in line:
+                return line.split(marker, 1)[1].strip()
+        return None
+
+    def _wait_for_bag(self, outcome: EpisodeOutcome) -> None:
+        path = self.bag_path(outcome) / METADATA_FILE
+        deadline = time.monotonic() + BAG_CLOSE_TIMEOUT_S
+        while not path.is_file() and self.recording_failure(outcome.episode_id) is None:
+            self.check_processes()
+            if time.monotonic() > deadline:
+                return  # check_bag reports the bag as not closed
+            self._spin(0.05)
 
     # -- shutdown ---------------------------------------------------------------------------
 
@@ -338,3 +384,33 @@ class Stack:
         if self._lease is not None:
             self._lease.release()
             self._lease = None
+
+
+def check_bag(outcome: EpisodeOutcome, path: Path, failure: str | None) -> None:
+    """Read ``outcome``'s bag back: the steps it holds, the messages it lost, and whether it is whole.
+
+    ``failure``: the monitor's reason when its recording failed. The episode becomes invalid when
+    the recording failed or the bag is not one whole episode of its seed (the scoring rule of
+    :func:`acorn.bag.episodes.read_finished`); lost messages on a topic scoring does not need
+    (camera frames) are reported, not invalidating.
+    """
+    from acorn.bag.episodes import read_episode_records, why_unfinished
+
+    outcome.bag = str(path)
+    if failure is not None:
+        outcome.invalidate(f"recording failed: {failure}")
+    if not path.exists():
+        if outcome.valid:
+            outcome.invalidate(f"no bag at {path}")
+        return
+    try:
+        records = read_episode_records(path)
+    except (AcornError, OSError) as error:
+        if outcome.valid:
+            outcome.invalidate(f"bag {path.name} unreadable: {error}")
+        return
+    outcome.bag_steps = sum(record.length for record in records)
+    outcome.lost_messages = describe_losses(message_losses(records[0].info["metadata"])) if records else ""
+    why = why_unfinished(records, outcome.seed)
+    if why and outcome.valid:
+        outcome.invalidate(f"bag {path.name} {why}")

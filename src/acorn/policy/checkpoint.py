@@ -23,13 +23,11 @@ from safetensors.torch import load_file, save_file
 
 from acorn.errors import CheckpointError, ConfigError
 from acorn.policy.config_files import ACORN_FORMAT as FORMAT
-from acorn.policy.config_files import CONFIG_FILE, read_config_json
+from acorn.policy.config_files import CONFIG_FILE, MODEL_FILE, STATS_FILE, read_config_json
 from acorn.policy.configuration_act import ACTION_KEY, IMAGE_KEY, STATE_KEY, ACTConfig
 from acorn.policy.modeling_act import ACTPolicy
 
 VERSION = 1
-MODEL_FILE = "model.safetensors"
-STATS_FILE = "stats.safetensors"
 
 
 def save_checkpoint(policy: ACTPolicy, folder: str | Path, *, metadata: dict[str, Any] | None = None,

@@ -14,6 +14,10 @@ from acorn.errors import CheckpointError, ConfigError
 from acorn.policy.configuration_act import ACTConfig
 
 CONFIG_FILE = "config.json"
+MODEL_FILE = "model.safetensors"
+#: Our own checkpoints keep the normalisation statistics apart (LeRobot's legacy format has them
+#: in the model file, its processor format in processor files).
+STATS_FILE = "stats.safetensors"
 #: ``format`` of our own checkpoints' config.json.
 ACORN_FORMAT = "acorn-act"
 
@@ -58,3 +62,19 @@ def read_act_config(folder: str | Path) -> ACTConfig:
     raise CheckpointError(
         f"{Path(folder) / CONFIG_FILE} is neither an {ACORN_FORMAT} checkpoint config nor a LeRobot policy config"
     )
+
+
+def check_checkpoint(folder: str | Path) -> ACTConfig:
+    """A checkpoint's config, once it is known to load: a valid config and its weight files.
+
+    What the launcher asks before it starts any node, without torch.
+
+    Raises:
+        CheckpointError: the config is unreadable or invalid, or a weight file is missing.
+    """
+    config = read_act_config(folder)
+    needed = [MODEL_FILE] if is_lerobot_config(read_config_json(folder)) else [MODEL_FILE, STATS_FILE]
+    missing = [name for name in needed if not (Path(folder) / name).is_file()]
+    if missing:
+        raise CheckpointError(f"checkpoint {folder} lacks {', '.join(missing)}; give a complete checkpoint folder")
+    return config

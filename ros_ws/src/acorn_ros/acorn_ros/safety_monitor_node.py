@@ -501,8 +501,11 @@ class SafetyMonitorNode(Node):
 
     def _log_final(self, text: str, *, error: bool = False) -> None:
         # After SIGINT/SIGTERM the context is shut down and rosout cannot take the line.
-        if self.context.ok():
-            (self.get_logger().error if error else self.get_logger().info)(text)
+        # rclpy refuses one call site logging at two severities, hence two calls.
+        if self.context.ok() and error:
+            self.get_logger().error(text)
+        elif self.context.ok():
+            self.get_logger().info(text)
         else:
             print(f"[{'ERROR' if error else 'INFO'}] [{NODE_NAME}]: {text}", file=sys.stderr, flush=True)
 
