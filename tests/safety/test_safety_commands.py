@@ -76,5 +76,39 @@ def test_score_of_a_bag_without_our_topics_is_a_clear_error(capsys: pytest.Captu
     talker = Path(__file__).resolve().parents[3] / "shared" / "fixtures" / "realbags" / "rosbag2" / "talker"
     if not talker.is_dir():
         pytest.skip("shared realbags fixtures not present")
-    assert main(["score", str(talker)]) == 2
-    assert "lacks the topics scoring needs" in capsys.readouterr().err
+    assert main(["score", str(talker)]) == 1
+    err = capsys.readouterr().err
+    assert f"warning: skipping {talker}: " in err and "lacks the topics scoring needs" in err
+    assert "nothing could be scored" in err
+
+
+def test_score_scores_every_readable_bag_warns_once_per_skipped_one_and_exits_3(
+        tmp_path: Path, bags: list[Path], capsys: pytest.CaptureFixture[str]) -> None:
+    empty = tmp_path / "empty_bag"
+    empty.mkdir()
+    (empty / "empty_bag_0.mcap").write_bytes(b"")
+    assert main(["score", str(bags[0]), str(bags[1]), str(empty), "--json"]) == 3
+    captured = capsys.readouterr()
+    act = next(g for g in json.loads(captured.out)["groups"] if g["policy"] == "act")
+    assert act["episodes"] == 2
+    warnings = [line for line in captured.err.splitlines() if line.startswith("warning: ")]
+    assert len(warnings) == 1 and warnings[0].startswith(f"warning: skipping {empty}: ")
+    assert "is not an MCAP file" in warnings[0]
+
+
+def test_score_help_documents_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["score", "--help"])
+    assert "3 scored, but some bags were skipped" in " ".join(capsys.readouterr().out.split())
+
+
+def test_score_warns_about_an_episode_whose_bag_lost_messages(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from acorn.bag.synthetic import make_episode, write_episode_bag
+
+    bag = write_episode_bag(tmp_path / "lossy", make_episode(steps=20, seed=0, success=True),
+                            metadata={"policy": "act", "noise": "normal", "seed": "0",
+                                      "sent:/acorn/camera/top/image_raw": "21",
+                                      "recorded:/acorn/camera/top/image_raw": "17"})
+    assert main(["score", str(bag)]) == 0
+    assert "lost messages (recorded/sent): /acorn/camera/top/image_raw 17/21" in capsys.readouterr().err

@@ -8,9 +8,21 @@ import sys
 from pathlib import Path
 
 
+#: Exit codes (also in ``acorn score --help``).
+EXIT_SCORED = 0  # every bag was read and every episode scored
+EXIT_NOTHING_SCORED = 1
+EXIT_SOME_SKIPPED = 3  # scored, but some bags were unreadable or held incomplete episodes (warned)
+EPILOG = (
+    "exit codes: 0 every bag scored; 1 nothing could be scored; 2 bad arguments or references; "
+    "3 scored, but some bags were skipped (unreadable, or an incomplete episode: one warning each). "
+    "An episode whose bag holds fewer messages on a topic than its publisher sent is scored and "
+    "warned about (lost messages)."
+)
+
+
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "score", help="SR, ACR, ACR-F, AM-J, AM-E, TDL from bags, grouped by policy and noise")
+        "score", help="SR, ACR, ACR-F, AM-J, AM-E, TDL from bags, grouped by policy and noise", epilog=EPILOG)
     parser.add_argument("bags", nargs="+", type=Path, metavar="BAG", help="rosbag2 folders or .mcap files")
     parser.add_argument("--references", type=Path, default=None,
                         help="training references (acorn references); without them only SR, ACR and "
@@ -29,12 +41,41 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def _read_records(paths: list[Path], policy: str | None) -> list:  # type: ignore[type-arg]
-    try:
-        from acorn.bag import read_episode_records  # the bag package's public name
-    except ImportError:
-        from acorn.bag.episodes import read_episode_records
-    return read_episode_records(paths, policy=policy) if policy else read_episode_records(paths)
+def _read_records(paths: list[Path], policy: str | None) -> tuple[list, int]:  # type: ignore[type-arg]
+    """Every readable bag's records, and how many bags were skipped (one warning each)."""
+    from acorn.bag.episodes import read_episode_records
+    from acorn.errors import AcornError
+
+    records = []
+    skipped = 0
+    for path in paths:
+        try:
+            records.extend(read_episode_records(path, policy=policy))
+        except (AcornError, OSError) as error:
+            skipped += 1
+            print(f"warning: skipping {path}: {error}", file=sys.stderr)
+    return records, skipped
+
+
+def _warn_about(records: list) -> int:  # type: ignore[type-arg]
+    """Warn about incomplete episodes and lost messages; return how many episodes are not scored."""
+    from acorn.bag.episodes import answers_terminal_observation
+    from acorn.deploy.recording import describe_losses, message_losses
+
+    incomplete = 0
+    for record in records:
+        where = record.info.get("bag", record.info.get("path", ""))
+        if not record.complete and answers_terminal_observation(record):
+            record.complete = True  # the stack's answer to the final observation, never executed
+        if not record.complete:
+            incomplete += 1
+            print(f"warning: episode seed {record.seed} ({record.policy}, {record.noise}) {where} is "
+                  "incomplete and not scored", file=sys.stderr)
+        lost = describe_losses(message_losses(record.info.get("metadata", {})))
+        if lost:
+            print(f"warning: episode seed {record.seed} ({record.policy}, {record.noise}) {where} lost messages "
+                  f"(recorded/sent): {lost}", file=sys.stderr)
+    return incomplete
 
 
 def _emit(target: str, text: str) -> None:
@@ -53,12 +94,11 @@ def run(args: argparse.Namespace) -> int:
     if args.plots is not None and args.references is None:
         raise ConfigError("--plots draws the expert band: give --references FILE too")
     references = TrainingReferences.load(args.references) if args.references else None
-    records = _read_records(list(args.bags), args.policy)
-    for record in records:
-        if not record.complete:
-            where = record.info.get("bag", record.info.get("path", ""))
-            print(f"warning: episode seed {record.seed} ({record.policy}, {record.noise}) {where} is "
-                  "incomplete and not scored", file=sys.stderr)
+    records, skipped = _read_records(list(args.bags), args.policy)
+    skipped += _warn_about(records)
+    if not any(record.complete for record in records):
+        print("acorn score: nothing could be scored (see the warnings)", file=sys.stderr)
+        return EXIT_NOTHING_SCORED
     if references is None:
         print("note: no --references given; AM-J, AM-E and TDL are not scored", file=sys.stderr)
     result = score_episodes(records, references, action_signal=args.signal)
@@ -71,4 +111,4 @@ def run(args: argparse.Namespace) -> int:
     if args.plots is not None and references is not None:
         paths = plot_joint_groups(records, references, args.plots, action_signal=args.signal)
         print(f"wrote {len(paths)} plots to {args.plots}", file=sys.stderr)
-    return 0 if result.groups else 1
+    return EXIT_SOME_SKIPPED if skipped else EXIT_SCORED
