@@ -158,3 +158,29 @@ def test_unknown_noise_label_in_metadata_falls_back_to_the_noise_events(tmp_path
     bag = write_episode_bag(tmp_path / "labels", episode, metadata={"policy": "unknown", "noise": "unknown"})
     (record,) = read_episode_records(bag)
     assert (record.policy, record.noise) == ("unknown", "normal")
+
+
+def _mcap_with_an_undeclared_channel(path: Path, *, statistics: bool) -> Path:
+    """A ros2 MCAP whose second message names channel 99, which no channel record declares."""
+    from mcap.writer import Writer
+
+    string_cdr = b"\x00\x01\x00\x00\x02\x00\x00\x00a\x00"  # std_msgs/String "a"
+    with path.open("wb") as handle:
+        writer = Writer(handle, use_statistics=statistics)
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema("std_msgs/msg/String", "ros2msg", b"string data")
+        channel = writer.register_channel("/chatter", "cdr", schema)
+        writer.add_message(channel, log_time=1, data=string_cdr, publish_time=1)
+        writer.add_message(99, log_time=2, data=string_cdr, publish_time=2)
+        writer.add_message(99, log_time=3, data=string_cdr, publish_time=3)
+        writer.finish()
+    return path
+
+
+@pytest.mark.parametrize("statistics", [True, False], ids=["indexed", "read_as_stream"])
+def test_messages_on_a_channel_no_record_declares_are_counted_in_a_warning(tmp_path: Path, statistics: bool) -> None:
+    reader = BagReader(_mcap_with_an_undeclared_channel(tmp_path / "orphans.mcap", statistics=statistics))
+    assert [m.topic for m in reader.messages()] == ["/chatter"]
+    orphan_warnings = [w for w in reader.warnings if "channel id 99" in w]
+    assert len(orphan_warnings) == 1
+    assert "2 message(s) on channel id 99, which no channel record declares" in orphan_warnings[0]

@@ -136,3 +136,33 @@ def _same_cdr(received: bytes, recorded: bytes) -> bool:
     """Equal bytes, except that the middleware pads a sample with zeros to a multiple of 4 bytes."""
     padding = received[len(recorded):]
     return received[: len(recorded)] == recorded and len(padding) < 4 and not any(padding)
+
+
+@pytest.mark.ros
+def test_replay_of_a_bag_whose_types_are_not_installed_fails_naming_them(replay_domain: int) -> None:
+    from bag_support import REALBAGS
+
+    bag = REALBAGS / "rosbag2" / "cdr_test"  # test_msgs/* only: not installed here
+    if not bag.is_dir():
+        pytest.skip(f"real-bag fixtures not found at {REALBAGS}")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(replay_domain))
+    done = subprocess.run([sys.executable, "-m", "acorn.cli", "replay", str(bag), "--delay", "0"], env=env,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert "nothing to replay (no Python message type test_msgs/msg/" in done.stderr
+    assert "install the message packages the bag uses" in done.stderr
+    assert "0 messages" not in done.stdout
+
+
+@pytest.mark.ros
+def test_replay_that_published_nothing_exits_1(replay_domain: int) -> None:
+    from bag_support import REALBAGS
+
+    bag = REALBAGS / "rosbag2" / "only_topics.mcap"  # /rosout has 0 messages
+    if not bag.is_file():
+        pytest.skip(f"real-bag fixtures not found at {REALBAGS}")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(replay_domain))
+    done = subprocess.run([sys.executable, "-m", "acorn.cli", "replay", str(bag), "--topics", "/rosout", "--no-clock",
+                           "--delay", "0"], env=env, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert "acorn replay: error: published nothing" in done.stderr

@@ -14,6 +14,9 @@ A careful reader, written against real files (``shared/fixtures/realbags``):
   only fails when it is asked for, with a message naming file, topic and reason.
 - A truncated or corrupt file with nothing readable, a ROS 1 MCAP file, a missing path: a
   :class:`~acorn.errors.BagError` naming the file.
+- Messages on a channel id that no channel record declares (a writer bug; the mcap repository's
+  ``zstd_chunk_with_padding.mcap`` has them) cannot be attributed to a topic: they are counted
+  and named in :attr:`BagReader.warnings`, never dropped without a word.
 """
 
 from __future__ import annotations
@@ -73,6 +76,11 @@ class _McapFile:
     counts: dict[int, int] = field(default_factory=dict)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     problem: str = ""  # why reading stopped early ("" when the file ended properly)
+
+    @property
+    def orphans(self) -> dict[int, int]:
+        """Channel id -> messages, for messages on channels no channel record declares."""
+        return {cid: count for cid, count in self.counts.items() if cid not in self.channels}
 
 
 def _stream_records(handle: Any, size: int) -> Iterator[Any]:
@@ -233,6 +241,11 @@ class BagReader:
                 self.warnings.append(f"{entry.path} was not closed: {entry.problem}")
             elif not entry.closed:
                 self.warnings.append(f"{entry.path} was not closed (no summary)")
+            for channel_id, count in sorted(entry.orphans.items()):
+                self.warnings.append(
+                    f"{entry.path}: {count} message(s) on channel id {channel_id}, which no channel record "
+                    "declares: they belong to no topic and are not read (the writer did not declare the channel)"
+                )
         self.closed = all(entry.closed for entry in self._entries)
         self.metadata = self._collect_metadata(yaml_metadata)
         self._store = empty_typestore()
@@ -387,7 +400,8 @@ class BagReader:
             return
         try:
             with entry.path.open("rb") as handle:
-                if entry.closed and not entry.problem:
+                # mcap's indexed reader fails on a message of an undeclared channel: read those as a stream.
+                if entry.closed and not entry.problem and not entry.orphans:
                     reader = SeekingReader(handle, validate_crcs=True)
                     topic_names = sorted({entry.channels[c].topic for c in channel_ids})
                     for schema, channel, message in reader.iter_messages(

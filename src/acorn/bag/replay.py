@@ -157,8 +157,11 @@ class BagReplayer:
             self.publishers[topic_names.CLOCK] = node.create_publisher(
                 message_class(CLOCK_TYPE), topic_names.CLOCK, qos_profile("")
             )
-        if not self.publishers:
-            raise BagError(f"{reader.path}: nothing to replay ({'; '.join(self.skipped.values()) or 'no topics'})")
+        if not any(name in reader.topics for name in self.publishers):  # a generated /clock alone is nothing
+            raise BagError(
+                f"{reader.path}: nothing to replay ({'; '.join(self.skipped.values()) or 'no topics'}); "
+                "install the message packages the bag uses, or pick other --topics"
+            )
 
     def wait_for_subscribers(self, count: int, timeout_s: float) -> bool:
         """Wait until every publisher has ``count`` subscribers; False after ``timeout_s``."""

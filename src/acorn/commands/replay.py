@@ -65,6 +65,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"acorn replay: pass {passes}: {stats.messages} messages on {len(stats.per_topic)} topics, "
                   f"{stats.bag_duration_s:.2f} s of bag time in {stats.wall_s:.2f} s (rate {args.rate})",
                   flush=True)
+            if stats.messages == 0 and rclpy.ok():
+                print(f"acorn replay: error: published nothing: the replayed topics of {args.bag} hold no "
+                      "message; pick other --topics", file=sys.stderr)
+                return 1
             if not args.loop or not rclpy.ok():
                 break
         if rclpy.ok() and not replayer.wait_until_delivered(args.wait_timeout):
