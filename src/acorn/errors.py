@@ -30,3 +30,7 @@ class BagError(AcornError):
 
 class ReferencesError(AcornError):
     """A training-references file is missing, corrupt or of an unknown version."""
+
+
+class OutputError(AcornError):
+    """A result cannot be written (full disk, no permission, read-only file system)."""

@@ -133,3 +133,41 @@ def test_more_episodes_extend_a_finished_sweep(monkeypatch: pytest.MonkeyPatch, 
     again = FakeBackend()
     _sweep(monkeypatch, _config(tmp_path, episodes=2), again)
     assert [(t.policy.label, t.seeds) for t in again.tasks] == [("act", (1,))]
+
+
+class DiskFillingBackend(FakeBackend):
+    """Like FakeBackend, but the disk fills up just before the driver writes what came back."""
+
+    def __init__(self, disk: Any, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.disk = disk
+
+    def __call__(self, tasks: list[Task], options: WorkerOptions, *, workers: int, on_result: Any,
+                 on_progress: Any) -> None:
+        def fill_then(task: Task, result: TaskResult) -> None:
+            self.disk.fill()
+            on_result(task, result)
+
+        super().__call__(tasks, options, workers=workers, on_result=fill_then, on_progress=on_progress)
+
+
+def test_a_disk_that_fills_up_during_a_sweep_ends_it_with_one_error_naming_the_fix(
+        monkeypatch: pytest.MonkeyPatch, small_disk: Any) -> None:
+    from acorn.errors import OutputError
+
+    backend = DiskFillingBackend(small_disk, broken={("act", 1): "died"})  # its bag is moved aside
+    with pytest.raises(OutputError, match=r"cannot write .*No space left on device.*run the same command again"):
+        _sweep(monkeypatch, _config(small_disk.path, episodes=2), backend)
+
+
+def test_acorn_eval_on_a_full_disk_prints_one_line_and_no_traceback(
+        small_disk: Any, capsys: pytest.CaptureFixture[str]) -> None:
+    from acorn.cli import main
+
+    small_disk.fill()
+    code = main(["eval", "--policy", "act=expert", "--noise", "none", "--episodes", "1", "--out",
+                 str(small_disk.path / "sweep")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith("acorn eval: error: cannot write ") and "No space left on device" in err
+    assert "Traceback" not in err and len(err.splitlines()) == 1

@@ -9,8 +9,14 @@
    (:mod:`acorn.evaluation.backends`), printing every episode as it ends.
 4. As each task returns: unpack bags that came back as bytes, check every bag of an episode the
    stack called valid with the bag reader (a missing or incomplete bag makes it invalid), move the
-   bags of invalid episodes aside, append every attempt to ``episodes.jsonl``.
+   bags of invalid episodes aside, append every attempt to ``episodes.jsonl``. An episode whose
+   recording failed (full disk) or whose bag is not whole is already invalid from the stack
+   (:func:`acorn.launcher.stack.check_bag`): it is marked and the sweep goes on with the next
+   (each new episode checks the free space first, so a full disk fails them quickly).
 5. Score every finished episode of the plan and write ``report/``.
+
+A filesystem error writing the sweep folder ends the sweep with one line
+(:class:`~acorn.errors.OutputError`), never a traceback; the same command resumes it.
 """
 
 from __future__ import annotations
@@ -30,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from acorn.errors import ConfigError
+from acorn.errors import ConfigError, OutputError
 from acorn.evaluation.plan import (
     PolicyEntry,
     Task,
@@ -246,7 +252,22 @@ def run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO | None = 
     """Run (or resume) the sweep and write its report; returns the exit code (module docstring).
 
     Progress goes to ``out_stream`` (``sys.stdout`` at call time by default).
+
+    Raises:
+        OutputError: the sweep folder could not be written (a full disk: the ledger, a bag moved
+            aside, the manifest); what was written stays and the same command resumes.
     """
+    try:
+        return _run_sweep(config, command=command, out_stream=out_stream)
+    except OSError as error:
+        where = error.filename or config.out
+        raise OutputError(
+            f"cannot write {where}: {error.strerror or error}; free space (or fix permissions) under {config.out} "
+            "and run the same command again to resume (finished episodes are kept)"
+        ) from None
+
+
+def _run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO | None) -> int:
     out_stream = sys.stdout if out_stream is None else out_stream
     from acorn.evaluation.machine import describe_machine
     from acorn.evaluation.report import write_report
