@@ -9,6 +9,12 @@
   with depth 50 a sweep at ~100 steps/s lost up to 42 steps of a bag when the safety monitor
   fell behind (start-up, two stacks on two cores). 1000 steps (more than two 400-step episodes)
   costs little memory (≤ ~6 MB for the largest per-step message, a 50-row chunk).
+- The recorder's camera subscription: best effort like every camera reader, but keep last
+  ``RECORDER_IMAGE_DEPTH``. Two stacks side by side (two ``acorn run --policy expert --episodes 1``
+  at 480x640, 2 cores busy) lost 13 of 220 frames in one bag (207/220; 217/217 in the other) while
+  every reliable topic arrived whole: the monitor, writing zstd chunks, fell more than 5 frames
+  (the sensor-data depth) behind and its reader history overwrote them. 50 frames (~46 MB at
+  480x640) is 1 s of camera at 50 Hz.
 - Episode events: reliable + transient local, keep last 1, so a late joiner gets the last event.
 - ``/clock``: reliable, keep last 1 (compatible with rclpy's best-effort TimeSource subscription).
 - The live safety topic: reliable + transient local, keep last 1, so a viewer that joins late
@@ -28,6 +34,10 @@ from rclpy.qos import (
 STATE_DEPTH = 1000
 
 IMAGE_QOS: QoSProfile = qos_profile_sensor_data
+RECORDER_IMAGE_DEPTH = 50
+RECORDER_IMAGE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=RECORDER_IMAGE_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT
+)
 STATE_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH, reliability=ReliabilityPolicy.RELIABLE
 )

@@ -77,7 +77,7 @@ from acorn.deploy.recording import (
 from acorn.errors import AcornError, BagError, ConfigError
 from acorn.sim.constants import JOINT_NAMES
 from acorn_ros.messages import format_value, key_values_message, ns_from_time, read_key_values
-from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, IMAGE_QOS, SAFETY_QOS, STATE_QOS
+from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, RECORDER_IMAGE_QOS, SAFETY_QOS, STATE_QOS
 from acorn_ros.runtime import EXIT_CONFIG_ERROR, READY_MESSAGE, ParameterSpec, declare_parameters, in_range, one_of
 
 NODE_NAME = "safety_monitor_node"
@@ -86,7 +86,7 @@ WARN_THROTTLE_S = 2.0
 
 #: Every recorded topic: name -> (message class, bag type name, subscription QoS).
 RECORDED_TOPICS: dict[str, tuple[type, str, QoSProfile]] = {
-    topics.CAMERA_IMAGE: (Image, "sensor_msgs/msg/Image", IMAGE_QOS),
+    topics.CAMERA_IMAGE: (Image, "sensor_msgs/msg/Image", RECORDER_IMAGE_QOS),
     topics.JOINT_STATES: (JointState, "sensor_msgs/msg/JointState", STATE_QOS),
     topics.EE_POSES: (PoseArray, "geometry_msgs/msg/PoseArray", STATE_QOS),
     topics.SIM_STEP: (DiagnosticArray, "diagnostic_msgs/msg/DiagnosticArray", STATE_QOS),
