@@ -84,7 +84,7 @@ def test_an_interrupted_sweep_stops_cleanly_and_resumes_the_cut_episodes(tmp_pat
     assert sorted(state.done) == [0, 1] and state.moved == []
 
 
-def test_a_node_that_refuses_its_checkpoint_makes_the_episodes_invalid_without_retries(tmp_path: Path) -> None:
+def test_a_checkpoint_that_would_not_load_makes_the_episodes_invalid_without_starting_a_node(tmp_path: Path) -> None:
     empty = tmp_path / "not_a_checkpoint"
     empty.mkdir()
     out = tmp_path / "sweep"
@@ -93,6 +93,7 @@ def test_a_node_that_refuses_its_checkpoint_makes_the_episodes_invalid_without_r
     assert code == 1
     document = json.loads((out / "report" / "scores.json").read_text())
     assert [e["seed"] for e in document["invalid"]] == [0, 1]
-    assert all("acorn_policy_node exited with code 2" in e["reason"] for e in document["invalid"])
+    assert all("not_a_checkpoint is not a checkpoint folder: no readable config.json" in e["reason"]
+               for e in document["invalid"])
     assert document["scores"]["groups"][0]["invalid"] == 2 and document["scores"]["groups"][0]["episodes"] == 0
-    assert [p.name for p in (out / "logs" / "bad" / "normal" / "seeds0-1").iterdir()] == ["stack1"]  # no retry
+    assert not list((out / "logs").rglob("*.log"))  # refused before any node started, and not retried
