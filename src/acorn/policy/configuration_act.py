@@ -40,14 +40,6 @@ CONTRASTIVE_AVERAGES = ("steps", "elements")
 
 #: The normalisation of every feature type; the only one this ACT implements.
 LEROBOT_NORMALIZATION_MAPPING = {"VISUAL": "MEAN_STD", "STATE": "MEAN_STD", "ACTION": "MEAN_STD"}
-# ACTConfig fields that a LeRobot config.json holds under the same name, in LeRobot's order
-# (after vision_backbone and pretrained_backbone_weights).
-_LEROBOT_MODEL_FIELDS = (
-    "chunk_size", "n_action_steps", "replace_final_stride_with_dilation", "pre_norm", "dim_model",
-    "n_heads", "dim_feedforward", "feedforward_activation", "n_encoder_layers", "n_decoder_layers",
-    "use_vae", "latent_dim", "n_vae_encoder_layers", "temporal_ensemble_coeff", "dropout",
-    "kl_weight", "optimizer_lr", "optimizer_weight_decay", "optimizer_lr_backbone",
-)
 
 # gym-aloha joint order: per arm waist, shoulder, elbow, forearm_roll, wrist_angle, wrist_rotate,
 # gripper; left arm first. The paper's joint-priority grouping (high: shoulder, elbow, forearm
@@ -55,6 +47,17 @@ _LEROBOT_MODEL_FIELDS = (
 JOINT_PRIORITY_HIGH = (1, 2, 3, 8, 9, 10)
 JOINT_PRIORITY_SECONDARY = (0, 4, 5, 7, 11, 12)
 JOINT_PRIORITY_GRIPPER = (6, 13)
+
+#: LeRobot's ``ACTConfig`` defaults (lerobot/policies/act/configuration_act.py) of every model field
+#: read from a LeRobot config.json: the one place a LeRobot checkpoint's missing field is filled.
+LEROBOT_ACT_DEFAULTS: dict[str, Any] = {
+    "chunk_size": 100, "n_action_steps": 100, "vision_backbone": "resnet18",
+    "replace_final_stride_with_dilation": False, "pre_norm": False, "dim_model": 512, "n_heads": 8,
+    "dim_feedforward": 3200, "feedforward_activation": "relu", "n_encoder_layers": 4, "n_decoder_layers": 1,
+    "use_vae": True, "latent_dim": 32, "n_vae_encoder_layers": 4, "temporal_ensemble_coeff": None,
+    "dropout": 0.1, "kl_weight": 10.0, "optimizer_lr": 1e-5, "optimizer_weight_decay": 1e-4,
+    "optimizer_lr_backbone": 1e-5,
+}
 
 
 @dataclass
@@ -243,11 +246,24 @@ class ACTConfig:
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ACTConfig:
-        """Build from :meth:`to_dict` output; unknown keys raise ``ValueError`` naming them."""
+        """Build from :meth:`to_dict` output: every field must be there, and nothing else.
+
+        A missing field is never defaulted: a checkpoint trained at 96x128 whose ``image_size``
+        went missing would otherwise run on 480x640 input without a word.
+
+        Raises:
+            ConfigError: naming the missing or unknown fields.
+        """
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
             raise ConfigError(f"unknown ACTConfig fields {unknown}; known: {sorted(known)}")
+        missing = sorted(known - set(values))
+        if missing:
+            raise ConfigError(
+                f"ACTConfig fields missing: {missing}; a checkpoint config must give every field "
+                "(re-save it with acorn train, or add them with the values it was trained with)"
+            )
         return cls(**values)
 
     @classmethod
@@ -271,8 +287,8 @@ class ACTConfig:
         if any(mode != "MEAN_STD" for mode in mapping.values()):
             raise ConfigError(f"only MEAN_STD normalisation is supported, got {mapping}")
         image_shape = inputs[IMAGE_KEY]["shape"]
-        model_fields = ("vision_backbone", *_LEROBOT_MODEL_FIELDS)
-        kwargs: dict[str, Any] = {k: values[k] for k in model_fields if k in values}
+        # A field LeRobot's config.json leaves out takes LeRobot's own default (what LeRobot would load).
+        kwargs: dict[str, Any] = {k: values.get(k, default) for k, default in LEROBOT_ACT_DEFAULTS.items()}
         kwargs["state_dim"] = int(inputs[STATE_KEY]["shape"][0])
         kwargs["action_dim"] = int(outputs[ACTION_KEY]["shape"][0])
         kwargs["image_size"] = (int(image_shape[1]), int(image_shape[2]))
@@ -311,7 +327,7 @@ class ACTConfig:
             "vision_backbone": self.vision_backbone,
             "pretrained_backbone_weights": None,
         }
-        for name in _LEROBOT_MODEL_FIELDS:
+        for name in LEROBOT_ACT_DEFAULTS:  # LeRobot's key order; those set above keep their place
             values.setdefault(name, getattr(self, name))
         return values
 
