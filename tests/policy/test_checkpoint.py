@@ -139,3 +139,37 @@ def test_a_checkpoint_config_without_image_size_is_refused_naming_the_field(save
         read_act_config(folder)
     with pytest.raises(CheckpointError, match=r"missing: \['image_size'\]"):
         load_checkpoint(folder)
+
+
+def test_a_version_1_config_gets_the_measurement_switches_it_was_trained_with(saved: tuple[ACTPolicy, Path]) -> None:
+    from acorn.policy.config_files import FIELDS_ADDED_AFTER_VERSION_1, read_act_config
+
+    _, folder = saved
+    header = json.loads((folder / "config.json").read_text())
+    assert header["version"] == 2
+    for name in FIELDS_ADDED_AFTER_VERSION_1:
+        del header["config"][name]
+    header["version"] = 1
+    (folder / "config.json").write_text(json.dumps(header))
+    config = load_checkpoint(folder).config
+    assert (config.use_contrastive, config.negative_space, config.negative_eta, config.contrastive_distance,
+            config.contrastive_average) == (True, "raw", "per_dimension", "step", "steps")
+    assert read_act_config(folder) == config
+
+
+def test_a_version_2_config_without_a_measurement_switch_is_refused(saved: tuple[ACTPolicy, Path]) -> None:
+    _, folder = saved
+    header = json.loads((folder / "config.json").read_text())
+    del header["config"]["negative_space"]
+    (folder / "config.json").write_text(json.dumps(header))
+    with pytest.raises(CheckpointError, match="missing: \\['negative_space'\\]"):
+        load_checkpoint(folder)
+
+
+def test_an_unknown_checkpoint_version_is_refused(saved: tuple[ACTPolicy, Path]) -> None:
+    _, folder = saved
+    header = json.loads((folder / "config.json").read_text())
+    header["version"] = 3
+    (folder / "config.json").write_text(json.dumps(header))
+    with pytest.raises(CheckpointError, match="version 3; this build reads 1 and 2"):
+        load_checkpoint(folder)

@@ -2,7 +2,8 @@
 
 Layout of a checkpoint folder::
 
-    config.json        {"format": "acorn-act", "version": 1, "config": {ACTConfig fields}}
+    config.json        {"format": "acorn-act", "version": 2, "config": {ACTConfig fields}}
+                       (version 1 lacks the objective-measurement switches: see config_files)
     model.safetensors  the ACT weights under LeRobot's names (``model.*``), float32
     stats.safetensors  MEAN_STD statistics, flat keys ``<feature>.<stat>`` as LeRobot's
                        processor files (``observation.state.mean`` ...; image stats (3, 1, 1))
@@ -23,11 +24,10 @@ from safetensors.torch import load_file, save_file
 
 from acorn.errors import CheckpointError, ConfigError
 from acorn.policy.config_files import ACORN_FORMAT as FORMAT
-from acorn.policy.config_files import CONFIG_FILE, MODEL_FILE, STATS_FILE, read_config_json
+from acorn.policy.config_files import ACORN_VERSION as VERSION
+from acorn.policy.config_files import CONFIG_FILE, MODEL_FILE, STATS_FILE, acorn_config_fields, read_config_json
 from acorn.policy.configuration_act import ACTION_KEY, IMAGE_KEY, STATE_KEY, ACTConfig
 from acorn.policy.modeling_act import ACTPolicy
-
-VERSION = 1
 
 
 def save_checkpoint(policy: ACTPolicy, folder: str | Path, *, metadata: dict[str, Any] | None = None,
@@ -68,8 +68,7 @@ def read_header(folder: str | Path) -> dict[str, Any]:
     if header.get("format") != FORMAT:
         raise CheckpointError(f"{path / CONFIG_FILE} is not an {FORMAT} checkpoint config (format "
                               f"{header.get('format')!r})")
-    if header.get("version") != VERSION:
-        raise CheckpointError(f"{path} has checkpoint version {header.get('version')!r}; this build reads {VERSION}")
+    acorn_config_fields(header, path / CONFIG_FILE)  # checks the version
     return header
 
 
@@ -101,7 +100,7 @@ def load_checkpoint(folder: str | Path, **config_overrides: Any) -> ACTPolicy:
     path = Path(folder)
     header = read_header(path)
     try:
-        config = ACTConfig.from_dict({**header["config"], **config_overrides})
+        config = ACTConfig.from_dict({**acorn_config_fields(header, path / CONFIG_FILE), **config_overrides})
     except (ConfigError, TypeError, KeyError) as error:
         raise CheckpointError(f"{path / CONFIG_FILE}: invalid config ({error})") from error
     tensors = _load_tensors(path / MODEL_FILE)

@@ -20,6 +20,15 @@ MODEL_FILE = "model.safetensors"
 STATS_FILE = "stats.safetensors"
 #: ``format`` of our own checkpoints' config.json.
 ACORN_FORMAT = "acorn-act"
+#: The version this build writes. Version 2 added the switches of the objective's measurement
+#: (``docs/results/acorn_measurement``); a version-1 config was trained with exactly the values
+#: below (the only behaviour version 1 had), so they are filled in when it is read, and nothing
+#: else ever is.
+ACORN_VERSION = 2
+FIELDS_ADDED_AFTER_VERSION_1: dict[str, Any] = {
+    "use_contrastive": True, "negative_space": "raw", "negative_eta": "per_dimension",
+    "contrastive_distance": "step", "contrastive_average": "steps",
+}
 
 
 def read_config_json(folder: str | Path) -> dict[str, Any]:
@@ -40,6 +49,21 @@ def read_config_json(folder: str | Path) -> dict[str, Any]:
     return values
 
 
+def acorn_config_fields(header: dict[str, Any], where: str | Path) -> dict[str, Any]:
+    """The ACTConfig fields of our checkpoint ``header`` (its parsed config.json), version checked.
+
+    Raises:
+        CheckpointError: an unknown version, or no ``config`` object.
+    """
+    version = header.get("version")
+    if version not in (1, ACORN_VERSION):
+        raise CheckpointError(f"{where} has checkpoint version {version!r}; this build reads 1 and {ACORN_VERSION}")
+    fields = header.get("config")
+    if not isinstance(fields, dict):
+        raise CheckpointError(f"{where} has no 'config' object")
+    return {**FIELDS_ADDED_AFTER_VERSION_1, **fields} if version == 1 else dict(fields)
+
+
 def is_lerobot_config(values: dict[str, Any]) -> bool:
     """True for a LeRobot policy config (it has ``"type"`` and ``"input_features"``)."""
     return "type" in values and "input_features" in values
@@ -55,8 +79,8 @@ def read_act_config(folder: str | Path) -> ACTConfig:
     try:
         if is_lerobot_config(values):
             return ACTConfig.from_lerobot_json(values)
-        if values.get("format") == ACORN_FORMAT and isinstance(values.get("config"), dict):
-            return ACTConfig.from_dict(values["config"])
+        if values.get("format") == ACORN_FORMAT:
+            return ACTConfig.from_dict(acorn_config_fields(values, Path(folder) / CONFIG_FILE))
     except (ConfigError, TypeError) as error:
         raise CheckpointError(f"{Path(folder) / CONFIG_FILE}: invalid config ({error})") from error
     raise CheckpointError(
