@@ -126,3 +126,24 @@ def perturb(
     event = draw_event(spec, seed=seed, step=step)
     noised = (1.0 + event.beta) * values if event.activated else values.copy()
     return noised, event
+
+
+def perturb_points(
+    points: np.ndarray, spec: NoiseSpec, *, seed: int, first_step: int
+) -> tuple[np.ndarray, list[NoiseEvent]]:
+    """:func:`perturb` applied to each point of a plan: row ``k`` is the action of step
+    ``first_step + k`` and gets exactly that step's noise, so a step is perturbed the same
+    whether its action came alone (lockstep) or inside a streamed trajectory (real time).
+
+    Args:
+        points: ``(k, 14)`` actions for steps ``first_step ... first_step + k - 1``.
+
+    Returns:
+        ``(noised (k, 14) float64, one NoiseEvent per row)``.
+    """
+    rows = np.asarray(points, dtype=np.float64)
+    if rows.ndim != 2:
+        raise ConfigError(f"expected (k, {ACTION_DIM}) points, got shape {rows.shape}")
+    results = [perturb(row, spec, seed=seed, step=first_step + k) for k, row in enumerate(rows)]
+    noised = np.stack([values for values, _event in results]) if results else rows.copy()
+    return noised, [event for _values, event in results]

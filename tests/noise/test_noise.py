@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from acorn.errors import ConfigError
-from acorn.noise import NOISE_PRESETS, NoiseSpec, draw_event, perturb
+from acorn.noise import NOISE_PRESETS, NoiseSpec, draw_event, perturb, perturb_points
 
 ACTION = np.linspace(-1.0, 1.0, 14)
 
@@ -90,3 +90,24 @@ def test_input_action_is_not_modified() -> None:
     action = ACTION.copy()
     perturb(action, NoiseSpec.custom(1.0, 0.5), seed=0, step=0)
     np.testing.assert_array_equal(action, ACTION)
+
+
+def test_each_point_of_a_plan_gets_the_noise_of_its_own_step() -> None:
+    spec = NoiseSpec.parse("heavy")
+    points = np.random.default_rng(3).uniform(-1.0, 1.0, size=(30, 14))  # steps 12..41
+    noised, events = perturb_points(points, spec, seed=1000, first_step=12)
+    assert len(events) == 30 and any(e.activated for e in events)
+    for k, row in enumerate(points):
+        event = draw_event(spec, seed=1000, step=12 + k)
+        expected = (1.0 + event.beta) * row if event.activated else row
+        assert events[k] == event
+        np.testing.assert_array_equal(noised[k], expected)
+        np.testing.assert_array_equal(noised[k], perturb(row, spec, seed=1000, step=12 + k)[0])
+
+
+def test_a_step_gets_the_same_noise_from_overlapping_plans() -> None:
+    spec = NoiseSpec.parse("normal")
+    points = np.random.default_rng(4).uniform(-1.0, 1.0, size=(20, 14))  # one plan for steps 5..24
+    early, _ = perturb_points(points, spec, seed=7, first_step=5)
+    late, _ = perturb_points(points[8:], spec, seed=7, first_step=13)  # its tail, replanned from step 13
+    np.testing.assert_array_equal(early[8:], late)
