@@ -114,15 +114,27 @@ def test_realtime_runner_requests_the_next_chunk_ahead_of_the_end_of_the_current
             runner.wait_idle(2.0)
             if len(policy.calls) == 2 and requested_at is None:
                 requested_at = t
-        lead = 1 + int(np.ceil(max(policy_latency(runner), 1e-9) / 0.02))
+        lead = runner.scheduler.lead_steps()
         assert requested_at is not None and 10 - 1 - requested_at <= lead
         assert requested_at < 9  # before the queue (n_action_steps=10) ran out
     finally:
         runner.close()
 
 
-def policy_latency(runner: RealtimeRunner) -> float:
-    return runner._latency_estimate_s  # noqa: SLF001 - the estimate the runner used
+def test_realtime_runner_with_a_fixed_threshold_asks_when_that_many_steps_are_left():
+    policy = FakeChunkPolicy(chunk_size=20, n_action_steps=10)
+    runner = RealtimeRunner(policy, initial_latency_s=5.0, replan_threshold=3)  # latency ignored
+    try:
+        runner.step(0.0, 0)
+        runner.wait_idle(2.0)
+        for t in range(1, 10):
+            runner.step(float(t), t)
+            runner.wait_idle(2.0)
+            if len(policy.calls) == 2:
+                break
+        assert t == 6  # at step 6 three planned steps are left (7, 8, 9)
+    finally:
+        runner.close()
 
 
 def test_realtime_runner_never_stalls_when_inference_is_slower_than_a_step():

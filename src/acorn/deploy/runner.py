@@ -25,10 +25,9 @@ from typing import Any, Protocol
 import numpy as np
 
 from acorn.deploy.chunking import ChunkingConfig, ChunkPlan
+from acorn.deploy.replanning import ReplanScheduler
 from acorn.errors import ConfigError
-
-#: Control period [s] of the stack (50 Hz), as acorn.sim.constants.DT.
-CONTROL_PERIOD_S = 0.02
+from acorn.sim.constants import DT as CONTROL_PERIOD_S
 
 
 class Policy(Protocol):
@@ -168,8 +167,9 @@ class RealtimeRunner:
     """Chunked inference in a worker thread; :meth:`step` returns at once.
 
     A new chunk is requested from the newest observation when the plan has no more than
-    ``ceil(latency / period) + margin_steps`` actions left (latency: the newest measured one, or
-    ``initial_latency_s`` before the first), or at every step when ensembling. A chunk lands some
+    ``replan_threshold`` actions left (None: automatic, ``ceil(p99 latency / period) +
+    margin_steps`` from the measured latencies, ``initial_latency_s`` before the first; see
+    :class:`~acorn.deploy.replanning.ReplanScheduler`), or at every step when ensembling. A chunk lands some
     steps after its anchor; the plan skips its past rows. Results of an episode that was reset
     meanwhile are discarded.
     """
@@ -181,16 +181,18 @@ class RealtimeRunner:
         temporal_ensemble_coeff: float | None = None,
         initial_latency_s: float = 0.2,
         margin_steps: int = 2,
+        replan_threshold: int | None = None,
         period_s: float = CONTROL_PERIOD_S,
     ) -> None:
         self.policy = policy
         config, chunked = chunking_for(policy, temporal_ensemble_coeff, realtime=True)
         self.plan = ChunkPlan(config)
         self._predict = _predictor(policy, chunked)
-        self._period_s = period_s
-        self._margin_steps = margin_steps
+        self.scheduler = ReplanScheduler(
+            threshold_steps=replan_threshold, initial_latency_s=initial_latency_s, margin_steps=margin_steps,
+            period_s=period_s,
+        )
         self._latency_s = math.nan
-        self._latency_estimate_s = initial_latency_s
         self._condition = threading.Condition()
         self._generation = 0
         self._job: tuple[int, int, Any] | None = None  # (generation, step, observation)
@@ -272,8 +274,7 @@ class RealtimeRunner:
     def _wants_chunk(self, step: int) -> bool:
         if self.plan.config.ensembling or self.plan.newest_anchor is None:
             return True
-        lead_steps = math.ceil(self._latency_estimate_s / self._period_s) + self._margin_steps
-        return self.plan.remaining(step) <= lead_steps
+        return self.scheduler.wants_chunk(self.plan.remaining(step))
 
     def _collect(self) -> list[Chunk]:
         with self._condition:
@@ -286,12 +287,12 @@ class RealtimeRunner:
         for result_generation, chunk in results:
             if result_generation != generation:
                 continue
+            self.scheduler.record(chunk.latency_s)
             newest = self.plan.newest_anchor
             if newest is not None and chunk.anchor_step <= newest:
                 continue
             self.plan.add_chunk(chunk.anchor_step, chunk.actions)
             self._latency_s = chunk.latency_s
-            self._latency_estimate_s = chunk.latency_s
             chunks.append(chunk)
         return chunks
 
