@@ -20,13 +20,22 @@ EPISODE_EVENTS: Final = f"{NAMESPACE}/sim/episode"  # diagnostic_msgs/Diagnostic
 CLOCK: Final = "/clock"  # rosgraph_msgs/Clock, sim time
 # sim_bridge_node subscribes to:
 COMMAND: Final = f"{NAMESPACE}/command"  # sensor_msgs/JointState, 14 positions, stamp = obs stamp
+# realtime: the noised plan the sim executes at its own 50 Hz (trajectory_msgs/JointTrajectory,
+# stamp = the observation it was computed from, point k for step anchor + k). In real time the
+# sim publishes COMMAND itself: the command it executed at each step (what bags score).
+COMMAND_TRAJECTORY: Final = f"{NAMESPACE}/command/trajectory"
 HALT: Final = f"{NAMESPACE}/safety/halt"  # std_msgs/String, reason; published by the monitor
+# sim_bridge_node publishes in realtime, when the executed plan changes: step, anchor_step, jump, age_ms
+CHUNK_SWITCH: Final = f"{NAMESPACE}/sim/chunk_switch"  # diagnostic_msgs/DiagnosticArray
 # sim_bridge_node serves:
 RESET_SERVICE: Final = f"{NAMESPACE}/sim/reset"
 
 # acorn_policy_node publishes:
 POLICY_ACTION: Final = f"{NAMESPACE}/policy/action"  # sensor_msgs/JointState, stamp = obs stamp
 POLICY_CHUNK: Final = f"{NAMESPACE}/policy/chunk"  # trajectory_msgs/JointTrajectory
+# realtime: the plan from each new chunk (ensembled with the older ones when ensembling), for
+# steps anchor, anchor + 1, ...; the noise node perturbs it into COMMAND_TRAJECTORY.
+POLICY_TRAJECTORY: Final = f"{NAMESPACE}/policy/trajectory"  # trajectory_msgs/JointTrajectory
 POLICY_STATUS: Final = f"{NAMESPACE}/policy/status"  # diagnostic_msgs/DiagnosticArray
 
 # noise_injector_node publishes (COMMAND above, and):
@@ -52,6 +61,7 @@ EPISODE_EVENT_KEYS: Final = (
     "reason",  # why it ended: "success", "step_limit", "halted: ...", "" at start
 )
 NOISE_EVENT_KEYS: Final = ("episode_id", "step", "preset", "p", "sigma", "activated", "beta")
+CHUNK_SWITCH_KEYS: Final = ("episode_id", "step", "anchor_step", "jump", "age_ms")
 POLICY_STATUS_KEYS: Final = (
     "inference_latency_ms",
     "observation_age_ms",

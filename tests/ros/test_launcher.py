@@ -46,7 +46,8 @@ def test_parameters_file_sets_the_first_seed_once_and_the_same_mode_on_sim_and_p
     assert sim["seed"] == 17 and sim["mode"] == "realtime"
     assert (sim["image_height"], sim["image_width"]) == (96, 128)
     assert document["acorn_policy_node"]["ros__parameters"]["mode"] == "realtime"
-    assert document["noise_injector_node"]["ros__parameters"] == {"preset": "heavy"}
+    assert document["acorn_policy_node"]["ros__parameters"]["torch_threads"] == 1  # real time: bounded
+    assert document["noise_injector_node"]["ros__parameters"] == {"preset": "heavy", "mode": "realtime"}
     assert "safety_monitor_node" not in document
 
 

@@ -58,6 +58,9 @@ RECORDED_TOPICS: Final[dict[str, str]] = {
     topics.NOISE_EVENT: "diagnostic_msgs/msg/DiagnosticArray",
     topics.SAFETY: "diagnostic_msgs/msg/DiagnosticArray",
     topics.HALT: "std_msgs/msg/String",
+    topics.POLICY_TRAJECTORY: "trajectory_msgs/msg/JointTrajectory",
+    topics.COMMAND_TRAJECTORY: "trajectory_msgs/msg/JointTrajectory",
+    topics.CHUNK_SWITCH: "diagnostic_msgs/msg/DiagnosticArray",
 }
 
 #: Topics without which no episode can be scored.

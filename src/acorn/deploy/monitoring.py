@@ -39,6 +39,9 @@ SAFETY_KEYS: Final[tuple[str, ...]] = (
     "chunk_jump",  # ||a_t - a_{t-1}||_2 of the monitored action stream (0 at step 0)
     "inference_latency_ms",  # newest value from POLICY_STATUS
     "observation_age_ms",  # newest value from POLICY_STATUS
+    "switch_step",  # real time: step of the episode's newest chunk switch (CHUNK_SWITCH; -1 none yet)
+    "switch_jump",  # its ||new plan - old plan|| at that step (nan: none yet)
+    "switch_age_ms",  # the sim-clock age of the observation the new chunk came from [ms]
     "status",  # OK | WARN | ERROR (STALE is only on /diagnostics: no step, no message)
     "alerts",  # "; "-separated reasons for WARN / ERROR ("" when OK)
 )

@@ -156,15 +156,20 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
             "image_height": height,
             "image_width": width,
         },
-        NOISE_NODE: {"preset": config.noise},
+        NOISE_NODE: {"preset": config.noise, "mode": config.mode},
     }
     if config.cpu_threads is not None:
         parameters[POLICY_NODE]["torch_threads"] = config.cpu_threads
+    elif config.mode == "realtime":
+        # Two cores, four processes: torch's default (a thread per core) makes the inference
+        # worker compete with the sim's control tick for both.
+        parameters[POLICY_NODE]["torch_threads"] = 1
     if config.record:
         monitor: dict[str, object] = {
             "bag_dir": str(Path(config.bag_dir).resolve()),
             "policy_name": config.policy,
             "noise_preset": config.noise,
+            "mode": config.mode,
         }
         if config.references is not None:
             monitor["references"] = str(Path(config.references).resolve())

@@ -43,14 +43,24 @@ from acorn.launcher.processes import NodeProcess, stop_all
 from acorn.launcher.transport import PROFILE_VARIABLES, with_stack_profile
 
 RESET_TIMEOUT_S = 20.0
-#: (topic, node that must publish it, node that must subscribe to it) for the control loop.
-LOOP_ENDPOINTS: tuple[tuple[str, str, str], ...] = (
-    (topics.CAMERA_IMAGE, SIM_NODE, POLICY_NODE),
-    (topics.JOINT_STATES, SIM_NODE, POLICY_NODE),
-    (topics.POLICY_ACTION, POLICY_NODE, NOISE_NODE),
-    (topics.COMMAND, NOISE_NODE, SIM_NODE),
-    (topics.SIM_STEP, SIM_NODE, NOISE_NODE),
-)
+#: (topic, node that must publish it, node that must subscribe to it) for the control loop, per
+#: mode: lockstep sends one action per step, real time streams plans to the sim.
+LOOP_ENDPOINTS: dict[str, tuple[tuple[str, str, str], ...]] = {
+    "lockstep": (
+        (topics.CAMERA_IMAGE, SIM_NODE, POLICY_NODE),
+        (topics.JOINT_STATES, SIM_NODE, POLICY_NODE),
+        (topics.POLICY_ACTION, POLICY_NODE, NOISE_NODE),
+        (topics.COMMAND, NOISE_NODE, SIM_NODE),
+        (topics.SIM_STEP, SIM_NODE, NOISE_NODE),
+    ),
+    "realtime": (
+        (topics.CAMERA_IMAGE, SIM_NODE, POLICY_NODE),
+        (topics.JOINT_STATES, SIM_NODE, POLICY_NODE),
+        (topics.POLICY_TRAJECTORY, POLICY_NODE, NOISE_NODE),
+        (topics.COMMAND_TRAJECTORY, NOISE_NODE, SIM_NODE),
+        (topics.SIM_STEP, SIM_NODE, NOISE_NODE),
+    ),
+}
 
 
 class StackError(AcornError):
@@ -220,7 +230,7 @@ class Stack:
         missing = []
         names = {name for name, _namespace in node.get_node_names_and_namespaces()}
         missing += [f"node {name}" for name in self.config.nodes if name not in names]
-        for topic, publisher, subscriber in LOOP_ENDPOINTS:
+        for topic, publisher, subscriber in LOOP_ENDPOINTS[self.config.mode]:
             publishers = {info.node_name for info in node.get_publishers_info_by_topic(topic)}
             subscribers = {info.node_name for info in node.get_subscriptions_info_by_topic(topic)}
             if publisher not in publishers:

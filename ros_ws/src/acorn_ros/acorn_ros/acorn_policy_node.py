@@ -43,12 +43,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
 from acorn.deploy.episodes import Episode, EpisodeEventError, EpisodeTracker
@@ -59,7 +58,6 @@ from acorn.errors import ConfigError
 from acorn.sim.constants import JOINT_NAMES, sample_cube_pose
 from acorn_ros.messages import (
     DT_NS,
-    float_array,
     image_array,
     image_problem,
     joint_names_mismatch,
@@ -67,7 +65,7 @@ from acorn_ros.messages import (
     key_values_message,
     ns_from_time,
     read_key_values,
-    time_from_ns,
+    trajectory_message,
 )
 from acorn_ros.qos import CLOCK_QOS, EVENT_SUBSCRIBER_QOS, IMAGE_QOS, STATE_QOS
 from acorn_ros.runtime import READY_MESSAGE, ParameterSpec, declare_parameters, in_range, one_of, run_node
@@ -115,6 +113,12 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ),
     ParameterSpec(
         "margin_steps", 2, "realtime: extra steps of lead when asking for the next chunk", in_range(0, 1000, integer=True)
+    ),
+    ParameterSpec(
+        "replan_threshold", -1,
+        "realtime: ask for the next chunk when this many planned steps are left "
+        "(-1: automatic, the p99 of the measured inference latency in steps + margin_steps)",
+        in_range(-1, 10**6, integer=True),
     ),
     ParameterSpec(
         "torch_threads", 0, "torch intra-op threads (0: torch's default, one per core)", in_range(0, 256, integer=True)
@@ -186,6 +190,7 @@ class AcornPolicyNode(Node):
                 temporal_ensemble_coeff=ensemble,
                 initial_latency_s=initial_latency,
                 margin_steps=int(value("margin_steps")),
+                replan_threshold=None if value("replan_threshold") < 0 else int(value("replan_threshold")),
             )
         self._gate = StalenessGate(max_age_s=float(value("max_observation_age")))
         self._pairer: ObservationPairer[np.ndarray, _StateHalf] = ObservationPairer()
@@ -199,6 +204,7 @@ class AcornPolicyNode(Node):
 
         self._action_pub = self.create_publisher(JointState, topics.POLICY_ACTION, STATE_QOS)
         self._chunk_pub = self.create_publisher(JointTrajectory, topics.POLICY_CHUNK, STATE_QOS)
+        self._trajectory_pub = self.create_publisher(JointTrajectory, topics.POLICY_TRAJECTORY, STATE_QOS)
         self._status_pub = self.create_publisher(DiagnosticArray, topics.POLICY_STATUS, STATE_QOS)
         # The episode subscription is created first: when an event and an observation are
         # ready in the same wait, rclpy's executor serves the event first.
@@ -419,7 +425,7 @@ class AcornPolicyNode(Node):
             return None
         chunks = result.chunks if isinstance(result, StepResult) else result
         for chunk in chunks:
-            self._chunk_pub.publish(self._chunk_message(chunk, episode))
+            self._publish_chunk(chunk, episode)
         return result
 
     def _observation(self, pair: Pair[np.ndarray, _StateHalf], step: int, episode: Episode) -> Any:
@@ -434,20 +440,18 @@ class AcornPolicyNode(Node):
             cube_pose=sample_cube_pose(episode.seed),  # the start pose: the privileged expert plans from it
         )
 
-    def _chunk_message(self, chunk: Chunk, episode: Episode) -> JointTrajectory:
-        message = JointTrajectory()
-        message.header.stamp = time_from_ns(episode.start_ns + chunk.anchor_step * DT_NS)
-        message.joint_names = list(JOINT_NAMES)
-        points = []
-        for row, positions in enumerate(chunk.actions):  # (k, 14)
-            seconds, nanoseconds = divmod(row * DT_NS, 1_000_000_000)
-            points.append(
-                JointTrajectoryPoint(
-                    positions=float_array(positions), time_from_start=Duration(sec=seconds, nanosec=nanoseconds)
-                )
-            )
-        message.points = points
-        return message
+    def _publish_chunk(self, chunk: Chunk, episode: Episode) -> None:
+        """The raw chunk on POLICY_CHUNK; in real time also the plan it makes (POLICY_TRAJECTORY:
+        from its anchor to its end, ensembled with the older chunks when ensembling)."""
+        stamp_ns = episode.start_ns + chunk.anchor_step * DT_NS  # the observation it came from
+        self._chunk_pub.publish(trajectory_message(JOINT_NAMES, chunk.actions, stamp_ns))
+        if self._mode != "realtime":
+            return
+        steps = range(chunk.anchor_step, chunk.anchor_step + len(chunk.actions))
+        planned = [self._runner.plan.action_for(step) for step in steps]
+        if any(action is None for action in planned):  # a chunk the plan did not take (an older anchor)
+            return
+        self._trajectory_pub.publish(trajectory_message(JOINT_NAMES, np.stack(planned), stamp_ns))  # (k, 14)
 
     def _publish_status(self, stamp_ns: int, episode: Episode, step: int, result: StepResult, age_s: float) -> None:
         latency = result.inference_latency_s

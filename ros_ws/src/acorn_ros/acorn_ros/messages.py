@@ -10,10 +10,11 @@ import array
 from collections.abc import Mapping, Sequence
 
 import numpy as np
-from builtin_interfaces.msg import Time
+from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseArray
 from sensor_msgs.msg import Image, JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from acorn.sim.constants import DT_NS  # one control period [ns], exact
 
@@ -26,8 +27,8 @@ def time_from_ns(stamp_ns: int) -> Time:
     return Time(sec=seconds, nanosec=nanoseconds)
 
 
-def ns_from_time(stamp: Time) -> int:
-    """Nanoseconds of a builtin_interfaces/Time."""
+def ns_from_time(stamp: Time | Duration) -> int:
+    """Nanoseconds of a builtin_interfaces/Time (or Duration)."""
     return stamp.sec * NANOSECONDS_PER_SECOND + stamp.nanosec
 
 
@@ -113,6 +114,33 @@ def joint_names_mismatch(message: JointState, expected: Sequence[str]) -> str | 
     if list(message.name) != list(expected):
         return f"joint names {list(message.name)} differ from the expected order {list(expected)}"
     return None
+
+
+# -- trajectories ---------------------------------------------------------------------------
+
+
+def trajectory_message(names: Sequence[str], points: np.ndarray, stamp_ns: int) -> JointTrajectory:
+    """A trajectory_msgs/JointTrajectory of ``(k, n)`` positions stamped ``stamp_ns``; point ``i``
+    at ``time_from_start = i * DT`` (the step it is for, counted from the stamp's)."""
+    message = JointTrajectory()
+    message.header.stamp = time_from_ns(stamp_ns)
+    message.joint_names = list(names)
+    result = []
+    for row, positions in enumerate(np.asarray(points, dtype=np.float64)):  # (k, n)
+        seconds, nanoseconds = divmod(row * DT_NS, NANOSECONDS_PER_SECOND)
+        result.append(
+            JointTrajectoryPoint(positions=float_array(positions), time_from_start=Duration(sec=seconds, nanosec=nanoseconds))
+        )
+    message.points = result
+    return message
+
+
+def trajectory_contents(message: JointTrajectory) -> tuple[list[str], list[np.ndarray], list[int]]:
+    """A JointTrajectory's joint names, its points' positions (a float64 array each, lengths as
+    received) and their ``time_from_start`` [ns]."""
+    points = [np.array(point.positions, dtype=np.float64) for point in message.points]
+    times_ns = [ns_from_time(point.time_from_start) for point in message.points]
+    return list(message.joint_names), points, times_ns
 
 
 # -- images ---------------------------------------------------------------------------------

@@ -13,8 +13,17 @@ publisher (DDS discovery is not instantaneous) is lost for good on a volatile to
 sim re-sends an observation this node has already answered (a SIM_STEP with a known stamp), or
 the policy answers one again, the cached command is published again; the noise event is not.
 
-Parameters: ``preset`` (none, light, normal, heavy or custom), ``p`` and ``sigma`` (only with
-``preset: custom``; -1 means unset). Invalid values stop the node at start-up with one line.
+Real time (``mode: realtime``): the policy streams plans (POLICY_TRAJECTORY, stamped with the
+observation of step a, point k for step a + k); each point is perturbed with the noise of its own
+step, ``acorn.noise.perturb_points`` (= ``perturb`` of (seed, a + k)), and the plan goes on to
+COMMAND_TRAJECTORY, which the sim executes at its own rate. A step's noise is thus the same in
+both modes. POLICY_ACTION is not forwarded (the sim publishes the COMMAND it executed); the
+NOISE_EVENT of step k goes out when its SIM_STEP arrives (the terminal step has none, as in
+lockstep, where it gets no action).
+
+Parameters: ``mode`` (lockstep or realtime), ``preset`` (none, light, normal, heavy or custom),
+``p`` and ``sigma`` (only with ``preset: custom``; -1 means unset). Invalid values stop the node
+at start-up with one line.
 """
 
 from __future__ import annotations
@@ -26,10 +35,11 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
 from acorn.errors import ConfigError
-from acorn.noise import NOISE_PRESETS, NoiseSpec, perturb
+from acorn.noise import NOISE_PRESETS, NoiseEvent, NoiseSpec, draw_event, perturb, perturb_points
 from acorn.sim import JOINT_NAMES
 from acorn_ros.messages import (
     joint_positions,
@@ -37,6 +47,8 @@ from acorn_ros.messages import (
     key_values_message,
     ns_from_time,
     read_key_values,
+    float_array,
+    trajectory_contents,
 )
 from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, STATE_QOS
 from acorn_ros.runtime import READY_MESSAGE, ParameterSpec, declare_parameters, one_of, run_node
@@ -65,6 +77,10 @@ def _unset_or(low: float, high: float | None):
 
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        "mode", "lockstep", "lockstep (per-step actions to COMMAND) or realtime (plans to COMMAND_TRAJECTORY)",
+        one_of("lockstep", "realtime"),
+    ),
     ParameterSpec("preset", "none", f"noise level: {', '.join(PRESETS)}", one_of(*PRESETS)),
     ParameterSpec("p", UNSET, "custom: activation probability per step in [0, 1]", _unset_or(0.0, 1.0)),
     ParameterSpec("sigma", UNSET, "custom: std of beta (a = (1 + beta) a_gt), >= 0", _unset_or(0.0, None)),
@@ -91,19 +107,26 @@ class NoiseInjectorNode(Node):
         self.spec = noise_spec_from_parameters(
             self.get_parameter("preset").value, self.get_parameter("p").value, self.get_parameter("sigma").value
         )
-        self._command_pub = self.create_publisher(JointState, topics.COMMAND, STATE_QOS)
+        self._realtime = self.get_parameter("mode").value == "realtime"
         self._event_pub = self.create_publisher(DiagnosticArray, topics.NOISE_EVENT, STATE_QOS)
-        self.create_subscription(JointState, topics.POLICY_ACTION, self._on_action, STATE_QOS)
+        if self._realtime:
+            self._trajectory_pub = self.create_publisher(JointTrajectory, topics.COMMAND_TRAJECTORY, STATE_QOS)
+            self.create_subscription(JointTrajectory, topics.POLICY_TRAJECTORY, self._on_trajectory, STATE_QOS)
+        else:
+            self._command_pub = self.create_publisher(JointState, topics.COMMAND, STATE_QOS)
+            self.create_subscription(JointState, topics.POLICY_ACTION, self._on_action, STATE_QOS)
         self.create_subscription(DiagnosticArray, topics.SIM_STEP, self._on_sim_step, STATE_QOS)
         self.create_subscription(DiagnosticArray, topics.EPISODE_EVENTS, self._on_episode_event, EVENT_SUBSCRIBER_QOS)
         self._steps: OrderedDict[int, tuple[int, int]] = OrderedDict()  # stamp -> (episode, step)
         self._seeds: OrderedDict[int, int] = OrderedDict()  # episode -> seed
-        self._pending: OrderedDict[int, JointState] = OrderedDict()  # stamp -> action
+        self._pending: OrderedDict[int, JointState | JointTrajectory] = OrderedDict()  # stamp -> action or plan
         self._done: OrderedDict[int, JointState] = OrderedDict()  # stamp -> command published
+        self._pending_events: list[int] = []  # realtime: stamps whose NOISE_EVENT waits for the seed
         self.duplicates = 0
         self.republished = 0
         self.get_logger().info(
-            f"{READY_MESSAGE}: noise {self.spec.name} (p={self.spec.p}, sigma={self.spec.sigma})"
+            f"{READY_MESSAGE}: noise {self.spec.name} (p={self.spec.p}, sigma={self.spec.sigma}) "
+            f"mode={self.get_parameter('mode').value}"
         )
 
     # -- bookkeeping ------------------------------------------------------------------------
@@ -128,6 +151,8 @@ class NoiseInjectorNode(Node):
             self._command_pub.publish(self._done[stamp])
             return
         self._remember(self._steps, stamp, where, STAMP_MEMORY)
+        if self._realtime and values.get("done") != "true":
+            self._pending_events.append(stamp)
         self._flush()
 
     def _on_episode_event(self, message: DiagnosticArray) -> None:
@@ -150,8 +175,22 @@ class NoiseInjectorNode(Node):
     def _flush(self) -> None:
         for stamp in sorted(self._pending):
             resolved = self._resolve(stamp)
-            if resolved is not None:
-                self._answer(self._pending.pop(stamp), stamp, *resolved)
+            if resolved is None:
+                continue
+            message = self._pending.pop(stamp)
+            if isinstance(message, JointTrajectory):
+                self._forward_trajectory(message, stamp, *resolved)
+            else:
+                self._answer(message, stamp, *resolved)
+        waiting = []
+        for stamp in self._pending_events[-PENDING_LIMIT:]:
+            resolved = self._resolve(stamp)
+            if resolved is None:
+                waiting.append(stamp)
+                continue
+            episode_id, step, seed = resolved
+            self._publish_event(episode_id, step, draw_event(self.spec, seed=seed, step=step), stamp)
+        self._pending_events = waiting
 
     # -- actions ----------------------------------------------------------------------------
 
@@ -188,21 +227,41 @@ class NoiseInjectorNode(Node):
         command = joint_state_message(names, np.asarray(noised), stamp)
         self._remember(self._done, stamp, command, STAMP_MEMORY)
         self._command_pub.publish(command)
-        self._event_pub.publish(
-            key_values_message(
-                "noise",
-                {
-                    "episode_id": episode_id,
-                    "step": step,
-                    "preset": self.spec.name,
-                    "p": float(self.spec.p),
-                    "sigma": float(self.spec.sigma),
-                    "activated": activated,
-                    "beta": float(beta),
-                },
-                stamp,
-            )
-        )
+        self._publish_event(episode_id, step, NoiseEvent(activated, float(beta)), stamp)
+
+    def _publish_event(self, episode_id: int, step: int, event: NoiseEvent, stamp: int) -> None:
+        values = {
+            "episode_id": episode_id,
+            "step": step,
+            "preset": self.spec.name,
+            "p": float(self.spec.p),
+            "sigma": float(self.spec.sigma),
+            "activated": event.activated,
+            "beta": float(event.beta),
+        }
+        self._event_pub.publish(key_values_message("noise", values, stamp))
+
+    # -- plans (real time) ------------------------------------------------------------------
+
+    def _on_trajectory(self, message: JointTrajectory) -> None:
+        stamp = ns_from_time(message.header.stamp)
+        resolved = self._resolve(stamp)
+        if resolved is None:
+            self._remember(self._pending, stamp, message, PENDING_LIMIT)
+            return
+        self._forward_trajectory(message, stamp, *resolved)
+
+    def _forward_trajectory(self, message: JointTrajectory, stamp: int, episode_id: int, step: int, seed: int) -> None:
+        names, points, _times = trajectory_contents(message)
+        if not points or any(point.shape != (len(JOINT_NAMES),) for point in points):
+            # Not ours to judge: the sim refuses it whole, logs why and counts it.
+            self.get_logger().warning(f"forwarding a malformed plan from step {step} unchanged")
+            self._trajectory_pub.publish(message)
+            return
+        noised, _events = perturb_points(np.stack(points), self.spec, seed=seed, first_step=step)  # (k, 14)
+        for point, row in zip(message.points, noised):  # names, stamp and times go on as received
+            point.positions = float_array(row)
+        self._trajectory_pub.publish(message)
 
 
 def main(args: Sequence[str] | None = None) -> int:

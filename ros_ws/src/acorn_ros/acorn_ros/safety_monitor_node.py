@@ -76,6 +76,8 @@ from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, IMAGE_QOS, SAFETY_QOS, STATE_QOS
 from acorn_ros.runtime import EXIT_CONFIG_ERROR, READY_MESSAGE, ParameterSpec, declare_parameters, in_range, one_of
 
 NODE_NAME = "safety_monitor_node"
+#: The switch keys of the live safety topic before the episode's first chunk switch.
+NO_SWITCH: dict[str, object] = {"switch_step": -1, "switch_jump": math.nan, "switch_age_ms": math.nan}
 ACTION_SIGNALS = ("policy", "command")
 WARN_THROTTLE_S = 2.0
 
@@ -93,7 +95,12 @@ RECORDED_TOPICS: dict[str, tuple[type, str, QoSProfile]] = {
     topics.COMMAND: (JointState, "sensor_msgs/msg/JointState", STATE_QOS),
     topics.NOISE_EVENT: (DiagnosticArray, "diagnostic_msgs/msg/DiagnosticArray", STATE_QOS),
     topics.HALT: (String, "std_msgs/msg/String", STATE_QOS),
+    topics.POLICY_TRAJECTORY: (JointTrajectory, "trajectory_msgs/msg/JointTrajectory", STATE_QOS),
+    topics.COMMAND_TRAJECTORY: (JointTrajectory, "trajectory_msgs/msg/JointTrajectory", STATE_QOS),
+    topics.CHUNK_SWITCH: (DiagnosticArray, "diagnostic_msgs/msg/DiagnosticArray", STATE_QOS),
 }
+#: Recorded topics only a real-time stack publishes (recording waits for them only in real time).
+REALTIME_TOPICS: frozenset[str] = frozenset({topics.COMMAND_TRAJECTORY, topics.CHUNK_SWITCH})
 #: Recorded from this node's own publication (not subscribed).
 OWN_TOPICS: dict[str, str] = {topics.SAFETY: "diagnostic_msgs/msg/DiagnosticArray"}
 
@@ -117,6 +124,10 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "action_signal", "policy", "a_t of the metrics: policy (POLICY_ACTION, default) or command (executed, noised)",
         one_of(*ACTION_SIGNALS),
+    ),
+    ParameterSpec(
+        "mode", "lockstep", "the stack's mode: realtime also waits for the plan and chunk-switch topics before recording",
+        one_of("lockstep", "realtime"),
     ),
     ParameterSpec("record", True, "record every episode to an MCAP bag under bag_dir"),
     ParameterSpec("bag_dir", "bags", "folder of the per-episode MCAP bags (empty: do not record)"),
@@ -207,6 +218,7 @@ class SafetyMonitorNode(Node):
         self._episodes = EpisodeTracker()
         self._latest_stamp_ns = 0
         self._policy_status: dict[str, float] = {"inference_latency_ms": math.nan, "observation_age_ms": math.nan}
+        self._switch: dict[str, object] = dict(NO_SWITCH)  # the newest chunk switch of the episode
         self._worst = Level.OK
         self._worst_reasons: list[str] = []
         self._last_values: dict[str, object] = {}
@@ -221,8 +233,10 @@ class SafetyMonitorNode(Node):
             topics.EPISODE_EVENTS: self._on_episode,
             topics.EE_POSES: self._on_ee_poses,
             topics.POLICY_STATUS: self._on_policy_status,
+            topics.CHUNK_SWITCH: self._on_chunk_switch,
             self._action_topic: self._on_action,
         }
+        realtime = value("mode") == "realtime"
         # Episode events first: when an event and a step are ready together, the event is served first.
         self._unmatched: dict[str, Any] = {}  # recorded topic -> its subscription, until it has a publisher
         for name in sorted(RECORDED_TOPICS, key=lambda topic: topic != topics.EPISODE_EVENTS):
@@ -232,7 +246,7 @@ class SafetyMonitorNode(Node):
             subscription = self.create_subscription(
                 message_type, name, self._raw_callback(name, message_type, handlers.get(name)), qos, raw=True
             )
-            if self._recorder is not None:
+            if self._recorder is not None and (realtime or name not in REALTIME_TOPICS):
                 self._unmatched[name] = subscription
         self._match_timer = self.create_timer(0.05, self._on_match_timer) if self._unmatched else None
         self.create_timer(float(value("diagnostics_period")), self._on_diagnostics_timer)
@@ -320,6 +334,7 @@ class SafetyMonitorNode(Node):
             )
 
     def _start_episode(self, episode: Episode) -> None:
+        self._switch = dict(NO_SWITCH)
         self._latest_stamp_ns = max(self._latest_stamp_ns, episode.start_ns)
         if self._monitor is not None:
             self._monitor.reset()
@@ -350,6 +365,16 @@ class SafetyMonitorNode(Node):
                 self._policy_status[key] = float(values[key])
             except (KeyError, ValueError):
                 continue
+
+    def _on_chunk_switch(self, message: DiagnosticArray) -> None:
+        values = read_key_values(message)
+        try:
+            self._switch = {
+                "switch_step": int(values["step"]), "switch_jump": float(values["jump"]),
+                "switch_age_ms": float(values["age_ms"]),
+            }
+        except (KeyError, ValueError):
+            self.get_logger().warning(f"ignoring a malformed chunk switch: {values}", throttle_duration_sec=WARN_THROTTLE_S)
 
     def _on_action(self, message: JointState) -> None:
         if len(message.position) != len(JOINT_NAMES):
@@ -402,6 +427,7 @@ class SafetyMonitorNode(Node):
             values.update(am_j_step=math.nan, am_e_step=math.nan, am_j_mean=math.nan, am_e_mean=math.nan,
                           tdl_outside="", chunk_jump=self._jumps.update(action))
         values.update(self._policy_status)
+        values.update(self._switch)
         level, reasons = self._thresholds.classify({k: v for k, v in values.items() if isinstance(v, float)})
         halt_reason = self._halt.update({k: v for k, v in values.items() if isinstance(v, float)})
         if halt_reason is not None:

@@ -15,9 +15,19 @@ Commands (COMMAND, sensor_msgs/JointState with 14 positions, stamp = the observa
   observation's stamp; other stamps are counted as stale and ignored. While waiting, the
   current observation is re-sent every ``resend_period`` seconds, so a late subscriber or a
   lost best-effort image never deadlocks the loop.
-- ``realtime``: a 50 Hz wall-clock timer steps the sim with the newest valid command of the
-  episode; when none arrived since the previous step the last valid one is held and a miss
-  is counted.
+- ``realtime``: the sim executes streamed plans on its own 50 Hz wall-clock timer
+  (:class:`acorn.deploy.trajectory.TrajectoryExecutor`): COMMAND_TRAJECTORY
+  (trajectory_msgs/JointTrajectory, stamp = the observation it was computed from, point k at
+  ``time_from_start = k * DT`` for step anchor + k). At step n it runs the point for n of the
+  newest trajectory that covers n; a step none covers is missed (the last command is held and
+  counted). A trajectory is accepted or refused whole (no points, more than
+  ``max_trajectory_points``, unknown or missing joint names, NaN/Inf, outside the joint limits,
+  duplicate, out-of-order or stale stamps): refusals are logged with the reason and counted, the
+  last valid plan keeps running. The executed command of each step is published on COMMAND
+  (stamped with the observation it is applied to), each change of the executing plan on
+  CHUNK_SWITCH (step, anchor step, jump between the old and the new plan, observation age).
+  The render runs only on the steps of ``image_period`` (camera rate 50 / 25 / 10 Hz for 1 / 2
+  / 5), each frame stamped with its step's sim time.
 
 A refused command (wrong length or names, NaN/Inf, outside the joint limits) is logged with its
 reason and counted; the last valid command is executed instead (lockstep: the step still
@@ -41,8 +51,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
+from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
 from acorn.sim import JOINT_NAMES, Observation, SimConfig, TransferCubeSim, validate_command
 from acorn.sim.config import RENDER_QUALITIES
 from acorn_ros.messages import (
@@ -55,6 +67,7 @@ from acorn_ros.messages import (
     pose_array_message,
     stamp_ns_of_tick,
     time_from_ns,
+    trajectory_contents,
 )
 from acorn_ros.qos import CLOCK_QOS, EVENT_QOS, IMAGE_QOS, STATE_QOS
 from acorn_ros.runtime import READY_MESSAGE, ParameterSpec, declare_parameters, in_range, one_of, run_node
@@ -83,6 +96,10 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         in_range(0.01, 60.0),
     ),
     ParameterSpec("control_rate", 50.0, "realtime: control steps per wall-clock second [Hz]", in_range(1.0, 1000.0)),
+    ParameterSpec(
+        "max_trajectory_points", 1000, "realtime: a trajectory with more points than this is refused",
+        in_range(1, 10**6, integer=True),
+    ),
     ParameterSpec("frame_id", "world", "frame of the end-effector poses"),
     ParameterSpec("camera_frame_id", "top", "frame of the camera images"),
 )
@@ -121,7 +138,13 @@ class SimBridgeNode(Node):
         self._joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, STATE_QOS)
         self._image_pub = self.create_publisher(Image, topics.CAMERA_IMAGE, IMAGE_QOS)
         self._event_pub = self.create_publisher(DiagnosticArray, topics.EPISODE_EVENTS, EVENT_QOS)
-        self.create_subscription(JointState, topics.COMMAND, self._on_command, STATE_QOS)
+        self._plans = TrajectoryExecutor(max_points=value("max_trajectory_points"))
+        if self._mode == "lockstep":
+            self.create_subscription(JointState, topics.COMMAND, self._on_command, STATE_QOS)
+        else:
+            self._executed_pub = self.create_publisher(JointState, topics.COMMAND, STATE_QOS)
+            self._switch_pub = self.create_publisher(DiagnosticArray, topics.CHUNK_SWITCH, STATE_QOS)
+            self.create_subscription(JointTrajectory, topics.COMMAND_TRAJECTORY, self._on_trajectory, STATE_QOS)
         self.create_subscription(String, topics.HALT, self._on_halt, STATE_QOS)
         self.create_service(Trigger, topics.RESET_SERVICE, self._on_reset)
 
@@ -133,7 +156,6 @@ class SimBridgeNode(Node):
         self._stamp_ns = 0  # stamp of the current observation
         self._start_stamp_ns = 0  # stamp of the current episode's reset observation
         self._held = np.zeros(len(JOINT_NAMES))  # last valid command (14,)
-        self._fresh_command = False  # realtime: a valid command arrived since the last step
         self._max_reward = 0
         self._current_messages: list[tuple[object, object]] = []  # (publisher, message) to re-send
         self._last_publish = time.monotonic()
@@ -167,13 +189,13 @@ class SimBridgeNode(Node):
         self._running = True
         self._max_reward = 0
         self._held = observation.qpos.copy()  # holding the start pose until a command arrives
-        self._fresh_command = False
         self._counters = dict.fromkeys(self._counters, 0)
         self._step_times = [time.monotonic()]
         self._waits, self._computes = [], []
         self._episode_start_wall = time.monotonic()
         self._tick += 1
         self._stamp_ns = self._start_stamp_ns = stamp_ns_of_tick(self._tick)
+        self._plans.reset(start_ns=self._start_stamp_ns, hold=self._held)
         self._publish_event("start", reason="")
         self._publish_observation(observation, reward=0, success=False, done=False)
         response.success = True
@@ -183,11 +205,11 @@ class SimBridgeNode(Node):
 
     def _end_episode(self, *, success: bool, reason: str) -> None:
         self._running = False
+        missed = (self._plans.counters if self._mode == "realtime" else self._counters)["missed_commands"]
         self._publish_event("end", reason=reason, success=success)
         self.get_logger().info(
             f"episode {self._episode_id} ended after {self._sim.episode_step} steps: {reason} "
-            f"(max reward {self._max_reward}, {self._counters['rejected_commands']} rejected, "
-            f"{self._counters['missed_commands']} missed commands)"
+            f"(max reward {self._max_reward}, {self._counters['rejected_commands']} rejected, {missed} missed commands)"
         )
 
     def _publish_event(self, event: str, *, reason: str, success: bool = False) -> None:
@@ -203,6 +225,9 @@ class SimBridgeNode(Node):
         if event == "end":
             periods = np.diff(self._step_times).tolist() if len(self._step_times) > 1 else []
             values.update(self._counters)
+            if self._mode == "realtime":
+                values.update(self._plans.counters)  # missed_commands: steps no trajectory covered
+                values.update(self._plans.switch_age_summary())
             values["wall_time_s"] = time.monotonic() - self._episode_start_wall
             values["period_p50_ms"] = _percentile_ms(periods, 50)
             values["period_p99_ms"] = _percentile_ms(periods, 99)
@@ -264,10 +289,33 @@ class SimBridgeNode(Node):
     def _on_control_timer(self) -> None:
         if not self._running:
             return
-        if not self._fresh_command:
-            self._counters["missed_commands"] += 1
-        self._fresh_command = False
-        self._advance(self._held)
+        step = self._sim.episode_step
+        tick = self._plans.tick(step)
+        self._held = tick.command
+        self._executed_pub.publish(joint_state_message(JOINT_NAMES, tick.command, self._stamp_ns))
+        if tick.switch is not None:
+            switch = tick.switch
+            values = {
+                "episode_id": self._episode_id, "step": switch.step, "anchor_step": switch.anchor_step,
+                "jump": switch.jump, "age_ms": switch.age_ms,
+            }
+            self._switch_pub.publish(key_values_message("chunk_switch", values, self._stamp_ns))
+        self._advance(tick.command)
+
+    def _on_trajectory(self, message: JointTrajectory) -> None:
+        if not self._running:
+            return
+        names, points, times_ns = trajectory_contents(message)
+        try:
+            self._plans.offer(
+                ns_from_time(message.header.stamp), names, points, times_ns, current_step=self._sim.episode_step
+            )
+        except TrajectoryRefused as refusal:
+            self.get_logger().warning(
+                f"refused trajectory ({refusal.counter.replace('_', ' ')}) at step {self._sim.episode_step}: "
+                f"{refusal}; the last valid plan keeps running ({self._plans.counters[refusal.counter]} this episode)",
+                throttle_duration_sec=2.0,
+            )
 
     # -- inputs -----------------------------------------------------------------------------
 
@@ -283,11 +331,7 @@ class SimBridgeNode(Node):
         if not self._running:
             return
         stamp = ns_from_time(message.header.stamp)
-        if self._mode == "lockstep":
-            if stamp != self._stamp_ns:
-                self._counters["stale_commands"] += 1
-                return
-        elif not self._start_stamp_ns <= stamp <= self._stamp_ns:
+        if stamp != self._stamp_ns:
             self._counters["stale_commands"] += 1
             return
         command, reason = self._command_problem(message)
@@ -299,10 +343,8 @@ class SimBridgeNode(Node):
             )
         else:
             self._held = command  # type: ignore[assignment]
-            self._fresh_command = True
-        if self._mode == "lockstep":
-            self._waits.append(time.monotonic() - self._last_publish)
-            self._advance(self._held)
+        self._waits.append(time.monotonic() - self._last_publish)
+        self._advance(self._held)
 
     def _on_halt(self, message: String) -> None:
         if not self._running:

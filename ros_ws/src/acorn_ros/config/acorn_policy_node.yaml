@@ -21,6 +21,8 @@ acorn_policy_node:
     # realtime: latency assumed before the first measurement [s], and extra lead steps.
     initial_latency: 0.2
     margin_steps: 2
+    # realtime: replan when this many planned steps are left (-1: automatic, p99 latency + margin).
+    replan_threshold: -1
     # torch intra-op threads (0: torch's default); one inference on a blank frame at start-up.
     torch_threads: 0
     warmup: true

@@ -3,6 +3,7 @@
 # (-1 = unset).
 noise_injector_node:
   ros__parameters:
+    mode: lockstep            # lockstep: actions -> COMMAND; realtime: plans -> command/trajectory
     preset: none
     p: -1.0
     sigma: -1.0

@@ -8,6 +8,7 @@ safety_monitor_node:
     # (the executed, noised COMMAND). Both streams are always recorded.
     action_signal: policy
     # One rosbag2 MCAP bag per episode: <bag_dir>/<policy>_<noise>_seed<seed>_ep<id>.
+    mode: lockstep            # realtime: recording also waits for the plan and chunk-switch topics
     record: true
     bag_dir: bags
     # raw | compressed | compressed:png | none, optionally ",every_nth:N". Raw rendered frames

@@ -13,5 +13,6 @@ sim_bridge_node:
     end_on_success: true
     resend_period: 0.25       # lockstep: re-send the current observation after this idle time [s]
     control_rate: 50.0        # realtime: control steps per second [Hz]
+    max_trajectory_points: 1000  # realtime: a trajectory with more points is refused whole
     frame_id: world
     camera_frame_id: top

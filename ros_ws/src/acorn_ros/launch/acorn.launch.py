@@ -51,8 +51,10 @@ def generate_launch_description() -> LaunchDescription:
             "publish_images": True,
         },
         "acorn_policy_node": {"policy": arg("policy"), "mode": arg("mode"), "image_height": height, "image_width": width},
-        "noise_injector_node": {"preset": arg("noise")},
-        "safety_monitor_node": {"bag_dir": arg("bag_dir"), "policy_name": arg("policy"), "noise_preset": arg("noise")},
+        "noise_injector_node": {"preset": arg("noise"), "mode": arg("mode")},
+        "safety_monitor_node": {
+            "bag_dir": arg("bag_dir"), "policy_name": arg("policy"), "noise_preset": arg("noise"), "mode": arg("mode"),
+        },
     }
     actions = [DeclareLaunchArgument(name, default_value=default, description=text) for name, (default, text) in ARGUMENTS.items()]
     for node in NODES:
