@@ -255,3 +255,47 @@ def test_a_late_joiner_gets_the_last_episode_event(start_node, make_rig, make_pr
     assert len(events) == 1
     last = read_key_values(events[0])
     assert (last["event"], last["seed"], last["reason"]) == ("end", "2", "halted: stop")
+
+
+def test_realtime_executes_a_streamed_trajectory_point_per_step_and_refuses_a_bad_one_whole(
+    start_node, make_rig
+) -> None:
+    from trajectory_msgs.msg import JointTrajectory
+
+    from acorn_ros.messages import trajectory_message
+
+    sim = start_node("sim_bridge_node", {"mode": "realtime", "max_steps": 60, **SMALL_IMAGE})
+    rig = make_rig()
+    probe = rig.probe
+    executed: list[JointState] = probe.collect(JointState, topics.COMMAND, STATE_QOS)
+    switches: list[DiagnosticArray] = probe.collect(DiagnosticArray, topics.CHUNK_SWITCH, STATE_QOS)
+    plan_pub = probe.node.create_publisher(JointTrajectory, topics.COMMAND_TRAJECTORY, STATE_QOS)
+    probe.wait_for_subscribers(plan_pub, 1, TIMEOUT)
+    assert probe.spin_until(
+        lambda: probe.node.count_publishers(topics.COMMAND) >= 1 and probe.node.count_publishers(topics.CHUNK_SWITCH) >= 1,
+        TIMEOUT,
+    )
+    middle = command_limits().mean(axis=1)  # (14,)
+    plan = middle + 0.001 * np.arange(60)[:, None]  # (60, 14): a distinct point per step
+    rig.reset()
+    rig.wait_for_steps(1)
+    start_ns = ns_from_time(rig.steps[0].header.stamp)
+    plan_pub.publish(trajectory_message(JOINT_NAMES, plan, start_ns))  # computed from step 0
+    rig.wait_for_steps(10)
+    bad = plan.copy()
+    bad[5, 2] = math.nan
+    plan_pub.publish(trajectory_message(JOINT_NAMES, bad, rig.current_stamp()))
+    end = rig.end_event()
+    assert probe.spin_until(lambda: len(executed) >= 60, TIMEOUT)
+
+    steps = [(ns_from_time(m.header.stamp) - start_ns) // DT_NS for m in executed]
+    assert steps == list(range(60))  # one executed command per step, stamped with its observation
+    first = next(i for i, m in enumerate(executed) if np.array_equal(joint_positions(m), plan[i]))
+    for step, message in enumerate(executed):  # before the plan landed: the start pose, held
+        np.testing.assert_array_equal(joint_positions(message), plan[step] if step >= first else joint_positions(executed[0]))
+    assert int(end["missed_commands"]) == first
+    assert end["rejected_trajectories"] == "1" and end["chunk_switches"] == "1"
+    assert float(end["switch_age_max_ms"]) == pytest.approx(first * 20.0)
+    switch = read_key_values(switches[0])
+    assert (switch["step"], switch["anchor_step"]) == (str(first), "0")
+    assert "refused trajectory (rejected trajectories)" in sim.log_text() and "NaN/Inf" in sim.log_text()
