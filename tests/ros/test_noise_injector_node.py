@@ -172,3 +172,36 @@ def test_a_repeated_action_or_observation_repeats_the_same_command_with_one_nois
     first = joint_positions(rig.commands[0])
     assert all(np.array_equal(joint_positions(c), first) for c in rig.commands)  # never re-drawn
     assert len(rig.noise) == 1
+
+
+def test_realtime_perturbs_every_point_of_a_plan_with_the_noise_of_its_own_step(start_node, make_probe) -> None:
+    from trajectory_msgs.msg import JointTrajectory
+
+    from acorn_ros.messages import trajectory_contents, trajectory_message
+
+    start_node("noise_injector_node", {"preset": "heavy", "mode": "realtime"})
+    probe = make_probe()
+    node = probe.node
+    events = node.create_publisher(DiagnosticArray, topics.EPISODE_EVENTS, EVENT_QOS)
+    steps = node.create_publisher(DiagnosticArray, topics.SIM_STEP, STATE_QOS)
+    plans = node.create_publisher(JointTrajectory, topics.POLICY_TRAJECTORY, STATE_QOS)
+    noised: list[JointTrajectory] = probe.collect(JointTrajectory, topics.COMMAND_TRAJECTORY, STATE_QOS)
+    noise: list[DiagnosticArray] = probe.collect(DiagnosticArray, topics.NOISE_EVENT, STATE_QOS)
+    for publisher in (events, steps, plans):
+        probe.wait_for_subscribers(publisher, 1, TIMEOUT)
+    rig = FakeSimAndPolicy.__new__(FakeSimAndPolicy)  # only its message builders
+    rig.events, rig.steps = events, steps
+    rig.start_episode(0, 11, 5 * DT_NS)
+    points = ACTION + 0.01 * np.arange(30)[:, None]  # (30, 14) for steps 4..33
+    plans.publish(trajectory_message(JOINT_NAMES, points, 9 * DT_NS))  # before its SIM_STEP: waits for it
+    for step in range(5):
+        rig.sim_step(0, step, (5 + step) * DT_NS)
+    assert probe.spin_until(lambda: noised and len(noise) >= 5, TIMEOUT)
+    names, rows, times_ns = trajectory_contents(noised[0])
+    assert ns_from_time(noised[0].header.stamp) == 9 * DT_NS and names == list(JOINT_NAMES)
+    assert times_ns == [k * DT_NS for k in range(30)]
+    spec = NoiseSpec.parse("heavy")
+    for k, row in enumerate(rows):
+        np.testing.assert_array_equal(row, perturb(points[k], spec, seed=11, step=4 + k)[0])  # lockstep's noise
+    assert any(not np.array_equal(row, points[k]) for k, row in enumerate(rows))  # heavy fired somewhere
+    assert sorted(int(read_key_values(e)["step"]) for e in noise) == list(range(5))  # one event per sim step
