@@ -153,13 +153,25 @@ def test_halt_ends_the_episode_as_failed_with_the_reason(start_node, make_rig) -
     assert end["reason"] == "halted: joint limit margin"
 
 
-def test_realtime_mode_steps_at_the_control_rate_and_counts_missed_commands(start_node, make_rig) -> None:
-    start_node("sim_bridge_node", {"mode": "realtime", "max_steps": 25, **SMALL_IMAGE})
+def test_realtime_mode_waits_for_its_first_plan_then_steps_at_the_control_rate_and_counts_missed_steps(
+    start_node, make_rig
+) -> None:
+    from trajectory_msgs.msg import JointTrajectory
+
+    from acorn_ros.messages import trajectory_message
+
+    start_node("sim_bridge_node", {"mode": "realtime", "max_steps": 25, "resend_period": 0.1, **SMALL_IMAGE})
     rig = make_rig()
+    plan_pub = rig.probe.node.create_publisher(JointTrajectory, topics.COMMAND_TRAJECTORY, STATE_QOS)
+    rig.probe.wait_for_subscribers(plan_pub, 1, TIMEOUT)
     rig.reset()
+    rig.probe.spin_for(1.0)
+    assert len(rig.steps) >= 3 and {read_key_values(m)["step"] for m in rig.steps} == {"0"}  # re-sent, not stepped
+    start_ns = ns_from_time(rig.steps[0].header.stamp)
+    plan_pub.publish(trajectory_message(JOINT_NAMES, np.tile(command_limits().mean(axis=1), (5, 1)), start_ns))
     end = rig.end_event()
     assert end["reason"] == "step_limit" and end["steps"] == "25"
-    assert int(end["missed_commands"]) == 25  # nobody sent a command: every step held the start pose
+    assert int(end["missed_commands"]) == 20  # the plan covered steps 0..4; the others held its last point
     assert 15.0 < float(end["period_p50_ms"]) < 25.0  # 50 Hz
 
 

@@ -11,11 +11,12 @@ TARGETS: dict[str, str] = {
     "policy": "policy",
     "stack": "stack",
     "monitor": "monitor",
+    "realtime": "realtime",
 }
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("bench", help="run a benchmark (sim, policy, stack, monitor)")
+    parser = subparsers.add_parser("bench", help="run a benchmark (sim, policy, stack, monitor, realtime)")
     targets = parser.add_subparsers(dest="target", metavar="TARGET", required=True)
     for name, module_name in TARGETS.items():
         try:

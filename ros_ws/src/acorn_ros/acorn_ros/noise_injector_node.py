@@ -150,9 +150,9 @@ class NoiseInjectorNode(Node):
             self.republished += 1
             self._command_pub.publish(self._done[stamp])
             return
-        self._remember(self._steps, stamp, where, STAMP_MEMORY)
-        if self._realtime and values.get("done") != "true":
+        if self._realtime and values.get("done") != "true" and stamp not in self._steps:  # once per step
             self._pending_events.append(stamp)
+        self._remember(self._steps, stamp, where, STAMP_MEMORY)
         self._flush()
 
     def _on_episode_event(self, message: DiagnosticArray) -> None:

@@ -26,7 +26,9 @@ Commands (COMMAND, sensor_msgs/JointState with 14 positions, stamp = the observa
   last valid plan keeps running. The executed command of each step is published on COMMAND
   (stamped with the observation it is applied to), each change of the executing plan on
   CHUNK_SWITCH (step, anchor step, jump between the old and the new plan, observation age).
-  The render runs only on the steps of ``image_period`` (camera rate 50 / 25 / 10 Hz for 1 / 2
+  The episode's clock starts with its first accepted plan (a robot waits at its start pose
+  for its first trajectory): until then the reset observation is re-sent every
+  ``resend_period`` s, as in lockstep, and no step is taken or missed. The render runs only on the steps of ``image_period`` (camera rate 50 / 25 / 10 Hz for 1 / 2
   / 5), each frame stamped with its step's sim time.
 
 A refused command (wrong length or names, NaN/Inf, outside the joint limits) is logged with its
@@ -165,10 +167,10 @@ class SimBridgeNode(Node):
         self._counters = {"rejected_commands": 0, "stale_commands": 0, "missed_commands": 0, "resends": 0}
         self._episode_start_wall = 0.0
 
-        if self._mode == "lockstep":
-            self.create_timer(value("resend_period") / 2.0, self._on_resend_timer)
-            self._resend_period: float = value("resend_period")
-        else:
+        self._awaiting_plan = False  # realtime: the episode's clock waits for its first plan
+        self.create_timer(value("resend_period") / 2.0, self._on_resend_timer)
+        self._resend_period: float = value("resend_period")
+        if self._mode == "realtime":
             self.create_timer(1.0 / value("control_rate"), self._on_control_timer)
         self.get_logger().info(
             f"{READY_MESSAGE}: mode={self._mode} image={value('image_height')}x{value('image_width')} "
@@ -196,6 +198,7 @@ class SimBridgeNode(Node):
         self._tick += 1
         self._stamp_ns = self._start_stamp_ns = stamp_ns_of_tick(self._tick)
         self._plans.reset(start_ns=self._start_stamp_ns, hold=self._held)
+        self._awaiting_plan = self._mode == "realtime"
         self._publish_event("start", reason="")
         self._publish_observation(observation, reward=0, success=False, done=False)
         response.success = True
@@ -279,7 +282,8 @@ class SimBridgeNode(Node):
         self._last_publish = time.monotonic()
 
     def _on_resend_timer(self) -> None:
-        if not self._running or time.monotonic() - self._last_publish < self._resend_period:
+        waiting = self._mode == "lockstep" or self._awaiting_plan
+        if not self._running or not waiting or time.monotonic() - self._last_publish < self._resend_period:
             return
         self._counters["resends"] += 1
         for publisher, message in self._current_messages:
@@ -287,7 +291,7 @@ class SimBridgeNode(Node):
         self._last_publish = time.monotonic()
 
     def _on_control_timer(self) -> None:
-        if not self._running:
+        if not self._running or self._awaiting_plan:
             return
         step = self._sim.episode_step
         tick = self._plans.tick(step)
@@ -310,6 +314,7 @@ class SimBridgeNode(Node):
             self._plans.offer(
                 ns_from_time(message.header.stamp), names, points, times_ns, current_step=self._sim.episode_step
             )
+            self._awaiting_plan = False
         except TrajectoryRefused as refusal:
             self.get_logger().warning(
                 f"refused trajectory ({refusal.counter.replace('_', ' ')}) at step {self._sim.episode_step}: "

@@ -1,0 +1,154 @@
+"""Real time next to lockstep on the same seeds and noise draws: missed steps, tick period, chunk age.
+
+``acorn bench realtime --policy P --episodes N --seed S`` runs the N episodes (seeds S..S+N-1)
+through the ROS stack twice, in one run: lockstep (the reference: deterministic, the same
+actions as the in-process loop) and real time (the sim executes streamed plans at its own 50 Hz,
+the policy replans ahead). The noise of a step is a function of (seed, step) alone, so both modes
+draw the same noise. It prints, per mode: success with its 95 % Wilson interval, missed steps
+(steps no plan covered), the sim's tick period p50 / p99 / max, and the age of the observation a
+new plan came from when it took over (chunk age at switch). Targets (issue 16, a quiet 2-core
+machine, compact ACT, NORMAL noise, recording on): missed <= 0.1 %, tick p99 <= 22 ms,
+real-time success inside lockstep's interval.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+#: camera rate [Hz] -> the sim's image_period at 50 Hz control.
+CAMERA_RATES: dict[int, int] = {50: 1, 25: 2, 10: 5}
+TARGET_P99_MS = 22.0
+TARGET_MISSED_FRACTION = 0.001
+
+
+@dataclass
+class ModeResult:
+    """The episodes of one mode, from the sim's end events."""
+
+    mode: str
+    successes: list[bool] = field(default_factory=list)
+    steps: list[int] = field(default_factory=list)
+    missed: list[int] = field(default_factory=list)
+    period_p50_ms: list[float] = field(default_factory=list)
+    period_p99_ms: list[float] = field(default_factory=list)
+    period_max_ms: list[float] = field(default_factory=list)
+    switch_age_p50_ms: list[float] = field(default_factory=list)
+    switch_age_max_ms: list[float] = field(default_factory=list)
+    rejected: list[int] = field(default_factory=list)
+
+    def add(self, end: dict[str, str]) -> None:
+        number = lambda key: float(end.get(key, "nan"))  # noqa: E731
+        self.successes.append(end["success"] == "true")
+        self.steps.append(int(end["steps"]))
+        self.missed.append(int(end.get("missed_commands", 0)))
+        self.period_p50_ms.append(number("period_p50_ms"))
+        self.period_p99_ms.append(number("period_p99_ms"))
+        self.period_max_ms.append(number("period_max_ms"))
+        self.switch_age_p50_ms.append(number("switch_age_p50_ms"))
+        self.switch_age_max_ms.append(number("switch_age_max_ms"))
+        self.rejected.append(int(end.get("rejected_trajectories", end.get("rejected_commands", 0))))
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--policy", default="expert", help="checkpoint folder or 'expert' (default expert)")
+    parser.add_argument("--episodes", type=int, default=50, help="episodes per mode (default 50)")
+    parser.add_argument("--seed", type=int, default=1000, help="seed of the first episode (default 1000)")
+    parser.add_argument("--noise", default="normal", help="noise preset (default normal)")
+    parser.add_argument("--image-size", type=int, nargs=2, default=(480, 640), metavar=("H", "W"))
+    parser.add_argument("--max-steps", type=int, default=400, help="step limit per episode (default 400)")
+    parser.add_argument(
+        "--camera-rate", type=int, choices=sorted(CAMERA_RATES, reverse=True), default=50,
+        help="real time: camera frames per second (default 50: every step); lockstep keeps the launcher's choice",
+    )
+    parser.add_argument("--cpu-threads", type=int, default=1, help="threads per node's numeric libraries (default 1)")
+    parser.add_argument("--no-record", action="store_true", help="leave the safety monitor (bag recording) out")
+    parser.add_argument("--out", type=Path, default=None, help="folder for logs and bags (default: a temporary one)")
+
+
+def run_mode(args: argparse.Namespace, mode: str, work: Path) -> ModeResult:
+    """All episodes of ``mode`` through one stack."""
+    from acorn.launcher.config import RunConfig
+    from acorn.launcher.stack import Stack, StackError
+
+    config = RunConfig(
+        policy=args.policy, noise=args.noise, episodes=args.episodes, seed=args.seed, mode=mode,  # type: ignore[arg-type]
+        image_size=(args.image_size[0], args.image_size[1]), max_steps=args.max_steps, record=not args.no_record,
+        bag_dir=work / "bags" / mode, cpu_threads=args.cpu_threads,
+        image_period=CAMERA_RATES[args.camera_rate] if mode == "realtime" else None,
+    )
+    result = ModeResult(mode)
+    with Stack(config, log_dir=work / mode) as stack:
+        for index in range(args.episodes):
+            outcome = stack.run_episode(index)
+            if not outcome.valid:
+                raise StackError(f"{mode} episode {index} (seed {outcome.seed}) invalid: {outcome.reason} (logs in {work / mode})")
+            result.add(outcome.end_event)
+            print(f"  {mode} seed {outcome.seed}: {'success' if outcome.success else 'fail'}, {outcome.steps} steps, "
+                  f"missed {result.missed[-1]}", flush=True)
+    return result
+
+
+def _median(values: list[float]) -> float:
+    finite = [v for v in values if math.isfinite(v)]
+    return float(np.median(finite)) if finite else math.nan
+
+
+def _max(values: list[float]) -> float:
+    finite = [v for v in values if math.isfinite(v)]
+    return max(finite) if finite else math.nan
+
+
+def table(results: list[ModeResult]) -> str:
+    """One row per mode (the same seeds)."""
+    from acorn.evaluation.statistics import wilson_interval
+
+    header = (f"{'mode':<9} {'success':>8} {'95% interval':>14} {'missed steps':>16} {'tick p50':>9} "
+              f"{'p99 (worst ep)':>15} {'max':>7} {'chunk age p50':>14} {'age max':>8} {'refused':>8}")
+    rows = [header]
+    for r in results:
+        n, k = len(r.successes), sum(r.successes)
+        low, high = wilson_interval(k, n)
+        steps, missed = sum(r.steps), sum(r.missed)
+        rows.append(
+            f"{r.mode:<9} {f'{k}/{n}':>8} {f'{low:.2f}-{high:.2f}':>14} "
+            f"{f'{missed}/{steps} ({100 * missed / max(steps, 1):.1f}%)':>16} "
+            f"{_median(r.period_p50_ms):>7.1f}ms {_max(r.period_p99_ms):>13.1f}ms {_max(r.period_max_ms):>5.1f}ms "
+            f"{_median(r.switch_age_p50_ms):>12.1f}ms {_max(r.switch_age_max_ms):>6.1f}ms {sum(r.rejected):>8}"
+        )
+    return "\n".join(rows)
+
+
+def verdict(lockstep: ModeResult, realtime: ModeResult) -> str:
+    """The issue's targets, met or not, from this run."""
+    from acorn.evaluation.statistics import wilson_interval
+
+    steps = max(sum(realtime.steps), 1)
+    missed = sum(realtime.missed) / steps
+    p99 = _max(realtime.period_p99_ms)
+    low, high = wilson_interval(sum(lockstep.successes), len(lockstep.successes))
+    rate = sum(realtime.successes) / max(len(realtime.successes), 1)
+    checks = [
+        f"missed {100 * missed:.2f} % ({'meets' if missed <= TARGET_MISSED_FRACTION else 'above'} 0.1 %)",
+        f"tick p99 {p99:.1f} ms ({'meets' if p99 <= TARGET_P99_MS else 'above'} {TARGET_P99_MS:.0f} ms)",
+        f"real-time success {rate:.2f} ({'inside' if low <= rate <= high else 'outside'} lockstep's {low:.2f}-{high:.2f})",
+    ]
+    return "targets: " + "; ".join(checks)
+
+
+def run(args: argparse.Namespace) -> int:
+    work = Path(args.out) if args.out is not None else Path(tempfile.mkdtemp(prefix="acorn-bench-realtime-"))
+    seeds = f"{args.seed}..{args.seed + args.episodes - 1}"
+    print(f"policy {args.policy}, noise {args.noise}, seeds {seeds}, {args.image_size[0]}x{args.image_size[1]}, "
+          f"camera {args.camera_rate} Hz in real time, recording {'off' if args.no_record else 'on'}", flush=True)
+    lockstep = run_mode(args, "lockstep", work)
+    realtime = run_mode(args, "realtime", work)
+    print(table([lockstep, realtime]))
+    print(verdict(lockstep, realtime))
+    print(f"(node logs and bags in {work})")
+    return 0
