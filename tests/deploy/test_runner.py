@@ -210,3 +210,25 @@ def test_single_action_policy_runs_select_action_in_lockstep_and_whole_chunks_in
         assert result.action is not None and result.action[0] == 12.0  # row 2 of the 6-row chunk
     finally:
         runner.close()
+
+
+class SlowResetPolicy(FakeChunkPolicy):
+    """Resets slowly (the expert plans its episode in reset)."""
+
+    def reset(self) -> None:
+        time.sleep(0.3)
+        super().reset()
+
+
+def test_realtime_runner_keeps_an_observation_offered_while_the_policy_resets():
+    policy = SlowResetPolicy(chunk_size=20, n_action_steps=10)
+    runner = RealtimeRunner(policy, initial_latency_s=0.02)
+    try:
+        runner.reset(seed=1)
+        time.sleep(0.05)  # the worker is inside reset now
+        runner.offer(5.0, 0)  # the episode's only observation so far
+        assert runner.wait_idle(3.0)
+        assert policy.calls == [5.0] and policy.resets == 1
+        assert runner.act(0).action is not None
+    finally:
+        runner.close()

@@ -198,6 +198,7 @@ class RealtimeRunner:
         self._job: tuple[int, int, Any] | None = None  # (generation, step, observation)
         self._reset_seed: tuple[int | None] | None = None  # pending policy reset
         self._busy = False
+        self._predicting = False  # a prediction is running (not only a policy reset)
         self._results: list[tuple[int, Chunk]] = []
         self._error: BaseException | None = None
         self._closed = False
@@ -233,12 +234,14 @@ class RealtimeRunner:
             RuntimeError: if the worker's last prediction failed (re-raised here, once).
         """
         chunks = self._collect()
-        with self._condition:
-            idle = not self._busy and self._job is None
-        if idle and self._wants_chunk(step):
+        if self._wants_chunk(step):
             with self._condition:
-                self._job = (self._generation, step, observation)
-                self._condition.notify_all()
+                # A queued job not yet started is replaced by this newer observation; one is
+                # queued also while the worker resets the policy (the expert plans its episode
+                # there), so the episode's first observation is not dropped.
+                if not self._predicting:
+                    self._job = (self._generation, step, observation)
+                    self._condition.notify_all()
         return chunks
 
     def act(self, step: int) -> StepResult:
@@ -309,6 +312,10 @@ class RealtimeRunner:
             try:
                 if reset_seed is not None:
                     reset_policy(self.policy, reset_seed[0])
+                with self._condition:
+                    if job is None and self._job is not None and self._job[0] == self._generation:
+                        job, self._job = self._job, None  # queued while the policy was resetting
+                    self._predicting = job is not None
                 if job is not None:
                     generation, step, observation = job
                     start = time.perf_counter()
@@ -322,4 +329,5 @@ class RealtimeRunner:
             finally:
                 with self._condition:
                     self._busy = False
+                    self._predicting = False
                     self._condition.notify_all()

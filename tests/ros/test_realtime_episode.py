@@ -1,0 +1,47 @@
+"""One real-time episode through the whole stack: real processes, real DDS, the bag it leaves."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from acorn import topics  # noqa: E402
+from acorn.bag import BagReader  # noqa: E402
+from acorn.bag.episodes import read_episode_records  # noqa: E402
+from acorn.launcher.config import RunConfig  # noqa: E402
+from acorn.launcher.stack import Stack  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+COUNTERS = ("missed_commands", "rejected_trajectories", "duplicate_trajectories", "out_of_order_trajectories",
+            "stale_trajectories", "chunk_switches", "switch_age_p50_ms", "switch_age_max_ms")
+
+
+def test_a_realtime_expert_episode_ends_valid_with_its_counters_in_the_end_event_and_the_bag(tmp_path: Path) -> None:
+    config = RunConfig(policy="expert", noise="normal", episodes=1, seed=1000, mode="realtime", image_size=(96, 128),
+                       bag_dir=tmp_path / "bags", cpu_threads=1)
+    with Stack(config, log_dir=tmp_path / "logs") as stack:
+        outcome = stack.run_episode(0)
+        deadline = time.monotonic() + 15.0  # the monitor finalises the bag after its close grace
+        while time.monotonic() < deadline and not list((tmp_path / "bags").glob("*/metadata.yaml")):
+            time.sleep(0.2)
+    assert outcome.valid, outcome.reason
+    end = outcome.end_event
+    assert all(key in end for key in COUNTERS), sorted(end)
+    assert int(end["chunk_switches"]) >= 1 and int(end["rejected_trajectories"]) == 0
+    assert int(end["steps"]) == outcome.steps > 0
+
+    (bag,) = [path.parent for path in (tmp_path / "bags").glob("*/metadata.yaml")]
+    reader = BagReader(bag)
+    events = [m.message for m in reader.messages([topics.EPISODE_EVENTS])]
+    recorded_end = {pair.key: pair.value for pair in events[-1].status[0].values}
+    assert recorded_end["event"] == "end" and all(recorded_end[key] == end[key] for key in COUNTERS)
+    switches = [m.message for m in reader.messages([topics.CHUNK_SWITCH])]
+    assert len(switches) == int(end["chunk_switches"])
+    assert reader.topics[topics.COMMAND_TRAJECTORY].message_count >= 1
+    # The executed command of every step is in the bag, so the episode scores like a lockstep one.
+    (record,) = read_episode_records(bag)
+    assert len(record.commands) == outcome.steps and record.success == outcome.success
