@@ -1,6 +1,7 @@
-"""Where the time of lockstep episodes through the full stack goes: cProfile inside every node.
+"""Where the time of episodes through the full stack goes (lockstep or real time): cProfile inside every node.
 
-``python -m acorn.evaluation.profiling --image-size 480 640 --episodes 1 --out DIR`` runs
+``python -m acorn.evaluation.profiling --image-size 480 640 --episodes 1 --out DIR`` (add
+``--mode realtime`` for the real-time stack: CPU ms of each process per 20 ms tick) runs
 the launcher's stack once without profiling (the honest steps/s) and once with every node under
 ``cProfile`` (a ``sitecustomize`` on the nodes' ``PYTHONPATH`` starts a profiler at interpreter
 start and dumps it at exit, so no node code changes), then prints, per node, how its wall time
@@ -127,8 +128,12 @@ def cpu_seconds(pid: int) -> float:
 
 def run_stack(*, policy: str = "expert", episodes: int, image_size: tuple[int, int], record: bool,
               profile_dir: Path | None, log_dir: Path, bag_dir: Path, image_period: int | None = None,
-              cpu_threads: int | None = None) -> tuple[int, float, float, dict[str, float]]:
-    """Bring a lockstep stack of ``policy`` up and run ``episodes`` (noise NORMAL, seeds from 0).
+              cpu_threads: int | None = None, mode: str = "lockstep") -> tuple[int, float, float, dict[str, float]]:
+    """Bring a stack of ``policy`` up in ``mode`` and run ``episodes`` (noise NORMAL, seeds from 0).
+
+    In real time the wall time is the sim's clock (50 Hz), so the rate says nothing; CPU ms per
+    step (where each millisecond of a 20 ms tick goes, per process) and the sim's own tick
+    numbers (printed from each end event) do.
 
     Returns (steps, episode wall [s], bring-up [s], CPU seconds per node spent inside the
     episodes; "launcher" is this process).
@@ -146,7 +151,7 @@ def run_stack(*, policy: str = "expert", episodes: int, image_size: tuple[int, i
         env["PYTHONPATH"] = os.pathsep.join([str(site), *filter(None, [env.get("PYTHONPATH", "")])])
         env["ACORN_PROFILE_DIR"] = str(profile_dir)
         profile_dir.mkdir(parents=True, exist_ok=True)
-    config = RunConfig(policy=policy, noise="normal", episodes=episodes, seed=0, mode="lockstep",
+    config = RunConfig(policy=policy, noise="normal", episodes=episodes, seed=0, mode=mode,  # type: ignore[arg-type]
                        image_size=image_size, record=record, bag_dir=bag_dir, image_period=image_period,
                        cpu_threads=cpu_threads)
     started = time.monotonic()
@@ -161,6 +166,12 @@ def run_stack(*, policy: str = "expert", episodes: int, image_size: tuple[int, i
             outcome = stack.run_episode(index)
             wall += time.monotonic() - begin
             steps += outcome.steps
+            if mode == "realtime":
+                end = outcome.end_event
+                print(f"  episode {index}: tick p50/p99/max {end.get('period_p50_ms')}/{end.get('period_p99_ms')}/"
+                      f"{end.get('period_max_ms')} ms, sim compute p50 {end.get('compute_p50_ms')} ms, missed "
+                      f"{end.get('missed_commands')}/{end.get('steps')}, chunk age at switch p50 "
+                      f"{end.get('switch_age_p50_ms')} ms")
         cpu = {name: cpu_seconds(pid) - before[name] for name, pid in pids.items()}
         cpu["launcher"] = time.process_time() - before["launcher"]
         time.sleep(1.5)  # let the monitor close the last bag before the nodes stop
@@ -187,9 +198,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--image-period", type=int, default=None,
                         help="camera frame every N steps (default: the launcher's choice, see RunConfig)")
     parser.add_argument("--cpu-threads", type=int, default=None, help="threads per node's numeric libraries")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                        help="realtime: CPU ms per 20 ms tick per process, the sim's tick period and missed steps")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)
-    tuning = {"image_period": args.image_period, "cpu_threads": args.cpu_threads}
+    tuning = {"image_period": args.image_period, "cpu_threads": args.cpu_threads, "mode": args.mode}
     size = (args.image_size[0], args.image_size[1])
     out: Path = args.out
     record = not args.no_record
