@@ -92,13 +92,13 @@ def test_a_file_cut_mid_chunk_reads_the_complete_chunks_before_the_cut(
     tmp_path: Path, episode: SyntheticEpisode
 ) -> None:
     bag = write_episode_bag(tmp_path / "whole", episode, metadata={})
-    cut = _cut_copy(bag, tmp_path, 0.6)
+    cut = _cut_copy(bag, tmp_path, 0.55)  # inside a chunk of this deterministic bag (0.6 is a chunk boundary)
     reader = BagReader(cut)
     whole = list(BagReader(bag).messages([topics.COMMAND], raw=True))
     partial = list(reader.messages([topics.COMMAND], raw=True))
     assert not reader.closed and 0 < len(partial) < len(whole)
     assert partial == whole[: len(partial)]
-    assert any("reading stopped at byte" in warning for warning in reader.warnings)
+    assert any("reading stopped at byte" in warning for warning in reader.warnings), reader.warnings
 
 
 def test_a_closed_file_with_a_corrupt_chunk_is_a_clear_error_naming_it(

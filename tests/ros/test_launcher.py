@@ -94,7 +94,8 @@ def test_cpu_threads_bound_every_nodes_numeric_libraries_and_the_policys_torch()
 
 def test_monitor_gets_bag_dir_and_labels_when_recording(tmp_path: Path) -> None:
     monitor = node_parameters(RunConfig(noise="light", bag_dir=tmp_path))["safety_monitor_node"]
-    assert monitor == {"bag_dir": str(tmp_path.resolve()), "policy_name": "expert", "noise_preset": "light"}
+    assert monitor == {"bag_dir": str(tmp_path.resolve()), "policy_name": "expert", "noise_preset": "light",
+                       "mode": "lockstep"}
 
 
 def test_every_node_has_a_package_default_parameters_file() -> None:
