@@ -114,15 +114,27 @@ def test_realtime_runner_requests_the_next_chunk_ahead_of_the_end_of_the_current
             runner.wait_idle(2.0)
             if len(policy.calls) == 2 and requested_at is None:
                 requested_at = t
-        lead = 1 + int(np.ceil(max(policy_latency(runner), 1e-9) / 0.02))
+        lead = runner.scheduler.lead_steps()
         assert requested_at is not None and 10 - 1 - requested_at <= lead
         assert requested_at < 9  # before the queue (n_action_steps=10) ran out
     finally:
         runner.close()
 
 
-def policy_latency(runner: RealtimeRunner) -> float:
-    return runner._latency_estimate_s  # noqa: SLF001 - the estimate the runner used
+def test_realtime_runner_with_a_fixed_threshold_asks_when_that_many_steps_are_left():
+    policy = FakeChunkPolicy(chunk_size=20, n_action_steps=10)
+    runner = RealtimeRunner(policy, initial_latency_s=5.0, replan_threshold=3)  # latency ignored
+    try:
+        runner.step(0.0, 0)
+        runner.wait_idle(2.0)
+        for t in range(1, 10):
+            runner.step(float(t), t)
+            runner.wait_idle(2.0)
+            if len(policy.calls) == 2:
+                break
+        assert t == 6  # at step 6 three planned steps are left (7, 8, 9)
+    finally:
+        runner.close()
 
 
 def test_realtime_runner_never_stalls_when_inference_is_slower_than_a_step():
@@ -196,5 +208,27 @@ def test_single_action_policy_runs_select_action_in_lockstep_and_whole_chunks_in
         assert runner.wait_idle(2.0)
         result = runner.act(2)
         assert result.action is not None and result.action[0] == 12.0  # row 2 of the 6-row chunk
+    finally:
+        runner.close()
+
+
+class SlowResetPolicy(FakeChunkPolicy):
+    """Resets slowly (the expert plans its episode in reset)."""
+
+    def reset(self) -> None:
+        time.sleep(0.3)
+        super().reset()
+
+
+def test_realtime_runner_keeps_an_observation_offered_while_the_policy_resets():
+    policy = SlowResetPolicy(chunk_size=20, n_action_steps=10)
+    runner = RealtimeRunner(policy, initial_latency_s=0.02)
+    try:
+        runner.reset(seed=1)
+        time.sleep(0.05)  # the worker is inside reset now
+        runner.offer(5.0, 0)  # the episode's only observation so far
+        assert runner.wait_idle(3.0)
+        assert policy.calls == [5.0] and policy.resets == 1
+        assert runner.act(0).action is not None
     finally:
         runner.close()

@@ -47,7 +47,8 @@ def test_parameters_file_sets_the_first_seed_once_and_the_same_mode_on_sim_and_p
     assert sim["seed"] == 17 and sim["mode"] == "realtime"
     assert (sim["image_height"], sim["image_width"]) == (96, 128)
     assert document["acorn_policy_node"]["ros__parameters"]["mode"] == "realtime"
-    assert document["noise_injector_node"]["ros__parameters"] == {"preset": "heavy"}
+    assert document["acorn_policy_node"]["ros__parameters"]["torch_threads"] == 1  # real time: bounded
+    assert document["noise_injector_node"]["ros__parameters"] == {"preset": "heavy", "mode": "realtime"}
     assert "safety_monitor_node" not in document
 
 
@@ -96,7 +97,7 @@ def test_monitor_gets_bag_dir_and_labels_when_recording(tmp_path: Path) -> None:
     monitor = node_parameters(RunConfig(noise="light", bag_dir=tmp_path))["safety_monitor_node"]
     expected_mb = expected_bag_bytes(image_size=(480, 640), max_steps=400, image_period=1) / 2**20
     assert monitor == {"bag_dir": str(tmp_path.resolve()), "policy_name": "expert", "noise_preset": "light",
-                       "expected_bag_mb": expected_mb}
+                       "expected_bag_mb": expected_mb, "mode": "lockstep"}
 
 
 def test_every_node_has_a_package_default_parameters_file() -> None:

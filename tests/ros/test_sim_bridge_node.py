@@ -153,13 +153,25 @@ def test_halt_ends_the_episode_as_failed_with_the_reason(start_node, make_rig) -
     assert end["reason"] == "halted: joint limit margin"
 
 
-def test_realtime_mode_steps_at_the_control_rate_and_counts_missed_commands(start_node, make_rig) -> None:
-    start_node("sim_bridge_node", {"mode": "realtime", "max_steps": 25, **SMALL_IMAGE})
+def test_realtime_mode_waits_for_its_first_plan_then_steps_at_the_control_rate_and_counts_missed_steps(
+    start_node, make_rig
+) -> None:
+    from trajectory_msgs.msg import JointTrajectory
+
+    from acorn_ros.messages import trajectory_message
+
+    start_node("sim_bridge_node", {"mode": "realtime", "max_steps": 25, "resend_period": 0.1, **SMALL_IMAGE})
     rig = make_rig()
+    plan_pub = rig.probe.node.create_publisher(JointTrajectory, topics.COMMAND_TRAJECTORY, STATE_QOS)
+    rig.probe.wait_for_subscribers(plan_pub, 1, TIMEOUT)
     rig.reset()
+    rig.probe.spin_for(1.0)
+    assert len(rig.steps) >= 3 and {read_key_values(m)["step"] for m in rig.steps} == {"0"}  # re-sent, not stepped
+    start_ns = ns_from_time(rig.steps[0].header.stamp)
+    plan_pub.publish(trajectory_message(JOINT_NAMES, np.tile(command_limits().mean(axis=1), (5, 1)), start_ns))
     end = rig.end_event()
     assert end["reason"] == "step_limit" and end["steps"] == "25"
-    assert int(end["missed_commands"]) == 25  # nobody sent a command: every step held the start pose
+    assert int(end["missed_commands"]) == 20  # the plan covered steps 0..4; the others held its last point
     assert 15.0 < float(end["period_p50_ms"]) < 25.0  # 50 Hz
 
 
@@ -258,12 +270,64 @@ def test_a_late_joiner_gets_the_last_episode_event(start_node, make_rig, make_pr
 
 
 def test_the_end_event_counts_the_messages_published_on_each_topic_in_the_episode(start_node, make_rig) -> None:
-    start_node("sim_bridge_node", {"mode": "realtime", "max_steps": 25, **SMALL_IMAGE})
+    start_node("sim_bridge_node", {"max_steps": 5, **SMALL_IMAGE})
     rig = make_rig()
     rig.reset()
+    rig.wait_for_steps(1)
+    assert rig.probe.spin_until(lambda: bool(rig.joint_states), TIMEOUT)
+    hold = joint_positions(rig.joint_states[-1])
+    for expected_step in range(1, 6):
+        rig.send(hold, rig.current_stamp())
+        if expected_step < 5:
+            assert rig.probe.spin_until(lambda: rig.latest_step()["step"] == str(expected_step), TIMEOUT)
     end = rig.end_event()
     prefix = topics.SENT_KEY_PREFIX
-    # The reset observation and one per step, on every per-step topic (a frame every step here).
+    # The reset observation and one per step at least (lockstep re-sends an unanswered observation).
     for topic in (topics.JOINT_STATES, topics.SIM_STEP, topics.EE_POSES, topics.CLOCK, topics.CAMERA_IMAGE):
-        assert end[f"{prefix}{topic}"] == "26", topic
-    assert len(rig.joint_states) == 26  # what a reliable reader got
+        assert int(end[f"{prefix}{topic}"]) >= 6, topic
+    sent = int(end[f"{prefix}{topics.JOINT_STATES}"])
+    assert rig.probe.spin_until(lambda: len(rig.joint_states) == sent, TIMEOUT)  # what a reliable reader got
+
+
+def test_realtime_executes_a_streamed_trajectory_point_per_step_and_refuses_a_bad_one_whole(
+    start_node, make_rig
+) -> None:
+    from trajectory_msgs.msg import JointTrajectory
+
+    from acorn_ros.messages import trajectory_message
+
+    sim = start_node("sim_bridge_node", {"mode": "realtime", "max_steps": 60, **SMALL_IMAGE})
+    rig = make_rig()
+    probe = rig.probe
+    executed: list[JointState] = probe.collect(JointState, topics.COMMAND, STATE_QOS)
+    switches: list[DiagnosticArray] = probe.collect(DiagnosticArray, topics.CHUNK_SWITCH, STATE_QOS)
+    plan_pub = probe.node.create_publisher(JointTrajectory, topics.COMMAND_TRAJECTORY, STATE_QOS)
+    probe.wait_for_subscribers(plan_pub, 1, TIMEOUT)
+    assert probe.spin_until(
+        lambda: probe.node.count_publishers(topics.COMMAND) >= 1 and probe.node.count_publishers(topics.CHUNK_SWITCH) >= 1,
+        TIMEOUT,
+    )
+    middle = command_limits().mean(axis=1)  # (14,)
+    plan = middle + 0.001 * np.arange(60)[:, None]  # (60, 14): a distinct point per step
+    rig.reset()
+    rig.wait_for_steps(1)
+    start_ns = ns_from_time(rig.steps[0].header.stamp)
+    plan_pub.publish(trajectory_message(JOINT_NAMES, plan, start_ns))  # computed from step 0
+    rig.wait_for_steps(10)
+    bad = plan.copy()
+    bad[5, 2] = math.nan
+    plan_pub.publish(trajectory_message(JOINT_NAMES, bad, rig.current_stamp()))
+    end = rig.end_event()
+    assert probe.spin_until(lambda: len(executed) >= 60, TIMEOUT)
+
+    steps = [(ns_from_time(m.header.stamp) - start_ns) // DT_NS for m in executed]
+    assert steps == list(range(60))  # one executed command per step, stamped with its observation
+    first = next(i for i, m in enumerate(executed) if np.array_equal(joint_positions(m), plan[i]))
+    for step, message in enumerate(executed):  # before the plan landed: the start pose, held
+        np.testing.assert_array_equal(joint_positions(message), plan[step] if step >= first else joint_positions(executed[0]))
+    assert int(end["missed_commands"]) == first
+    assert end["rejected_trajectories"] == "1" and end["chunk_switches"] == "1"
+    assert float(end["switch_age_max_ms"]) == pytest.approx(first * 20.0)
+    switch = read_key_values(switches[0])
+    assert (switch["step"], switch["anchor_step"]) == (str(first), "0")
+    assert "refused trajectory (rejected trajectories)" in sim.log_text() and "NaN/Inf" in sim.log_text()
