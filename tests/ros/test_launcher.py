@@ -135,7 +135,7 @@ def test_acorn_run_refuses_a_bad_domain_id_before_printing_anything() -> None:
 def test_a_checkpoint_missing_a_config_field_is_refused_before_any_node_starts(tmp_path: Path) -> None:
     folder = tmp_path / "ckpt"
     folder.mkdir()
-    (folder / "config.json").write_text(json.dumps({"format": "acorn-act", "config": {"chunk_size": 8}}))
+    (folder / "config.json").write_text(json.dumps({"format": "acorn-act", "version": 2, "config": {"chunk_size": 8}}))
     logs = tmp_path / "logs"
     with pytest.raises(CheckpointError, match=r"ACTConfig fields missing: \[.*'dim_model'"):
         run(RunConfig(policy=str(folder)), log_dir=logs)
