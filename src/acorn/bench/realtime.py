@@ -60,7 +60,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=50, help="episodes per mode (default 50)")
     parser.add_argument("--seed", type=int, default=1000, help="seed of the first episode (default 1000)")
     parser.add_argument("--noise", default="normal", help="noise preset (default normal)")
-    parser.add_argument("--image-size", type=int, nargs=2, default=(480, 640), metavar=("H", "W"))
+    parser.add_argument("--image-size", type=int, nargs=2, default=(480, 640), metavar=("H", "W"),
+                        help="camera frame size (default 480 640)")
     parser.add_argument("--max-steps", type=int, default=400, help="step limit per episode (default 400)")
     parser.add_argument(
         "--camera-rate", type=int, choices=sorted(CAMERA_RATES, reverse=True), default=50,
