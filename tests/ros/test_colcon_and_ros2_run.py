@@ -69,7 +69,9 @@ def test_every_executable_located_like_ros2_run_starts_and_stops_cleanly(
     for node in NODES:
         executable = prefix / "lib" / PACKAGE / node
         assert os.access(executable, os.X_OK), executable
-        command = [str(executable), "--ros-args", "-p", "image_height:=48", "-p", "image_width:=64"]
+        command = [str(executable), "--ros-args"]
+        if node in ("sim_bridge_node", "acorn_policy_node"):  # the others refuse a parameter they lack
+            command += ["-p", "image_height:=48", "-p", "image_width:=64"]
         if node == "safety_monitor_node":
             command += ["-p", f"bag_dir:={tmp_path / 'bags'}"]
         processes.append(NodeProcess.start(node, command, env=env, log_path=tmp_path / f"{node}.log"))
