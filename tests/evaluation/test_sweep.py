@@ -171,3 +171,18 @@ def test_acorn_eval_on_a_full_disk_prints_one_line_and_no_traceback(
     assert code == 2
     assert err.startswith("acorn eval: error: cannot write ") and "No space left on device" in err
     assert "Traceback" not in err and len(err.splitlines()) == 1
+
+
+def test_resuming_after_the_checkpoint_changed_under_the_same_path_is_refused(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    checkpoint = tmp_path / "ckpt"
+    checkpoint.mkdir()
+    (checkpoint / "model.safetensors").write_bytes(b"first weights")
+    policies = (PolicyEntry("act", str(checkpoint)),)
+    _sweep(monkeypatch, _config(tmp_path / "out", episodes=1, policies=policies), FakeBackend())
+    code, _ = _sweep(monkeypatch, _config(tmp_path / "out", episodes=1, policies=policies), FakeBackend())
+    assert code == EXIT_OK  # same files: resumes
+    (checkpoint / "model.safetensors").write_bytes(b"retrained weights")
+    with pytest.raises(ConfigError, match="policy act: the checkpoint's files changed since its episodes ran"):
+        _sweep(monkeypatch, _config(tmp_path / "out", episodes=1, policies=policies), FakeBackend())

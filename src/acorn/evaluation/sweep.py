@@ -56,7 +56,27 @@ EXIT_INTERRUPTED = 130
 MANIFEST = "sweep.json"
 LEDGER = "episodes.jsonl"
 #: Settings a resumed sweep must share with the one that wrote the folder.
-FIXED_KEYS = ("policies", "image_size", "mode", "max_steps", "references")
+FIXED_KEYS = ("policies", "image_size", "mode", "max_steps", "references", "policy_contents")
+
+
+def checkpoint_contents(checkpoint: str) -> str:
+    """SHA-256 over a checkpoint folder's files (names and bytes), or the spec itself ("expert").
+
+    The manifest keeps it so that a checkpoint replaced under the same path (a retrained
+    ``checkpoints/acorn_compact``) is not scored with the old one's finished episodes.
+    """
+    import hashlib
+
+    folder = Path(checkpoint)
+    if not folder.is_dir():
+        return checkpoint
+    digest = hashlib.sha256()
+    for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+        digest.update(str(path.relative_to(folder)).encode() + b"\0")
+        with path.open("rb") as handle:
+            for block in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(block)
+    return digest.hexdigest()
 
 
 @dataclass(frozen=True)
@@ -102,6 +122,7 @@ class SweepConfig:
         """The settings every run into one ``--out`` must share (JSON-ready)."""
         return {
             "policies": {p.label: p.checkpoint for p in self.policies},
+            "policy_contents": {p.label: checkpoint_contents(p.checkpoint) for p in self.policies},
             "image_size": list(self.image_size),
             "mode": self.mode,
             "max_steps": self.max_steps,
@@ -141,6 +162,10 @@ def check_manifest(out: Path, config: SweepConfig) -> dict[str, Any]:
                 for label, checkpoint in fixed["policies"].items():
                     if label in before.get("policies", {}) and before["policies"][label] != checkpoint:
                         differences.append(f"policy {label}: {before['policies'][label]} then, {checkpoint} now")
+            elif key == "policy_contents":  # older manifests lack it: nothing to compare
+                for label, contents in fixed["policy_contents"].items():
+                    if before.get(key, {}).get(label, contents) != contents:
+                        differences.append(f"policy {label}: the checkpoint's files changed since its episodes ran")
             elif key in before and before[key] != fixed[key]:
                 differences.append(f"{key}: {before[key]} then, {fixed[key]} now")
         if differences:
@@ -148,9 +173,10 @@ def check_manifest(out: Path, config: SweepConfig) -> dict[str, Any]:
                 f"{out} holds a sweep with other settings (" + "; ".join(differences) +
                 "); its bags would not be comparable: use another --out"
             )
-        merged = dict(before.get("policies", {}))
-        merged.update(fixed["policies"])
-        fixed["policies"] = merged
+        for name in ("policies", "policy_contents"):
+            merged = dict(before.get(name, {}))
+            merged.update(fixed[name])
+            fixed[name] = merged
         manifest["fixed"] = fixed
     else:
         manifest = {"fixed": config.fixed()}
