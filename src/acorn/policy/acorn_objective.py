@@ -31,6 +31,8 @@ from typing import TYPE_CHECKING
 import torch
 from torch import Tensor
 
+from acorn.policy.configuration_act import CONTRASTIVE_AVERAGES, CONTRASTIVE_DISTANCES, ETA_DRAWS
+
 if TYPE_CHECKING:
     from acorn.policy.configuration_act import ACTConfig
 
@@ -101,8 +103,8 @@ def dual_perturbation_negatives(
     Returns:
         ``(B, k, A)`` negatives in the space of ``action``.
     """
-    if eta_draw not in ("per_dimension", "per_sample"):
-        raise ValueError(f"eta_draw must be per_dimension or per_sample, got {eta_draw!r}")
+    if eta_draw not in ETA_DRAWS:
+        raise ValueError(f"eta_draw must be {' or '.join(ETA_DRAWS)}, got {eta_draw!r}")
     batch, _, dims = action.shape
     device, dtype = action.device, action.dtype
     sigma_set = torch.tensor(list(sigmas), dtype=dtype)
@@ -149,10 +151,10 @@ def contrastive_hinge_loss(
     Returns:
         0-d tensor (zero when every step is padded).
     """
-    if distance not in ("step", "chunk"):
-        raise ValueError(f"distance must be step or chunk, got {distance!r}")
-    if average not in ("steps", "elements"):
-        raise ValueError(f"average must be steps or elements, got {average!r}")
+    if distance not in CONTRASTIVE_DISTANCES:
+        raise ValueError(f"distance must be {' or '.join(CONTRASTIVE_DISTANCES)}, got {distance!r}")
+    if average not in CONTRASTIVE_AVERAGES:
+        raise ValueError(f"average must be {' or '.join(CONTRASTIVE_AVERAGES)}, got {average!r}")
     per_step_divisor = prediction.shape[-1] if average == "elements" else 1
     if distance == "chunk":
         keep = prediction.new_ones(prediction.shape[:2]) if is_pad is None else (~is_pad).to(prediction.dtype)  # (B, k)

@@ -30,6 +30,7 @@ import torch
 from acorn.policy import acorn_objective as objective
 from acorn.policy.configuration_act import ACTION_KEY
 from acorn.policy.modeling_act import ACTPolicy
+from acorn.policy.training import _validation_mode
 
 PHASES = 4
 
@@ -43,14 +44,16 @@ def _masked_mean_abs(diff: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
 def _predict(policy: ACTPolicy, norm: dict[str, torch.Tensor], *, posterior: bool) -> tuple[torch.Tensor, Any]:
     """Normalised chunk with the encoder's mean latent (posterior) or the zero latent (prior)."""
     if posterior:
-        policy.train()
-        for module in policy.modules():
-            if isinstance(module, (torch.nn.Dropout, torch.nn.MultiheadAttention)):
-                module.eval()
+        _validation_mode(policy)  # the CVAE encoder runs, dropout is off: what validation sees
         zeros = torch.zeros(norm[ACTION_KEY].shape[0], policy.config.latent_dim)
         return policy.model(norm, latent_noise=zeros)
     policy.eval()
     return policy.model({k: v for k, v in norm.items() if k not in (ACTION_KEY, "action_is_pad")})
+
+
+def _phase(samples: Any, index: int) -> int:
+    episode = int(samples._episode_of[index])
+    return min(PHASES - 1, int(samples._step_of[index]) * PHASES // samples.dataset.episodes[episode].length)
 
 
 def probe_policy(policy: ACTPolicy, samples: Any, indices: np.ndarray, *, batch_size: int = 16,
@@ -89,11 +92,8 @@ def probe_policy(policy: ACTPolicy, samples: Any, indices: np.ndarray, *, batch_
         sums["err_prior"] += _masked_mean_abs(prior - target, keep)
         sums["err_prior_raw"] += _masked_mean_abs((prior - target) * std, keep)
         kl_total += float(objective.kl_divergence(mu, log_sigma_x2).detach()) if mu is not None else 0.0
-        for item_index, sample_index in enumerate(part):
-            episode = int(samples._episode_of[int(sample_index)])
-            t = int(samples._step_of[int(sample_index)])
-            length = samples.dataset.episodes[episode].length
-            phase = min(PHASES - 1, t * PHASES // length)
+        phases = [_phase(samples, int(i)) for i in part]  # episode quarter of each sample's frame
+        for item_index, phase in enumerate(phases):
             phase_err[phase] += ((prior[item_index] - target[item_index]).abs() * std)[keep[item_index]].mean(0)
             phase_count[phase] += 1
         # negatives in both readings, and the gradients at the posterior prediction (training's)
@@ -133,10 +133,7 @@ def probe_policy(policy: ACTPolicy, samples: Any, indices: np.ndarray, *, batch_
         for q in range(PHASES):
             horizon_active[q] += float(on[:, quarter == q].sum())
             horizon_steps[q] += float(keep[:, quarter == q].sum())
-        for item_index, sample_index in enumerate(part):
-            episode = int(samples._episode_of[int(sample_index)])
-            t = int(samples._step_of[int(sample_index)])
-            phase = min(PHASES - 1, t * PHASES // samples.dataset.episodes[episode].length)
+        for item_index, phase in enumerate(phases):
             phase_active[phase] += float(on[item_index].sum())
             phase_steps[phase] += float(keep[item_index].sum())
         batches += 1
