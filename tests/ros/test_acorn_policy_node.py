@@ -81,10 +81,16 @@ class FakeSim:
             probe.node.create_subscription(JointTrajectory, topics.POLICY_CHUNK, self.chunks.append, STATE_QOS),
             probe.node.create_subscription(DiagnosticArray, topics.POLICY_STATUS, self.status.append, STATE_QOS),
         ]
+        # SIM_STEP's writer is announced first. Our publishers seeing the node's readers does not
+        # mean the node's readers see our writers (discovery runs each way on its own), and a
+        # SIM_STEP the node's reader dropped for an unknown writer comes again only at the next
+        # heartbeat: if it came after the observation, the node would answer before SIM_STEP
+        # gating is on. Endpoint announcements arrive in order, so the node's reader matches
+        # SIM_STEP's writer before the joint state's (our guess at an earlier CI failure).
+        self.step_pub = probe.node.create_publisher(DiagnosticArray, topics.SIM_STEP, STATE_QOS)
         self.event_pub = probe.node.create_publisher(DiagnosticArray, topics.EPISODE_EVENTS, EVENT_QOS)
         self.joint_pub = probe.node.create_publisher(JointState, topics.JOINT_STATES, STATE_QOS)
         self.image_pub = probe.node.create_publisher(Image, topics.CAMERA_IMAGE, IMAGE_QOS)
-        self.step_pub = probe.node.create_publisher(DiagnosticArray, topics.SIM_STEP, STATE_QOS)
         for publisher in (self.event_pub, self.joint_pub, self.image_pub, self.step_pub):
             probe.wait_for_subscribers(publisher, 1, TIMEOUT)
         # the node's writers must have matched our readers too (volatile: else early output is lost)

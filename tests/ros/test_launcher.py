@@ -235,48 +235,42 @@ def test_lockstep_reproduces_the_in_process_loop_step_for_step(
 ) -> None:
     # The ACT case also checks that rendering only the frames the policy replans from (the
     # launcher's automatic image_period, 50 here) changes nothing: the in-process loop renders
-    # every step.
-    from diagnostic_msgs.msg import DiagnosticArray
-    from sensor_msgs.msg import JointState
-
+    # every step. The steps are read back from the bags: the launcher starts an episode only once
+    # the recorder has matched every recorded topic, whereas a probe of the test's own could still
+    # be undiscovered by the sim when the first episode starts (it then misses the first steps).
     from acorn import topics
+    from acorn.bag.messages import time_ns_of, values_of
+    from acorn.bag.reader import BagReader
     from acorn.noise import NoiseSpec, perturb
     from acorn.policy.checkpoint import load_policy
     from acorn.policy.rollout import run_episode
     from acorn.sim import SimConfig, TransferCubeSim
-    from acorn_ros.messages import joint_positions, ns_from_time, read_key_values
-    from acorn_ros.qos import STATE_QOS
-    from ros_support import Probe
 
     seeds = (4, 5)
-    probe = Probe(ros_domain)  # subscribe before the nodes exist, so no step is missed
-    joint_states: list[JointState] = probe.collect(JointState, topics.JOINT_STATES, STATE_QOS)
-    commands: list[JointState] = probe.collect(JointState, topics.COMMAND, STATE_QOS)
-    sim_steps: list[DiagnosticArray] = probe.collect(DiagnosticArray, topics.SIM_STEP, STATE_QOS)
-    try:
-        process = acorn_run(
-            ["--policy", policy, "--episodes", "2", "--seed", str(seeds[0]), "--noise", noise, "--no-record",
-             "--domain-id", str(ros_domain), *SMALL],
-            tmp_path / "logs",
-        )
-        deadline = time.monotonic() + RUN_TIMEOUT
-        while process.poll() is None and time.monotonic() < deadline:
-            probe.spin_for(0.1)
-        probe.spin_for(0.5)
-        out, err = process.communicate(timeout=30)
-    finally:
-        probe.close()
+    bags = tmp_path / "bags"
+    process = acorn_run(
+        ["--policy", policy, "--episodes", "2", "--seed", str(seeds[0]), "--noise", noise, "--bag-dir", str(bags),
+         "--domain-id", str(ros_domain), *SMALL],
+        tmp_path / "logs",
+    )
+    out, err = process.communicate(timeout=RUN_TIMEOUT)
     assert process.returncode == 0, out + err
+    episode_bags = sorted((path.parent for path in bags.glob("*/metadata.yaml")), key=lambda bag: bag.name[-4:])
+    assert [bag.name[-6:] for bag in episode_bags] == ["ep0000", "ep0001"], out
 
-    # The policy also answers each episode's final observation; the sim ignores that command.
-    final = {ns_from_time(m.header.stamp) for m in sim_steps if read_key_values(m)["done"] == "true"}
-
-    def by_stamp(messages: list[JointState]) -> list[np.ndarray]:
-        unique = {ns_from_time(m.header.stamp): joint_positions(m) for m in messages}  # re-sends collapse
+    def by_stamp(messages: list) -> list[np.ndarray]:
+        unique = {time_ns_of(m.header.stamp): np.asarray(m.position) for m in messages}  # re-sends collapse
         return [unique[stamp] for stamp in sorted(unique)]
 
-    ros_states = by_stamp(joint_states)
-    ros_commands = by_stamp([m for m in commands if ns_from_time(m.header.stamp) not in final])
+    ros_states: list[np.ndarray] = []
+    ros_commands: list[np.ndarray] = []
+    for bag in episode_bags:
+        reader = BagReader(bag)
+        read = lambda topic: [m.message for m in reader.messages([topic])]  # noqa: E731
+        # The policy also answers each episode's final observation; the sim ignores that command.
+        final = {time_ns_of(m.header.stamp) for m in read(topics.SIM_STEP) if values_of(m)["done"] == "true"}
+        ros_states += by_stamp(read(topics.JOINT_STATES))
+        ros_commands += by_stamp([m for m in read(topics.COMMAND) if time_ns_of(m.header.stamp) not in final])
     sim = TransferCubeSim(SimConfig(image_height=96, image_width=128))
     loaded = load_policy(policy)
     expected_states: list[np.ndarray] = []
