@@ -15,7 +15,7 @@ GL_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
 
 setup: $(VENV)/.installed
 
-$(VENV)/.installed: requirements.txt requirements-core.txt pyproject.toml
+$(VENV)/.installed: requirements.txt requirements-core.txt pyproject.toml ros_ws/src/acorn_ros/setup.py
 	@$(MAKE) --no-print-directory system-packages
 	test -x $(PY) || $(PYTHON) -m venv $(VENV_FLAGS) $(VENV)
 	@echo "installing pinned Python packages (log: $(PIP_LOG)) ..."

@@ -331,3 +331,29 @@ def test_realtime_executes_a_streamed_trajectory_point_per_step_and_refuses_a_ba
     switch = read_key_values(switches[0])
     assert (switch["step"], switch["anchor_step"]) == (str(first), "0")
     assert "refused trajectory (rejected trajectories)" in sim.log_text() and "NaN/Inf" in sim.log_text()
+
+
+def test_started_with_a_bare_environment_the_sim_renders_and_steps(start_node, make_rig, ros_domain) -> None:
+    import os
+
+    # What `ros2 run` hands a node on a headless machine: no MUJOCO_GL, no RMW, no DDS profile.
+    bare = {"PATH": os.environ["PATH"], "HOME": os.environ.get("HOME", "/root"), "ROS_DOMAIN_ID": str(ros_domain)}
+    sim = start_node("sim_bridge_node", {"seed": 0, **SMALL_IMAGE}, env=bare)
+    rig = make_rig()
+    images: list[Image] = rig.probe.collect(Image, topics.CAMERA_IMAGE, IMAGE_QOS)
+    rig.reset()
+    rig.wait_for_steps(1)
+    assert rig.probe.spin_until(lambda: bool(rig.joint_states) and bool(images), TIMEOUT), sim.log_tail(40)
+    rig.send(joint_positions(rig.joint_states[-1]), rig.current_stamp())
+    assert rig.probe.spin_until(lambda: rig.latest_step()["step"] == "1", TIMEOUT), sim.log_tail(40)
+    assert "Traceback" not in sim.log_text()
+
+
+@pytest.mark.parametrize("executable", ["acorn_policy_node", "noise_injector_node", "safety_monitor_node"])
+def test_every_other_node_started_with_a_bare_environment_becomes_ready(start_node, ros_domain, tmp_path, executable) -> None:
+    import os
+
+    bare = {"PATH": os.environ["PATH"], "HOME": os.environ.get("HOME", "/root"), "ROS_DOMAIN_ID": str(ros_domain)}
+    params = {"bag_dir": str(tmp_path / "bags")} if executable == "safety_monitor_node" else {}
+    node = start_node(executable, params, env=bare)  # fails the test unless it logs "ready"
+    assert "Traceback" not in node.log_text()

@@ -22,10 +22,10 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "sim_bridge_node = acorn_ros.sim_bridge_node:main",
-            "acorn_policy_node = acorn_ros.acorn_policy_node:main",
-            "noise_injector_node = acorn_ros.noise_injector_node:main",
-            "safety_monitor_node = acorn_ros.safety_monitor_node:main",
+            "sim_bridge_node = acorn_ros.entry:sim_bridge_node",
+            "acorn_policy_node = acorn_ros.entry:acorn_policy_node",
+            "noise_injector_node = acorn_ros.entry:noise_injector_node",
+            "safety_monitor_node = acorn_ros.entry:safety_monitor_node",
         ],
     },
 )

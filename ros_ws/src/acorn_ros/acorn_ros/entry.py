@@ -1,0 +1,36 @@
+"""The nodes' console entry points (what ``ros2 run acorn_ros <node>`` starts).
+
+Each applies the stack's environment defaults (:mod:`acorn.environment`: ``MUJOCO_GL=egl``, the
+RMW, localhost discovery, the Fast DDS profile; values already set are kept) and only then
+imports its node module: MuJoCo reads ``MUJOCO_GL`` when it is imported, and the node modules
+import it at their top, so a node started bare on a headless machine would otherwise render
+through GLFW and die at its first reset.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from acorn.environment import apply_defaults
+
+
+def _start(module: str) -> int:
+    apply_defaults()
+    main = importlib.import_module(f"acorn_ros.{module}").main
+    return int(main())
+
+
+def sim_bridge_node() -> int:
+    return _start("sim_bridge_node")
+
+
+def acorn_policy_node() -> int:
+    return _start("acorn_policy_node")
+
+
+def noise_injector_node() -> int:
+    return _start("noise_injector_node")
+
+
+def safety_monitor_node() -> int:
+    return _start("safety_monitor_node")
