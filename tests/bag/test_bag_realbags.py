@@ -63,3 +63,18 @@ def test_ros1_mcap_file_is_refused_as_not_a_ros2_bag(realbags: Path) -> None:
     path = realbags / "mcap" / "compressed.mcap"
     with pytest.raises(BagError, match=rf"{path} is a ROS 1 MCAP file"):
         BagReader(path)
+
+
+def test_our_recorded_qos_has_the_fields_of_a_real_jazzy_recording(realbags: Path) -> None:
+    import yaml
+
+    pytest.importorskip("rclpy")
+    from acorn import topics
+    from acorn_ros.qos import STATE_QOS, offered_qos_yaml
+
+    reader = BagReader(realbags / "rosbag2" / "only_topics.mcap")  # the real rosbag2 recorder's
+    (real,) = yaml.safe_load(reader.topics["/rosout"].qos_yaml)
+    (ours,) = yaml.safe_load(offered_qos_yaml(topics.JOINT_STATES, [STATE_QOS]))
+    assert list(ours) == list(real)
+    assert real["depth"] == 0 and ours["depth"] == 1000  # DDS discovery carries no depth; ours is the publisher's
+    assert set(ours["deadline"]) == set(real["deadline"]) == {"sec", "nsec"}

@@ -31,11 +31,13 @@ class FakeWriter:
     def __init__(self, path: Path, metadata: dict[str, str]) -> None:
         self.path, self.metadata = path, metadata
         self.topics: dict[str, str] = {}
+        self.qos: dict[str, str | None] = {}
         self.messages: list[tuple[str, int, bytes]] = []
         self.closed = False
 
-    def add_topic(self, name: str, msgtype: str) -> None:
+    def add_topic(self, name: str, msgtype: str, *, qos_profile_yaml: str | None = None) -> None:
         self.topics[name] = msgtype
+        self.qos[name] = qos_profile_yaml
 
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
         self.messages.append((topic, log_time_ns, data))
@@ -235,3 +237,24 @@ def test_expected_bag_size_grows_with_frames_and_steps():
     small = expected_bag_bytes(image_size=(96, 128), max_steps=400, image_period=1)
     assert expected_bag_bytes(image_size=(480, 640), max_steps=400, image_period=1) > 5 * small
     assert expected_bag_bytes(image_size=(96, 128), max_steps=400, image_period=50) < small
+
+
+def test_each_topic_gets_its_publishers_qos_and_the_bag_says_when_it_ran(tmp_path):
+    import time
+
+    asked: list[str] = []
+
+    def qos_of(topic: str) -> str | None:
+        asked.append(topic)
+        return f"- depth: {len(asked)}" if topic == IMAGE else None
+
+    rec, writers = recorder(tmp_path, images="compressed", qos_of=qos_of)
+    before = time.time_ns()
+    rec.start_episode(episode_id=0, seed=1, stamp_ns=20_000_000, policy="expert", noise="none")
+    (writer,) = writers
+    assert sorted(asked) == sorted(TOPICS)  # asked per source topic when the bag opens
+    compressed = [name for name in writer.qos if name != IMAGE and name.startswith(IMAGE)]
+    assert compressed and writer.qos[compressed[0]] is not None  # the camera's QoS on its compressed topic
+    assert all(value is None for name, value in writer.qos.items() if name not in compressed)
+    assert before <= int(writer.metadata["start_wall_time_ns"]) <= time.time_ns()
+    assert time.strptime(writer.metadata["start_wall_time"], "%Y-%m-%dT%H:%M:%SZ")

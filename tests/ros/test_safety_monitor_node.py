@@ -231,6 +231,29 @@ def test_an_episode_is_recorded_to_a_bag_the_reader_reads_back_untouched(start_n
     assert [m.log_time_ns for m in actions] == stamps
     assert reader.topics[topics.SAFETY].message_count == 5
     assert reader.topics[topics.CAMERA_IMAGE].message_count >= 4  # best effort: a lost frame is possible
+    assert int(reader.metadata["start_wall_time_ns"]) > 1_700_000_000 * 10**9  # not 1970: log times are sim time
+
+    # Each topic's QoS is what its publisher offers, in metadata.yaml and in the MCAP channels
+    # (read here with the mcap library and PyYAML, not our reader).
+    import yaml
+    from mcap.reader import make_reader
+
+    listed = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["topics_with_message_count"]
+    in_yaml = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"] for t in listed}
+    (mcap_file,) = bag.glob("*.mcap")
+    with mcap_file.open("rb") as handle:
+        channels = make_reader(handle).get_summary().channels.values()
+        in_mcap = {c.topic: yaml.safe_load(c.metadata["offered_qos_profiles"]) for c in channels}
+    expected = {
+        topics.CAMERA_IMAGE: ("best_effort", "volatile", "keep_last", 5),
+        topics.EPISODE_EVENTS: ("reliable", "transient_local", "keep_last", 1),
+        topics.JOINT_STATES: ("reliable", "volatile", "keep_last", 1000),
+        topics.SAFETY: ("reliable", "transient_local", "keep_last", 1),
+    }
+    for topic, want in expected.items():
+        for profiles in (in_yaml[topic], in_mcap[topic]):
+            (profile,) = profiles  # one publisher
+            assert (profile["reliability"], profile["durability"], profile["history"], profile["depth"]) == want, topic
 
 
 def test_sigterm_finalises_the_open_bag(start_node, probe, tmp_path):

@@ -39,6 +39,16 @@ DEFAULT_QOS_PROFILES: Final[list[dict[str, Any]]] = [
 DEFAULT_QOS_YAML: Final = yaml.safe_dump(DEFAULT_QOS_PROFILES, sort_keys=False).strip()
 
 
+def qos_profiles_yaml(profiles: list[dict[str, Any]]) -> str:
+    """``offered_qos_profiles`` text of ``profiles`` (mappings shaped as DEFAULT_QOS_PROFILES')."""
+    return yaml.safe_dump(profiles, sort_keys=False).strip()
+
+
+def duration_entry(nanoseconds: int) -> dict[str, int]:
+    """A QoS duration as rosbag2 writes it; rmw's infinite (2**63 - 1 ns) gives sec 9223372036, nsec 854775807."""
+    return {"sec": nanoseconds // 10**9, "nsec": nanoseconds % 10**9}
+
+
 @dataclass(frozen=True)
 class TopicRecord:
     """One topic as ``metadata.yaml`` lists it."""

@@ -34,6 +34,7 @@ import re
 import shutil
 import struct
 import tempfile
+import time
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -233,7 +234,7 @@ class Writer(Protocol):
 
     metadata: dict[str, str]
 
-    def add_topic(self, name: str, msgtype: str) -> None: ...
+    def add_topic(self, name: str, msgtype: str, *, qos_profile_yaml: str | None = None) -> None: ...
 
     def write(self, topic: str, log_time_ns: int, cdr: bytes) -> None: ...
 
@@ -257,6 +258,8 @@ class EpisodeRecorder:
         buffer_messages: messages held while no bag is open (the reset step racing the event).
         expected_bag_bytes: free space an episode needs (0: no check); a finished bag that was
             larger raises it.
+        qos_of: source topic -> its publishers' ``offered_qos_profiles`` YAML, asked when a bag
+            opens (the writer's default profile when None or when it returns None).
 
     Raises:
         ConfigError: ``bag_dir`` cannot take files (:func:`check_bag_dir`).
@@ -273,8 +276,10 @@ class EpisodeRecorder:
         writer_factory: WriterFactory | None = None,
         buffer_messages: int = 4096,
         expected_bag_bytes: int = 0,
+        qos_of: Callable[[str], str | None] | None = None,
     ) -> None:
         self.bag_dir = Path(bag_dir)
+        self._qos_of = qos_of or (lambda topic: None)
         check_bag_dir(self.bag_dir)
         self.expected_bag_bytes = expected_bag_bytes
         self.topics = dict(topics)
@@ -316,7 +321,10 @@ class EpisodeRecorder:
         self._buffer_for(stamp_ns)
         path = self.bag_dir / bag_name(policy, noise, seed, episode_id)
         metadata = {**self.metadata, "episode_id": str(episode_id), "seed": str(seed),
-                    "start_stamp_ns": str(stamp_ns), "image_recording": describe_image_recording(self.images)}
+                    "start_stamp_ns": str(stamp_ns), "image_recording": describe_image_recording(self.images),
+                    # log times are sim time (from 0 at the node's start); this says when it ran
+                    "start_wall_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                    "start_wall_time_ns": str(time.time_ns())}
         try:
             self.bag_dir.mkdir(parents=True, exist_ok=True)
             check_free_space(self.bag_dir, self.expected_bag_bytes)
@@ -327,9 +335,9 @@ class EpisodeRecorder:
         for name, msgtype in self.topics.items():
             if name == self.image_topic:
                 if self.images.mode != "off":
-                    writer.add_topic(self.images.topic(name), self.images.msgtype)
+                    writer.add_topic(self.images.topic(name), self.images.msgtype, qos_profile_yaml=self._qos_of(name))
                 continue
-            writer.add_topic(name, msgtype)
+            writer.add_topic(name, msgtype, qos_profile_yaml=self._qos_of(name))
         self._writer, self._start_ns, self._end_ns, self._frame_index = writer, stamp_ns, None, 0
         self.current_path = path
         for topic, log_time_ns, cdr, sequence in self._pending:

@@ -23,6 +23,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -30,6 +33,9 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
+
+from acorn import topics
+from acorn.bag.metadata import duration_entry, qos_profiles_yaml
 
 STATE_DEPTH = 1000
 
@@ -62,3 +68,50 @@ EVENT_SUBSCRIBER_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+
+
+#: The publishers' QoS of the topics whose QoS is not STATE_QOS (every other stack topic).
+_PUBLISHED_QOS: dict[str, QoSProfile] = {
+    topics.CAMERA_IMAGE: IMAGE_QOS,
+    topics.EPISODE_EVENTS: EVENT_QOS,
+    topics.CLOCK: CLOCK_QOS,
+    topics.SAFETY: SAFETY_QOS,
+}
+
+
+def published_qos(topic: str) -> QoSProfile:
+    """The QoS the stack's publisher of ``topic`` offers."""
+    return _PUBLISHED_QOS.get(topic, STATE_QOS)
+
+
+def _entry(qos: QoSProfile, history: QoSProfile) -> dict[str, Any]:
+    return {
+        "history": history.history.name.lower(),
+        "depth": int(history.depth),
+        "reliability": qos.reliability.name.lower(),
+        "durability": qos.durability.name.lower(),
+        "deadline": duration_entry(qos.deadline.nanoseconds),
+        "lifespan": duration_entry(qos.lifespan.nanoseconds),
+        "liveliness": qos.liveliness.name.lower(),
+        "liveliness_lease_duration": duration_entry(qos.liveliness_lease_duration.nanoseconds),
+        "avoid_ros_namespace_conventions": bool(qos.avoid_ros_namespace_conventions),
+    }
+
+
+def offered_qos_yaml(topic: str, discovered: Sequence[QoSProfile]) -> str:
+    """``offered_qos_profiles`` of ``topic`` as rosbag2 records it: one profile per publisher.
+
+    Reliability, durability, deadline, lifespan and liveliness are the discovered publishers'
+    own. DDS discovery does not carry history or depth (rmw reports them as unknown, 0), so where
+    a discovered profile agrees with the stack's publisher QoS of the topic in reliability and
+    durability, the history and depth are that one's; otherwise they stay as discovered. With no
+    publisher discovered, the stack's own profile is recorded.
+    """
+    ours = published_qos(topic)
+    if not discovered:
+        return qos_profiles_yaml([_entry(ours, ours)])
+    entries = []
+    for qos in discovered:
+        same = (qos.reliability, qos.durability) == (ours.reliability, ours.durability)
+        entries.append(_entry(qos, ours if same and qos.history == HistoryPolicy.UNKNOWN else qos))
+    return qos_profiles_yaml(entries)

@@ -77,7 +77,7 @@ from acorn.deploy.recording import (
 from acorn.errors import AcornError, BagError, ConfigError
 from acorn.sim.constants import JOINT_NAMES
 from acorn_ros.messages import format_value, key_values_message, ns_from_time, read_key_values
-from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, RECORDER_IMAGE_QOS, SAFETY_QOS, STATE_QOS
+from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, RECORDER_IMAGE_QOS, SAFETY_QOS, STATE_QOS, offered_qos_yaml
 from acorn_ros.runtime import EXIT_CONFIG_ERROR, READY_MESSAGE, ParameterSpec, declare_parameters, in_range, one_of
 
 NODE_NAME = "safety_monitor_node"
@@ -229,6 +229,7 @@ class SafetyMonitorNode(Node):
                     **_versions(),
                 },
                 expected_bag_bytes=int(float(value("expected_bag_mb")) * 2**20),
+                qos_of=self._offered_qos,
             )
         self._record_failed = ""
         self._bag_episode_id = -1  # the episode whose bag is (or was last) open
@@ -292,6 +293,10 @@ class SafetyMonitorNode(Node):
             self._match_timer.cancel()
             self._match_timer = None
             self.get_logger().info(f"{RECORDING_READY} ({len(RECORDED_TOPICS)} topics)")
+
+    def _offered_qos(self, topic: str) -> str:
+        """What ``topic``'s publishers offer, as the bag records it (rosbag2's format)."""
+        return offered_qos_yaml(topic, [info.qos_profile for info in self.get_publishers_info_by_topic(topic)])
 
     def _load_monitor(self, path: str) -> Any:
         if not path:
