@@ -11,7 +11,7 @@ VENV_FLAGS ?=
 ENV = eval "$$(PYTHONPATH=src $(PY) -m acorn.environment)" &&
 GL_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
 
-.PHONY: setup system-packages test test-e2e test-all main colcon clean
+.PHONY: setup system-packages ros2-cli test test-e2e test-all main colcon clean
 
 setup: $(VENV)/.installed
 
@@ -33,6 +33,28 @@ system-packages:
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(GL_PACKAGES)) >/dev/null; \
 	else echo "not root: run  sudo apt-get install -y $(GL_PACKAGES)"; fi
 
+# The real ROS 2 command-line tools (ros2 run/launch/topic/node/param/service/pkg), pure Python
+# and not on PyPI: installed into the venv from their upstream Jazzy sources in ROS2_TOOLS, with a
+# test-only stand-in for composition_interfaces (tools/ros2cli_standins: launch_ros imports it).
+# Without ROS2_TOOLS it says so and installs nothing (the CLI tests then skip, saying why).
+ROS2_TOOLS ?= ../shared/ros2-python-tools
+ROS2_TOOL_DIRS := rosidl_runtime_py ros2cli/ros2cli ros2cli/ros2pkg ros2cli/ros2run ros2cli/ros2node \
+	ros2cli/ros2topic ros2cli/ros2service ros2cli/ros2param ros2cli/ros2interface \
+	launch/launch launch/launch_xml launch/launch_yaml launch_ros/launch_ros launch_ros/ros2launch
+ros2-cli: setup
+	@if [ ! -d "$(ROS2_TOOLS)" ]; then echo "ros2-cli: no $(ROS2_TOOLS) here; the ROS 2 CLI is not installed"; \
+	elif [ -f $(VENV)/.ros2-cli ]; then echo "ros2 CLI present"; else \
+	  echo "installing the ROS 2 CLI from $(ROS2_TOOLS) (log: $(PIP_LOG)) ..." && \
+	  rm -rf $(VENV)/ros2-python-tools && mkdir -p $(VENV)/ros2-python-tools && \
+	  for archive in $(ROS2_TOOLS)/*.tar.gz; do tar xzf $$archive -C $(VENV)/ros2-python-tools || exit 1; done && \
+	  $(PY) -m pip install --disable-pip-version-check -q osrf-pycommon==2.0.2 wheel >>$(PIP_LOG) 2>&1 && \
+	  for dir in $(ROS2_TOOL_DIRS); do \
+	    $(PY) -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation \
+	      $(VENV)/ros2-python-tools/$$dir >>$(PIP_LOG) 2>&1 || { tail -20 $(PIP_LOG); exit 1; }; done && \
+	  $(PY) -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation \
+	    tools/ros2cli_standins/composition_interfaces >>$(PIP_LOG) 2>&1 && \
+	  touch $(VENV)/.ros2-cli; fi
+
 # The fast default suite (slow tests excluded by pyproject's addopts).
 test: setup
 	$(ENV) $(PY) -m pytest -q
@@ -40,9 +62,9 @@ test: setup
 # End-to-end checks through real processes and DDS that the issues name (slow-marked: ~5 min):
 # whole episodes through the launcher, ROS = in-process loop, clean shutdown, killed node,
 # `ros2 run`-style start, a real sweep with resume, a Ray sweep against a loopback head.
-E2E_TESTS := tests/ros/test_launcher.py tests/ros/test_colcon_and_ros2_run.py tests/ros/test_realtime_episode.py \
+E2E_TESTS := tests/ros/test_launcher.py tests/ros/test_colcon_and_ros2_run.py tests/ros/test_ros2_cli.py tests/ros/test_realtime_episode.py \
 	tests/evaluation/test_end_to_end.py tests/evaluation/test_ray_backend.py
-test-e2e: setup
+test-e2e: setup ros2-cli
 	$(ENV) $(PY) -m pytest -q -m slow $(E2E_TESTS)
 
 test-all: setup

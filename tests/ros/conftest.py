@@ -13,6 +13,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -21,7 +23,7 @@ import pytest
 
 from acorn.launcher.domain import lease_domain
 from acorn.launcher.processes import NodeProcess
-from ros_support import READY_TIMEOUT_S, Probe, node_command, node_env, use_stack_profile_in_this_process
+from ros_support import ROS_WS, READY_TIMEOUT_S, Probe, node_command, node_env, use_stack_profile_in_this_process
 
 # Nodes and probes use the Fast DDS profile the launcher ships (see acorn.launcher.transport).
 use_stack_profile_in_this_process()
@@ -95,3 +97,19 @@ def probe(ros_domain: int) -> Iterator[Probe]:
         yield instance
     finally:
         instance.close()
+
+
+@pytest.fixture(scope="session")
+def install_space(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A colcon build of ros_ws into a temp folder (nothing is written into the source tree)."""
+    base = tmp_path_factory.mktemp("colcon")
+    result = subprocess.run(
+        [
+            sys.executable, "-m", "colcon", "--log-base", str(base / "log"), "build",
+            "--base-paths", str(ROS_WS / "src"), "--build-base", str(base / "build"),
+            "--install-base", str(base / "install"),
+        ],
+        cwd=base, capture_output=True, text=True, timeout=120, check=False,
+    )
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    return base / "install"

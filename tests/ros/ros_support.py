@@ -102,3 +102,23 @@ def node_env(domain_id: int) -> dict[str, str]:
 def use_stack_profile_in_this_process() -> None:
     """Make this process's DDS participants (probes) use the launcher's Fast DDS profile."""
     os.environ.update(with_stack_profile(dict(os.environ)))
+
+
+ROS_WS = Path(__file__).resolve().parents[2] / "ros_ws"
+PACKAGE = "acorn_ros"
+
+
+def ros2_run_environment(install: Path, base: dict[str, str]) -> dict[str, str]:
+    """``base`` after what the README tells a ROS user to do: source the install space's
+    ``setup.sh``, then put the venv on AMENT_PREFIX_PATH (where the pip-installed ROS 2 CLI
+    registers its packages; sourcing does not add it)."""
+    import subprocess
+
+    dump = subprocess.run(
+        ["bash", "-c", f'source "{install / "setup.sh"}" && env -0'],
+        env=base, capture_output=True, check=True, timeout=60,
+    ).stdout.decode()
+    env = dict(item.split("=", 1) for item in dump.split("\0") if "=" in item)
+    assert str(install / PACKAGE) in env.get("AMENT_PREFIX_PATH", ""), "sourcing setup.sh did not set AMENT_PREFIX_PATH"
+    env["AMENT_PREFIX_PATH"] = os.pathsep.join([env["AMENT_PREFIX_PATH"], sys.prefix])
+    return env

@@ -2,48 +2,17 @@
 
 from __future__ import annotations
 
-import ast
 import os
 import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from acorn.launcher.config import NODES
 from acorn.launcher.processes import NodeProcess
-from ros_support import READY_TIMEOUT_S
+from ros_support import PACKAGE, READY_TIMEOUT_S, ros2_run_environment
 
 pytestmark = pytest.mark.ros
-ROS_WS = Path(__file__).resolve().parents[2] / "ros_ws"
-PACKAGE = "acorn_ros"
-
-
-@pytest.fixture(scope="module")
-def install_space(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A colcon build of ros_ws into a temp folder (nothing is written into the source tree)."""
-    base = tmp_path_factory.mktemp("colcon")
-    result = subprocess.run(
-        [
-            sys.executable, "-m", "colcon", "--log-base", str(base / "log"), "build",
-            "--base-paths", str(ROS_WS / "src"), "--build-base", str(base / "build"),
-            "--install-base", str(base / "install"),
-        ],
-        cwd=base, capture_output=True, text=True, timeout=120, check=False,
-    )
-    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    return base / "install"
-
-
-def ros2_run_environment(install: Path, base: dict[str, str]) -> dict[str, str]:
-    """What sourcing the install space sets for an ament_python package (isolated layout)."""
-    prefix = install / PACKAGE
-    site = prefix / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / "site-packages"
-    env = dict(base)
-    env["AMENT_PREFIX_PATH"] = str(prefix)
-    env["PYTHONPATH"] = os.pathsep.join([str(site), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    return env
 
 
 def test_colcon_build_installs_the_executables_config_and_launch_files(install_space: Path) -> None:
@@ -86,14 +55,3 @@ def test_every_executable_located_like_ros2_run_starts_and_stops_cleanly(
     finally:
         for process in processes:
             process.stop()
-
-
-def test_launch_file_starts_the_launchers_nodes_with_the_package_yaml() -> None:
-    source = (ROS_WS / "src" / PACKAGE / "launch" / "acorn.launch.py").read_text()
-    tree = ast.parse(source)  # launch_ros is not installed here; check what it would start
-    nodes = next(
-        node.value for node in ast.walk(tree)
-        if isinstance(node, ast.Assign) and any(getattr(t, "id", "") == "NODES" for t in node.targets)
-    )
-    assert tuple(ast.literal_eval(nodes)) == NODES
-    assert 'f"{node}.yaml"' in source

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -17,7 +18,7 @@ import yaml
 
 from acorn.deploy.recording import expected_bag_bytes
 from acorn.errors import CheckpointError, ConfigError
-from acorn.launcher.config import RunConfig, node_parameters, package_config_dir, write_parameters_file
+from acorn.launcher.config import RunConfig, node_parameters, package_config_dir, run_config_from_launch, write_parameters_file
 from acorn.launcher.domain import discovery_port, lease_domain
 from acorn.launcher.run import run, summary_table
 from acorn.launcher.stack import EpisodeOutcome
@@ -98,6 +99,35 @@ def test_monitor_gets_bag_dir_and_labels_when_recording(tmp_path: Path) -> None:
     expected_mb = expected_bag_bytes(image_size=(480, 640), max_steps=400, image_period=1) / 2**20
     assert monitor == {"bag_dir": str(tmp_path.resolve()), "policy_name": "expert", "noise_preset": "light",
                        "expected_bag_mb": expected_mb, "mode": "lockstep"}
+
+
+def test_launch_arguments_left_out_give_acorn_runs_defaults() -> None:
+    assert run_config_from_launch({}) == RunConfig()
+
+
+def test_launch_arguments_as_text_give_the_run_config_acorn_run_would_build(tmp_path: Path) -> None:
+    references = tmp_path / "references.safetensors"
+    references.write_bytes(b"")
+    config = run_config_from_launch({
+        "policy": str(SHIPPED_ACT), "noise": "heavy", "seed": "7", "image_height": "48", "image_width": "64",
+        "max_steps": "20", "record": "false", "bag_dir": str(tmp_path), "references": str(references),
+        "image_period": "", "cpu_threads": "1",
+    })
+    assert config == RunConfig(policy=str(SHIPPED_ACT), noise="heavy", seed=7, image_size=(48, 64), max_steps=20,
+                               record=False, bag_dir=tmp_path, references=references, cpu_threads=1)
+    assert node_parameters(config)["sim_bridge_node"]["image_period"] == 50  # automatic, as acorn run
+
+
+@pytest.mark.parametrize(("values", "message"), [
+    ({"noise": "loud"}, "unknown noise preset 'loud'"),
+    ({"seed": "one"}, "seed:='one' is not an integer"),
+    ({"record": "yes"}, "record:='yes' must be true or false"),
+    ({"references": "/no/such/file"}, "references file /no/such/file does not exist"),
+    ({"presett": "heavy"}, "unknown launch argument(s) presett"),
+])
+def test_a_bad_launch_argument_is_refused_naming_it(values: dict[str, str], message: str) -> None:
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        run_config_from_launch(values)
 
 
 def test_every_node_has_a_package_default_parameters_file() -> None:

@@ -107,6 +107,73 @@ class RunConfig:
         return NODES if self.record else tuple(n for n in NODES if n != MONITOR_NODE)
 
 
+#: The launch file's arguments (``ros2 launch acorn_ros acorn.launch.py NAME:=VALUE``): the
+#: options of ``acorn run`` that shape the nodes, named after RunConfig's fields (the image size
+#: as two), with RunConfig's defaults; "" stands for None.
+LAUNCH_ARGUMENTS: Final[dict[str, str]] = {
+    "policy": "checkpoint folder (ours or LeRobot's) or 'expert'",
+    "noise": f"noise preset: {', '.join(NOISE_PRESETS)}",
+    "mode": f"{' or '.join(MODES)}",
+    "seed": "seed of the first episode (each reset uses it, then increments it)",
+    "image_height": "camera frame height [px]",
+    "image_width": "camera frame width [px]",
+    "max_steps": "control steps per episode",
+    "record": "start the safety monitor, which writes a bag per episode (true/false)",
+    "bag_dir": "folder the safety monitor writes bags into",
+    "references": "training-references file for AM-J/AM-E/TDL (acorn references); empty: unavailable",
+    "image_period": "the sim renders a frame every N steps; empty: automatic (a lockstep chunking policy's n_action_steps)",
+    "cpu_threads": "threads of each node's torch/OpenMP; empty: the libraries' default",
+}
+
+
+def launch_defaults() -> dict[str, str]:
+    """The launch arguments' defaults, as text: RunConfig's."""
+    config = RunConfig()
+    text = {
+        "policy": config.policy, "noise": config.noise, "mode": config.mode, "seed": str(config.seed),
+        "image_height": str(config.image_size[0]), "image_width": str(config.image_size[1]),
+        "max_steps": str(config.max_steps), "record": str(config.record).lower(), "bag_dir": str(config.bag_dir),
+        "references": "" if config.references is None else str(config.references),
+        "image_period": "" if config.image_period is None else str(config.image_period),
+        "cpu_threads": "" if config.cpu_threads is None else str(config.cpu_threads),
+    }
+    assert set(text) == set(LAUNCH_ARGUMENTS)
+    return text
+
+
+def run_config_from_launch(values: dict[str, str]) -> RunConfig:
+    """The RunConfig of launch arguments given as text (missing ones take their defaults).
+
+    Raises:
+        ConfigError: an unknown argument, a value that is not of its type, or one RunConfig refuses.
+    """
+    unknown = sorted(set(values) - set(LAUNCH_ARGUMENTS))
+    if unknown:
+        raise ConfigError(f"unknown launch argument(s) {', '.join(unknown)}; the arguments are: {', '.join(LAUNCH_ARGUMENTS)}")
+    text = {**launch_defaults(), **values}
+
+    def integer(name: str, optional: bool = False) -> int | None:
+        value = text[name].strip()
+        if optional and not value:
+            return None
+        try:
+            return int(value)
+        except ValueError:
+            raise ConfigError(f"launch argument {name}:={value!r} is not an integer") from None
+
+    record = text["record"].strip().lower()
+    if record not in ("true", "false"):
+        raise ConfigError(f"launch argument record:={text['record']!r} must be true or false")
+    return RunConfig(
+        policy=text["policy"], noise=text["noise"], seed=integer("seed") or 0,
+        mode=text["mode"],  # type: ignore[arg-type]  # RunConfig checks it
+        image_size=(integer("image_height") or 0, integer("image_width") or 0),
+        max_steps=integer("max_steps") or 0, record=record == "true", bag_dir=Path(text["bag_dir"]),
+        references=Path(text["references"]) if text["references"].strip() else None,
+        image_period=integer("image_period", optional=True), cpu_threads=integer("cpu_threads", optional=True),
+    )
+
+
 def camera_image_period(config: RunConfig) -> int:
     """Every how many steps the sim renders a frame for ``config``'s run.
 

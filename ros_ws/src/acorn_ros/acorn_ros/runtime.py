@@ -11,6 +11,7 @@ spins, and on Ctrl-C / SIGTERM destroys the node and shuts down without a traceb
 
 from __future__ import annotations
 
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -154,6 +155,9 @@ def run_node(factory: Callable[[], object], args: Sequence[str] | None = None) -
         if rclpy.ok():
             raise
     finally:
+        # A Ctrl-C in a terminal reaches every process of the group, and `ros2 launch` forwards
+        # one more to its children: a second SIGINT must not interrupt the clean-up midway.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             close = getattr(node, "close", None)
             if callable(close):
