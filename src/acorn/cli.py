@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "export": "export",
     "replay": "replay",
     "watch": "watch",
+    "foxglove": "foxglove",
     "eval": "evaluate",
     "bench": "bench",
 }
