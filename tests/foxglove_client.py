@@ -10,14 +10,15 @@ from collections.abc import Callable
 
 import websockets
 
-from acorn import topics
-
 SUBPROTOCOL = "foxglove.sdk.v1"
 MESSAGE_DATA = 0x01  # binary opcode: u32 subscription id, u64 log time, payload
 
 
-async def collect(port: int, wanted: set[str], send: Callable[[], None], count: int) -> dict[str, list[bytes]]:
-    """Payloads received per topic of ``wanted`` once each has ``count``; ``send()`` publishes a round."""
+async def collect(
+    port: int, wanted: set[str], send: Callable[[], None], count: int
+) -> tuple[dict[str, dict], dict[str, list[bytes]]]:
+    """The advertised channels by topic, and the payloads received per topic of ``wanted`` once
+    each has ``count``; ``send()`` publishes a round."""
     received: dict[str, list[bytes]] = {topic: [] for topic in wanted}
     async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL]) as socket:
         channels: dict[str, dict] = {}
@@ -41,7 +42,9 @@ async def collect(port: int, wanted: set[str], send: Callable[[], None], count: 
                         received[subscriptions[subscription]].append(frame[13:])
             except TimeoutError:
                 pass
-        assert channels[topics.JOINT_STATES]["encoding"] == "cdr"
-        assert channels[topics.JOINT_STATES]["schemaName"] == "sensor_msgs/msg/JointState"
-        assert channels[topics.JOINT_STATES]["schemaEncoding"] == "ros2msg"
-    return received
+    return channels, received
+
+
+def assert_ros2_channel(channel: dict, msgtype: str) -> None:
+    """A channel carrying ROS 2 CDR that Foxglove can decode from its ros2msg schema."""
+    assert (channel["encoding"], channel["schemaName"], channel["schemaEncoding"]) == ("cdr", msgtype, "ros2msg"), channel

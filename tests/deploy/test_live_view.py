@@ -17,7 +17,7 @@ from acorn import topics  # noqa: E402
 from acorn.bag import messages  # noqa: E402
 from acorn.deploy.live_view import FORWARDED, SAFETY_VALUES_TOPIC, LiveView, safety_numbers  # noqa: E402
 from acorn.errors import ConfigError  # noqa: E402
-from foxglove_client import collect  # noqa: E402
+from foxglove_client import assert_ros2_channel, collect  # noqa: E402
 
 
 
@@ -61,9 +61,10 @@ def test_a_websocket_client_decodes_the_forwarded_messages_and_the_safety_number
         view.publish_safety(safety)
 
     try:
-        got = asyncio.run(collect(view.port, {topics.JOINT_STATES, topics.SAFETY, SAFETY_VALUES_TOPIC}, send, 2))
+        channels, got = asyncio.run(collect(view.port, {topics.JOINT_STATES, topics.SAFETY, SAFETY_VALUES_TOPIC}, send, 2))
     finally:
         view.close()
+    assert_ros2_channel(channels[topics.JOINT_STATES], FORWARDED[topics.JOINT_STATES])
     decoded = messages.deserialize(got[topics.JOINT_STATES][0], FORWARDED[topics.JOINT_STATES])
     np.testing.assert_array_equal(decoded.position, positions)
     assert messages.values_of(messages.deserialize(got[topics.SAFETY][0], FORWARDED[topics.SAFETY]))["am_j_step"] == "0.125"

@@ -25,7 +25,7 @@ from acorn.launcher.processes import NodeProcess  # noqa: E402
 from acorn_ros.messages import joint_state_message, key_values_message  # noqa: E402
 from acorn_ros.qos import SAFETY_QOS, STATE_QOS  # noqa: E402
 
-from foxglove_client import collect  # noqa: E402
+from foxglove_client import assert_ros2_channel, collect  # noqa: E402
 
 pytestmark = pytest.mark.ros
 STAMP_NS = 40_000_000
@@ -50,9 +50,10 @@ def test_the_live_topics_of_a_ros_domain_reach_a_foxglove_client(ros_env, make_p
             probe.spin_for(0.05)
 
         wanted = {topics.JOINT_STATES, topics.SAFETY, SAFETY_VALUES_TOPIC}
-        got = asyncio.run(collect(port, wanted, send, 3))
+        channels, got = asyncio.run(collect(port, wanted, send, 3))
     finally:
         server.stop()
+    assert_ros2_channel(channels[topics.JOINT_STATES], FORWARDED[topics.JOINT_STATES])
     decoded = messages.deserialize(got[topics.JOINT_STATES][0], FORWARDED[topics.JOINT_STATES])
     np.testing.assert_array_equal(decoded.position, positions)
     numbers = json.loads(got[SAFETY_VALUES_TOPIC][0])

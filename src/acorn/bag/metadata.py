@@ -20,25 +20,6 @@ METADATA_FILE: Final = "metadata.yaml"
 METADATA_VERSION: Final = 9  # what rosbag2 Jazzy writes
 ROS_DISTRO: Final = "jazzy"
 
-# rclpy's default publisher QoS (reliable, volatile, keep last 10), in the form rosbag2 Jazzy
-# writes it; "infinite" durations are written as rmw's RMW_DURATION_INFINITE (sec, nsec).
-_INFINITE: Final = {"sec": 9223372036, "nsec": 854775807}
-DEFAULT_QOS_PROFILES: Final[list[dict[str, Any]]] = [
-    {
-        "history": "keep_last",
-        "depth": 10,
-        "reliability": "reliable",
-        "durability": "volatile",
-        "deadline": dict(_INFINITE),
-        "lifespan": dict(_INFINITE),
-        "liveliness": "automatic",
-        "liveliness_lease_duration": dict(_INFINITE),
-        "avoid_ros_namespace_conventions": False,
-    }
-]
-DEFAULT_QOS_YAML: Final = yaml.safe_dump(DEFAULT_QOS_PROFILES, sort_keys=False).strip()
-
-
 def qos_profiles_yaml(profiles: list[dict[str, Any]]) -> str:
     """``offered_qos_profiles`` text of ``profiles`` (mappings shaped as DEFAULT_QOS_PROFILES')."""
     return yaml.safe_dump(profiles, sort_keys=False).strip()
@@ -47,6 +28,25 @@ def qos_profiles_yaml(profiles: list[dict[str, Any]]) -> str:
 def duration_entry(nanoseconds: int) -> dict[str, int]:
     """A QoS duration as rosbag2 writes it; rmw's infinite (2**63 - 1 ns) gives sec 9223372036, nsec 854775807."""
     return {"sec": nanoseconds // 10**9, "nsec": nanoseconds % 10**9}
+
+
+# rclpy's default publisher QoS (reliable, volatile, keep last 10), in the form rosbag2 Jazzy
+# writes it; "infinite" durations are written as rmw's RMW_DURATION_INFINITE (sec, nsec).
+_INFINITE_NS: Final = 2**63 - 1
+DEFAULT_QOS_PROFILES: Final[list[dict[str, Any]]] = [
+    {
+        "history": "keep_last",
+        "depth": 10,
+        "reliability": "reliable",
+        "durability": "volatile",
+        "deadline": duration_entry(_INFINITE_NS),
+        "lifespan": duration_entry(_INFINITE_NS),
+        "liveliness": "automatic",
+        "liveliness_lease_duration": duration_entry(_INFINITE_NS),
+        "avoid_ros_namespace_conventions": False,
+    }
+]
+DEFAULT_QOS_YAML: Final = qos_profiles_yaml(DEFAULT_QOS_PROFILES)
 
 
 @dataclass(frozen=True)

@@ -36,10 +36,10 @@ def run(args: argparse.Namespace) -> int:
 
     from acorn import topics
     from acorn.bag.messages import deserialize, values_of
-    from acorn.deploy.live_view import LiveView
     from acorn.bag.replay import message_class
+    from acorn.deploy.live_view import LiveView
     from acorn.deploy.recording import cdr_stamp_ns
-    from acorn_ros.qos import IMAGE_QOS, SAFETY_QOS, STATE_QOS
+    from acorn_ros.qos import published_qos
 
     view = LiveView(host=args.host, port=args.port,
                     camera_period_s=1.0 / args.camera_rate if args.camera_rate > 0 else 0.0)
@@ -48,7 +48,6 @@ def run(args: argparse.Namespace) -> int:
     node = rclpy.create_node("acorn_foxglove", context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    qos = {topics.CAMERA_IMAGE: IMAGE_QOS, topics.SAFETY: SAFETY_QOS, topics.DIAGNOSTICS: 10}
 
     def forwarder(topic: str, msgtype: str):  # noqa: ANN202
         def on_message(cdr: bytes) -> None:
@@ -60,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     for topic, msgtype in FORWARDED.items():
         if topic == topics.CAMERA_IMAGE and args.camera_rate == 0:
             continue
-        node.create_subscription(message_class(msgtype), topic, forwarder(topic, msgtype), qos.get(topic, STATE_QOS), raw=True)
+        node.create_subscription(message_class(msgtype), topic, forwarder(topic, msgtype), published_qos(topic), raw=True)
     print(f"acorn foxglove: serving ws://{view.host}:{view.port} ({len(FORWARDED)} topics + /acorn/safety/values); "
           "Ctrl-C stops", flush=True)
     try:

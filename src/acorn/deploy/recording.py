@@ -320,11 +320,12 @@ class EpisodeRecorder:
         self._received, self._sequences, self._sent = {}, {}, {}
         self._buffer_for(stamp_ns)
         path = self.bag_dir / bag_name(policy, noise, seed, episode_id)
+        wall_ns = time.time_ns()
         metadata = {**self.metadata, "episode_id": str(episode_id), "seed": str(seed),
                     "start_stamp_ns": str(stamp_ns), "image_recording": describe_image_recording(self.images),
                     # log times are sim time (from 0 at the node's start); this says when it ran
-                    "start_wall_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                    "start_wall_time_ns": str(time.time_ns())}
+                    "start_wall_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(wall_ns // 10**9)),
+                    "start_wall_time_ns": str(wall_ns)}
         try:
             self.bag_dir.mkdir(parents=True, exist_ok=True)
             check_free_space(self.bag_dir, self.expected_bag_bytes)

@@ -129,13 +129,13 @@ LAUNCH_ARGUMENTS: Final[dict[str, str]] = {
 def launch_defaults() -> dict[str, str]:
     """The launch arguments' defaults, as text: RunConfig's."""
     config = RunConfig()
+    optional = lambda value: "" if value is None else str(value)  # noqa: E731
     text = {
         "policy": config.policy, "noise": config.noise, "mode": config.mode, "seed": str(config.seed),
         "image_height": str(config.image_size[0]), "image_width": str(config.image_size[1]),
         "max_steps": str(config.max_steps), "record": str(config.record).lower(), "bag_dir": str(config.bag_dir),
-        "references": "" if config.references is None else str(config.references),
-        "image_period": "" if config.image_period is None else str(config.image_period),
-        "cpu_threads": "" if config.cpu_threads is None else str(config.cpu_threads),
+        "references": optional(config.references), "image_period": optional(config.image_period),
+        "cpu_threads": optional(config.cpu_threads),
     }
     assert set(text) == set(LAUNCH_ARGUMENTS)
     return text
@@ -152,25 +152,25 @@ def run_config_from_launch(values: dict[str, str]) -> RunConfig:
         raise ConfigError(f"unknown launch argument(s) {', '.join(unknown)}; the arguments are: {', '.join(LAUNCH_ARGUMENTS)}")
     text = {**launch_defaults(), **values}
 
-    def integer(name: str, optional: bool = False) -> int | None:
-        value = text[name].strip()
-        if optional and not value:
-            return None
+    def integer(name: str) -> int:
         try:
-            return int(value)
+            return int(text[name].strip())
         except ValueError:
-            raise ConfigError(f"launch argument {name}:={value!r} is not an integer") from None
+            raise ConfigError(f"launch argument {name}:={text[name].strip()!r} is not an integer") from None
+
+    def optional_integer(name: str) -> int | None:
+        return integer(name) if text[name].strip() else None
 
     record = text["record"].strip().lower()
     if record not in ("true", "false"):
         raise ConfigError(f"launch argument record:={text['record']!r} must be true or false")
     return RunConfig(
-        policy=text["policy"], noise=text["noise"], seed=integer("seed") or 0,
+        policy=text["policy"], noise=text["noise"], seed=integer("seed"),
         mode=text["mode"],  # type: ignore[arg-type]  # RunConfig checks it
-        image_size=(integer("image_height") or 0, integer("image_width") or 0),
-        max_steps=integer("max_steps") or 0, record=record == "true", bag_dir=Path(text["bag_dir"]),
+        image_size=(integer("image_height"), integer("image_width")),
+        max_steps=integer("max_steps"), record=record == "true", bag_dir=Path(text["bag_dir"]),
         references=Path(text["references"]) if text["references"].strip() else None,
-        image_period=integer("image_period", optional=True), cpu_threads=integer("cpu_threads", optional=True),
+        image_period=optional_integer("image_period"), cpu_threads=optional_integer("cpu_threads"),
     )
 
 

@@ -60,6 +60,8 @@ SAFETY_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
+#: /diagnostics: rclpy's default (reliable, volatile, keep last 10), as diagnostic tools use it.
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: Subscribers of episode events keep more than one, so a start right after an end is not lost
 #: between two callbacks; a late joiner still gets only the publisher's last event.
 EVENT_SUBSCRIBER_QOS = QoSProfile(
@@ -76,6 +78,7 @@ _PUBLISHED_QOS: dict[str, QoSProfile] = {
     topics.EPISODE_EVENTS: EVENT_QOS,
     topics.CLOCK: CLOCK_QOS,
     topics.SAFETY: SAFETY_QOS,
+    topics.DIAGNOSTICS: DIAGNOSTICS_QOS,
 }
 
 

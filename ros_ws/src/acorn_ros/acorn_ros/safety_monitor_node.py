@@ -77,7 +77,14 @@ from acorn.deploy.recording import (
 from acorn.errors import AcornError, BagError, ConfigError
 from acorn.sim.constants import JOINT_NAMES
 from acorn_ros.messages import format_value, key_values_message, ns_from_time, read_key_values
-from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, RECORDER_IMAGE_QOS, SAFETY_QOS, STATE_QOS, offered_qos_yaml
+from acorn_ros.qos import (
+    DIAGNOSTICS_QOS,
+    EVENT_SUBSCRIBER_QOS,
+    RECORDER_IMAGE_QOS,
+    SAFETY_QOS,
+    STATE_QOS,
+    offered_qos_yaml,
+)
 from acorn_ros.runtime import EXIT_CONFIG_ERROR, READY_MESSAGE, ParameterSpec, declare_parameters, in_range, one_of
 
 NODE_NAME = "safety_monitor_node"
@@ -247,7 +254,7 @@ class SafetyMonitorNode(Node):
         self._early: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=50)
 
         self._safety_pub = self.create_publisher(DiagnosticArray, topics.SAFETY, SAFETY_QOS)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, DIAGNOSTICS_QOS)
         self._halt_pub = self.create_publisher(String, topics.HALT, STATE_QOS)
         handlers: dict[str, Callable[[Any], None]] = {
             topics.EPISODE_EVENTS: self._on_episode,
