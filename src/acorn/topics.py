@@ -3,11 +3,22 @@
 Nodes, the launcher, the recorder and the offline scorer all take names from here, so a bag
 written by the monitor and read by ``acorn score`` agree by construction. Every message of one
 control step carries the same sim-time stamp (``header.stamp``), which is also the bag's log time.
+
+The names below are the stack's topics in its default namespace (``/acorn``). The nodes create
+them relative to their own namespace (:func:`relative`), so ``-r __ns:=/r1`` (or the launch
+file's and ``acorn run``'s ``namespace``) moves every topic of a stack to ``/r1/...`` and two
+stacks share one ROS domain. A bag holds the names as they were on the wire; readers map them
+back with :func:`namespace_of` and :func:`in_namespace`. ``/diagnostics`` stays global (ROS's
+aggregator convention); the sim clock is per stack, since each stack's sim has its own time.
 """
 
 from __future__ import annotations
 
+import re
+from collections.abc import Iterable
 from typing import Final
+
+from acorn.errors import ConfigError
 
 NAMESPACE: Final = "/acorn"
 
@@ -17,7 +28,9 @@ JOINT_STATES: Final = f"{NAMESPACE}/joint_states"  # sensor_msgs/JointState, 14 
 EE_POSES: Final = f"{NAMESPACE}/ee_poses"  # geometry_msgs/PoseArray, [left, right], world frame
 SIM_STEP: Final = f"{NAMESPACE}/sim/step"  # diagnostic_msgs/DiagnosticArray: episode, step, reward
 EPISODE_EVENTS: Final = f"{NAMESPACE}/sim/episode"  # diagnostic_msgs/DiagnosticArray: start/end
-CLOCK: Final = "/clock"  # rosgraph_msgs/Clock, sim time
+CLOCK: Final = f"{NAMESPACE}/clock"  # rosgraph_msgs/Clock, this stack's sim time
+#: The global clock a bag player publishes for tools that run on ``use_sim_time``.
+ROS_CLOCK: Final = "/clock"
 # sim_bridge_node subscribes to:
 COMMAND: Final = f"{NAMESPACE}/command"  # sensor_msgs/JointState, 14 positions, stamp = obs stamp
 # realtime: the noised plan the sim executes at its own 50 Hz (trajectory_msgs/JointTrajectory,
@@ -71,3 +84,51 @@ POLICY_STATUS_KEYS: Final = (
     "queue_depth",
     "stale_observations",
 )
+
+
+_NAME_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def normalize_namespace(namespace: str) -> str:
+    """``"r1"``, ``"/r1"`` or ``"/r1/"`` → ``"/r1"`` (``"/"`` for the root namespace).
+
+    Raises:
+        ConfigError: not a ROS 2 namespace (tokens of letters, digits and ``_``, not starting
+            with a digit, separated by ``/``).
+    """
+    tokens = [token for token in namespace.strip().split("/") if token]
+    bad = [token for token in tokens if not _NAME_TOKEN.fullmatch(token)]
+    if bad or "//" in namespace.strip().strip("/"):
+        raise ConfigError(
+            f"namespace {namespace!r} is not a ROS 2 namespace: use tokens of letters, digits and '_' "
+            "that do not start with a digit, separated by '/' (e.g. 'acorn' or 'robots/r1')"
+        )
+    return "/" + "/".join(tokens)
+
+
+def relative(name: str) -> str:
+    """A stack topic as a node creates it: relative to its namespace (``joint_states``).
+
+    Names outside the default namespace (``/diagnostics``) stay absolute.
+    """
+    prefix = NAMESPACE + "/"
+    return name[len(prefix):] if name.startswith(prefix) else name
+
+
+def in_namespace(name: str, namespace: str) -> str:
+    """A stack topic's name in ``namespace``: ``in_namespace(JOINT_STATES, "r1") == "/r1/joint_states"``."""
+    rel = relative(name)
+    if rel.startswith("/"):
+        return rel
+    ns = normalize_namespace(namespace)
+    return f"/{rel}" if ns == "/" else f"{ns}/{rel}"
+
+
+def namespace_of(names: Iterable[str]) -> str:
+    """The namespace of a stack's topics (a bag's, a graph's), found from its sim-step topic.
+
+    ``/acorn`` when none of the names is a sim-step topic (old bags, or no stack at all).
+    """
+    step = "/" + relative(SIM_STEP)
+    found = sorted({name[: -len(step)] or "/" for name in names if name.endswith(step)})
+    return found[0] if len(found) == 1 else NAMESPACE

@@ -77,6 +77,20 @@ def test_episode_record_equals_the_written_episode(episode_bag: Path, episode: S
     np.testing.assert_array_equal(record.ee_positions, episode.ee_positions[:-1])
 
 
+@pytest.mark.parametrize("namespace", ["/robot1", "/fleet/left", "/"])
+def test_a_bag_recorded_in_another_namespace_gives_the_same_record(
+    tmp_path: Path, episode: SyntheticEpisode, episode_bag: Path, namespace: str
+) -> None:
+    bag = write_episode_bag(tmp_path / "ns", episode, metadata=METADATA, namespace=namespace)
+    assert topics.in_namespace(topics.JOINT_STATES, namespace) in BagReader(bag).topics
+    (record,) = read_episode_records([bag])
+    (alone,) = read_episode_records([episode_bag])
+    assert (record.policy, record.noise, record.seed, record.success, record.length) == (
+        alone.policy, alone.noise, alone.seed, alone.success, alone.length)
+    np.testing.assert_array_equal(record.commands, alone.commands)
+    np.testing.assert_array_equal(record.qpos, alone.qpos)
+
+
 def test_episode_record_without_custom_metadata_takes_labels_from_the_messages(
     tmp_path: Path, episode: SyntheticEpisode
 ) -> None:

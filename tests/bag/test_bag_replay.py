@@ -53,7 +53,7 @@ def test_timeline_generates_clock_messages_for_a_bag_without_clock() -> None:
     clock = FakeTime()
     out = list(timeline(_messages([0, 4_000_000, 12_000_000]), rate=1.0, now=clock.monotonic,
                         sleep=clock.sleep, synthetic_clock=True))
-    clocks = [deserialize(m.message, "rosgraph_msgs/msg/Clock") for m in out if m.topic == topics.CLOCK]
+    clocks = [deserialize(m.message, "rosgraph_msgs/msg/Clock") for m in out if m.topic == topics.ROS_CLOCK]
     assert [time_ns_of(c.clock) for c in clocks] == [0, 12_000_000]  # at most one per 10 ms
     assert [m.topic for m in out].count("/x") == 3
 
@@ -90,8 +90,9 @@ def test_replayed_messages_equal_the_recorded_ones_up_to_cdr_padding(tmp_path: P
 
     bag = write_episode_bag(tmp_path / "bag", make_episode(steps=25, seed=4, success=True), metadata={})
     reader = BagReader(bag)
-    replayed = [topics.JOINT_STATES, topics.COMMAND, topics.SIM_STEP, topics.POLICY_CHUNK]
-    expected: dict[str, list[bytes]] = {name: [] for name in [*replayed, topics.CLOCK]}
+    # the stack's own clock is a recorded topic like the others; /clock is generated for use_sim_time
+    replayed = [topics.JOINT_STATES, topics.COMMAND, topics.SIM_STEP, topics.POLICY_CHUNK, topics.CLOCK]
+    expected: dict[str, list[bytes]] = {name: [] for name in replayed}
     for message in reader.messages(list(expected), raw=True):
         expected[message.topic].append(message.message)
 
@@ -107,6 +108,9 @@ def test_replayed_messages_equal_the_recorded_ones_up_to_cdr_padding(tmp_path: P
     for name in expected:
         cls = message_class(reader.topics[name].msgtype)
         node.create_subscription(cls, name, lambda data, n=name: received[n].append(bytes(data)), qos, raw=True)
+    generated: list[bytes] = []
+    node.create_subscription(message_class("rosgraph_msgs/msg/Clock"), topics.ROS_CLOCK,
+                             lambda data: generated.append(bytes(data)), qos, raw=True)
     command = [sys.executable, "-m", "acorn.cli", "replay", str(bag), "--rate", "2", "--topics", *replayed,
                "--wait-for-subscribers", "1", "--delay", "0.2"]
     process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -130,6 +134,7 @@ def test_replayed_messages_equal_the_recorded_ones_up_to_cdr_padding(tmp_path: P
         assert len(received[name]) == len(expected[name]), f"{name}: {len(received[name])} of {len(expected[name])}"
         for got, sent in zip(received[name], expected[name], strict=True):
             assert _same_cdr(got, sent), name
+    assert generated, f"no {topics.ROS_CLOCK} generated for a bag without one"
 
 
 def _same_cdr(received: bytes, recorded: bytes) -> bool:

@@ -44,13 +44,13 @@ def test_run_config_refuses_an_unknown_noise_preset() -> None:
 def test_parameters_file_sets_the_first_seed_once_and_the_same_mode_on_sim_and_policy(tmp_path: Path) -> None:
     config = RunConfig(seed=17, mode="realtime", noise="heavy", image_size=(96, 128), record=False)
     document = yaml.safe_load(write_parameters_file(config, tmp_path / "p.yaml").read_text())
-    sim = document["sim_bridge_node"]["ros__parameters"]
+    sim = document["/**/sim_bridge_node"]["ros__parameters"]
     assert sim["seed"] == 17 and sim["mode"] == "realtime"
     assert (sim["image_height"], sim["image_width"]) == (96, 128)
-    assert document["acorn_policy_node"]["ros__parameters"]["mode"] == "realtime"
-    assert document["acorn_policy_node"]["ros__parameters"]["torch_threads"] == 1  # real time: bounded
-    assert document["noise_injector_node"]["ros__parameters"] == {"preset": "heavy", "mode": "realtime"}
-    assert "safety_monitor_node" not in document
+    assert document["/**/acorn_policy_node"]["ros__parameters"]["mode"] == "realtime"
+    assert document["/**/acorn_policy_node"]["ros__parameters"]["torch_threads"] == 1  # real time: bounded
+    assert document["/**/noise_injector_node"]["ros__parameters"] == {"preset": "heavy", "mode": "realtime"}
+    assert "/**/safety_monitor_node" not in document
 
 
 def test_the_sim_renders_only_the_frames_a_lockstep_chunking_policy_replans_from(tmp_path: Path) -> None:
@@ -215,6 +215,52 @@ def acorn_run(args: list[str], log_dir: Path, **popen: object) -> subprocess.Pop
     return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)  # type: ignore[call-overload]
 
 
+def bag_steps(episode_bags: list[Path], namespace: str = "/acorn") -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The observed joint states and the executed commands of episode bags, one per stamp."""
+    from acorn import topics
+    from acorn.bag.messages import time_ns_of, values_of
+    from acorn.bag.reader import BagReader
+
+    def by_stamp(messages: list) -> list[np.ndarray]:
+        unique = {time_ns_of(m.header.stamp): np.asarray(m.position) for m in messages}  # re-sends collapse
+        return [unique[stamp] for stamp in sorted(unique)]
+
+    states: list[np.ndarray] = []
+    commands: list[np.ndarray] = []
+    for bag in episode_bags:
+        reader = BagReader(bag)
+        read = lambda topic: [m.message for m in reader.messages([topics.in_namespace(topic, namespace)])]  # noqa: E731
+        # The policy also answers each episode's final observation; the sim ignores that command.
+        final = {time_ns_of(m.header.stamp) for m in read(topics.SIM_STEP) if values_of(m)["done"] == "true"}
+        states += by_stamp(read(topics.JOINT_STATES))
+        commands += by_stamp([m for m in read(topics.COMMAND) if time_ns_of(m.header.stamp) not in final])
+    return states, commands
+
+
+def in_process_steps(policy: str, noise: str, seeds: tuple[int, ...]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The same episodes run by the in-process loop: observed joint states and noised commands."""
+    from acorn.noise import NoiseSpec, perturb
+    from acorn.policy.checkpoint import load_policy
+    from acorn.policy.rollout import run_episode
+    from acorn.sim import SimConfig, TransferCubeSim
+
+    sim = TransferCubeSim(SimConfig(image_height=96, image_width=128))
+    loaded = load_policy(policy)
+    states: list[np.ndarray] = []
+    commands: list[np.ndarray] = []
+    spec = NoiseSpec.parse(noise)
+    for seed in seeds:
+        result = run_episode(sim, loaded, spec, seed)
+        replay = TransferCubeSim(SimConfig(render_images=False))
+        states.append(replay.reset(seed).qpos)
+        for record in result.steps:
+            # COMMAND carries the noised action; the sim executes it (or holds, as the loop does).
+            commands.append(perturb(record.action, spec, seed=seed, step=record.step)[0])
+            states.append(replay.step(record.command).observation.qpos)
+    sim.close()
+    return states, commands
+
+
 def wait_for_file_text(path: Path, text: str, timeout: float) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -268,14 +314,6 @@ def test_lockstep_reproduces_the_in_process_loop_step_for_step(
     # every step. The steps are read back from the bags: the launcher starts an episode only once
     # the recorder has matched every recorded topic, whereas a probe of the test's own could still
     # be undiscovered by the sim when the first episode starts (it then misses the first steps).
-    from acorn import topics
-    from acorn.bag.messages import time_ns_of, values_of
-    from acorn.bag.reader import BagReader
-    from acorn.noise import NoiseSpec, perturb
-    from acorn.policy.checkpoint import load_policy
-    from acorn.policy.rollout import run_episode
-    from acorn.sim import SimConfig, TransferCubeSim
-
     seeds = (4, 5)
     bags = tmp_path / "bags"
     process = acorn_run(
@@ -287,37 +325,42 @@ def test_lockstep_reproduces_the_in_process_loop_step_for_step(
     assert process.returncode == 0, out + err
     episode_bags = sorted((path.parent for path in bags.glob("*/metadata.yaml")), key=lambda bag: bag.name[-4:])
     assert [bag.name[-6:] for bag in episode_bags] == ["ep0000", "ep0001"], out
-
-    def by_stamp(messages: list) -> list[np.ndarray]:
-        unique = {time_ns_of(m.header.stamp): np.asarray(m.position) for m in messages}  # re-sends collapse
-        return [unique[stamp] for stamp in sorted(unique)]
-
-    ros_states: list[np.ndarray] = []
-    ros_commands: list[np.ndarray] = []
-    for bag in episode_bags:
-        reader = BagReader(bag)
-        read = lambda topic: [m.message for m in reader.messages([topic])]  # noqa: E731
-        # The policy also answers each episode's final observation; the sim ignores that command.
-        final = {time_ns_of(m.header.stamp) for m in read(topics.SIM_STEP) if values_of(m)["done"] == "true"}
-        ros_states += by_stamp(read(topics.JOINT_STATES))
-        ros_commands += by_stamp([m for m in read(topics.COMMAND) if time_ns_of(m.header.stamp) not in final])
-    sim = TransferCubeSim(SimConfig(image_height=96, image_width=128))
-    loaded = load_policy(policy)
-    expected_states: list[np.ndarray] = []
-    expected_commands: list[np.ndarray] = []
-    spec = NoiseSpec.parse(noise)
-    for seed in seeds:
-        result = run_episode(sim, loaded, spec, seed)
-        replay = TransferCubeSim(SimConfig(render_images=False))
-        expected_states.append(replay.reset(seed).qpos)
-        for record in result.steps:
-            # COMMAND carries the noised action; the sim executes it (or holds, as the loop does).
-            expected_commands.append(perturb(record.action, spec, seed=seed, step=record.step)[0])
-            expected_states.append(replay.step(record.command).observation.qpos)
-    sim.close()
+    ros_states, ros_commands = bag_steps(episode_bags)
+    expected_states, expected_commands = in_process_steps(policy, noise, seeds)
     assert len(ros_states) == len(expected_states), "a different number of observations"
     np.testing.assert_array_equal(np.array(ros_commands), np.array(expected_commands))
     np.testing.assert_array_equal(np.array(ros_states), np.array(expected_states))
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_two_stacks_in_two_namespaces_of_one_domain_run_side_by_side_each_as_alone(tmp_path: Path, ros_domain: int) -> None:
+    # Different seeds: a stack that heard the other's sim, policy or commands would not reproduce
+    # its own in-process episode (and its bag would hold the other's messages).
+    runs = {"r1": 4, "r2": 5}
+    processes = {
+        namespace: acorn_run(
+            ["--policy", "expert", "--seed", str(seed), "--noise", "normal", "--namespace", namespace,
+             "--bag-dir", str(tmp_path / namespace), "--domain-id", str(ros_domain), *SMALL],
+            tmp_path / f"logs_{namespace}",
+        )
+        for namespace, seed in runs.items()
+    }
+    outputs = {namespace: process.communicate(timeout=RUN_TIMEOUT) for namespace, process in processes.items()}
+    for namespace, process in processes.items():
+        assert process.returncode == 0, "".join(outputs[namespace])
+    for namespace, seed in runs.items():
+        (metadata,) = (tmp_path / namespace).glob("*/metadata.yaml")
+        recorded = re.findall(r"name: (/\S+)", metadata.read_text())
+        assert recorded and all(name.startswith(f"/{namespace}/") for name in recorded), recorded
+        states, commands = bag_steps([metadata.parent], namespace=namespace)
+        expected_states, expected_commands = in_process_steps("expert", "normal", (seed,))
+        assert len(states) == len(expected_states), f"{namespace}: a different number of observations"
+        np.testing.assert_array_equal(np.array(commands), np.array(expected_commands))
+        np.testing.assert_array_equal(np.array(states), np.array(expected_states))
+        scored = subprocess.run([sys.executable, "-m", "acorn.cli", "score", str(tmp_path / namespace)],
+                                capture_output=True, text=True, timeout=120, check=False)
+        assert scored.returncode == 0, scored.stdout + scored.stderr
 
 
 @pytest.mark.slow

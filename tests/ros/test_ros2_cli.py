@@ -70,11 +70,11 @@ def test_ros2_run_sim_then_param_set_service_call_topic_echo_and_ctrl_c(cli_env:
         assert sim.wait_for_output("ready", READY_TIMEOUT_S), sim.log_tail()
         # discovery within one `node list` takes a variable time on a loaded machine: ask again
         listed: list[list[str]] = []
-        while len(listed) < 5 and "/sim_bridge_node" not in (listed[-1] if listed else []):
+        while len(listed) < 5 and "/acorn/sim_bridge_node" not in (listed[-1] if listed else []):
             listed.append(ros2_ok(cli_env, "node", "list", "--no-daemon", "--spin-time", "2").split())
-        assert "/sim_bridge_node" in listed[-1], listed
-        assert "Set parameter successful" in ros2_ok(cli_env, "param", "set", *NO_DAEMON, "/sim_bridge_node", "seed", "42")
-        refused = ros2(cli_env, "param", "set", *NO_DAEMON, "/sim_bridge_node", "max_steps", "5")
+        assert "/acorn/sim_bridge_node" in listed[-1], listed
+        assert "Set parameter successful" in ros2_ok(cli_env, "param", "set", *NO_DAEMON, "/acorn/sim_bridge_node", "seed", "42")
+        refused = ros2(cli_env, "param", "set", *NO_DAEMON, "/acorn/sim_bridge_node", "max_steps", "5")
         assert "Set parameter successful" not in refused.stdout and "read-only" in refused.stdout + refused.stderr
         assert "success=True" in ros2_ok(cli_env, "service", "call", "/acorn/sim/reset", "std_srvs/srv/Trigger")
         # The episode event is transient-local: a late `echo --once` still gets the start, seeded by the param.
@@ -89,9 +89,10 @@ def test_ros2_run_sim_then_param_set_service_call_topic_echo_and_ctrl_c(cli_env:
 
 
 def test_ros2_launch_runs_an_episode_into_a_bag_that_acorn_score_reads(cli_env: dict[str, str], tmp_path: Path) -> None:
+    # in a namespace of its own (the default one, /acorn, is what the ros2 run test drives)
     bags = tmp_path / "bags"
     arguments = {"policy": "expert", "noise": "light", "seed": "3", "references": str(REFERENCES),
-                 "bag_dir": str(bags), "max_steps": "300", **SMALL}
+                 "bag_dir": str(bags), "max_steps": "300", "namespace": "robot1", **SMALL}
     command = [str(ROS2), "launch", PACKAGE, "acorn.launch.py", *[f"{k}:={v}" for k, v in arguments.items()]]
     launch = NodeProcess.start("ros2_launch", command, env=cli_env, log_path=tmp_path / "launch.log")
     try:
@@ -101,11 +102,11 @@ def test_ros2_launch_runs_an_episode_into_a_bag_that_acorn_score_reads(cli_env: 
         assert launch.log_text().count("ready") >= 4, launch.log_tail(60)
         # the monitor's readers must match before the first step or the bag would miss it
         assert launch.wait_for_output("recording ready", READY_TIMEOUT_S), launch.log_tail(60)
-        assert "success=True" in ros2_ok(cli_env, "service", "call", "/acorn/sim/reset", "std_srvs/srv/Trigger")
+        assert "success=True" in ros2_ok(cli_env, "service", "call", "/robot1/sim/reset", "std_srvs/srv/Trigger")
         assert launch.wait_for_output("bag finalised", 120), launch.log_tail(60)
-        # /acorn/safety is latched (transient local): a transient-local echo gets the last state at once
+        # the safety topic is latched (transient local): a transient-local echo gets the last state at once
         safety = ros2_ok(cli_env, "topic", "echo", *NO_DAEMON, "--once", "--qos-durability", "transient_local",
-                         "--qos-reliability", "reliable", "/acorn/safety", "diagnostic_msgs/msg/DiagnosticArray")
+                         "--qos-reliability", "reliable", "/robot1/safety", "diagnostic_msgs/msg/DiagnosticArray")
         am_j = re.search(r"key: am_j_step\s+value: '([^']*)'", safety)
         assert am_j and am_j.group(1) not in ("nan", ""), safety  # the references were passed on
         launch.signal_group(signal.SIGINT)  # Ctrl-C stops every node
@@ -113,6 +114,9 @@ def test_ros2_launch_runs_an_episode_into_a_bag_that_acorn_score_reads(cli_env: 
     finally:
         launch.stop()
     assert "Traceback" not in launch.log_text()
+    (metadata,) = bags.rglob("metadata.yaml")
+    recorded = re.findall(r"name: (/\S+)", metadata.read_text())
+    assert recorded and all(name.startswith("/robot1/") for name in recorded), recorded
     scored = subprocess.run([str(Path(sys.executable).parent / "acorn"), "score", str(bags)],
                             env={**os.environ, **cli_env}, capture_output=True, text=True, timeout=120, check=False)
     assert scored.returncode == 0, scored.stdout + scored.stderr

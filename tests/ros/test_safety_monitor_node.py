@@ -295,7 +295,7 @@ def test_package_config_file_sets_exactly_the_declared_parameters_with_their_typ
     from acorn_ros.safety_monitor_node import NODE_NAME, PARAMETERS
 
     config = Path(__file__).resolve().parents[2] / "ros_ws/src/acorn_ros/config/safety_monitor_node.yaml"
-    values = yaml.safe_load(config.read_text())[NODE_NAME]["ros__parameters"]
+    values = yaml.safe_load(config.read_text())[f"/**/{NODE_NAME}"]["ros__parameters"]
     declared = {spec.name: spec.default for spec in PARAMETERS}
     assert values.keys() == declared.keys()
     assert {name: type(value) for name, value in values.items()} == {n: type(v) for n, v in declared.items()}

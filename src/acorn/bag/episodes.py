@@ -152,13 +152,17 @@ def _read_bag(path: Path, policy_override: str | None) -> list[EpisodeRecord]:
     from acorn.sim.constants import JOINT_NAMES  # imported here: it loads gym-aloha's assets path
 
     reader = BagReader(path)
-    missing = [name for name in REQUIRED_TOPICS if name not in reader.topics]
+    # A stack run in another namespace recorded its topics there: read them by their stack names.
+    namespace = topics.namespace_of(reader.topics)
+    canonical = {topics.in_namespace(name, namespace): name for name in RECORDED_TOPICS}
+    present = {canonical.get(name, name) for name in reader.topics}
+    missing = [topics.in_namespace(name, namespace) for name in REQUIRED_TOPICS if name not in present]
     if missing:
         raise BagError(
             f"{path} lacks the topics scoring needs: {', '.join(missing)} (it has: "
             f"{', '.join(sorted(reader.topics)) or 'none'})"
         )
-    wanted = list(REQUIRED_TOPICS) + [t for t in OPTIONAL_TOPICS if t in reader.topics]
+    wanted = [topics.in_namespace(t, namespace) for t in REQUIRED_TOPICS + tuple(t for t in OPTIONAL_TOPICS if t in present)]
     episodes: dict[str, _Episode] = {}
     owner: dict[int, str] = {}  # stamp -> episode id (from SIM_STEP)
     per_stamp: dict[str, dict[int, np.ndarray]] = {
@@ -166,9 +170,10 @@ def _read_bag(path: Path, policy_override: str | None) -> list[EpisodeRecord]:
     }
     presets: list[str] = []
     unassigned_events: list[tuple[int, dict[str, str]]] = []
-    for topic, _msgtype, log_time_ns, message in reader.messages(wanted):
+    for wire_topic, _msgtype, log_time_ns, message in reader.messages(wanted):
+        topic = canonical[wire_topic]
         stamp = time_ns_of(message.header.stamp) if hasattr(message, "header") else log_time_ns
-        where = f"{path}: {topic} at {stamp} ns"
+        where = f"{path}: {wire_topic} at {stamp} ns"
         if topic == topics.SIM_STEP:
             values = values_of(message)
             episode_id = values.get("episode_id", "")

@@ -4,9 +4,10 @@ Messages go out as the recorded CDR bytes (rclpy's ``Publisher.publish`` accepts
 hands them to ``rmw_publish_serialized_message``), so a replayed message equals the recorded one
 byte for byte; the publisher's message class is only needed for the topic type
 (``pkg/msg/Name`` -> ``pkg.msg.Name``). Timing: message ``i`` is published at wall time
-``start + (t_i - t_0) / rate``. ``/clock`` is replayed as recorded; a bag without it gets a
+``start + (t_i - t_0) / rate``. ``/clock`` is replayed as recorded; a bag without it (the
+stack's bags hold their own stack's clock, ``/acorn/clock``, replayed like any topic) gets a
 ``rosgraph_msgs/Clock`` from the log times (at most one per 10 ms of bag time), as
-``ros2 bag play --clock`` would give.
+``ros2 bag play --clock`` would give, for tools that run on ``use_sim_time``.
 
 rclpy is imported only inside the functions that need it, so :mod:`acorn.bag` stays ROS-free;
 :func:`timeline` (the scheduling) is plain Python and tested without DDS.
@@ -71,7 +72,7 @@ def timeline(
             last_clock is None or message.log_time_ns - last_clock >= SYNTHETIC_CLOCK_PERIOD_NS
         ):
             last_clock = message.log_time_ns
-            yield BagMessage(topic_names.CLOCK, CLOCK_TYPE, message.log_time_ns, clock_cdr(message.log_time_ns))
+            yield BagMessage(topic_names.ROS_CLOCK, CLOCK_TYPE, message.log_time_ns, clock_cdr(message.log_time_ns))
         yield message
 
 
@@ -137,11 +138,11 @@ class BagReplayer:
             raise BagError(
                 f"{reader.path}: no topic {', '.join(unknown)}; topics: {', '.join(sorted(reader.topics))}"
             )
-        self.has_clock = topic_names.CLOCK in reader.topics
-        if clock and self.has_clock and topic_names.CLOCK not in wanted:
-            wanted.append(topic_names.CLOCK)
+        self.has_clock = topic_names.ROS_CLOCK in reader.topics
+        if clock and self.has_clock and topic_names.ROS_CLOCK not in wanted:
+            wanted.append(topic_names.ROS_CLOCK)
         if not clock:
-            wanted = [t for t in wanted if t != topic_names.CLOCK]
+            wanted = [t for t in wanted if t != topic_names.ROS_CLOCK]
         self.synthetic_clock = clock and not self.has_clock
         self.skipped: dict[str, str] = {}
         self.publishers: dict[str, Any] = {}
@@ -154,8 +155,8 @@ class BagReplayer:
                 continue
             self.publishers[name] = node.create_publisher(cls, name, qos_profile(info.qos_yaml))
         if self.synthetic_clock:
-            self.publishers[topic_names.CLOCK] = node.create_publisher(
-                message_class(CLOCK_TYPE), topic_names.CLOCK, qos_profile("")
+            self.publishers[topic_names.ROS_CLOCK] = node.create_publisher(
+                message_class(CLOCK_TYPE), topic_names.ROS_CLOCK, qos_profile("")
             )
         if not any(name in reader.topics for name in self.publishers):  # a generated /clock alone is nothing
             raise BagError(

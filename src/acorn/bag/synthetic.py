@@ -133,21 +133,22 @@ def write_episode_bag(
     frame: np.ndarray | None = None,
     image_filter: Callable[[bytes, int], tuple[str, bytes] | None] | None = None,
     image_topics: dict[str, str] | None = None,
+    namespace: str = topics.NAMESPACE,
     **writer_options: Any,
 ) -> Path:
     """Write ``episode`` as a closed bag at ``path``; returns ``path``.
 
     ``image_topics`` (topic -> type) replaces the raw camera topic when ``image_filter``
-    changes it (e.g. to ``.../compressed``).
+    changes it (e.g. to ``.../compressed``). ``namespace``: the stack's, as a monitor in it records.
     """
     topic_types = {name: t for name, t in RECORDED_TOPICS.items() if name != topics.CAMERA_IMAGE}
     if frame is not None:
         topic_types.update(image_topics or {topics.CAMERA_IMAGE: RECORDED_TOPICS[topics.CAMERA_IMAGE]})
     with BagWriter(path, metadata=dict(metadata or {}), **writer_options) as bag:
         for name, msgtype in topic_types.items():
-            bag.add_topic(name, msgtype)
+            bag.add_topic(topics.in_namespace(name, namespace), msgtype)
         for topic, t, cdr in episode_messages(episode, frame=frame, image_filter=image_filter):
-            bag.write(topic, t, cdr)
+            bag.write(topics.in_namespace(topic, namespace), t, cdr)
     return path
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from acorn import topics
 from acorn.deploy.live_view import DEFAULT_PORT, FORWARDED
 from acorn.errors import ConfigError
 
@@ -22,6 +23,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--port", type=int, default=DEFAULT_PORT, help="TCP port (0: a free one, printed)")
     parser.add_argument("--camera-rate", type=float, default=5.0, metavar="HZ",
                         help="camera frames per second of sim time to forward (0: none)")
+    parser.add_argument("--namespace", default=topics.NAMESPACE,
+                        help="the stack's ROS namespace (acorn run --namespace); served under the stack's own names")
     parser.set_defaults(func=run)
 
 
@@ -34,7 +37,6 @@ def run(args: argparse.Namespace) -> int:
     from rclpy.context import Context
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    from acorn import topics
     from acorn.bag.messages import deserialize, values_of
     from acorn.bag.replay import message_class
     from acorn.deploy.live_view import LiveView
@@ -59,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     for topic, msgtype in FORWARDED.items():
         if topic == topics.CAMERA_IMAGE and args.camera_rate == 0:
             continue
-        node.create_subscription(message_class(msgtype), topic, forwarder(topic, msgtype), published_qos(topic), raw=True)
+        node.create_subscription(message_class(msgtype), topics.in_namespace(topic, args.namespace),
+                                 forwarder(topic, msgtype), published_qos(topic), raw=True)
     print(f"acorn foxglove: serving ws://{view.host}:{view.port} ({len(FORWARDED)} topics + /acorn/safety/values); "
           "Ctrl-C stops", flush=True)
     try:

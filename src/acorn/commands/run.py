@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from acorn.launcher.config import MODES, RunConfig
+from acorn.topics import NAMESPACE
 from acorn.noise import NOISE_PRESETS
 
 
@@ -40,6 +41,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--domain-id", type=int, default=None, help="use this ROS domain as it is, without checking that it is free (to watch the run with "
         "your own tools); default: a free one is leased")
+    parser.add_argument("--namespace", default=NAMESPACE,
+                        help="ROS namespace of the stack's nodes and topics; stacks in different namespaces can share "
+                        "a domain (--domain-id)")
     parser.add_argument("--log-dir", type=Path, default=None, help="node logs (default: a new temp folder)")
     parser.add_argument("--summary-json", type=Path, default=None, help="also write the outcomes as JSON here")
     parser.add_argument(
@@ -70,5 +74,6 @@ def _run(args: argparse.Namespace) -> int:
         stall_timeout_s=args.stall_timeout,
         image_period=args.image_period,
         cpu_threads=args.cpu_threads,
+        namespace=args.namespace,
     )
     return run(config, log_dir=args.log_dir, summary_json=args.summary_json)

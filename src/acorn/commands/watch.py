@@ -24,7 +24,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--count", type=int, default=None, metavar="N", help="exit after N safety messages")
     parser.add_argument("--timeout", type=float, default=None, metavar="S",
                         help="give up (exit 1) if the messages have not come within S seconds")
-    parser.add_argument("--topic", default=topics.SAFETY, help=f"live safety topic (default {topics.SAFETY})")
+    parser.add_argument("--namespace", default=topics.NAMESPACE,
+                        help="the stack's ROS namespace (acorn run --namespace)")
+    parser.add_argument("--topic", default=None,
+                        help=f"live safety topic (default: the namespace's; {topics.SAFETY} in {topics.NAMESPACE})")
     parser.add_argument("--no-diagnostics", action="store_true", help="do not show /diagnostics changes")
     parser.set_defaults(func=run)
 
@@ -41,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+    topic = args.topic or topics.in_namespace(topics.SAFETY, args.namespace)
+    diagnostics_prefix = topics.normalize_namespace(args.namespace).strip("/") or "acorn"
     live = count is None and sys.stdout.isatty()
     seen = 0
     levels: dict[str, int] = {}
@@ -61,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
 
     def on_diagnostics(message: DiagnosticArray) -> None:
         for status in message.status:
-            if not status.name.startswith("acorn"):
+            if not status.name.startswith(f"{diagnostics_prefix}:"):  # another stack's, or not ours
                 continue
             level = int.from_bytes(status.level, "little") if isinstance(status.level, bytes) else int(status.level)
             if levels.get(status.name) != level:
@@ -76,14 +81,14 @@ def run(args: argparse.Namespace) -> int:
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE)
-    node.create_subscription(DiagnosticArray, args.topic, on_safety, reliable)
+    node.create_subscription(DiagnosticArray, topic, on_safety, reliable)
     if not args.no_diagnostics:
         node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, 10)
     deadline = None if args.timeout is None else time.monotonic() + args.timeout
     try:
         while count is None or seen < count:
             if deadline is not None and time.monotonic() > deadline:
-                print(f"acorn watch: {seen} of {count if count else 'any'} safety messages on {args.topic} "
+                print(f"acorn watch: {seen} of {count if count else 'any'} safety messages on {topic} "
                       f"within {args.timeout} s (is safety_monitor_node running in ROS_DOMAIN_ID "
                       "of this shell?)", file=sys.stderr)
                 return 1

@@ -15,6 +15,7 @@ from typing import Final, Literal, get_args
 
 import yaml
 
+from acorn import topics
 from acorn.deploy.recording import expected_bag_bytes
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS
@@ -54,6 +55,8 @@ class RunConfig:
             None leaves their defaults (one per core). Stacks that run side by side should share
             the cores (the sweep gives each ``cores // workers``): oversubscribed torch threads
             doubled the policy node's CPU per step in a measurement.
+        namespace: the ROS namespace of the stack's nodes and topics (``acorn``: ``/acorn/...``);
+            stacks in different namespaces share one ROS domain.
     """
 
     policy: str = "expert"
@@ -71,8 +74,10 @@ class RunConfig:
     stall_timeout_s: float = 60.0
     image_period: int | None = None
     cpu_threads: int | None = None
+    namespace: str = topics.NAMESPACE
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "namespace", topics.normalize_namespace(self.namespace))
         if not self.policy.strip():
             raise ConfigError("policy must be a checkpoint folder or 'expert'")
         if self.policy != "expert" and not Path(self.policy).exists():
@@ -123,6 +128,7 @@ LAUNCH_ARGUMENTS: Final[dict[str, str]] = {
     "references": "training-references file for AM-J/AM-E/TDL (acorn references); empty: unavailable",
     "image_period": "the sim renders a frame every N steps; empty: automatic (a lockstep chunking policy's n_action_steps)",
     "cpu_threads": "threads of each node's torch/OpenMP; empty: the libraries' default",
+    "namespace": "ROS namespace of the stack's nodes and topics (two stacks in two namespaces share a domain)",
 }
 
 
@@ -135,7 +141,7 @@ def launch_defaults() -> dict[str, str]:
         "image_height": str(config.image_size[0]), "image_width": str(config.image_size[1]),
         "max_steps": str(config.max_steps), "record": str(config.record).lower(), "bag_dir": str(config.bag_dir),
         "references": optional(config.references), "image_period": optional(config.image_period),
-        "cpu_threads": optional(config.cpu_threads),
+        "cpu_threads": optional(config.cpu_threads), "namespace": config.namespace,
     }
     assert set(text) == set(LAUNCH_ARGUMENTS)
     return text
@@ -171,6 +177,7 @@ def run_config_from_launch(values: dict[str, str]) -> RunConfig:
         max_steps=integer("max_steps"), record=record == "true", bag_dir=Path(text["bag_dir"]),
         references=Path(text["references"]) if text["references"].strip() else None,
         image_period=optional_integer("image_period"), cpu_threads=optional_integer("cpu_threads"),
+        namespace=text["namespace"],
     )
 
 
@@ -264,9 +271,19 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
     return parameters
 
 
+def parameters_file_key(node: str) -> str:
+    """The key of ``node``'s section in a parameters file: its name in any namespace.
+
+    A plain ``node:`` key matches only the node in the root namespace.
+    """
+    return f"/**/{node}"
+
+
 def write_parameters_file(config: RunConfig, path: Path) -> Path:
     """Write the run's overrides as one ROS 2 parameters file (all nodes) and return its path."""
-    document = {node: {"ros__parameters": values} for node, values in node_parameters(config).items()}
+    document = {
+        parameters_file_key(node): {"ros__parameters": values} for node, values in node_parameters(config).items()
+    }
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump(document, sort_keys=False))
     return path
@@ -288,11 +305,11 @@ def package_config_dir() -> Path:
     return Path(acorn_ros.__file__).resolve().parent.parent / "config"
 
 
-def node_command(node: str, parameter_files: list[Path]) -> list[str]:
+def node_command(node: str, parameter_files: list[Path], namespace: str = topics.NAMESPACE) -> list[str]:
     """Command line of one node: its console script from this environment (or ``python -m``)."""
     script = Path(sys.executable).parent / node
     command = [str(script)] if script.exists() else [sys.executable, "-m", f"acorn_ros.{node}"]
-    command += ["--ros-args"]
+    command += ["--ros-args", "-r", f"__ns:={topics.normalize_namespace(namespace)}"]
     for path in parameter_files:
         command += ["--params-file", str(path)]
     return command

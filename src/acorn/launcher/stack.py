@@ -169,7 +169,7 @@ class Stack:
                 os.environ[name] = env[name]
         overrides = write_parameters_file(self.config, self.log_dir / "parameters.yaml")
         for node in self.config.nodes:
-            command = node_command(node, node_parameter_files(node, overrides))
+            command = node_command(node, node_parameter_files(node, overrides), self.config.namespace)
             self.processes[node] = NodeProcess.start(node, command, env=env, log_path=self.log_dir / f"{node}.log")
         (self.log_dir / "processes.json").write_text(
             json.dumps(
@@ -198,14 +198,16 @@ class Stack:
         # No rclpy signal handlers: Ctrl-C must reach the caller as KeyboardInterrupt so it can
         # stop the nodes in order.
         rclpy.init(context=self._context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self._node = rclpy.create_node("acorn_launcher", context=self._context)
+        self._node = rclpy.create_node("acorn_launcher", namespace=self.config.namespace, context=self._context)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
-        self._reset_client = self._node.create_client(Trigger, topics.RESET_SERVICE)
+        self._reset_client = self._node.create_client(Trigger, topics.relative(topics.RESET_SERVICE))
         self._event_sub = self._node.create_subscription(
-            DiagnosticArray, topics.EPISODE_EVENTS, self._on_event, EVENT_SUBSCRIBER_QOS
+            DiagnosticArray, topics.relative(topics.EPISODE_EVENTS), self._on_event, EVENT_SUBSCRIBER_QOS
         )
-        self._step_sub = self._node.create_subscription(DiagnosticArray, topics.SIM_STEP, self._on_step, STATE_QOS)
+        self._step_sub = self._node.create_subscription(
+            DiagnosticArray, topics.relative(topics.SIM_STEP), self._on_step, STATE_QOS
+        )
 
     def _on_event(self, message: Any) -> None:
         from acorn_ros.messages import read_key_values
@@ -246,9 +248,11 @@ class Stack:
         """What the graph still lacks for the run (empty when everything is discovered)."""
         node = self._node
         missing = []
-        names = {name for name, _namespace in node.get_node_names_and_namespaces()}
-        missing += [f"node {name}" for name in self.config.nodes if name not in names]
-        for topic, publisher, subscriber in LOOP_ENDPOINTS[self.config.mode]:
+        namespace = self.config.namespace
+        names = {name for name, node_namespace in node.get_node_names_and_namespaces() if node_namespace == namespace}
+        missing += [f"node {namespace.rstrip('/')}/{name}" for name in self.config.nodes if name not in names]
+        for canonical, publisher, subscriber in LOOP_ENDPOINTS[self.config.mode]:
+            topic = topics.in_namespace(canonical, namespace)
             publishers = {info.node_name for info in node.get_publishers_info_by_topic(topic)}
             subscribers = {info.node_name for info in node.get_subscriptions_info_by_topic(topic)}
             if publisher not in publishers:
@@ -260,9 +264,9 @@ class Stack:
             # before that would be missing from the bag.
             missing.append(f"{MONITOR_NODE} matched to every recorded topic")
         if not self._reset_client.service_is_ready():
-            missing.append(f"service {topics.RESET_SERVICE}")
+            missing.append(f"service {topics.in_namespace(topics.RESET_SERVICE, namespace)}")
         if self._event_sub.get_publisher_count() < 1:
-            missing.append(f"launcher matched to {topics.EPISODE_EVENTS}")
+            missing.append(f"launcher matched to {topics.in_namespace(topics.EPISODE_EVENTS, namespace)}")
         return missing
 
     def _wait_until_discovered(self) -> None:
@@ -290,7 +294,7 @@ class Stack:
         while not future.done():
             self.check_processes()
             if time.monotonic() > deadline:
-                raise StackError(f"{topics.RESET_SERVICE} did not answer within {RESET_TIMEOUT_S:.0f} s")
+                raise StackError(f"{topics.in_namespace(topics.RESET_SERVICE, self.config.namespace)} did not answer within {RESET_TIMEOUT_S:.0f} s")
             self._spin(0.05)
         response = future.result()
         if not response.success:

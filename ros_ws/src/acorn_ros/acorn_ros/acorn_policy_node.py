@@ -78,8 +78,8 @@ WARN_THROTTLE_S = 2.0
 
 
 def _topic_name(value: object) -> str | None:
-    if not isinstance(value, str) or not value.startswith("/") or " " in value:
-        return f"{value!r} is not an absolute topic name"
+    if not isinstance(value, str) or not value.strip("/") or " " in value or "//" in value:
+        return f"{value!r} is not a topic name (absolute, or relative to the node's namespace)"
     return None
 
 
@@ -92,8 +92,8 @@ def _policy_spec(value: object) -> str | None:
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("policy", "expert", "checkpoint folder (ours or LeRobot's) or 'expert'", _policy_spec),
     ParameterSpec("mode", "lockstep", "lockstep (synchronous, deterministic) or realtime (worker thread)", one_of(*MODES)),
-    ParameterSpec("image_topic", topics.CAMERA_IMAGE, "camera image topic (sensor_msgs/Image, rgb8)", _topic_name),
-    ParameterSpec("joint_state_topic", topics.JOINT_STATES, "joint state topic (sensor_msgs/JointState, 14 joints)", _topic_name),
+    ParameterSpec("image_topic", topics.relative(topics.CAMERA_IMAGE), "camera image topic (sensor_msgs/Image, rgb8)", _topic_name),
+    ParameterSpec("joint_state_topic", topics.relative(topics.JOINT_STATES), "joint state topic (sensor_msgs/JointState, 14 joints)", _topic_name),
     ParameterSpec("image_height", 480, "expected camera frame height [px]", in_range(1, 4096, integer=True)),
     ParameterSpec("image_width", 640, "expected camera frame width [px]", in_range(1, 4096, integer=True)),
     ParameterSpec(
@@ -161,7 +161,7 @@ class AcornPolicyNode(Node):
     """See the module docstring."""
 
     def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+        super().__init__(NODE_NAME, namespace=topics.NAMESPACE)
         declare_parameters(self, PARAMETERS)
         value = lambda name: self.get_parameter(name).value  # noqa: E731
         self._mode: str = value("mode")
@@ -202,15 +202,15 @@ class AcornPolicyNode(Node):
         self._last_lockstep_ns = -1  # lockstep: newest stamp answered (or claimed for an answer)
         self._counters = {"refused_images": 0, "refused_joint_states": 0, "waiting_steps": 0, "failed_inferences": 0}
 
-        self._action_pub = self.create_publisher(JointState, topics.POLICY_ACTION, STATE_QOS)
-        self._chunk_pub = self.create_publisher(JointTrajectory, topics.POLICY_CHUNK, STATE_QOS)
-        self._trajectory_pub = self.create_publisher(JointTrajectory, topics.POLICY_TRAJECTORY, STATE_QOS)
-        self._status_pub = self.create_publisher(DiagnosticArray, topics.POLICY_STATUS, STATE_QOS)
+        self._action_pub = self.create_publisher(JointState, topics.relative(topics.POLICY_ACTION), STATE_QOS)
+        self._chunk_pub = self.create_publisher(JointTrajectory, topics.relative(topics.POLICY_CHUNK), STATE_QOS)
+        self._trajectory_pub = self.create_publisher(JointTrajectory, topics.relative(topics.POLICY_TRAJECTORY), STATE_QOS)
+        self._status_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.POLICY_STATUS), STATE_QOS)
         # The episode subscription is created first: when an event and an observation are
         # ready in the same wait, rclpy's executor serves the event first.
-        self.create_subscription(DiagnosticArray, topics.EPISODE_EVENTS, self._on_episode, EVENT_SUBSCRIBER_QOS)
-        self.create_subscription(Clock, topics.CLOCK, self._on_clock, CLOCK_QOS)
-        self.create_subscription(DiagnosticArray, topics.SIM_STEP, self._on_sim_step, STATE_QOS)
+        self.create_subscription(DiagnosticArray, topics.relative(topics.EPISODE_EVENTS), self._on_episode, EVENT_SUBSCRIBER_QOS)
+        self.create_subscription(Clock, topics.relative(topics.CLOCK), self._on_clock, CLOCK_QOS)
+        self.create_subscription(DiagnosticArray, topics.relative(topics.SIM_STEP), self._on_sim_step, STATE_QOS)
         self.create_subscription(JointState, value("joint_state_topic"), self._on_joint_state, STATE_QOS)
         self.create_subscription(Image, value("image_topic"), self._on_image, IMAGE_QOS)
         plan = self._runner.plan.config

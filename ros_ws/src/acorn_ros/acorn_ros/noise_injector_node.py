@@ -102,21 +102,21 @@ class NoiseInjectorNode(Node):
     """POLICY_ACTION -> perturb -> COMMAND, with one NOISE_EVENT per step."""
 
     def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+        super().__init__(NODE_NAME, namespace=topics.NAMESPACE)
         declare_parameters(self, PARAMETERS)
         self.spec = noise_spec_from_parameters(
             self.get_parameter("preset").value, self.get_parameter("p").value, self.get_parameter("sigma").value
         )
         self._realtime = self.get_parameter("mode").value == "realtime"
-        self._event_pub = self.create_publisher(DiagnosticArray, topics.NOISE_EVENT, STATE_QOS)
+        self._event_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.NOISE_EVENT), STATE_QOS)
         if self._realtime:
-            self._trajectory_pub = self.create_publisher(JointTrajectory, topics.COMMAND_TRAJECTORY, STATE_QOS)
-            self.create_subscription(JointTrajectory, topics.POLICY_TRAJECTORY, self._on_trajectory, STATE_QOS)
+            self._trajectory_pub = self.create_publisher(JointTrajectory, topics.relative(topics.COMMAND_TRAJECTORY), STATE_QOS)
+            self.create_subscription(JointTrajectory, topics.relative(topics.POLICY_TRAJECTORY), self._on_trajectory, STATE_QOS)
         else:
-            self._command_pub = self.create_publisher(JointState, topics.COMMAND, STATE_QOS)
-            self.create_subscription(JointState, topics.POLICY_ACTION, self._on_action, STATE_QOS)
-        self.create_subscription(DiagnosticArray, topics.SIM_STEP, self._on_sim_step, STATE_QOS)
-        self.create_subscription(DiagnosticArray, topics.EPISODE_EVENTS, self._on_episode_event, EVENT_SUBSCRIBER_QOS)
+            self._command_pub = self.create_publisher(JointState, topics.relative(topics.COMMAND), STATE_QOS)
+            self.create_subscription(JointState, topics.relative(topics.POLICY_ACTION), self._on_action, STATE_QOS)
+        self.create_subscription(DiagnosticArray, topics.relative(topics.SIM_STEP), self._on_sim_step, STATE_QOS)
+        self.create_subscription(DiagnosticArray, topics.relative(topics.EPISODE_EVENTS), self._on_episode_event, EVENT_SUBSCRIBER_QOS)
         self._steps: OrderedDict[int, tuple[int, int]] = OrderedDict()  # stamp -> (episode, step)
         self._seeds: OrderedDict[int, int] = OrderedDict()  # episode -> seed
         self._pending: OrderedDict[int, JointState | JointTrajectory] = OrderedDict()  # stamp -> action or plan

@@ -195,7 +195,7 @@ class SafetyMonitorNode(Node):
     """See the module docstring."""
 
     def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+        super().__init__(NODE_NAME, namespace=topics.NAMESPACE)
         declare_parameters(self, PARAMETERS)
         value = lambda name: self.get_parameter(name).value  # noqa: E731
         as_limit = lambda name: float(value(name)) or math.inf  # noqa: E731 - 0 disables
@@ -221,14 +221,21 @@ class SafetyMonitorNode(Node):
         self._watchdog = InputWatchdog(timeout_s=float(value("stale_timeout")))
         self._close_grace_s = float(value("close_grace"))
 
+        # Bags hold the topics as they are on the wire, in this node's namespace.
+        self._wire = {name: self.resolve_topic_name(topics.relative(name)) for name in (*RECORDED_TOPICS, *OWN_TOPICS)}
+        self._canonical = {wire: name for name, wire in self._wire.items()}
+        self._diagnostics_prefix = self.get_namespace().strip("/") or "acorn"
         images = parse_image_recording(value("image_recording"))
         bag_dir: str = value("bag_dir")
         self._recorder: EpisodeRecorder | None = None
         if value("record") and bag_dir:
             self._recorder = EpisodeRecorder(
                 Path(bag_dir),
-                topics={**{name: spec[1] for name, spec in RECORDED_TOPICS.items()}, **OWN_TOPICS},
-                image_topic=topics.CAMERA_IMAGE,
+                topics={
+                    self._wire[name]: msgtype
+                    for name, msgtype in {**{name: spec[1] for name, spec in RECORDED_TOPICS.items()}, **OWN_TOPICS}.items()
+                },
+                image_topic=self._wire[topics.CAMERA_IMAGE],
                 images=images,
                 metadata={
                     "policy": self._policy_label, "noise": self._noise_label,
@@ -253,9 +260,9 @@ class SafetyMonitorNode(Node):
         self._close_at: float | None = None
         self._early: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=50)
 
-        self._safety_pub = self.create_publisher(DiagnosticArray, topics.SAFETY, SAFETY_QOS)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, DIAGNOSTICS_QOS)
-        self._halt_pub = self.create_publisher(String, topics.HALT, STATE_QOS)
+        self._safety_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.SAFETY), SAFETY_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.DIAGNOSTICS), DIAGNOSTICS_QOS)
+        self._halt_pub = self.create_publisher(String, topics.relative(topics.HALT), STATE_QOS)
         handlers: dict[str, Callable[[Any], None]] = {
             topics.EPISODE_EVENTS: self._on_episode,
             topics.EE_POSES: self._on_ee_poses,
@@ -271,7 +278,7 @@ class SafetyMonitorNode(Node):
             if self._recorder is None and name not in handlers:
                 continue
             subscription = self.create_subscription(
-                message_type, name, self._raw_callback(name, message_type, handlers.get(name)), qos, raw=True
+                message_type, topics.relative(name), self._raw_callback(name, message_type, handlers.get(name)), qos, raw=True
             )
             if self._recorder is not None and (realtime or name not in REALTIME_TOPICS):
                 self._unmatched[name] = subscription
@@ -290,7 +297,7 @@ class SafetyMonitorNode(Node):
             else "halt off"
         )
         self.get_logger().info(
-            f"{READY_MESSAGE}: a_t = {self._action_signal} ({self._action_topic}); {terms}; {recording}; {halt}"
+            f"{READY_MESSAGE}: a_t = {self._action_signal} ({self._wire[self._action_topic]}); {terms}; {recording}; {halt}"
         )
 
     def _on_match_timer(self) -> None:
@@ -302,8 +309,9 @@ class SafetyMonitorNode(Node):
             self.get_logger().info(f"{RECORDING_READY} ({len(RECORDED_TOPICS)} topics)")
 
     def _offered_qos(self, topic: str) -> str:
-        """What ``topic``'s publishers offer, as the bag records it (rosbag2's format)."""
-        return offered_qos_yaml(topic, [info.qos_profile for info in self.get_publishers_info_by_topic(topic)])
+        """What the publishers of ``topic`` (a wire name) offer, as the bag records it (rosbag2's format)."""
+        discovered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+        return offered_qos_yaml(self._canonical.get(topic, topic), discovered)
 
     def _load_monitor(self, path: str) -> Any:
         if not path:
@@ -336,7 +344,7 @@ class SafetyMonitorNode(Node):
     def _record(self, name: str, data: bytes, log_time_ns: int | None = None, sequence: int | None = None) -> None:
         assert self._recorder is not None  # callers check
         try:
-            self._recorder.record(name, data, log_time_ns=log_time_ns, sequence=sequence)
+            self._recorder.record(self._wire[name], data, log_time_ns=log_time_ns, sequence=sequence)
         except (BagError, OSError) as error:
             self._recording_failed(str(error))
 
@@ -503,7 +511,8 @@ class SafetyMonitorNode(Node):
             level = self._worst
             text = "; ".join(self._worst_reasons) or "ok"
         self._worst, self._worst_reasons = Level.OK, []
-        safety = DiagnosticStatus(level=bytes([int(level)]), name="acorn: safety monitor", message=text, hardware_id="acorn")
+        safety = DiagnosticStatus(level=bytes([int(level)]), name=f"{self._diagnostics_prefix}: safety monitor", message=text,
+                                  hardware_id=self._diagnostics_prefix)
         keys = ("episode_id", "step", "am_j_mean", "am_e_mean", "chunk_jump", "inference_latency_ms", "observation_age_ms")
         safety.values = [KeyValue(key=key, value=format_value(self._last_values[key])) for key in keys if key in self._last_values]
         safety.values.append(KeyValue(key="references", value=self._references_path or "unavailable"))
@@ -512,9 +521,9 @@ class SafetyMonitorNode(Node):
         if self._recorder is not None:
             recording = DiagnosticStatus(
                 level=bytes([int(Level.ERROR if self._record_failed else Level.OK)]),
-                name="acorn: recorder",
+                name=f"{self._diagnostics_prefix}: recorder",
                 message=self._record_failed or (f"recording {self._recorder.current_path}" if self._recorder.is_open else "idle"),
-                hardware_id="acorn",
+                hardware_id=self._diagnostics_prefix,
             )
             recording.values = [
                 KeyValue(key="bags_finished", value=str(len(self._recorder.finished))),

@@ -115,7 +115,7 @@ class SimBridgeNode(Node):
     """The sim behind topics: see the module docstring for the protocol."""
 
     def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+        super().__init__(NODE_NAME, namespace=topics.NAMESPACE)
         declare_parameters(self, PARAMETERS)
         value = lambda name: self.get_parameter(name).value  # noqa: E731
         self._mode: str = value("mode")
@@ -134,21 +134,21 @@ class SimBridgeNode(Node):
             )
         )  # loads the MJCF (~0.1 s); the GL context is made on the first render
 
-        self._clock_pub = self.create_publisher(Clock, topics.CLOCK, CLOCK_QOS)
-        self._step_pub = self.create_publisher(DiagnosticArray, topics.SIM_STEP, STATE_QOS)
-        self._ee_pub = self.create_publisher(PoseArray, topics.EE_POSES, STATE_QOS)
-        self._joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, STATE_QOS)
-        self._image_pub = self.create_publisher(Image, topics.CAMERA_IMAGE, IMAGE_QOS)
-        self._event_pub = self.create_publisher(DiagnosticArray, topics.EPISODE_EVENTS, EVENT_QOS)
+        self._clock_pub = self.create_publisher(Clock, topics.relative(topics.CLOCK), CLOCK_QOS)
+        self._step_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.SIM_STEP), STATE_QOS)
+        self._ee_pub = self.create_publisher(PoseArray, topics.relative(topics.EE_POSES), STATE_QOS)
+        self._joint_pub = self.create_publisher(JointState, topics.relative(topics.JOINT_STATES), STATE_QOS)
+        self._image_pub = self.create_publisher(Image, topics.relative(topics.CAMERA_IMAGE), IMAGE_QOS)
+        self._event_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.EPISODE_EVENTS), EVENT_QOS)
         self._plans = TrajectoryExecutor(max_points=value("max_trajectory_points"))
         if self._mode == "lockstep":
-            self.create_subscription(JointState, topics.COMMAND, self._on_command, STATE_QOS)
+            self.create_subscription(JointState, topics.relative(topics.COMMAND), self._on_command, STATE_QOS)
         else:
-            self._executed_pub = self.create_publisher(JointState, topics.COMMAND, STATE_QOS)
-            self._switch_pub = self.create_publisher(DiagnosticArray, topics.CHUNK_SWITCH, STATE_QOS)
-            self.create_subscription(JointTrajectory, topics.COMMAND_TRAJECTORY, self._on_trajectory, STATE_QOS)
-        self.create_subscription(String, topics.HALT, self._on_halt, STATE_QOS)
-        self.create_service(Trigger, topics.RESET_SERVICE, self._on_reset)
+            self._executed_pub = self.create_publisher(JointState, topics.relative(topics.COMMAND), STATE_QOS)
+            self._switch_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.CHUNK_SWITCH), STATE_QOS)
+            self.create_subscription(JointTrajectory, topics.relative(topics.COMMAND_TRAJECTORY), self._on_trajectory, STATE_QOS)
+        self.create_subscription(String, topics.relative(topics.HALT), self._on_halt, STATE_QOS)
+        self.create_service(Trigger, topics.relative(topics.RESET_SERVICE), self._on_reset)
 
         # Episode state.
         self._tick = 0  # observations published so far; the next one gets tick + 1

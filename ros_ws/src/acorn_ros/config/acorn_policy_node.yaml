@@ -1,14 +1,14 @@
 # Parameters of acorn_policy_node (ros2 run acorn_ros acorn_policy_node --ros-args --params-file ...).
 # Every parameter is declared and validated by the node; see acorn_ros/acorn_policy_node.py.
-acorn_policy_node:
+/**/acorn_policy_node:
   ros__parameters:
     # Checkpoint folder (ours or LeRobot's) or "expert" (the privileged scripted expert).
     policy: expert
     # lockstep: synchronous chunk inference (deterministic); realtime: next chunk computed ahead
     # in a worker thread, observations older than max_observation_age are not acted on.
     mode: lockstep
-    image_topic: /acorn/camera/top/image_raw
-    joint_state_topic: /acorn/joint_states
+    image_topic: camera/top/image_raw
+    joint_state_topic: joint_states
     # Expected camera frame [px]; other sizes (and non-rgb8 encodings) are refused.
     image_height: 480
     image_width: 640

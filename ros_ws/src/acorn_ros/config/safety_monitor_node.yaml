@@ -1,6 +1,6 @@
 # Parameters of safety_monitor_node (ros2 run acorn_ros safety_monitor_node --ros-args --params-file ...).
 # Every parameter is declared and validated by the node; see acorn_ros/safety_monitor_node.py.
-safety_monitor_node:
+/**/safety_monitor_node:
   ros__parameters:
     # Training references made by `acorn references`; empty: AM-J/AM-E/TDL unavailable (NaN).
     references: ""

@@ -1,6 +1,6 @@
 # Parameters of sim_bridge_node (ros2 run acorn_ros sim_bridge_node --ros-args --params-file <this>).
 # The launcher (`acorn run`) passes this file first, then its own overrides.
-sim_bridge_node:
+/**/sim_bridge_node:
   ros__parameters:
     mode: lockstep            # lockstep | realtime
     seed: 0                   # seed of the next episode; incremented by every reset

@@ -7,7 +7,8 @@ with the reason), and each node gets the package's ``config/<node>.yaml`` and th
 parameters the launcher gives it (``node_parameters``: the automatic image_period of a
 checkpoint, the references, the bag's expected size...). What the launcher adds on top (a free
 ROS domain, waiting for discovery, calling the reset service per episode, the summary) is not
-here: start each episode with ``ros2 service call /acorn/sim/reset std_srvs/srv/Trigger``.
+here: start each episode with ``ros2 service call /acorn/sim/reset std_srvs/srv/Trigger``
+(``/<namespace>/sim/reset`` with ``namespace:=<namespace>``).
 """
 
 import os
@@ -30,7 +31,7 @@ def _nodes(context, *args, **kwargs):
     config_dir = os.path.join(get_package_share_directory(PACKAGE), "config")
     return [
         Node(
-            package=PACKAGE, executable=node, name=node, output="screen",
+            package=PACKAGE, executable=node, name=node, namespace=config.namespace, output="screen",
             parameters=[os.path.join(config_dir, f"{node}.yaml"), parameters[node]],
         )
         for node in config.nodes
