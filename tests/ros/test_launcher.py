@@ -101,6 +101,13 @@ def test_monitor_gets_bag_dir_and_labels_when_recording(tmp_path: Path) -> None:
                        "expected_bag_mb": expected_mb, "mode": "lockstep"}
 
 
+def test_the_sim_gets_the_runs_realtime_priority_and_a_bad_one_is_refused() -> None:
+    assert node_parameters(RunConfig(mode="realtime", realtime_priority=20))["sim_bridge_node"]["realtime_priority"] == 20
+    assert run_config_from_launch({"realtime_priority": "0"}).realtime_priority == 0
+    with pytest.raises(ConfigError, match="realtime_priority must be a SCHED_FIFO priority 1..99 or 0"):
+        RunConfig(realtime_priority=100)
+
+
 def test_launch_arguments_left_out_give_acorn_runs_defaults() -> None:
     assert run_config_from_launch({}) == RunConfig()
 

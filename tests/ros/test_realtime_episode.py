@@ -33,6 +33,9 @@ def test_a_realtime_expert_episode_ends_valid_with_its_counters_in_the_end_event
     assert all(key in end for key in COUNTERS), sorted(end)
     assert int(end["chunk_switches"]) >= 1 and int(end["rejected_trajectories"]) == 0
     assert int(end["steps"]) == outcome.steps > 0
+    # the control tick ran at the robot-controller priority (CI runs as root), or said why not
+    sim_log = (tmp_path / "logs" / "sim_bridge_node.log").read_text()
+    assert end["sched_priority"] == str(config.realtime_priority) or "not permitted to use SCHED_FIFO" in sim_log
 
     (bag,) = [path.parent for path in (tmp_path / "bags").glob("*/metadata.yaml")]
     reader = BagReader(bag)

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from acorn.deploy.scheduling import DEFAULT_PRIORITY
+
 #: camera rate [Hz] -> the sim's image_period at 50 Hz control.
 CAMERA_RATES: dict[int, int] = {50: 1, 25: 2, 10: 5}
 TARGET_P99_MS = 22.0
@@ -41,6 +43,7 @@ class ModeResult:
     switch_age_p50_ms: list[float] = field(default_factory=list)
     switch_age_max_ms: list[float] = field(default_factory=list)
     rejected: list[int] = field(default_factory=list)
+    priorities: list[int] = field(default_factory=list)  # the sim's SCHED_FIFO priority in force (0: none)
 
     def add(self, end: dict[str, str]) -> None:
         number = lambda key: float(end.get(key, "nan"))  # noqa: E731
@@ -53,6 +56,7 @@ class ModeResult:
         self.switch_age_p50_ms.append(number("switch_age_p50_ms"))
         self.switch_age_max_ms.append(number("switch_age_max_ms"))
         self.rejected.append(int(end.get("rejected_trajectories", end.get("rejected_commands", 0))))
+        self.priorities.append(int(end.get("sched_priority", 0)))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -69,22 +73,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--cpu-threads", type=int, default=1, help="threads per node's numeric libraries (default 1)")
     parser.add_argument("--no-record", action="store_true", help="leave the safety monitor (bag recording) out")
+    parser.add_argument(
+        "--priorities", type=int, nargs="+", default=[DEFAULT_PRIORITY], metavar="P",
+        help=f"real time: one run per sim SCHED_FIFO priority (0: normal scheduling); e.g. 0 {DEFAULT_PRIORITY} "
+        f"compares them in one run (default {DEFAULT_PRIORITY})",
+    )
     parser.add_argument("--out", type=Path, default=None, help="folder for logs and bags (default: a temporary one)")
 
 
-def run_mode(args: argparse.Namespace, mode: str, work: Path) -> ModeResult:
-    """All episodes of ``mode`` through one stack."""
+def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0) -> ModeResult:
+    """All episodes of ``mode`` through one stack (real time: with the sim at ``priority``)."""
     from acorn.launcher.config import RunConfig
     from acorn.launcher.stack import Stack, StackError
 
+    label = mode if mode == "lockstep" else f"{mode} P{priority}"
+    folder = label.replace(" ", "_")
     config = RunConfig(
         policy=args.policy, noise=args.noise, episodes=args.episodes, seed=args.seed, mode=mode,  # type: ignore[arg-type]
         image_size=(args.image_size[0], args.image_size[1]), max_steps=args.max_steps, record=not args.no_record,
-        bag_dir=work / "bags" / mode, cpu_threads=args.cpu_threads,
+        bag_dir=work / "bags" / folder, cpu_threads=args.cpu_threads,
         image_period=CAMERA_RATES[args.camera_rate] if mode == "realtime" else None,
+        realtime_priority=priority,
     )
-    result = ModeResult(mode)
-    with Stack(config, log_dir=work / mode) as stack:
+    result = ModeResult(label)
+    with Stack(config, log_dir=work / folder) as stack:
         for index in range(args.episodes):
             outcome = stack.run_episode(index)
             if not outcome.valid:
@@ -109,7 +121,7 @@ def table(results: list[ModeResult]) -> str:
     """One row per mode (the same seeds)."""
     from acorn.evaluation.statistics import wilson_interval
 
-    header = (f"{'mode':<9} {'success':>8} {'95% interval':>14} {'missed steps':>16} {'tick p50':>9} "
+    header = (f"{'mode':<13} {'success':>8} {'95% interval':>14} {'missed steps':>16} {'tick p50':>9} "
               f"{'p99 (worst ep)':>15} {'max':>7} {'chunk age p50':>14} {'age max':>8} {'refused':>8}")
     rows = [header]
     for r in results:
@@ -117,7 +129,7 @@ def table(results: list[ModeResult]) -> str:
         low, high = wilson_interval(k, n)
         steps, missed = sum(r.steps), sum(r.missed)
         rows.append(
-            f"{r.mode:<9} {f'{k}/{n}':>8} {f'{low:.2f}-{high:.2f}':>14} "
+            f"{r.mode:<13} {f'{k}/{n}':>8} {f'{low:.2f}-{high:.2f}':>14} "
             f"{f'{missed}/{steps} ({100 * missed / max(steps, 1):.1f}%)':>16} "
             f"{_median(r.period_p50_ms):>7.1f}ms {_max(r.period_p99_ms):>13.1f}ms {_max(r.period_max_ms):>5.1f}ms "
             f"{_median(r.switch_age_p50_ms):>12.1f}ms {_max(r.switch_age_max_ms):>6.1f}ms {sum(r.rejected):>8}"
@@ -148,8 +160,12 @@ def run(args: argparse.Namespace) -> int:
     print(f"policy {args.policy}, noise {args.noise}, seeds {seeds}, {args.image_size[0]}x{args.image_size[1]}, "
           f"camera {args.camera_rate} Hz in real time, recording {'off' if args.no_record else 'on'}", flush=True)
     lockstep = run_mode(args, "lockstep", work)
-    realtime = run_mode(args, "realtime", work)
-    print(table([lockstep, realtime]))
-    print(verdict(lockstep, realtime))
+    realtimes = [run_mode(args, "realtime", work, priority) for priority in args.priorities]
+    print(table([lockstep, *realtimes]))
+    for result, priority in zip(realtimes, args.priorities, strict=True):
+        if priority and not all(p == priority for p in result.priorities):
+            print(f"warning: {result.mode}: the sim ran under normal scheduling (not permitted to use SCHED_FIFO; "
+                  "see the sim's log)")
+        print(f"{result.mode}: {verdict(lockstep, result)}")
     print(f"(node logs and bags in {work})")
     return 0

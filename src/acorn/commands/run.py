@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from acorn.launcher.config import MODES, RunConfig
+from acorn.deploy.scheduling import DEFAULT_PRIORITY
 from acorn.topics import NAMESPACE
 from acorn.noise import NOISE_PRESETS
 
@@ -44,6 +45,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--namespace", default=NAMESPACE,
                         help="ROS namespace of the stack's nodes and topics; stacks in different namespaces can share "
                         "a domain (--domain-id)")
+    parser.add_argument("--realtime-priority", type=int, default=DEFAULT_PRIORITY, metavar="P",
+                        help="real time: the sim's SCHED_FIFO priority, as a robot controller's (0: normal scheduling; "
+                        "needs CAP_SYS_NICE, else the sim warns and runs normally)")
     parser.add_argument("--log-dir", type=Path, default=None, help="node logs (default: a new temp folder)")
     parser.add_argument("--summary-json", type=Path, default=None, help="also write the outcomes as JSON here")
     parser.add_argument(
@@ -75,5 +79,6 @@ def _run(args: argparse.Namespace) -> int:
         image_period=args.image_period,
         cpu_threads=args.cpu_threads,
         namespace=args.namespace,
+        realtime_priority=args.realtime_priority,
     )
     return run(config, log_dir=args.log_dir, summary_json=args.summary_json)

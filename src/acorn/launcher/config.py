@@ -17,6 +17,7 @@ import yaml
 
 from acorn import topics
 from acorn.deploy.recording import expected_bag_bytes
+from acorn.deploy.scheduling import DEFAULT_PRIORITY
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS
 
@@ -57,6 +58,7 @@ class RunConfig:
             doubled the policy node's CPU per step in a measurement.
         namespace: the ROS namespace of the stack's nodes and topics (``acorn``: ``/acorn/...``);
             stacks in different namespaces share one ROS domain.
+        realtime_priority: real time: the sim's SCHED_FIFO priority (0: normal scheduling).
     """
 
     policy: str = "expert"
@@ -75,6 +77,7 @@ class RunConfig:
     image_period: int | None = None
     cpu_threads: int | None = None
     namespace: str = topics.NAMESPACE
+    realtime_priority: int = DEFAULT_PRIORITY
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "namespace", topics.normalize_namespace(self.namespace))
@@ -99,6 +102,8 @@ class RunConfig:
             raise ConfigError(f"image_period must be a positive number of steps (or None: automatic), got {self.image_period}")
         if self.cpu_threads is not None and (isinstance(self.cpu_threads, bool) or self.cpu_threads < 1):
             raise ConfigError(f"cpu_threads must be a positive number of threads (or None: the libraries' default), got {self.cpu_threads}")
+        if isinstance(self.realtime_priority, bool) or not 0 <= self.realtime_priority <= 99:
+            raise ConfigError(f"realtime_priority must be a SCHED_FIFO priority 1..99 or 0 (normal scheduling), got {self.realtime_priority!r}")
         if self.domain_id is not None and not 0 <= self.domain_id <= 232:
             raise ConfigError(
                 f"ROS domain id must be in 0..232, got {self.domain_id}; leave --domain-id out to lease a free one"
@@ -129,6 +134,7 @@ LAUNCH_ARGUMENTS: Final[dict[str, str]] = {
     "image_period": "the sim renders a frame every N steps; empty: automatic (a lockstep chunking policy's n_action_steps)",
     "cpu_threads": "threads of each node's torch/OpenMP; empty: the libraries' default",
     "namespace": "ROS namespace of the stack's nodes and topics (two stacks in two namespaces share a domain)",
+    "realtime_priority": "realtime: the sim's SCHED_FIFO priority, as a robot controller's (0: normal scheduling)",
 }
 
 
@@ -142,6 +148,7 @@ def launch_defaults() -> dict[str, str]:
         "max_steps": str(config.max_steps), "record": str(config.record).lower(), "bag_dir": str(config.bag_dir),
         "references": optional(config.references), "image_period": optional(config.image_period),
         "cpu_threads": optional(config.cpu_threads), "namespace": config.namespace,
+        "realtime_priority": str(config.realtime_priority),
     }
     assert set(text) == set(LAUNCH_ARGUMENTS)
     return text
@@ -177,7 +184,7 @@ def run_config_from_launch(values: dict[str, str]) -> RunConfig:
         max_steps=integer("max_steps"), record=record == "true", bag_dir=Path(text["bag_dir"]),
         references=Path(text["references"]) if text["references"].strip() else None,
         image_period=optional_integer("image_period"), cpu_threads=optional_integer("cpu_threads"),
-        namespace=text["namespace"],
+        namespace=text["namespace"], realtime_priority=integer("realtime_priority"),
     )
 
 
@@ -240,6 +247,7 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
             "max_steps": config.max_steps,
             "publish_images": True,
             "image_period": camera_image_period(config),
+            "realtime_priority": config.realtime_priority,
         },
         POLICY_NODE: {
             "policy": config.policy,

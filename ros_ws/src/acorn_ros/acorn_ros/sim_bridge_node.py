@@ -56,6 +56,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
+from acorn.deploy.scheduling import DEFAULT_PRIORITY, current_priority, use_realtime_priority
 from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
 from acorn.sim import JOINT_NAMES, Observation, SimConfig, TransferCubeSim, validate_command
 from acorn.sim.config import RENDER_QUALITIES
@@ -98,6 +99,12 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         in_range(0.01, 60.0),
     ),
     ParameterSpec("control_rate", 50.0, "realtime: control steps per wall-clock second [Hz]", in_range(1.0, 1000.0)),
+    ParameterSpec(
+        "realtime_priority", DEFAULT_PRIORITY,
+        "realtime: run the node under SCHED_FIFO at this priority, as a robot's controller runs (0: normal "
+        "scheduling); without the permission it warns and runs normally",
+        in_range(0, 99, integer=True),
+    ),
     ParameterSpec(
         "max_trajectory_points", 1000, "realtime: a trajectory with more points than this is refused",
         in_range(1, 10**6, integer=True),
@@ -161,7 +168,9 @@ class SimBridgeNode(Node):
         self._max_reward = 0
         self._current_messages: list[tuple[object, object]] = []  # (publisher, message) to re-send
         self._last_publish = time.monotonic()
-        self._step_times: list[float] = []  # wall-clock time of each step of the episode [s]
+        # Wall-clock instant each command of the episode was applied [s] (before the physics step and
+        # the render that follows it); real time counts from its first plan, not from the reset.
+        self._step_times: list[float] = []
         self._waits: list[float] = []  # lockstep: observation published -> its command arrived [s]
         self._computes: list[float] = []  # sim step + render + publish of each step [s]
         self._counters = {"rejected_commands": 0, "stale_commands": 0, "missed_commands": 0, "resends": 0}
@@ -173,6 +182,10 @@ class SimBridgeNode(Node):
         self._resend_period: float = value("resend_period")
         if self._mode == "realtime":
             self.create_timer(1.0 / value("control_rate"), self._on_control_timer)
+            if value("realtime_priority") > 0:
+                refused = use_realtime_priority(value("realtime_priority"))
+                if refused:
+                    self.get_logger().warning(f"the control tick runs under normal scheduling: {refused}")
         self.get_logger().info(
             f"{READY_MESSAGE}: mode={self._mode} image={value('image_height')}x{value('image_width')} "
             f"every {value('image_period')} step(s) "
@@ -194,7 +207,7 @@ class SimBridgeNode(Node):
         self._held = observation.qpos.copy()  # holding the start pose until a command arrives
         self._counters = dict.fromkeys(self._counters, 0)
         self._sent = {}
-        self._step_times = [time.monotonic()]
+        self._step_times = [] if self._mode == "realtime" else [time.monotonic()]
         self._waits, self._computes = [], []
         self._episode_start_wall = time.monotonic()
         self._tick += 1
@@ -235,6 +248,7 @@ class SimBridgeNode(Node):
                 values.update(self._plans.counters)  # missed_commands: steps no trajectory covered
                 values.update(self._plans.switch_age_summary())
             values["wall_time_s"] = time.monotonic() - self._episode_start_wall
+            values["sched_priority"] = current_priority()  # 0: normal scheduling
             values["period_p50_ms"] = _percentile_ms(periods, 50)
             values["period_p99_ms"] = _percentile_ms(periods, 99)
             values["period_max_ms"] = max(periods, default=0.0) * 1e3
@@ -246,8 +260,8 @@ class SimBridgeNode(Node):
 
     def _advance(self, command: np.ndarray) -> None:
         started = time.monotonic()
+        self._step_times.append(started)
         result = self._sim.step(command)
-        self._step_times.append(time.monotonic())
         self._tick += 1
         self._stamp_ns = stamp_ns_of_tick(self._tick)
         self._max_reward = max(self._max_reward, result.reward)

@@ -13,6 +13,9 @@
     end_on_success: true
     resend_period: 0.25       # lockstep: re-send the current observation after this idle time [s]
     control_rate: 50.0        # realtime: control steps per second [Hz]
+    # realtime: SCHED_FIFO priority of the node (a robot controller's; 0: normal scheduling). Needs
+    # CAP_SYS_NICE or an rtprio limit; without it the node warns and runs normally.
+    realtime_priority: 50
     max_trajectory_points: 1000  # realtime: a trajectory with more points is refused whole
     frame_id: world
     camera_frame_id: top
