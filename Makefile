@@ -11,7 +11,7 @@ VENV_FLAGS ?=
 ENV = eval "$$(PYTHONPATH=src $(PY) -m acorn.environment)" &&
 GL_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
 
-.PHONY: setup system-packages ros2-cli test test-e2e test-all main colcon clean
+.PHONY: setup system-packages ros2-cli lint test test-e2e test-all main colcon clean
 
 setup: $(VENV)/.installed
 
@@ -54,6 +54,15 @@ ros2-cli: setup
 	  $(PY) -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation \
 	    tools/ros2cli_standins/composition_interfaces >>$(PIP_LOG) 2>&1 && \
 	  touch $(VENV)/.ros2-cli; fi
+
+# Static checks (ruff, configured in pyproject.toml); .ci/run runs them before the tests.
+lint: setup $(VENV)/.lint
+	$(VENV)/bin/ruff check src ros_ws/src tests tools
+
+$(VENV)/.lint: requirements-lint.txt
+	$(PY) -m pip install --disable-pip-version-check -q -r requirements-lint.txt >>$(PIP_LOG) 2>&1 \
+	  || { grep -v '^WARNING: Location' $(PIP_LOG); exit 1; }
+	touch $@
 
 # The fast default suite (slow tests excluded by pyproject's addopts).
 test: setup

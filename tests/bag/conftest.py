@@ -7,7 +7,6 @@ from pathlib import Path
 import pytest
 
 from acorn.bag.synthetic import SyntheticEpisode, make_episode, write_episode_bag
-
 from bag_support import METADATA, REALBAGS
 
 

@@ -14,7 +14,7 @@ import pytest
 
 from acorn import topics
 from acorn.bag import BagReader, read_episode_records
-from acorn.bag.synthetic import DT_NS, SyntheticEpisode, episode_messages, write_episode_bag
+from acorn.bag.synthetic import DT_NS, SyntheticEpisode, write_episode_bag
 from acorn.errors import BagError
 
 # The child writes the episode in real time (50 Hz of sim time per 20 ms of wall time is not

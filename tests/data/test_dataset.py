@@ -10,8 +10,8 @@ import pytest
 
 from acorn.data import EpisodeDataset
 from acorn.data import format as fmt
-from acorn.errors import DatasetError
 from acorn.data.synthetic import IMAGE_SIZE, synthetic_frame, write_synthetic_dataset
+from acorn.errors import DatasetError
 
 
 def test_layout_is_lerobot_like(synthetic_dataset: Path) -> None:

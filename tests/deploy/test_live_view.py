@@ -20,7 +20,6 @@ from acorn.errors import ConfigError  # noqa: E402
 from foxglove_client import assert_ros2_channel, collect  # noqa: E402
 
 
-
 def test_safety_terms_become_json_numbers():
     got = safety_numbers({"am_j_step": "0.25", "am_e_mean": "nan", "halted": "false", "alerts": "jump > 0.3", "step": "12"})
     assert got == {"am_j_step": 0.25, "am_e_mean": None, "halted": 0.0, "alerts": "jump > 0.3", "step": 12.0}

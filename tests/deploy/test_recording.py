@@ -1,18 +1,17 @@
 import struct
 from pathlib import Path
 
-import pytest
-
 import numpy as np
+import pytest
 
 from acorn.bag import messages
 from acorn.deploy.recording import (
     EpisodeRecorder,
     bag_name,
-    expected_bag_bytes,
-    message_losses,
     cdr_stamp_ns,
     describe_image_recording,
+    expected_bag_bytes,
+    message_losses,
     parse_image_recording,
 )
 from acorn.errors import BagError, ConfigError

@@ -86,7 +86,8 @@ def test_a_ray_sweep_gathers_every_bag_and_result(ray_head: str, tmp_path: Path)
     assert [b.split("_ep")[0] for b in bags] == ["expert_light_seed0", "expert_light_seed1"]
     ledger = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert sorted(e["seed"] for e in ledger) == [0, 1]
-    assert all(e["valid"] and e["transfer"] == "bytes" for e in ledger)
+    assert all(e["valid"] and e["transfer"] == "bytes" for e in ledger), [
+        (e["seed"], e["reason"], e.get("node_logs")) for e in ledger if not e["valid"]]
     document = json.loads((out / "report" / "scores.json").read_text())
     (group,) = document["scores"]["groups"]
     assert (group["episodes"], group["invalid"]) == (2, 0)

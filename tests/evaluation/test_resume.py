@@ -12,7 +12,6 @@ from acorn.bag.episodes import RECORDED_TOPICS
 from acorn.bag.synthetic import DT_NS, episode_messages, joint_names, make_episode
 from acorn.evaluation.plan import bag_folder
 from acorn.evaluation.resume import read_finished, scan_condition
-
 from conftest import cut_bag, write_sweep_bag
 
 

@@ -14,7 +14,6 @@ from acorn.errors import ConfigError
 from acorn.evaluation.plan import PolicyEntry, Task
 from acorn.evaluation.sweep import EXIT_INVALID, EXIT_OK, SweepConfig, run_sweep
 from acorn.evaluation.worker import TaskResult, WorkerOptions
-
 from conftest import cut_bag, write_sweep_bag
 
 POLICIES = (PolicyEntry("act", "expert"), PolicyEntry("acorn", "expert"))

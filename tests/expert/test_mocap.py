@@ -18,7 +18,7 @@ def test_mocap_starts_on_the_tcp_so_holding_still_does_not_move_the_arms():
     joints = mocap.joint_positions()
     for _ in range(5):
         mocap.step(start, (0.0, 0.0))
-    for reached, target in zip(mocap.tcp_poses(), start):
+    for reached, target in zip(mocap.tcp_poses(), start, strict=True):
         assert np.linalg.norm(reached.xyz - target.xyz) < 1e-3
     np.testing.assert_allclose(mocap.joint_positions()[:6], joints[:6], atol=5e-3)
 
@@ -28,7 +28,7 @@ def test_unhandled_weld_offsets_leave_the_gripper_13_cm_off_its_mocap():
     start = mocap.reset(sample_cube_pose(0))  # gym-aloha's way: mocaps on the gripper frames
     for _ in range(25):
         mocap.step(start, (0.0, 0.0))
-    errors = [np.linalg.norm(reached.xyz - target.xyz) for reached, target in zip(mocap.tcp_poses(), start)]
+    errors = [np.linalg.norm(reached.xyz - target.xyz) for reached, target in zip(mocap.tcp_poses(), start, strict=True)]
     assert min(errors) > 0.10
 
 

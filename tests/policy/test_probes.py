@@ -15,7 +15,6 @@ from acorn.policy.probes import probe_policy
 from acorn.policy.training import open_dataset
 
 
-
 @pytest.fixture(scope="module")
 def samples(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
     root = write_synthetic_dataset(tmp_path_factory.mktemp("probe") / "data", [12, 10], image_size=(64, 64))

@@ -23,7 +23,7 @@ import pytest
 
 from acorn.launcher.domain import lease_domain
 from acorn.launcher.processes import NodeProcess
-from ros_support import ROS_WS, READY_TIMEOUT_S, Probe, node_command, node_env, use_stack_profile_in_this_process
+from ros_support import READY_TIMEOUT_S, ROS_WS, Probe, node_command, node_env, use_stack_profile_in_this_process
 
 # Nodes and probes use the Fast DDS profile the launcher ships (see acorn.launcher.transport).
 use_stack_profile_in_this_process()

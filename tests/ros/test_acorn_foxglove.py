@@ -24,7 +24,6 @@ from acorn.deploy.live_view import FORWARDED, SAFETY_VALUES_TOPIC  # noqa: E402
 from acorn.launcher.processes import NodeProcess  # noqa: E402
 from acorn_ros.messages import joint_state_message, key_values_message  # noqa: E402
 from acorn_ros.qos import SAFETY_QOS, STATE_QOS  # noqa: E402
-
 from foxglove_client import assert_ros2_channel, collect  # noqa: E402
 
 pytestmark = pytest.mark.ros

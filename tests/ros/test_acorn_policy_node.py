@@ -37,7 +37,6 @@ from acorn_ros.messages import (  # noqa: E402
     time_from_ns,
 )
 from acorn_ros.qos import CLOCK_QOS, EVENT_QOS, IMAGE_QOS, STATE_QOS  # noqa: E402
-
 from ros_support import Probe  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -95,7 +94,7 @@ class FakeSim:
             probe.wait_for_subscribers(publisher, 1, TIMEOUT)
         # the node's writers must have matched our readers too (volatile: else early output is lost)
         for subscription in subscriptions:
-            assert probe.spin_until(lambda: subscription.get_publisher_count() >= 1, TIMEOUT), subscription.topic_name
+            assert probe.spin_until(lambda s=subscription: s.get_publisher_count() >= 1, TIMEOUT), subscription.topic_name
 
     def start_episode(self, episode_id: int = 0, seed: int = 3) -> None:
         values = {"event": "start", "episode_id": episode_id, "seed": seed, "steps": 0, "max_reward": 0,

@@ -236,7 +236,7 @@ def bag_steps(episode_bags: list[Path], namespace: str = "/acorn") -> tuple[list
     commands: list[np.ndarray] = []
     for bag in episode_bags:
         reader = BagReader(bag)
-        read = lambda topic: [m.message for m in reader.messages([topics.in_namespace(topic, namespace)])]  # noqa: E731
+        read = lambda topic, r=reader: [m.message for m in r.messages([topics.in_namespace(topic, namespace)])]  # noqa: E731
         # The policy also answers each episode's final observation; the sim ignores that command.
         final = {time_ns_of(m.header.stamp) for m in read(topics.SIM_STEP) if values_of(m)["done"] == "true"}
         states += by_stamp(read(topics.JOINT_STATES))
@@ -311,7 +311,8 @@ def test_two_lockstep_expert_episodes_succeed_through_the_stack(tmp_path: Path) 
 @pytest.mark.slow
 @pytest.mark.ros
 @pytest.mark.parametrize(
-    ("policy", "noise"), [("expert", "none"), ("expert", "heavy"), (str(SHIPPED_ACT), "normal")], ids=["expert-none", "expert-heavy", "act-normal"]
+    ("policy", "noise"), [("expert", "none"), ("expert", "heavy"), (str(SHIPPED_ACT), "normal")],
+    ids=["expert-none", "expert-heavy", "act-normal"],
 )
 def test_lockstep_reproduces_the_in_process_loop_step_for_step(
     tmp_path: Path, ros_domain: int, policy: str, noise: str

@@ -76,7 +76,8 @@ def run_episode(rig: FakeSimAndPolicy, episode_id: int, seed: int, first_tick: i
         ({"preset": "medium"}, "'medium' is not one of: none, light, normal, heavy, custom"),
         ({"preset": "custom", "p": 1.5, "sigma": 0.1}, "parameter 'p': 1.5 must be [0.0, 1.0]"),
         ({"presett": "heavy"},
-         "noise_injector_node has no parameter 'presett' (misspelled?); its parameters: mode, p, preset, sigma, start_type_description_service, use_sim_time"),
+         "noise_injector_node has no parameter 'presett' (misspelled?); its parameters: mode, p, preset, sigma, "
+         "start_type_description_service, use_sim_time"),
     ],
     ids=["unknown_preset", "p_above_one", "misspelled_name"],
 )
@@ -119,7 +120,7 @@ def test_commands_carry_the_action_stamp_and_the_perturbation_of_perturb(start_n
     run_episode(rig, episode_id=0, seed=11, first_tick=5, steps=20)
     rig.wait_for_commands(20)
     spec = NoiseSpec.parse("heavy")
-    for command, event in zip(rig.commands, rig.noise):
+    for command, event in zip(rig.commands, rig.noise, strict=False):
         stamp = ns_from_time(command.header.stamp)
         step = stamp // DT_NS - 5
         expected, expected_event = perturb(ACTION, spec, seed=11, step=step)

@@ -37,7 +37,6 @@ from acorn_ros.messages import (  # noqa: E402
     time_from_ns,
 )
 from acorn_ros.qos import EVENT_QOS, IMAGE_QOS, SAFETY_QOS, STATE_QOS  # noqa: E402
-
 from ros_support import Probe  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -142,7 +141,7 @@ def test_monitor_publishes_per_step_terms_equal_to_the_offline_monitor(start_nod
     stack.event("start")
     stamps = run_steps(stack, 6)
     offline = OnlineSafetyMonitor(TrainingReferences.load(references_file))
-    for step, (message, values) in enumerate(zip(stack.safety, stack.wait_safety(6))):
+    for step, (message, values) in enumerate(zip(stack.safety, stack.wait_safety(6), strict=False)):
         assert ns_from_time(message.header.stamp) == stamps[step]
         assert list(values) == list(SAFETY_KEYS)
         action, ee = step_inputs(step)
@@ -222,7 +221,7 @@ def test_an_episode_is_recorded_to_a_bag_the_reader_reads_back_untouched(start_n
                   topics.EPISODE_EVENTS):
         recorded = [(m.log_time_ns, bytes(m.message)) for m in reader.messages([topic], raw=True)]
         assert len(recorded) == len(stack.received[topic]) == len(stack.published[topic]), topic
-        for (_, data), received in zip(recorded, stack.received[topic]):
+        for (_, data), received in zip(recorded, stack.received[topic], strict=True):
             # Two DDS readers may see the same sample with or without the final CDR alignment
             # padding (up to 3 bytes, counted in the encapsulation options), so compare up to it.
             assert data[4:len(received)] == received[4:] and len(data) - len(received) in range(-3, 4), topic

@@ -32,7 +32,6 @@ from acorn_ros.messages import (  # noqa: E402
     read_key_values,
 )
 from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, IMAGE_QOS, STATE_QOS  # noqa: E402
-
 from ros_support import READY_TIMEOUT_S, Probe, node_command, node_env  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -125,7 +124,7 @@ def test_lockstep_advances_exactly_one_step_per_command_for_the_current_stamp(st
         stamp = rig.current_stamp()
         rig.send(hold, stamp)
         rig.send(hold, stamp)  # a duplicate for the same observation must not step again
-        assert rig.probe.spin_until(lambda: rig.latest_step()["step"] == str(expected_step), TIMEOUT)
+        assert rig.probe.spin_until(lambda n=expected_step: rig.latest_step()["step"] == str(n), TIMEOUT)
         assert ns_from_time(rig.steps[-1].header.stamp) == stamp + DT_NS
     rig.probe.spin_for(0.6)  # longer than the re-send period: re-sends repeat step 3, never advance
     assert {read_key_values(s)["step"] for s in rig.steps} == {"0", "1", "2", "3"}
@@ -279,7 +278,7 @@ def test_the_end_event_counts_the_messages_published_on_each_topic_in_the_episod
     for expected_step in range(1, 6):
         rig.send(hold, rig.current_stamp())
         if expected_step < 5:
-            assert rig.probe.spin_until(lambda: rig.latest_step()["step"] == str(expected_step), TIMEOUT)
+            assert rig.probe.spin_until(lambda n=expected_step: rig.latest_step()["step"] == str(n), TIMEOUT)
     end = rig.end_event()
     prefix = topics.SENT_KEY_PREFIX
     # The reset observation and one per step at least (lockstep re-sends an unanswered observation).

@@ -1,13 +1,11 @@
+import gym_aloha.constants as aloha
 import mujoco
 import numpy as np
 import pytest
-
-import gym_aloha.constants as aloha
 from gym_aloha.utils import sample_box_pose
 
 from acorn.errors import ConfigError
-from acorn.sim import DT, JOINT_NAMES, START_ARM_POSE, sample_cube_pose
-from acorn.sim import constants
+from acorn.sim import DT, JOINT_NAMES, START_ARM_POSE, constants, sample_cube_pose
 
 
 def test_joint_names_dt_and_start_pose_match_gym_aloha():

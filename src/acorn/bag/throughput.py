@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from acorn import topics
+from acorn.bag.episodes import RECORDED_TOPICS
 from acorn.bag.images import COMPRESSED_TYPE, make_compressor
 from acorn.bag.synthetic import DT_NS, episode_messages, make_episode, sim_like_frame
 from acorn.bag.writer import BagWriter
-from acorn.bag.episodes import RECORDED_TOPICS
 from acorn.errors import ConfigError
 
 #: The image options measured by default: ``raw``, ``compressed`` (JPEG q90), ``png``,

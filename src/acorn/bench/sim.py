@@ -78,9 +78,8 @@ def time_core(commands: np.ndarray, seed: int, height: int, width: int, *, rende
 
 def time_gym_aloha(commands: np.ndarray, seed: int, height: int, width: int) -> Timing:
     """Time gym-aloha's own ``env.step`` loop over ``commands``."""
-    import gymnasium as gym
-
     import gym_aloha  # noqa: F401  (registers the gym_aloha/ environments)
+    import gymnasium as gym
 
     env = gym.make(
         "gym_aloha/AlohaTransferCube-v0", observation_height=height, observation_width=width

@@ -40,7 +40,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--batch-size", type=int, default=10,
                         help="episodes per task: one stack bring-up (~10 s) per task (default 10)")
     parser.add_argument("--backend", choices=("local", "ray"), default="local", help="default local")
-    parser.add_argument("--address", default="", help="Ray head address HOST:PORT (or 'auto') for --backend ray (default: none; --backend ray needs it)")
+    parser.add_argument("--address", default="",
+                        help="Ray head address HOST:PORT (or 'auto') for --backend ray (default: none; --backend ray needs it)")
     parser.add_argument("--ray-transfer", choices=("auto", "shared", "bytes"), default="auto",
                         help="how Ray tasks deliver bags: shared (write into --out, which every node must see), "
                              "bytes (return them through Ray), auto (shared where a task sees --out; default)")

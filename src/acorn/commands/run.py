@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from acorn.launcher.config import MODES, RunConfig
 from acorn.deploy.scheduling import DEFAULT_PRIORITY
-from acorn.topics import NAMESPACE
+from acorn.launcher.config import MODES, RunConfig
 from acorn.noise import NOISE_PRESETS
+from acorn.topics import NAMESPACE
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -40,8 +40,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--cpu-threads", type=int, default=None,
         help="threads of each node's torch/OpenMP/OpenBLAS (default: their own, one per core)",
     )
-    parser.add_argument("--domain-id", type=int, default=None, help="use this ROS domain as it is, without checking that it is free (to watch the run with "
-        "your own tools); default: a free one is leased")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="use this ROS domain as it is, without checking that it is free (to watch the run with "
+                        "your own tools); default: a free one is leased")
     parser.add_argument("--namespace", default=NAMESPACE,
                         help="ROS namespace of the stack's nodes and topics; stacks in different namespaces can share "
                         "a domain (--domain-id)")

@@ -7,7 +7,6 @@ import json
 import sys
 from pathlib import Path
 
-
 #: Exit codes (also in ``acorn score --help``).
 EXIT_SCORED = 0  # every bag was read and every episode scored
 EXIT_NOTHING_SCORED = 1

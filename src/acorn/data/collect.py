@@ -22,8 +22,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from acorn.environment import apply_defaults
 from acorn.data.writer import DatasetWriter, EpisodeRecorder, RecordedEpisode, check_target
+from acorn.environment import apply_defaults
 from acorn.errors import ConfigError, DatasetError
 
 FPS = 50  # 1 / acorn.sim.DT

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Final
@@ -157,7 +157,7 @@ class TrainingReferences:
             raise ReferencesError(f"{target} exists already, not overwriting (pass --overwrite)")
         target.parent.mkdir(parents=True, exist_ok=True)
         header = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION,
-                  "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                  "created": datetime.now(UTC).isoformat(timespec="seconds"),
                   **self.metadata}
         tensors = {name: getattr(self, name) for name in _TENSORS}
         save_file(tensors, str(target), metadata={"acorn": json.dumps(header)})

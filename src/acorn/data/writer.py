@@ -19,7 +19,7 @@ import shutil
 import sys
 import uuid
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -239,7 +239,7 @@ class DatasetWriter:
         self._image_stats = _RunningStats(3)
         self._frames = 0
         self._closed = False
-        self._started = datetime.now(timezone.utc)
+        self._started = datetime.now(UTC)
 
     @property
     def episode_count(self) -> int:

@@ -102,7 +102,7 @@ def chunking_for(
 
 def reset_policy(policy: object, seed: int | None) -> None:
     """Call ``policy.reset``, passing ``seed`` if it takes one (the privileged expert does)."""
-    reset = getattr(policy, "reset")
+    reset = policy.reset
     try:
         parameters = inspect.signature(reset).parameters
     except (TypeError, ValueError):
@@ -115,9 +115,9 @@ def reset_policy(policy: object, seed: int | None) -> None:
 
 def _predictor(policy: object, chunked: bool) -> Callable[[Any], np.ndarray]:
     if chunked:
-        predict = getattr(policy, "predict_action_chunk")
+        predict = policy.predict_action_chunk
         return lambda observation: _as_chunk(predict(observation))
-    select = getattr(policy, "select_action")
+    select = policy.select_action
     return lambda observation: _as_chunk(select(observation))[:1]
 
 

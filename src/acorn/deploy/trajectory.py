@@ -196,7 +196,7 @@ class TrajectoryExecutor:
         if len(times_from_start_ns) != len(points):
             raise refuse(f"{len(times_from_start_ns)} times_from_start for {len(points)} points")
         rows = []
-        for k, (point, time_ns) in enumerate(zip(points, times_from_start_ns)):
+        for k, (point, time_ns) in enumerate(zip(points, times_from_start_ns, strict=True)):
             if int(time_ns) != k * self.period_ns:
                 raise refuse(f"point {k} has time_from_start {time_ns} ns, expected {k * self.period_ns} ns (k * DT)")
             values = np.asarray(point, dtype=np.float64)

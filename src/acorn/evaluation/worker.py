@@ -76,6 +76,10 @@ class TaskResult:
     transfer: str = "shared"
 
 
+#: Lines of each node's log an invalid episode's entry carries.
+LOG_TAIL_LINES = 20
+
+
 def _outcome(task: Task, seed: int, **values: Any) -> dict[str, Any]:
     base: dict[str, Any] = {
         "task": task.name, "policy": task.policy.label, "noise": task.noise, "seed": seed, "valid": False,
@@ -199,6 +203,8 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
                         # a bag open for a grace period after the end event, and the next episode's
                         # first messages would land in it if the reset came sooner (seen under load).
                         wait_for_bag(bag_dir, seed)
+                    if not valid:  # the logs may stay on a remote machine: what they said travels with the entry
+                        entry["node_logs"] = {name: p.log_tail(LOG_TAIL_LINES) for name, p in stack.processes.items()}
                     result.outcomes.append(entry)
                     report(entry)
                     remaining.remove(seed)

@@ -37,14 +37,14 @@ class ExpertReport:
 
     @property
     def failed_seeds(self) -> list[int]:
-        return [seed for seed, ok in zip(self.seeds, self.successes) if not ok]
+        return [seed for seed, ok in zip(self.seeds, self.successes, strict=True) if not ok]
 
     def summary(self) -> str:
         plan_ms = 1000.0 * np.array(self.plan_seconds)
         replay_ms = 1000.0 * np.array(self.replay_seconds)
         failed = ", ".join(
             f"{seed} (max reward {reward})"
-            for seed, ok, reward in zip(self.seeds, self.successes, self.max_rewards)
+            for seed, ok, reward in zip(self.seeds, self.successes, self.max_rewards, strict=True)
             if not ok
         )
         return "\n".join(

@@ -140,7 +140,7 @@ class MocapTransferCube:
         self.data.ctrl[:] = [close, -close, close, -close]
         mujoco.mj_kinematics(self.model, self.data)  # gripper frames for the start qpos
         poses = self.tcp_poses()
-        for pose, index in zip(poses, self._mocap_index):
+        for pose, index in zip(poses, self._mocap_index, strict=True):
             self.data.mocap_pos[index] = pose.xyz
             self.data.mocap_quat[index] = pose.quat
         mujoco.mj_forward(self.model, self.data)
@@ -152,7 +152,7 @@ class MocapTransferCube:
         A TCP has its gripper_link's orientation and sits at ``tcp_offsets`` in that frame.
         """
         poses = []
-        for body, offset in zip(self._gripper_ids, self._tcp):
+        for body, offset in zip(self._gripper_ids, self._tcp, strict=True):
             world_offset = np.zeros(3)
             mujoco.mju_rotVecQuat(world_offset, offset, self.data.xquat[body])
             poses.append(GripperPose(self.data.xpos[body] + world_offset, self.data.xquat[body].copy()))
@@ -164,7 +164,7 @@ class MocapTransferCube:
         Like the joint sim, each substep is ``mj_step2`` then ``mj_step1``, so positions,
         contacts and frames are current when this returns.
         """
-        for target, index in zip(targets, self._mocap_index):
+        for target, index in zip(targets, self._mocap_index, strict=True):
             self.data.mocap_pos[index] = target.xyz
             self.data.mocap_quat[index] = target.quat
         left = unnormalize_gripper_position(grippers[0])

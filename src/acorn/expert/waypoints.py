@@ -104,7 +104,7 @@ def interpolate(waypoints: list[Waypoint], t: float) -> tuple[np.ndarray, np.nda
     if t <= waypoints[0].t:
         first = waypoints[0]
         return first.xyz.copy(), first.quat.copy(), first.gripper
-    for before, after in zip(waypoints, waypoints[1:]):
+    for before, after in zip(waypoints, waypoints[1:], strict=False):
         if t <= after.t:
             fraction = (t - before.t) / (after.t - before.t)
             xyz = before.xyz + fraction * (after.xyz - before.xyz)

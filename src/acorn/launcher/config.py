@@ -103,7 +103,9 @@ class RunConfig:
         if self.cpu_threads is not None and (isinstance(self.cpu_threads, bool) or self.cpu_threads < 1):
             raise ConfigError(f"cpu_threads must be a positive number of threads (or None: the libraries' default), got {self.cpu_threads}")
         if isinstance(self.realtime_priority, bool) or not 0 <= self.realtime_priority <= 99:
-            raise ConfigError(f"realtime_priority must be a SCHED_FIFO priority 1..99 or 0 (normal scheduling), got {self.realtime_priority!r}")
+            raise ConfigError(
+                f"realtime_priority must be a SCHED_FIFO priority 1..99 or 0 (normal scheduling), got {self.realtime_priority!r}"
+            )
         if self.domain_id is not None and not 0 <= self.domain_id <= 232:
             raise ConfigError(
                 f"ROS domain id must be in 0..232, got {self.domain_id}; leave --domain-id out to lease a free one"

@@ -294,7 +294,8 @@ class Stack:
         while not future.done():
             self.check_processes()
             if time.monotonic() > deadline:
-                raise StackError(f"{topics.in_namespace(topics.RESET_SERVICE, self.config.namespace)} did not answer within {RESET_TIMEOUT_S:.0f} s")
+                service = topics.in_namespace(topics.RESET_SERVICE, self.config.namespace)
+                raise StackError(f"{service} did not answer within {RESET_TIMEOUT_S:.0f} s")
             self._spin(0.05)
         response = future.result()
         if not response.success:

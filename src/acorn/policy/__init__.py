@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from acorn.policy.configuration_act import ACTConfig
+from acorn.policy.configuration_act import ACTConfig as ACTConfig  # re-exported
 
 _LAZY = {
     "ACTPolicy": "acorn.policy.modeling_act",

@@ -208,7 +208,7 @@ def joint_priority_weights(config: ACTConfig) -> Tensor | None:
 
     weights = torch.ones(config.action_dim)
     for group, value in zip(
-        (JOINT_PRIORITY_HIGH, JOINT_PRIORITY_SECONDARY, JOINT_PRIORITY_GRIPPER), config.joint_priority_weights
+        (JOINT_PRIORITY_HIGH, JOINT_PRIORITY_SECONDARY, JOINT_PRIORITY_GRIPPER), config.joint_priority_weights, strict=True
     ):
         weights[list(group)] = value
     return weights

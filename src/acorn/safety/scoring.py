@@ -31,11 +31,11 @@ from typing import Any
 import numpy as np
 
 from acorn.data.references import TrainingReferences
+from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS
 from acorn.safety.joints import JOINT_GROUPS
 from acorn.safety.monitor import action_jumps, nearest_distances, outside_band
 from acorn.safety.records import ACTION_SIGNALS, ActionSignal, EpisodeRecord
-from acorn.errors import ConfigError
 
 NAN = float("nan")
 

@@ -10,9 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Final
 
-import numpy as np
-
 import gym_aloha
+import numpy as np
 
 from acorn.errors import ConfigError
 

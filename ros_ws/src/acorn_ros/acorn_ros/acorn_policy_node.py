@@ -92,8 +92,13 @@ def _policy_spec(value: object) -> str | None:
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("policy", "expert", "checkpoint folder (ours or LeRobot's) or 'expert'", _policy_spec),
     ParameterSpec("mode", "lockstep", "lockstep (synchronous, deterministic) or realtime (worker thread)", one_of(*MODES)),
-    ParameterSpec("image_topic", topics.relative(topics.CAMERA_IMAGE), "camera image topic (sensor_msgs/Image, rgb8)", _topic_name),
-    ParameterSpec("joint_state_topic", topics.relative(topics.JOINT_STATES), "joint state topic (sensor_msgs/JointState, 14 joints)", _topic_name),
+    ParameterSpec(
+        "image_topic", topics.relative(topics.CAMERA_IMAGE), "camera image topic (sensor_msgs/Image, rgb8)", _topic_name
+    ),
+    ParameterSpec(
+        "joint_state_topic", topics.relative(topics.JOINT_STATES), "joint state topic (sensor_msgs/JointState, 14 joints)",
+        _topic_name,
+    ),
     ParameterSpec("image_height", 480, "expected camera frame height [px]", in_range(1, 4096, integer=True)),
     ParameterSpec("image_width", 640, "expected camera frame width [px]", in_range(1, 4096, integer=True)),
     ParameterSpec(

@@ -42,12 +42,12 @@ from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS, NoiseEvent, NoiseSpec, draw_event, perturb, perturb_points
 from acorn.sim import JOINT_NAMES
 from acorn_ros.messages import (
+    float_array,
     joint_positions,
     joint_state_message,
     key_values_message,
     ns_from_time,
     read_key_values,
-    float_array,
     trajectory_contents,
 )
 from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, STATE_QOS
@@ -259,7 +259,7 @@ class NoiseInjectorNode(Node):
             self._trajectory_pub.publish(message)
             return
         noised, _events = perturb_points(np.stack(points), self.spec, seed=seed, first_step=step)  # (k, 14)
-        for point, row in zip(message.points, noised):  # names, stamp and times go on as received
+        for point, row in zip(message.points, noised, strict=True):  # names, stamp and times go on as received
             point.positions = float_array(row)
         self._trajectory_pub.publish(message)
 

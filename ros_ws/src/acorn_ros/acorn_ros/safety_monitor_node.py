@@ -63,10 +63,9 @@ from trajectory_msgs.msg import JointTrajectory
 
 import acorn
 from acorn import topics
-from acorn.environment import apply_defaults
+from acorn.deploy.episodes import Episode, EpisodeEventError, EpisodeTracker
 from acorn.deploy.monitoring import HALT_METRICS, SAFETY_KEYS, HaltRule, InputWatchdog, JumpTracker, Level, Thresholds
 from acorn.deploy.pairing import ObservationPairer
-from acorn.deploy.episodes import Episode, EpisodeEventError, EpisodeTracker
 from acorn.deploy.recording import (
     RECORDING_FAILED,
     RECORDING_READY,
@@ -74,6 +73,7 @@ from acorn.deploy.recording import (
     describe_image_recording,
     parse_image_recording,
 )
+from acorn.environment import apply_defaults
 from acorn.errors import AcornError, BagError, ConfigError
 from acorn.sim.constants import JOINT_NAMES
 from acorn_ros.messages import format_value, key_values_message, ns_from_time, read_key_values

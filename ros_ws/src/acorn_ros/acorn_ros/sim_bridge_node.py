@@ -26,10 +26,13 @@ Commands (COMMAND, sensor_msgs/JointState with 14 positions, stamp = the observa
   last valid plan keeps running. The executed command of each step is published on COMMAND
   (stamped with the observation it is applied to), each change of the executing plan on
   CHUNK_SWITCH (step, anchor step, jump between the old and the new plan, observation age).
+  The node runs under SCHED_FIFO ``realtime_priority`` (a robot controller's priority; it warns
+  and runs normally where that is not permitted), so its tick preempts the other nodes.
   The episode's clock starts with its first accepted plan (a robot waits at its start pose
   for its first trajectory): until then the reset observation is re-sent every
-  ``resend_period`` s, as in lockstep, and no step is taken or missed. The render runs only on the steps of ``image_period`` (camera rate 50 / 25 / 10 Hz for 1 / 2
-  / 5), each frame stamped with its step's sim time.
+  ``resend_period`` s, as in lockstep, and no step is taken or missed. The render runs only on
+  the steps of ``image_period`` (camera rate 50 / 25 / 10 Hz for 1 / 2 / 5), each frame stamped
+  with its step's sim time.
 
 A refused command (wrong length or names, NaN/Inf, outside the joint limits) is logged with its
 reason and counted; the last valid command is executed instead (lockstep: the step still

@@ -14,12 +14,12 @@ here: start each episode with ``ros2 service call /acorn/sim/reset std_srvs/srv/
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from acorn.launcher.config import LAUNCH_ARGUMENTS, check_policy, launch_defaults, node_parameters, run_config_from_launch
+from launch import LaunchDescription
 
 PACKAGE = "acorn_ros"
 
