@@ -67,14 +67,7 @@ def _build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
             # Only the chosen command's module is imported; the rest get a placeholder entry.
             subparsers.add_parser(name, help=f"(see: acorn {name} --help)")
             continue
-        try:
-            module = importlib.import_module(f"acorn.commands.{module_name}")
-        except ModuleNotFoundError as error:
-            if error.name != f"acorn.commands.{module_name}":
-                raise
-            subparsers.add_parser(name, help="(not available in this build)")
-            continue
-        module.add_parser(subparsers)
+        importlib.import_module(f"acorn.commands.{module_name}").add_parser(subparsers)
     _plain_help(parser)
     return parser
 
@@ -84,11 +77,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args_list = list(sys.argv[1:] if argv is None else argv)
     parser = _build_parser(args_list)
     args = parser.parse_args(args_list)
-    func = getattr(args, "func", None)
-    if func is None:
-        parser.error(f"'acorn {args.command}' is not available in this build")
     try:
-        return int(func(args) or 0)
+        return int(args.func(args) or 0)
     except AcornError as error:
         print(f"acorn {args.command}: error: {error}", file=sys.stderr)
         return 2

@@ -12,6 +12,7 @@ from typing import Any
 
 import pytest
 
+from acorn.launcher.config import node_executable
 from acorn.launcher.transport import with_stack_profile
 
 #: How long a started node may take to log ``ready`` [s].
@@ -20,8 +21,7 @@ READY_TIMEOUT_S = 20.0
 
 def node_command(executable: str, params: dict[str, Any] | None = None, extra: list[str] | None = None) -> list[str]:
     """Command line of a package executable (the venv's console script) with ``-p`` overrides."""
-    script = Path(sys.executable).parent / executable
-    command = [str(script)] if script.exists() else [sys.executable, "-m", f"acorn_ros.{executable}"]
+    command = node_executable(executable)
     ros_args = ["--ros-args"]
     for name, value in (params or {}).items():
         text = ("true" if value else "false") if isinstance(value, bool) else str(value)

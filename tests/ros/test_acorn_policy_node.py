@@ -285,6 +285,28 @@ def test_realtime_node_keeps_answering_at_50_hz_once_the_first_chunk_landed(star
     assert float(status["inference_latency_ms"]) > 0.0
 
 
+def test_a_realtime_step_no_plan_covers_gets_the_last_action_again_and_is_counted(start_node, probe, tmp_path):
+    # One chunk of 5 (steps 0-4) and no camera frame after it, so no next chunk: steps 5-7 have
+    # no plan. The sim holds its last command on such a step; the record holds the last action.
+    checkpoint = tiny_checkpoint(tmp_path / "tiny_act_5", chunk_size=5, n_action_steps=5)
+    start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE,
+                                     "mode": "realtime"})
+    sim = FakeSim(probe)
+    sim.start_episode()
+    sim.wait_action(sim.publish_observation(0))
+    assert probe.spin_until(lambda: bool(sim.status), TIMEOUT)
+    waiting_before = int(read_key_values(sim.status[-1])["waiting_steps"])  # step 0 waited for the first chunk
+    stamps = [sim.publish_observation(step, with_image=False) for step in range(1, 8)]
+    assert probe.spin_until(lambda: len(sim.actions) >= 8, TIMEOUT), [ns_from_time(a.header.stamp) for a in sim.actions]
+    by_stamp = {ns_from_time(a.header.stamp): np.asarray(a.position) for a in sim.actions}
+    assert sorted(by_stamp) == [START_NS, *stamps]  # every step answered once
+    last_planned = by_stamp[stamps[3]]  # step 4, the chunk's last row
+    for stamp in stamps[4:]:
+        np.testing.assert_array_equal(by_stamp[stamp], last_planned)
+    assert probe.spin_until(
+        lambda: read_key_values(sim.status[-1]).get("waiting_steps") == str(waiting_before + 3), TIMEOUT)
+
+
 def test_realtime_node_does_not_act_on_an_observation_older_than_the_limit(start_node, probe, checkpoint):
     node = start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE,
                                             "mode": "realtime", "max_observation_age": 0.05})

@@ -108,6 +108,15 @@ def test_the_sim_gets_the_runs_realtime_priority_and_a_bad_one_is_refused() -> N
         RunConfig(realtime_priority=100)
 
 
+def test_a_node_can_be_started_through_its_entry_point_as_a_module_and_a_wrong_name_is_refused() -> None:
+    from acorn.launcher.config import node_executable
+
+    assert Path(node_executable("sim_bridge_node")[-1]).name == "sim_bridge_node"
+    refused = subprocess.run([sys.executable, "-m", "acorn_ros.entry", "sim_node"], capture_output=True, text=True,
+                             timeout=60, check=False)
+    assert refused.returncode == 1 and "NODE is one of sim_bridge_node" in refused.stderr and "'sim_node'" in refused.stderr
+
+
 def test_launch_arguments_left_out_give_acorn_runs_defaults() -> None:
     assert run_config_from_launch({}) == RunConfig()
 

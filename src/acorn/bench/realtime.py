@@ -44,6 +44,7 @@ class ModeResult:
     switch_age_max_ms: list[float] = field(default_factory=list)
     rejected: list[int] = field(default_factory=list)
     priorities: list[int] = field(default_factory=list)  # the sim's SCHED_FIFO priority in force (0: none)
+    invalid: list[str] = field(default_factory=list)  # episodes that ended but whose bag is not whole
 
     def add(self, end: dict[str, str]) -> None:
         number = lambda key: float(end.get(key, "nan"))  # noqa: E731
@@ -99,11 +100,14 @@ def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0)
     with Stack(config, log_dir=work / folder) as stack:
         for index in range(args.episodes):
             outcome = stack.run_episode(index)
-            if not outcome.valid:
-                raise StackError(f"{mode} episode {index} (seed {outcome.seed}) invalid: {outcome.reason} (logs in {work / mode})")
+            if not outcome.end_event:  # the loop itself failed: nothing of the episode to count
+                raise StackError(f"{label} episode {index} (seed {outcome.seed}) has no end: {outcome.reason} "
+                                 f"(logs in {work / folder})")
             result.add(outcome.end_event)
-            print(f"  {mode} seed {outcome.seed}: {'success' if outcome.success else 'fail'}, {outcome.steps} steps, "
-                  f"missed {result.missed[-1]}", flush=True)
+            if not outcome.valid:  # ended, but its bag is not whole: counted, and said
+                result.invalid.append(f"seed {outcome.seed}: {outcome.reason}")
+            print(f"  {label} seed {outcome.seed}: {'success' if outcome.success else 'fail'}, {outcome.steps} steps, "
+                  f"missed {result.missed[-1]}" + ("" if outcome.valid else f" (INVALID: {outcome.reason})"), flush=True)
     return result
 
 
@@ -162,10 +166,13 @@ def run(args: argparse.Namespace) -> int:
     lockstep = run_mode(args, "lockstep", work)
     realtimes = [run_mode(args, "realtime", work, priority) for priority in args.priorities]
     print(table([lockstep, *realtimes]))
+    for result in (lockstep, *realtimes):
+        for line in result.invalid:
+            print(f"INVALID {result.mode} {line}")
     for result, priority in zip(realtimes, args.priorities, strict=True):
         if priority and not all(p == priority for p in result.priorities):
             print(f"warning: {result.mode}: the sim ran under normal scheduling (not permitted to use SCHED_FIFO; "
                   "see the sim's log)")
         print(f"{result.mode}: {verdict(lockstep, result)}")
     print(f"(node logs and bags in {work})")
-    return 0
+    return 3 if any(result.invalid for result in (lockstep, *realtimes)) else 0  # 3: as acorn score, some not whole

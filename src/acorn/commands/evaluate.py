@@ -9,9 +9,9 @@ import shlex
 import sys
 from pathlib import Path
 
+from acorn.deploy.modes import MODES
 from acorn.noise import NOISE_PRESETS
 
-MODES = ("lockstep", "realtime")
 DEFAULT_WORKERS = max(1, min(2, os.cpu_count() or 1))
 
 

@@ -10,12 +10,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from acorn.errors import AcornError
 from acorn.sim.constants import DT_NS
 
 Change = Literal["started", "repeated", "ended", "other"]
 
 
-class EpisodeEventError(ValueError):
+class EpisodeEventError(AcornError, ValueError):
     """An EPISODE_EVENTS message that cannot be followed (no integer episode_id / seed, unknown event)."""
 
 

@@ -56,6 +56,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from acorn.deploy.modes import MODES
+
 #: Started in every node process when ACORN_PROFILE_DIR is set.
 SITECUSTOMIZE = '''\
 import atexit, cProfile, os, sys
@@ -198,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--image-period", type=int, default=None,
                         help="camera frame every N steps (default: the launcher's choice, see RunConfig)")
     parser.add_argument("--cpu-threads", type=int, default=None, help="threads per node's numeric libraries")
-    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+    parser.add_argument("--mode", choices=MODES, default="lockstep",
                         help="realtime: CPU ms per 20 ms tick per process, the sim's tick period and missed steps")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)

@@ -11,18 +11,16 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final, Literal, get_args
+from typing import Final
 
 import yaml
 
 from acorn import topics
+from acorn.deploy.modes import MODES, Mode
 from acorn.deploy.recording import expected_bag_bytes
 from acorn.deploy.scheduling import DEFAULT_PRIORITY
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS
-
-Mode = Literal["lockstep", "realtime"]
-MODES: Final[tuple[str, ...]] = get_args(Mode)
 
 SIM_NODE: Final = "sim_bridge_node"
 POLICY_NODE: Final = "acorn_policy_node"
@@ -315,11 +313,19 @@ def package_config_dir() -> Path:
     return Path(acorn_ros.__file__).resolve().parent.parent / "config"
 
 
+def node_executable(node: str) -> list[str]:
+    """How to start ``node`` from this environment: its console script where pip put it (the
+    venv's bin/, or lib/acorn_ros/ where ``ros2 run`` looks, as the package's setup.cfg asks for a
+    develop install), else through the same entry point with ``python -m acorn_ros.entry``."""
+    for script in (Path(sys.executable).parent / node, Path(sys.prefix) / "lib" / "acorn_ros" / node):
+        if script.exists():
+            return [str(script)]
+    return [sys.executable, "-m", "acorn_ros.entry", node]
+
+
 def node_command(node: str, parameter_files: list[Path], namespace: str = topics.NAMESPACE) -> list[str]:
-    """Command line of one node: its console script from this environment (or ``python -m``)."""
-    script = Path(sys.executable).parent / node
-    command = [str(script)] if script.exists() else [sys.executable, "-m", f"acorn_ros.{node}"]
-    command += ["--ros-args", "-r", f"__ns:={topics.normalize_namespace(namespace)}"]
+    """Command line of one node with the run's parameter files, in ``namespace``."""
+    command = node_executable(node) + ["--ros-args", "-r", f"__ns:={topics.normalize_namespace(namespace)}"]
     for path in parameter_files:
         command += ["--params-file", str(path)]
     return command

@@ -24,7 +24,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import Tensor, nn
 
-from acorn.errors import CheckpointError
+from acorn.errors import CheckpointError, ConfigError
 from acorn.policy import acorn_objective as objective
 from acorn.policy.backbone import ResNet18Backbone
 from acorn.policy.configuration_act import ACTION_KEY, IMAGE_KEY, STATE_KEY, ACTConfig
@@ -85,7 +85,9 @@ def _activation(name: str):  # type: ignore[no-untyped-def]
         return F.relu
     if name == "gelu":
         return F.gelu
-    return F.glu
+    if name == "glu":
+        return F.glu
+    raise ConfigError(f"feedforward_activation must be relu, gelu or glu, got {name!r}")
 
 
 # --------------------------------------------------------------------------------------------

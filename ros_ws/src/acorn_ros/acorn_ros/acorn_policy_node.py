@@ -21,7 +21,9 @@ Modes (parameter ``mode``):
   state of the episode is answered with its step's planned action, also when its best-effort
   camera frame was lost (the frame only matters for the next chunk). Observations older than
   ``max_observation_age`` (sim clock) are not acted on, warned about and counted. Until the
-  episode's first chunk lands no action is published (the sim holds its position).
+  episode's first chunk lands no action is published (the sim holds its position); a later
+  step no plan covers (a chunk landed late: the sim holds and counts the step missed) gets the
+  last action again, counted in ``waiting_steps``, so the episode's record stays whole.
 
 Episodes: the queue is reset and the policy re-seeded on each EPISODE_EVENTS ``start`` (the
 scripted expert plans from the episode seed). Observations are only acted on inside an episode
@@ -51,10 +53,10 @@ from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
 from acorn.deploy.episodes import Episode, EpisodeEventError, EpisodeTracker
+from acorn.deploy.modes import MODES
 from acorn.deploy.pairing import ObservationPairer, Pair
 from acorn.deploy.runner import Chunk, LockstepRunner, RealtimeRunner, StepResult
 from acorn.deploy.staleness import StalenessGate
-from acorn.errors import ConfigError
 from acorn.sim.constants import JOINT_NAMES, sample_cube_pose
 from acorn_ros.messages import (
     DT_NS,
@@ -71,8 +73,8 @@ from acorn_ros.qos import CLOCK_QOS, EVENT_SUBSCRIBER_QOS, IMAGE_QOS, STATE_QOS
 from acorn_ros.runtime import READY_MESSAGE, ParameterSpec, declare_parameters, in_range, one_of, run_node
 
 NODE_NAME = "acorn_policy_node"
-MODES = ("lockstep", "realtime")
-DEVICES = ("cpu", "cuda")
+#: The runtimes build their input tensors on the CPU; no other device is offered until they move themselves.
+DEVICES = ("cpu",)
 #: How often a repeated warning (refused input, stale observation) may be logged [s].
 WARN_THROTTLE_S = 2.0
 
@@ -110,7 +112,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "m of ACT's ensembling weights exp(-m i) (>= 0 turns ensembling on; < 0 keeps the checkpoint's setting)",
         in_range(-1.0, 100.0),
     ),
-    ParameterSpec("device", "cpu", "torch device of the model (cpu or cuda)", one_of(*DEVICES)),
+    ParameterSpec("device", "cpu", "torch device of the model (cpu only: the runtimes build CPU tensors)", one_of(*DEVICES)),
     ParameterSpec(
         "initial_latency", 0.2,
         "realtime: inference latency assumed before the first measurement [s] (sets how early the next chunk is asked for)",
@@ -142,24 +144,11 @@ class _StateHalf:
     qvel: np.ndarray  # (14,)
 
 
-def load_deployable_policy(spec: str, device: str) -> object:
-    """``acorn.policy.load_policy(spec)`` moved to ``device`` (the expert ignores the device)."""
+def load_deployable_policy(spec: str) -> object:
+    """``acorn.policy.load_policy(spec)``: a checkpoint's runtime or the expert, on the CPU."""
     from acorn.policy.checkpoint import load_policy
 
-    policy = load_policy(spec)
-    if device != "cpu" and spec != "expert":
-        import torch
-
-        if not torch.cuda.is_available():
-            raise ConfigError(f"device {device!r} requested but torch sees no CUDA device; use device:=cpu")
-        to_device = getattr(policy, "to", None)  # a runtime that moves its model and its input batches
-        if not callable(to_device):
-            raise ConfigError(
-                f"policy {spec!r} ({type(policy).__name__}) runs on CPU only: its runtime builds CPU input "
-                f"tensors, so device {device!r} is not supported; use device:=cpu"
-            )
-        to_device(device)
-    return policy
+    return load_policy(spec)
 
 
 class AcornPolicyNode(Node):
@@ -181,7 +170,7 @@ class AcornPolicyNode(Node):
 
             torch.set_num_threads(int(value("torch_threads")))
         started = time.perf_counter()
-        self._policy = load_deployable_policy(self._policy_spec, value("device"))
+        self._policy = load_deployable_policy(self._policy_spec)
         load_s = time.perf_counter() - started
         initial_latency = float(value("initial_latency"))
         warmup_s = self._warm_up() if value("warmup") else None
@@ -206,6 +195,7 @@ class AcornPolicyNode(Node):
         self._awaiting_step: dict[int, Pair[np.ndarray, _StateHalf]] = {}  # paired, SIM_STEP not yet in
         self._last_lockstep_ns = -1  # lockstep: newest stamp answered (or claimed for an answer)
         self._counters = {"refused_images": 0, "refused_joint_states": 0, "waiting_steps": 0, "failed_inferences": 0}
+        self._last_action: np.ndarray | None = None  # the episode's last published action (14,)
 
         self._action_pub = self.create_publisher(JointState, topics.relative(topics.POLICY_ACTION), STATE_QOS)
         self._chunk_pub = self.create_publisher(JointTrajectory, topics.relative(topics.POLICY_CHUNK), STATE_QOS)
@@ -269,6 +259,7 @@ class AcornPolicyNode(Node):
         episode = self._episodes.episode
         if change == "started" and episode is not None:
             self._runner.reset(seed=episode.seed)
+            self._last_action = None
             self.get_logger().info(f"episode {episode.episode_id} (seed {episode.seed}) started: queue reset")
             held, self._held = self._held, None
             if held is not None and held.stamp_ns >= episode.start_ns:
@@ -411,10 +402,16 @@ class AcornPolicyNode(Node):
         result = self._run(compute, step, episode)
         if result is None:
             return
-        if result.action is None:
+        action = result.action
+        if action is None:
             self._counters["waiting_steps"] += 1
+            # Real time: on a step no plan covers the sim holds its last command (and counts the
+            # step missed); the record of the step holds the last action likewise.
+            action = self._last_action if self._mode == "realtime" else None
         else:
-            self._action_pub.publish(joint_state_message(JOINT_NAMES, result.action, stamp_ns))
+            self._last_action = action
+        if action is not None:
+            self._action_pub.publish(joint_state_message(JOINT_NAMES, action, stamp_ns))
         self._publish_status(stamp_ns, episode, step, result, age_s)
 
     def _run(self, compute: Callable[[], Any], step: int, episode: Episode) -> Any:

@@ -10,6 +10,7 @@ through GLFW and die at its first reset.
 from __future__ import annotations
 
 import importlib
+import sys
 
 from acorn.environment import apply_defaults
 
@@ -34,3 +35,11 @@ def noise_injector_node() -> int:
 
 def safety_monitor_node() -> int:
     return _start("safety_monitor_node")
+
+
+if __name__ == "__main__":  # python -m acorn_ros.entry <node> [ROS arguments]
+    node = sys.argv.pop(1) if len(sys.argv) > 1 else ""
+    if node not in ("sim_bridge_node", "acorn_policy_node", "noise_injector_node", "safety_monitor_node"):
+        sys.exit(f"usage: python -m acorn_ros.entry NODE [--ros-args ...]; NODE is one of sim_bridge_node, "
+                 f"acorn_policy_node, noise_injector_node, safety_monitor_node (got {node!r})")
+    raise SystemExit(_start(node))

@@ -38,6 +38,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
+from acorn.deploy.modes import MODES
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS, NoiseEvent, NoiseSpec, draw_event, perturb, perturb_points
 from acorn.sim import JOINT_NAMES
@@ -79,7 +80,7 @@ def _unset_or(low: float, high: float | None):
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "mode", "lockstep", "lockstep (per-step actions to COMMAND) or realtime (plans to COMMAND_TRAJECTORY)",
-        one_of("lockstep", "realtime"),
+        one_of(*MODES),
     ),
     ParameterSpec("preset", "none", f"noise level: {', '.join(PRESETS)}", one_of(*PRESETS)),
     ParameterSpec("p", UNSET, "custom: activation probability per step in [0, 1]", _unset_or(0.0, 1.0)),

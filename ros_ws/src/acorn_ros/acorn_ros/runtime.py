@@ -14,7 +14,7 @@ from __future__ import annotations
 import signal
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from acorn.environment import apply_defaults
 from acorn.errors import AcornError, ConfigError
@@ -37,7 +37,6 @@ class ParameterSpec:
     description: str
     validate: Validator | None = None
     read_only: bool = True
-    choices: tuple[str, ...] = field(default=())
 
 
 def one_of(*choices: str) -> Validator:

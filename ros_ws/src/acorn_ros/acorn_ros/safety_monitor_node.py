@@ -64,6 +64,7 @@ from trajectory_msgs.msg import JointTrajectory
 import acorn
 from acorn import topics
 from acorn.deploy.episodes import Episode, EpisodeEventError, EpisodeTracker
+from acorn.deploy.modes import MODES
 from acorn.deploy.monitoring import HALT_METRICS, SAFETY_KEYS, HaltRule, InputWatchdog, JumpTracker, Level, Thresholds
 from acorn.deploy.pairing import ObservationPairer
 from acorn.deploy.recording import (
@@ -139,7 +140,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ),
     ParameterSpec(
         "mode", "lockstep", "the stack's mode: realtime also waits for the plan and chunk-switch topics before recording",
-        one_of("lockstep", "realtime"),
+        one_of(*MODES),
     ),
     ParameterSpec("record", True, "record every episode to an MCAP bag under bag_dir"),
     ParameterSpec("bag_dir", "bags", "folder of the per-episode MCAP bags (empty: do not record)"),

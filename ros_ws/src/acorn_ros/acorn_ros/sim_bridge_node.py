@@ -59,6 +59,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
+from acorn.deploy.modes import MODES
 from acorn.deploy.scheduling import DEFAULT_PRIORITY, current_priority, use_realtime_priority
 from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
 from acorn.sim import JOINT_NAMES, Observation, SimConfig, TransferCubeSim, validate_command
@@ -79,7 +80,6 @@ from acorn_ros.qos import CLOCK_QOS, EVENT_QOS, IMAGE_QOS, STATE_QOS
 from acorn_ros.runtime import READY_MESSAGE, ParameterSpec, declare_parameters, in_range, one_of, run_node
 
 NODE_NAME = "sim_bridge_node"
-MODES = ("lockstep", "realtime")
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("mode", "lockstep", "lockstep (one step per command) or realtime (50 Hz wall clock)", one_of(*MODES)),

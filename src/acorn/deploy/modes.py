@@ -1,0 +1,12 @@
+"""How the stack runs its control loop, defined once for the nodes, the launcher and the CLI.
+
+``lockstep``: one step per command, the sim waits for it (deterministic, equal to the in-process
+loop). ``realtime``: the sim executes streamed plans on its own 50 Hz clock.
+"""
+
+from __future__ import annotations
+
+from typing import Final, Literal, get_args
+
+Mode = Literal["lockstep", "realtime"]
+MODES: Final[tuple[str, ...]] = get_args(Mode)
