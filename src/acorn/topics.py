@@ -58,21 +58,12 @@ NOISE_EVENT: Final = f"{NAMESPACE}/noise/event"  # diagnostic_msgs/DiagnosticArr
 SAFETY: Final = f"{NAMESPACE}/safety"  # diagnostic_msgs/DiagnosticArray, the live safety topic
 DIAGNOSTICS: Final = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, OK/WARN/ERROR/STALE
 
-# Key names of the key/value payloads (diagnostic_msgs/DiagnosticArray, one DiagnosticStatus whose
-# ``values`` hold these keys; numbers are written with ``repr`` so they round-trip exactly).
+# The key/value payloads (diagnostic_msgs/DiagnosticArray, one DiagnosticStatus whose ``values``
+# hold the keys) of SIM_STEP and EPISODE_EVENTS are typed in :mod:`acorn.payloads` (SimStep,
+# EpisodeEvent), which publishers and subscribers share; the others' keys are listed here.
 #
 # Step semantics: the observation published at stamp t_k is the state *before* command k; the
 # SIM_STEP message at t_k carries the reward of the transition into that state (0 at reset).
-SIM_STEP_KEYS: Final = ("episode_id", "step", "reward", "success", "done")
-EPISODE_EVENT_KEYS: Final = (
-    "event",  # "start" or "end"
-    "episode_id",
-    "seed",
-    "steps",
-    "max_reward",
-    "success",
-    "reason",  # why it ended: "success", "step_limit", "halted: ...", "" at start
-)
 #: An end event also carries, per topic the sim published in the episode, ``sent:<topic>`` = the
 #: messages it published there (re-sends included), which the recorder puts next to its own count.
 SENT_KEY_PREFIX: Final = "sent:"

@@ -34,9 +34,9 @@ def test_a_re_delivered_start_changes_nothing_and_the_matching_end_closes() -> N
 
 @pytest.mark.parametrize(
     ("values", "match"),
-    [({"event": "start", "episode_id": "x", "seed": "1"}, "integer episode_id/seed"),
-     ({"event": "start", "episode_id": "1"}, "integer episode_id/seed"),
-     ({"event": "pause", "episode_id": "1", "seed": "1"}, "'pause' \\(expected start or end\\)")],
+    [({"event": "start", "episode_id": "x", "seed": "1"}, "episode_id='x' is not int"),
+     ({"event": "start", "episode_id": "1"}, "no 'seed'"),
+     ({"event": "pause", "episode_id": "1", "seed": "1"}, "event='pause' is neither 'start' nor 'end'")],
 )
 def test_an_event_that_cannot_be_followed_says_why(values: dict[str, str], match: str) -> None:
     tracker = EpisodeTracker()

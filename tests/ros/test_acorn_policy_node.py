@@ -22,6 +22,7 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from acorn import topics  # noqa: E402
 from acorn.deploy.runner import LockstepRunner  # noqa: E402
+from acorn.payloads import SimStep  # noqa: E402
 from acorn.policy.checkpoint import load_policy, save_checkpoint  # noqa: E402
 from acorn.policy.configuration_act import ACTConfig  # noqa: E402
 from acorn.policy.modeling_act import ACTPolicy  # noqa: E402
@@ -115,7 +116,7 @@ class FakeSim:
             self.image_pub.publish(self._last[1])
 
     def publish_sim_step(self, step: int, *, done: bool = False, image: bool = True) -> None:
-        values = {"episode_id": 0, "step": step, "reward": 0, "success": False, "done": done, "image": image}
+        values = SimStep(episode_id=0, step=step, reward=0, success=False, done=done, image=image).values()
         self.step_pub.publish(key_values_message("sim_step", values, START_NS + step * DT_NS))
 
     def wait_action(self, stamp: int) -> JointState:
@@ -238,7 +239,7 @@ def test_terminal_observation_is_not_answered_whatever_the_arrival_order(start_n
     sim = FakeSim(probe)
     sim.start_episode()
     sim_step = lambda step, done: sim.step_pub.publish(key_values_message(  # noqa: E731
-        "sim_step", {"episode_id": 0, "step": step, "reward": 0, "success": False, "done": done},
+        "sim_step", SimStep(episode_id=0, step=step, reward=0, success=False, done=done).values(),
         START_NS + step * DT_NS))
     sim_step(0, False)
     sim.wait_action(sim.publish_observation(0))

@@ -13,6 +13,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from acorn import topics  # noqa: E402
 from acorn.launcher.processes import NodeProcess  # noqa: E402
 from acorn.noise import NoiseSpec, perturb  # noqa: E402
+from acorn.payloads import SimStep  # noqa: E402
 from acorn.sim import JOINT_NAMES  # noqa: E402
 from acorn_ros.messages import (  # noqa: E402
     DT_NS,
@@ -50,7 +51,7 @@ class FakeSimAndPolicy:
         self.events.publish(key_values_message("episode", values, stamp))
 
     def sim_step(self, episode_id: int, step: int, stamp: int) -> None:
-        values = {"episode_id": episode_id, "step": step, "reward": 0, "success": False, "done": False}
+        values = SimStep(episode_id=episode_id, step=step, reward=0, success=False, done=False).values()
         self.steps.publish(key_values_message("sim_step", values, stamp))
 
     def act(self, stamp: int, action: np.ndarray = ACTION) -> None:

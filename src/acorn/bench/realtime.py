@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from acorn.deploy.scheduling import DEFAULT_PRIORITY
+from acorn.payloads import EpisodeEvent
 
 #: camera rate [Hz] -> the sim's image_period at 50 Hz control.
 CAMERA_RATES: dict[int, int] = {50: 1, 25: 2, 10: 5}
@@ -48,8 +49,9 @@ class ModeResult:
 
     def add(self, end: dict[str, str]) -> None:
         number = lambda key: float(end.get(key, "nan"))  # noqa: E731
-        self.successes.append(end["success"] == "true")
-        self.steps.append(int(end["steps"]))
+        ended = EpisodeEvent.parse(end)
+        self.successes.append(ended.success)
+        self.steps.append(ended.steps)
         self.missed.append(int(end.get("missed_commands", 0)))
         self.period_p50_ms.append(number("period_p50_ms"))
         self.period_p99_ms.append(number("period_p99_ms"))

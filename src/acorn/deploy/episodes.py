@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from acorn.errors import AcornError
+from acorn.payloads import EpisodeEvent, PayloadError
 from acorn.sim.constants import DT_NS
 
 Change = Literal["started", "repeated", "ended", "other"]
@@ -56,19 +57,18 @@ class EpisodeTracker:
                 ``start`` nor ``end``.
         """
         try:
-            episode_id, seed = int(values.get("episode_id", "")), int(values.get("seed", ""))
-        except ValueError:
-            raise EpisodeEventError(f"an episode event without integer episode_id/seed: {values}") from None
-        event = values.get("event")
+            parsed = EpisodeEvent.parse(values)
+        except PayloadError as error:
+            raise EpisodeEventError(f"an episode event that cannot be followed: {error}") from None
+        event, episode_id, seed = parsed.event, parsed.episode_id, parsed.seed
         current = self.episode
         if event == "start":
             if current is not None and (current.episode_id, current.start_ns) == (episode_id, stamp_ns):
                 return "repeated"  # transient-local re-delivery
             self.episode = Episode(episode_id, seed, stamp_ns)
             return "started"
-        if event == "end":
-            if current is not None and current.episode_id == episode_id:
-                current.active = False
-                return "ended"
-            return "other"
-        raise EpisodeEventError(f"an episode event {event!r} (expected start or end): {values}")
+        # an end (EpisodeEvent accepts only start and end)
+        if current is not None and current.episode_id == episode_id:
+            current.active = False
+            return "ended"
+        return "other"

@@ -18,6 +18,7 @@ episode invalid too; the steps the bag holds and the messages it lost are report
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import time
@@ -46,6 +47,7 @@ from acorn.launcher.config import (
 from acorn.launcher.domain import DomainLease, lease_domain
 from acorn.launcher.processes import NodeProcess, stop_all
 from acorn.launcher.transport import PROFILE_VARIABLES, with_stack_profile
+from acorn.payloads import EpisodeEvent, PayloadError, SimStep
 
 RESET_TIMEOUT_S = 20.0
 #: How long the monitor may take to finalise a bag after the episode's end event [s] (it waits
@@ -130,7 +132,7 @@ class Stack:
         self._last_step_wall = time.monotonic()
         self._steps_seen = 0
         self._current_step = 0
-        self._last_where: tuple[str | None, str | None] = (None, None)
+        self._last_where: tuple[int, int] | None = None
         self.exit_codes: dict[str, int] = {}
         self.current: EpisodeOutcome | None = None  # the episode running (or last run)
 
@@ -217,16 +219,16 @@ class Stack:
     def _on_step(self, message: Any) -> None:
         from acorn_ros.messages import read_key_values
 
-        values = read_key_values(message)
-        where = (values.get("episode_id"), values.get("step"))
+        try:
+            step = SimStep.parse(read_key_values(message))
+        except PayloadError:
+            return  # not progress the launcher can follow; the nodes log malformed sim steps
+        where = (step.episode_id, step.step)
         if where != self._last_where:  # progress, not a re-sent observation
             self._last_where = where
             self._steps_seen += 1
             self._last_step_wall = time.monotonic()
-            try:
-                self._current_step = int(values.get("step", -1))
-            except ValueError:
-                pass
+            self._current_step = step.step
 
     def _spin(self, seconds: float) -> None:
         try:
@@ -336,12 +338,17 @@ class Stack:
                 on_progress(self._current_step)
                 last_progress = time.monotonic()
             self._spin(0.05)
-        outcome.wall_time_s = float(end.get("wall_time_s", time.monotonic() - started))
         outcome.end_event = end
-        outcome.steps = int(end["steps"])
-        outcome.max_reward = int(end["max_reward"])
-        outcome.success = end["success"] == "true"
-        outcome.reason = end["reason"]
+        try:
+            ended = EpisodeEvent.parse(end)
+        except PayloadError as error:
+            outcome.reason = f"the sim's end event cannot be read: {error}"
+            outcome.wall_time_s = time.monotonic() - started
+            return outcome
+        wall_time_s = ended.number("wall_time_s")
+        outcome.wall_time_s = wall_time_s if math.isfinite(wall_time_s) else time.monotonic() - started
+        outcome.steps, outcome.max_reward, outcome.success = ended.steps, ended.max_reward, ended.success
+        outcome.reason = ended.reason
         outcome.valid = True
         if self.config.record:
             self._wait_for_bag(outcome)

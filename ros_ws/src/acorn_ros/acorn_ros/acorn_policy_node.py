@@ -57,6 +57,7 @@ from acorn.deploy.modes import MODES
 from acorn.deploy.pairing import ObservationPairer, Pair
 from acorn.deploy.runner import Chunk, LockstepRunner, RealtimeRunner, StepResult
 from acorn.deploy.staleness import StalenessGate
+from acorn.payloads import PayloadError, SimStep
 from acorn.sim.constants import JOINT_NAMES, sample_cube_pose
 from acorn_ros.messages import (
     DT_NS,
@@ -318,12 +319,16 @@ class AcornPolicyNode(Node):
         return step is not None and not self._runner.plan.needs_chunk(step)
 
     def _on_sim_step(self, message: DiagnosticArray) -> None:
-        values = read_key_values(message)
+        try:
+            sim_step = SimStep.parse(read_key_values(message))
+        except PayloadError as error:
+            self.get_logger().warning(f"ignoring a malformed sim step: {error}", throttle_duration_sec=WARN_THROTTLE_S)
+            return
         stamp = ns_from_time(message.header.stamp)
-        done = values.get("done", "false").lower() == "true"
+        done = sim_step.done
         self._sim_step_seen = True
         self._done[stamp] = done
-        if values.get("image", "true").lower() == "false" and not done and self._mode == "lockstep":
+        if not sim_step.image and not done and self._mode == "lockstep":
             self._check_frame_not_needed(stamp)
         while len(self._done) > 64:
             del self._done[min(self._done)]

@@ -16,6 +16,7 @@ from geometry_msgs.msg import Pose, PoseArray
 from sensor_msgs.msg import Image, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from acorn.payloads import format_value
 from acorn.sim.constants import DT_NS  # one control period [ns], exact
 
 NANOSECONDS_PER_SECOND = 1_000_000_000
@@ -30,15 +31,6 @@ def time_from_ns(stamp_ns: int) -> Time:
 def ns_from_time(stamp: Time | Duration) -> int:
     """Nanoseconds of a builtin_interfaces/Time (or Duration)."""
     return stamp.sec * NANOSECONDS_PER_SECOND + stamp.nanosec
-
-
-def format_value(value: object) -> str:
-    """The text form of one payload value: repr for floats (exact), str otherwise."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
 
 
 def key_values_message(

@@ -41,6 +41,7 @@ from acorn import topics
 from acorn.deploy.modes import MODES
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS, NoiseEvent, NoiseSpec, draw_event, perturb, perturb_points
+from acorn.payloads import PayloadError, SimStep
 from acorn.sim import JOINT_NAMES
 from acorn_ros.messages import (
     float_array,
@@ -140,18 +141,18 @@ class NoiseInjectorNode(Node):
             table.popitem(last=False)
 
     def _on_sim_step(self, message: DiagnosticArray) -> None:
-        values = read_key_values(message)
         try:
-            where = (int(values["episode_id"]), int(values["step"]))
-        except (KeyError, ValueError):
-            self.get_logger().warning(f"ignoring a malformed sim step message: {values}")
+            sim_step = SimStep.parse(read_key_values(message))
+        except PayloadError as error:
+            self.get_logger().warning(f"ignoring a malformed sim step message: {error}")
             return
+        where = (sim_step.episode_id, sim_step.step)
         stamp = ns_from_time(message.header.stamp)
         if stamp in self._done:  # the sim re-sent an observation we answered: our command was lost
             self.republished += 1
             self._command_pub.publish(self._done[stamp])
             return
-        if self._realtime and values.get("done") != "true" and stamp not in self._steps:  # once per step
+        if self._realtime and not sim_step.done and stamp not in self._steps:  # once per step
             self._pending_events.append(stamp)
         self._remember(self._steps, stamp, where, STAMP_MEMORY)
         self._flush()

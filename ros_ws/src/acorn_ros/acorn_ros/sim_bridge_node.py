@@ -62,6 +62,7 @@ from acorn import topics
 from acorn.deploy.modes import MODES
 from acorn.deploy.scheduling import DEFAULT_PRIORITY, current_priority, use_realtime_priority
 from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
+from acorn.payloads import EpisodeEvent, SimStep
 from acorn.sim import JOINT_NAMES, Observation, SimConfig, TransferCubeSim, validate_command
 from acorn.sim.config import RENDER_QUALITIES
 from acorn_ros.messages import (
@@ -234,15 +235,10 @@ class SimBridgeNode(Node):
         )
 
     def _publish_event(self, event: str, *, reason: str, success: bool = False) -> None:
-        values: dict[str, object] = {
-            "event": event,
-            "episode_id": self._episode_id,
-            "seed": self._episode_seed,
-            "steps": self._sim.episode_step,
-            "max_reward": self._max_reward,
-            "success": success,
-            "reason": reason,
-        }
+        values = EpisodeEvent(
+            event=event, episode_id=self._episode_id, seed=self._episode_seed, steps=self._sim.episode_step,
+            max_reward=self._max_reward, success=success, reason=reason,
+        ).values()
         if event == "end":
             periods = np.diff(self._step_times).tolist() if len(self._step_times) > 1 else []
             values.update(self._counters)
@@ -277,14 +273,10 @@ class SimBridgeNode(Node):
         stamp = self._stamp_ns
         clock = Clock()
         clock.clock = time_from_ns(stamp)
-        step_values = {
-            "episode_id": self._episode_id,
-            "step": observation.step,
-            "reward": reward,
-            "success": success,
-            "done": done,
-            "image": observation.image is not None,
-        }
+        step_values = SimStep(
+            episode_id=self._episode_id, step=observation.step, reward=reward, success=success, done=done,
+            image=observation.image is not None,
+        ).values()
         messages: list[tuple[object, object]] = [
             (self._clock_pub, clock),
             (self._step_pub, key_values_message("sim_step", step_values, stamp)),

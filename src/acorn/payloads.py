@@ -1,0 +1,142 @@
+"""The key/value payloads of the stack's DiagnosticArray topics, typed and defined once.
+
+A payload travels as the ``values`` of one DiagnosticStatus: text keys and text values (numbers
+written with ``repr`` so they round-trip, booleans as ``true`` / ``false``). Each payload here is
+a frozen dataclass: the publisher builds one and sends :meth:`Payload.values`; a subscriber gets
+one back with ``parse``, which converts every field to its type and says which key is missing or
+malformed, instead of each node comparing strings of its own.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, TypeVar, get_type_hints
+
+from acorn.errors import AcornError
+
+P = TypeVar("P", bound="Payload")
+
+
+class PayloadError(AcornError, ValueError):
+    """A key/value payload that lacks a key or holds a value that is not of the key's type."""
+
+
+def format_value(value: object) -> str:
+    """The text form of one payload value: repr for floats (exact), true/false for booleans."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def parse_bool(text: str) -> bool:
+    """``true`` / ``false`` (also ``True``, ``1``, ``yes``, ``0``, ``no``, as older bags wrote them)."""
+    value = text.strip().lower()
+    if value in ("true", "1", "yes"):
+        return True
+    if value in ("false", "0", "no"):
+        return False
+    raise ValueError(f"{text!r} is not a boolean")
+
+
+_CONVERT: dict[object, Any] = {int: int, float: float, bool: parse_bool, str: str}
+
+
+@dataclass(frozen=True)
+class Payload:
+    """Base of the typed payloads: fields are int, float, bool or str; ``extra`` keeps the rest."""
+
+    #: What the payload is, for error messages (the topic it travels on).
+    TOPIC: ClassVar[str] = ""
+
+    def values(self) -> dict[str, object]:
+        """The key/value pairs to publish (``extra`` last, as received)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "extra"}
+        out.update(getattr(self, "extra", {}))
+        return out
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        """The typed keys, in order."""
+        return tuple(f.name for f in dataclasses.fields(cls) if f.name != "extra")
+
+    @classmethod
+    def parse(cls: type[P], values: Mapping[str, str]) -> P:
+        """The payload of received key/values.
+
+        Raises:
+            PayloadError: a key without a default is missing, or a value is not of its type.
+        """
+        hints = get_type_hints(cls)
+        typed: dict[str, object] = {}
+        for f in dataclasses.fields(cls):
+            if f.name == "extra":
+                continue
+            if f.name not in values:
+                if f.default is dataclasses.MISSING:
+                    raise PayloadError(f"{cls.TOPIC or cls.__name__}: no {f.name!r} in {dict(values)}")
+                continue
+            kind = hints[f.name]
+            convert = _CONVERT.get(kind, str)
+            try:
+                typed[f.name] = convert(values[f.name])
+            except ValueError:
+                raise PayloadError(
+                    f"{cls.TOPIC or cls.__name__}: {f.name}={values[f.name]!r} is not {getattr(kind, '__name__', kind)}"
+                ) from None
+        if any(f.name == "extra" for f in dataclasses.fields(cls)):
+            typed["extra"] = {key: text for key, text in values.items() if key not in typed and key not in cls.keys()}
+        return cls(**typed)
+
+
+@dataclass(frozen=True)
+class SimStep(Payload):
+    """SIM_STEP: one control step of the sim.
+
+    The observation stamped t_k is the state before command k; ``reward`` is that of the
+    transition into it (0 at reset). ``image``: a camera frame goes with this step.
+    """
+
+    TOPIC: ClassVar[str] = "sim step"
+
+    episode_id: int
+    step: int
+    reward: int
+    success: bool
+    done: bool
+    image: bool = True  # bags written before the sim said it
+
+
+@dataclass(frozen=True)
+class EpisodeEvent(Payload):
+    """EPISODE_EVENTS: an episode's start or end.
+
+    ``reason``: why it ended (``success``, ``step_limit``, ``halted: ...``; "" at start).
+    ``extra``: what an end event adds (counters, tick periods, ``sent:<topic>`` counts).
+    """
+
+    TOPIC: ClassVar[str] = "episode event"
+
+    event: str
+    episode_id: int
+    seed: int
+    steps: int = 0
+    max_reward: int = 0
+    success: bool = False
+    reason: str = ""
+    extra: dict[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.event not in ("start", "end"):
+            raise PayloadError(f"{self.TOPIC}: event={self.event!r} is neither 'start' nor 'end'")
+
+    def number(self, key: str) -> float:
+        """An extra numeric value of an end event (NaN where it is absent or not a number)."""
+        try:
+            return float(self.extra[key])  # type: ignore[arg-type]
+        except (KeyError, TypeError, ValueError):
+            return math.nan
