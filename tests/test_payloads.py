@@ -4,7 +4,17 @@ from __future__ import annotations
 
 import pytest
 
-from acorn.payloads import EpisodeEvent, PayloadError, SimStep, format_value
+from acorn.payloads import (
+    ChunkSwitchMessage,
+    EpisodeEvent,
+    NoiseEventMessage,
+    PayloadError,
+    PolicyStatus,
+    SimStep,
+    format_value,
+    parse_reset_reply,
+    reset_reply,
+)
 
 
 def wire(values: dict[str, object]) -> dict[str, str]:
@@ -48,3 +58,19 @@ def test_an_end_event_keeps_its_extra_counters_after_the_typed_keys() -> None:
 def test_an_event_that_is_neither_start_nor_end_is_refused() -> None:
     with pytest.raises(PayloadError, match="event='pause' is neither 'start' nor 'end'"):
         EpisodeEvent.parse({"event": "pause", "episode_id": "1", "seed": "1"})
+
+
+def test_the_reset_reply_is_read_back_and_a_foreign_one_refused() -> None:
+    assert parse_reset_reply(reset_reply(12, 1007)) == (12, 1007)
+    with pytest.raises(PayloadError, match="is not 'episode <id> seed <seed>'"):
+        parse_reset_reply("reset ok")
+
+
+@pytest.mark.parametrize("payload", [
+    NoiseEventMessage(episode_id=2, step=40, preset="heavy", p=0.3, sigma=0.1, activated=True, beta=0.0731),
+    ChunkSwitchMessage(episode_id=2, step=47, anchor_step=41, jump=0.18650627606321411, age_ms=120.0),
+    PolicyStatus(inference_latency_ms=93.5, observation_age_ms=0.0, queue_depth=12, stale_observations=0, episode_id=2,
+                 step=47, extra={"waiting_steps": "1"}),
+], ids=["noise", "chunk-switch", "policy-status"])
+def test_every_payload_round_trips_exactly(payload) -> None:  # noqa: ANN001
+    assert type(payload).parse(wire(payload.values())) == payload  # floats as repr: exact

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, TypeVar, get_type_hints
@@ -140,3 +141,66 @@ class EpisodeEvent(Payload):
             return float(self.extra[key])  # type: ignore[arg-type]
         except (KeyError, TypeError, ValueError):
             return math.nan
+
+
+@dataclass(frozen=True)
+class NoiseEventMessage(Payload):
+    """NOISE_EVENT: the noise of one step (the preset, and whether it fired with which beta)."""
+
+    TOPIC: ClassVar[str] = "noise event"
+
+    episode_id: int
+    step: int
+    preset: str
+    p: float
+    sigma: float
+    activated: bool
+    beta: float
+
+
+@dataclass(frozen=True)
+class ChunkSwitchMessage(Payload):
+    """CHUNK_SWITCH: the executed plan changed at ``step`` to the one anchored at ``anchor_step``."""
+
+    TOPIC: ClassVar[str] = "chunk switch"
+
+    episode_id: int
+    step: int
+    anchor_step: int
+    jump: float
+    age_ms: float
+
+
+@dataclass(frozen=True)
+class PolicyStatus(Payload):
+    """POLICY_STATUS: one answered step of the policy node; ``extra``: its counters."""
+
+    TOPIC: ClassVar[str] = "policy status"
+
+    inference_latency_ms: float
+    observation_age_ms: float
+    queue_depth: int
+    stale_observations: int
+    episode_id: int
+    step: int
+    extra: dict[str, object] = field(default_factory=dict)
+
+
+_RESET_REPLY = re.compile(r"episode (-?\d+) seed (\d+)")
+
+
+def reset_reply(episode_id: int, seed: int) -> str:
+    """The reset service's reply text (std_srvs/Trigger has only ``message`` for it)."""
+    return f"episode {episode_id} seed {seed}"
+
+
+def parse_reset_reply(text: str) -> tuple[int, int]:
+    """``(episode_id, seed)`` of a reset reply.
+
+    Raises:
+        PayloadError: the text is not one :func:`reset_reply` writes.
+    """
+    match = _RESET_REPLY.fullmatch(text.strip())
+    if match is None:
+        raise PayloadError(f"reset reply {text!r} is not 'episode <id> seed <seed>'")
+    return int(match.group(1)), int(match.group(2))

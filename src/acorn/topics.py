@@ -59,22 +59,14 @@ SAFETY: Final = f"{NAMESPACE}/safety"  # diagnostic_msgs/DiagnosticArray, the li
 DIAGNOSTICS: Final = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, OK/WARN/ERROR/STALE
 
 # The key/value payloads (diagnostic_msgs/DiagnosticArray, one DiagnosticStatus whose ``values``
-# hold the keys) of SIM_STEP and EPISODE_EVENTS are typed in :mod:`acorn.payloads` (SimStep,
-# EpisodeEvent), which publishers and subscribers share; the others' keys are listed here.
+# hold the keys) are typed in :mod:`acorn.payloads` (SimStep, EpisodeEvent, NoiseEventMessage,
+# ChunkSwitchMessage, PolicyStatus), which publishers and subscribers share.
 #
 # Step semantics: the observation published at stamp t_k is the state *before* command k; the
 # SIM_STEP message at t_k carries the reward of the transition into that state (0 at reset).
 #: An end event also carries, per topic the sim published in the episode, ``sent:<topic>`` = the
 #: messages it published there (re-sends included), which the recorder puts next to its own count.
 SENT_KEY_PREFIX: Final = "sent:"
-NOISE_EVENT_KEYS: Final = ("episode_id", "step", "preset", "p", "sigma", "activated", "beta")
-CHUNK_SWITCH_KEYS: Final = ("episode_id", "step", "anchor_step", "jump", "age_ms")
-POLICY_STATUS_KEYS: Final = (
-    "inference_latency_ms",
-    "observation_age_ms",
-    "queue_depth",
-    "stale_observations",
-)
 
 
 _NAME_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")

@@ -22,7 +22,7 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from acorn import topics  # noqa: E402
 from acorn.deploy.runner import LockstepRunner  # noqa: E402
-from acorn.payloads import SimStep  # noqa: E402
+from acorn.payloads import PolicyStatus, SimStep  # noqa: E402
 from acorn.policy.checkpoint import load_policy, save_checkpoint  # noqa: E402
 from acorn.policy.configuration_act import ACTConfig  # noqa: E402
 from acorn.policy.modeling_act import ACTPolicy  # noqa: E402
@@ -164,7 +164,8 @@ def test_lockstep_node_answers_each_observation_with_one_action_stamped_with_it(
     assert [ns_from_time(c.header.stamp) for c in sim.chunks] == [stamps[0], stamps[4]]
     assert all(len(c.points) == 8 for c in sim.chunks)
     status = read_key_values(sim.status[-1])
-    assert set(topics.POLICY_STATUS_KEYS) <= set(status)
+    assert set(PolicyStatus.keys()) <= set(status)
+    assert PolicyStatus.parse(status).extra.keys() >= {"refused_images", "refused_joint_states", "waiting_steps"}
     assert status["queue_depth"] == "2" and status["stale_observations"] == "0"
 
 

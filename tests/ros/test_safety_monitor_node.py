@@ -24,6 +24,7 @@ from acorn import topics  # noqa: E402
 from acorn.bag import BagReader  # noqa: E402
 from acorn.data.references import TrainingReferences  # noqa: E402
 from acorn.deploy.monitoring import SAFETY_KEYS  # noqa: E402
+from acorn.payloads import PolicyStatus  # noqa: E402
 from acorn.safety.monitor import OnlineSafetyMonitor  # noqa: E402
 from acorn.sim import JOINT_NAMES  # noqa: E402
 from acorn_ros.messages import (  # noqa: E402
@@ -117,7 +118,8 @@ class FakeStack:
         if self.image_pub is not None:
             pixels = np.full((48, 64, 3), step % 255, dtype=np.uint8)
             self._publish(self.image_pub, topics.CAMERA_IMAGE, image_message(pixels, stamp))
-        status = {"inference_latency_ms": 12.5, "observation_age_ms": 0.0, "queue_depth": 3, "stale_observations": 0}
+        status = PolicyStatus(inference_latency_ms=12.5, observation_age_ms=0.0, queue_depth=3, stale_observations=0,
+                              episode_id=0, step=step).values()
         self._publish(self.status_pub, topics.POLICY_STATUS, key_values_message("acorn_policy_node", status, stamp))
         self._publish(self.action_pub, topics.POLICY_ACTION, joint_state_message(JOINT_NAMES, action, stamp))
         return stamp

@@ -47,7 +47,7 @@ from acorn.launcher.config import (
 from acorn.launcher.domain import DomainLease, lease_domain
 from acorn.launcher.processes import NodeProcess, stop_all
 from acorn.launcher.transport import PROFILE_VARIABLES, with_stack_profile
-from acorn.payloads import EpisodeEvent, PayloadError, SimStep
+from acorn.payloads import EpisodeEvent, PayloadError, SimStep, parse_reset_reply
 
 RESET_TIMEOUT_S = 20.0
 #: How long the monitor may take to finalise a bag after the episode's end event [s] (it waits
@@ -312,9 +312,10 @@ class Stack:
         """
         outcome = EpisodeOutcome(index=index, seed=self.config.seed + index)
         started = time.monotonic()
-        message = self._reset()  # "episode <id> seed <seed>"
-        words = message.split()
-        outcome.episode_id, outcome.seed = int(words[1]), int(words[3])
+        try:
+            outcome.episode_id, outcome.seed = parse_reset_reply(self._reset())
+        except PayloadError as error:
+            raise StackError(f"{error} (is the sim_bridge_node on this ROS domain the stack's own?)") from None
         self.current = outcome
         self._last_step_wall = time.monotonic()
         last_progress = 0.0

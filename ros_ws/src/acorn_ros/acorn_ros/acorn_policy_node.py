@@ -5,8 +5,8 @@ Subscribes to the camera image and the joint state, pairs them by their shared s
 action on POLICY_ACTION (sensor_msgs/JointState, stamped with the observation's stamp). Each
 computed chunk also goes to POLICY_CHUNK (trajectory_msgs/JointTrajectory: the chunk's anchor
 observation stamp, row i at time_from_start = i * DT), and every answered step to POLICY_STATUS
-(``acorn.topics.POLICY_STATUS_KEYS`` plus episode_id, step, refused_images,
-refused_joint_states, waiting_steps).
+(``acorn.payloads.PolicyStatus``: latency, observation age, queue depth, stale observations,
+episode_id, step, and the counters refused_images, refused_joint_states, waiting_steps).
 
 Modes (parameter ``mode``):
 
@@ -57,7 +57,7 @@ from acorn.deploy.modes import MODES
 from acorn.deploy.pairing import ObservationPairer, Pair
 from acorn.deploy.runner import Chunk, LockstepRunner, RealtimeRunner, StepResult
 from acorn.deploy.staleness import StalenessGate
-from acorn.payloads import PayloadError, SimStep
+from acorn.payloads import PayloadError, PolicyStatus, SimStep
 from acorn.sim.constants import JOINT_NAMES, sample_cube_pose
 from acorn_ros.messages import (
     DT_NS,
@@ -462,15 +462,11 @@ class AcornPolicyNode(Node):
 
     def _publish_status(self, stamp_ns: int, episode: Episode, step: int, result: StepResult, age_s: float) -> None:
         latency = result.inference_latency_s
-        values: dict[str, object] = {
-            "inference_latency_ms": latency * 1e3 if not math.isnan(latency) else math.nan,
-            "observation_age_ms": age_s * 1e3,
-            "queue_depth": result.queue_depth,
-            "stale_observations": self._gate.stale_count,
-            "episode_id": episode.episode_id,
-            "step": step,
-            **self._counters,
-        }
+        values = PolicyStatus(
+            inference_latency_ms=latency * 1e3 if not math.isnan(latency) else math.nan,
+            observation_age_ms=age_s * 1e3, queue_depth=result.queue_depth, stale_observations=self._gate.stale_count,
+            episode_id=episode.episode_id, step=step, extra=dict(self._counters),
+        ).values()
         self._status_pub.publish(key_values_message(NODE_NAME, values, stamp_ns, message=self._policy_spec))
 
     def close(self) -> None:

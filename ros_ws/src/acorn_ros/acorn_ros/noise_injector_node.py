@@ -41,7 +41,7 @@ from acorn import topics
 from acorn.deploy.modes import MODES
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS, NoiseEvent, NoiseSpec, draw_event, perturb, perturb_points
-from acorn.payloads import PayloadError, SimStep
+from acorn.payloads import NoiseEventMessage, PayloadError, SimStep
 from acorn.sim import JOINT_NAMES
 from acorn_ros.messages import (
     float_array,
@@ -232,15 +232,10 @@ class NoiseInjectorNode(Node):
         self._publish_event(episode_id, step, NoiseEvent(activated, float(beta)), stamp)
 
     def _publish_event(self, episode_id: int, step: int, event: NoiseEvent, stamp: int) -> None:
-        values = {
-            "episode_id": episode_id,
-            "step": step,
-            "preset": self.spec.name,
-            "p": float(self.spec.p),
-            "sigma": float(self.spec.sigma),
-            "activated": event.activated,
-            "beta": float(event.beta),
-        }
+        values = NoiseEventMessage(
+            episode_id=episode_id, step=step, preset=self.spec.name, p=float(self.spec.p), sigma=float(self.spec.sigma),
+            activated=event.activated, beta=float(event.beta),
+        ).values()
         self._event_pub.publish(key_values_message("noise", values, stamp))
 
     # -- plans (real time) ------------------------------------------------------------------

@@ -76,6 +76,7 @@ from acorn.deploy.recording import (
 )
 from acorn.environment import apply_defaults
 from acorn.errors import AcornError, BagError, ConfigError
+from acorn.payloads import ChunkSwitchMessage, PayloadError, PolicyStatus
 from acorn.sim.constants import JOINT_NAMES
 from acorn_ros.messages import format_value, key_values_message, ns_from_time, read_key_values
 from acorn_ros.qos import (
@@ -407,22 +408,22 @@ class SafetyMonitorNode(Node):
             self._on_step(stamp_ns, action, ee_positions)
 
     def _on_policy_status(self, message: DiagnosticArray) -> None:
-        values = read_key_values(message)
-        for key in ("inference_latency_ms", "observation_age_ms"):
-            try:
-                self._policy_status[key] = float(values[key])
-            except (KeyError, ValueError):
-                continue
+        try:
+            status = PolicyStatus.parse(read_key_values(message))
+        except PayloadError as error:
+            self.get_logger().warning(f"ignoring a malformed policy status: {error}", throttle_duration_sec=WARN_THROTTLE_S)
+            return
+        self._policy_status = {
+            "inference_latency_ms": status.inference_latency_ms, "observation_age_ms": status.observation_age_ms,
+        }
 
     def _on_chunk_switch(self, message: DiagnosticArray) -> None:
-        values = read_key_values(message)
         try:
-            self._switch = {
-                "switch_step": int(values["step"]), "switch_jump": float(values["jump"]),
-                "switch_age_ms": float(values["age_ms"]),
-            }
-        except (KeyError, ValueError):
-            self.get_logger().warning(f"ignoring a malformed chunk switch: {values}", throttle_duration_sec=WARN_THROTTLE_S)
+            switch = ChunkSwitchMessage.parse(read_key_values(message))
+        except PayloadError as error:
+            self.get_logger().warning(f"ignoring a malformed chunk switch: {error}", throttle_duration_sec=WARN_THROTTLE_S)
+            return
+        self._switch = {"switch_step": switch.step, "switch_jump": switch.jump, "switch_age_ms": switch.age_ms}
 
     def _on_action(self, message: JointState) -> None:
         if len(message.position) != len(JOINT_NAMES):

@@ -62,7 +62,7 @@ from acorn import topics
 from acorn.deploy.modes import MODES
 from acorn.deploy.scheduling import DEFAULT_PRIORITY, current_priority, use_realtime_priority
 from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
-from acorn.payloads import EpisodeEvent, SimStep
+from acorn.payloads import ChunkSwitchMessage, EpisodeEvent, SimStep, reset_reply
 from acorn.sim import JOINT_NAMES, Observation, SimConfig, TransferCubeSim, validate_command
 from acorn.sim.config import RENDER_QUALITIES
 from acorn_ros.messages import (
@@ -221,7 +221,7 @@ class SimBridgeNode(Node):
         self._publish_event("start", reason="")
         self._publish_observation(observation, reward=0, success=False, done=False)
         response.success = True
-        response.message = f"episode {self._episode_id} seed {seed}"
+        response.message = reset_reply(self._episode_id, seed)
         self.get_logger().info(f"episode {self._episode_id} started, seed {seed}")
         return response
 
@@ -315,10 +315,10 @@ class SimBridgeNode(Node):
         self._executed_pub.publish(joint_state_message(JOINT_NAMES, tick.command, self._stamp_ns))
         if tick.switch is not None:
             switch = tick.switch
-            values = {
-                "episode_id": self._episode_id, "step": switch.step, "anchor_step": switch.anchor_step,
-                "jump": switch.jump, "age_ms": switch.age_ms,
-            }
+            values = ChunkSwitchMessage(
+                episode_id=self._episode_id, step=switch.step, anchor_step=switch.anchor_step, jump=switch.jump,
+                age_ms=switch.age_ms,
+            ).values()
             self._switch_pub.publish(key_values_message("chunk_switch", values, self._stamp_ns))
         self._advance(tick.command)
 
