@@ -55,9 +55,10 @@ ros2-cli: setup
 	    tools/ros2cli_standins/composition_interfaces >>$(PIP_LOG) 2>&1 && \
 	  touch $(VENV)/.ros2-cli; fi
 
-# Static checks (ruff, configured in pyproject.toml); .ci/run runs them before the tests.
+# Static checks (ruff and mypy, configured in pyproject.toml); .ci/run runs them before the tests.
 lint: setup $(VENV)/.lint
 	$(VENV)/bin/ruff check src ros_ws/src tests tools
+	$(VENV)/bin/mypy
 
 $(VENV)/.lint: requirements-lint.txt
 	$(PY) -m pip install --disable-pip-version-check -q -r requirements-lint.txt >>$(PIP_LOG) 2>&1 \

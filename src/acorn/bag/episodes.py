@@ -242,6 +242,7 @@ def _record(
             broken_steps.append(int(episode.sim_steps[stamp].get("step", index)))
             continue
         qpos, ee, action, command = parts
+        assert qpos is not None and ee is not None and action is not None  # checked just above
         rows["qpos"].append(qpos)
         rows["ee"].append(ee)
         rows["action"].append(action)

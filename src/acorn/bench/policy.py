@@ -51,13 +51,15 @@ def run(args: argparse.Namespace) -> int:
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     device = torch.device(args.device)
-    sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
+    def sync() -> None:
+        if device.type == "cuda":
+            torch.cuda.synchronize()
     print(f"device={device} torch={torch.__version__} threads={torch.get_num_threads()} objective={args.objective}")
     results = {}
     for name in [c.strip() for c in args.configs.split(",") if c.strip()]:
         config = ACTConfig.preset(name, objective=args.objective)
         torch.manual_seed(0)
-        policy = ACTPolicy(config, _stats()).to(device)
+        policy = ACTPolicy(config, _stats()).to(device)  # type: ignore[arg-type]  # numpy statistics are accepted
         h, w = config.image_size
         gen = torch.Generator().manual_seed(0)
         obs = {"observation.state": torch.randn(1, 14, generator=gen).to(device),

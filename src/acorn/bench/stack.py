@@ -124,8 +124,8 @@ def time_lockstep(args: argparse.Namespace, work: Path) -> tuple[LoopTiming, Loo
                 outcome = stack.run_episode(index)
                 if not outcome.valid:
                     raise StackError(f"lockstep episode {index} invalid: {outcome.reason} (logs in {work / 'lockstep'})")
-                ros = totals["ros"]
-                totals["ros"] = [ros[0] + outcome.steps, ros[1] + outcome.wall_time_s, ros[2] + outcome.success]
+                so_far = totals["ros"]
+                totals["ros"] = [so_far[0] + outcome.steps, so_far[1] + outcome.wall_time_s, so_far[2] + outcome.success]
                 ratios.append((outcome.steps / outcome.wall_time_s) / (steps / seconds))
                 compute.append(float(outcome.end_event.get("compute_p50_ms", "nan")))
                 wait.append(float(outcome.end_event.get("command_wait_p50_ms", "nan")))

@@ -160,6 +160,8 @@ def _write(dataset: EpisodeDataset, root: Path) -> None:
 class LeRobotV3Dataset(EpisodeDataset):
     """A LeRobot v3.0 dataset folder read as an :class:`EpisodeDataset` (use :meth:`open_v3`)."""
 
+    _rows: Any  # the whole data table (pyarrow), rows by global frame index
+
     @classmethod
     def open_v3(cls, root: Path, info: dict[str, Any]) -> LeRobotV3Dataset:
         features = info.get("features", {})

@@ -33,7 +33,7 @@ class VideoWriter:
         self.path = path
         self.height, self.width = height, width
         self._container = av.open(str(path), mode="w")
-        self._stream = self._container.add_stream(CODEC, rate=fps)
+        self._stream: av.VideoStream = self._container.add_stream(CODEC, rate=fps)  # type: ignore[assignment]
         self._stream.width, self._stream.height = width, height
         self._stream.pix_fmt = PIXEL_FORMAT
         self._stream.time_base = Fraction(1, fps)
@@ -131,9 +131,14 @@ def read_frame_range(path: Path, *, start: int, count: int, fps: int) -> np.ndar
     try:
         with av.open(str(path)) as container:
             stream = container.streams.video[0]
-            container.seek(int(start / fps / stream.time_base), stream=stream, backward=True)
+            time_base = stream.time_base
+            if time_base is None:
+                raise DatasetError(f"video file {path} has no time base")
+            container.seek(int(start / fps / time_base), stream=stream, backward=True)
             for frame in container.decode(stream):
-                index = round(float(frame.pts * stream.time_base) * fps)
+                if frame.pts is None:
+                    raise DatasetError(f"video file {path} has a frame without a timestamp")
+                index = round(float(frame.pts * time_base) * fps)
                 if index >= start + count:
                     break
                 if index >= start:

@@ -123,7 +123,7 @@ class EpisodeRecorder:
         self.video_file = video_file
         self._video = VideoWriter(video_file, height=self.image_size[0], width=self.image_size[1],
                                   fps=fps)
-        self._rows: dict[str, list[np.ndarray]] = {k: [] for k in
+        self._rows: dict[str, list[Any]] = {k: [] for k in
                                                    ("qpos", "qvel", "ee", "action", "reward", "success")}
         self._histogram = np.zeros((3, 256), dtype=np.int64)  # pixel counts per channel value
 
@@ -318,7 +318,7 @@ class DatasetWriter:
         with (self.root / fmt.EPISODES_PATH).open("w") as stream:
             for entry in self._episodes:
                 stream.write(json.dumps(entry) + "\n")
-        stats = {key: value.summary() for key, value in self._stats.items()}
+        stats: dict[str, dict[str, Any]] = {key: value.summary() for key, value in self._stats.items()}
         image = self._image_stats.summary()
         # image stats as (3, 1, 1), LeRobot's layout for per-channel image statistics
         stats[fmt.IMAGE_TOP] = {k: [[[v]] for v in vals] for k, vals in image.items()

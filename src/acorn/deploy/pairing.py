@@ -11,7 +11,7 @@ newest state), so they are dropped and counted.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 ImageT = TypeVar("ImageT")
 StateT = TypeVar("StateT")
@@ -89,7 +89,7 @@ class ObservationPairer(Generic[ImageT, StateT]):
             self.dropped += len(old)
         return pair
 
-    def _evict(self, pending: dict[int, object]) -> None:
+    def _evict(self, pending: dict[int, Any]) -> None:
         while len(pending) > self.max_pending:
             del pending[min(pending)]
             self.dropped += 1

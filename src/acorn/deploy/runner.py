@@ -100,20 +100,20 @@ def chunking_for(
                           temporal_ensemble_coeff=coeff), True
 
 
-def reset_policy(policy: object, seed: int | None) -> None:
+def reset_policy(policy: Any, seed: int | None) -> None:
     """Call ``policy.reset``, passing ``seed`` if it takes one (the privileged expert does)."""
     reset = policy.reset
     try:
-        parameters = inspect.signature(reset).parameters
+        takes_seed = "seed" in inspect.signature(reset).parameters
     except (TypeError, ValueError):
-        parameters = {}
-    if "seed" in parameters:
+        takes_seed = False
+    if takes_seed:
         reset(seed=seed)
     else:
         reset()
 
 
-def _predictor(policy: object, chunked: bool) -> Callable[[Any], np.ndarray]:
+def _predictor(policy: Any, chunked: bool) -> Callable[[Any], np.ndarray]:
     if chunked:
         predict = policy.predict_action_chunk
         return lambda observation: _as_chunk(predict(observation))

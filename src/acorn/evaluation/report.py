@@ -231,7 +231,9 @@ def plot_intervals(result: ScoreResult, intervals: dict[tuple[str, str], dict[st
     width = 0.8 / max(len(policies), 1)
     for axis, (key, label) in zip(axes, (("sr", "SR (%)"), ("acr", "ACR")), strict=True):
         for column, policy in enumerate(policies):
-            xs, values, errors = [], [], [[], []]
+            xs: list[float] = []
+            values: list[float] = []
+            errors: list[list[float]] = [[], []]
             for index, noise in enumerate(noises):
                 group = result.get(policy, noise)
                 value = getattr(group, key) if group is not None else math.nan

@@ -170,7 +170,7 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
                                reason=f"left by stack attempt {bring_ups - 1} of task {task.name}")
         config = RunConfig(
             policy=task.policy.checkpoint, noise=task.noise, episodes=len(remaining), seed=remaining[0],
-            mode=options.mode, image_size=options.image_size, max_steps=options.max_steps, record=True,
+            mode=options.mode, image_size=options.image_size,  # type: ignore[arg-type]  # RunConfig checks it max_steps=options.max_steps, record=True,
             bag_dir=bag_dir, references=options.references, startup_timeout_s=options.startup_timeout_s,
             stall_timeout_s=options.stall_timeout_s, cpu_threads=options.cpu_threads,
         )

@@ -38,10 +38,11 @@ class FrozenBatchNorm2d(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         # Same operation order as torchvision, so results agree bit for bit.
-        w = self.weight.reshape(1, -1, 1, 1)
-        b = self.bias.reshape(1, -1, 1, 1)
-        rv = self.running_var.reshape(1, -1, 1, 1)
-        rm = self.running_mean.reshape(1, -1, 1, 1)
+        # (buffers registered at construction; torch types them as Tensor | Module)
+        w = self.weight.reshape(1, -1, 1, 1)  # type: ignore[operator]
+        b = self.bias.reshape(1, -1, 1, 1)  # type: ignore[operator]
+        rv = self.running_var.reshape(1, -1, 1, 1)  # type: ignore[operator]
+        rm = self.running_mean.reshape(1, -1, 1, 1)  # type: ignore[operator]
         scale = w * (rv + self.eps).rsqrt()
         bias = b - rm * scale
         return x * scale + bias

@@ -107,7 +107,7 @@ def load_lerobot_policy(folder: str | Path, **config_overrides: Any) -> ACTPolic
     else:
         stats = _stats_from_processor(path)
     weights = {key[len("model."):]: value for key, value in tensors.items() if key.startswith("model.")}
-    policy = ACTPolicy(config, stats)
+    policy = ACTPolicy(config, stats)  # type: ignore[arg-type]  # tensor statistics are accepted
     load_model_weights(policy, weights, source=str(path / MODEL_FILE))
     return policy
 

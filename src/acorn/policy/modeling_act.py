@@ -271,7 +271,7 @@ class ACT(nn.Module):
             state_embed = self.vae_encoder_robot_state_input_proj(state).unsqueeze(1)  # (B, 1, D)
             action_embed = self.vae_encoder_action_input_proj(batch[ACTION_KEY])  # (B, k, D)
             vae_in = torch.cat([cls_embed, state_embed, action_embed], dim=1)  # (B, k+2, D)
-            pos_embed = self.vae_encoder_pos_enc.clone().detach()  # (1, k+2, D)
+            pos_embed = self.vae_encoder_pos_enc.clone().detach()  # type: ignore[operator]  # (1, k+2, D), a buffer
             cls_joint_is_pad = torch.zeros((batch_size, 2), dtype=torch.bool, device=state.device)
             key_padding_mask = torch.cat([cls_joint_is_pad, batch["action_is_pad"]], dim=1)  # (B, k+2)
             cls_out = self.vae_encoder(

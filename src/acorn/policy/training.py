@@ -29,12 +29,11 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
-from torch.utils.data import Dataset
 
 from acorn.errors import CheckpointError, ConfigError
 from acorn.policy.checkpoint import load_act_policy, load_checkpoint, save_checkpoint
@@ -46,6 +45,14 @@ LOG_FIELDS = (
     "lambda_c", "lr", "elapsed_s",
 )
 GRAD_CLIP_NORM = 10.0  # LeRobot's ACT training default
+
+
+class SampleSet(Protocol):
+    """Training samples by index, with their count (a ChunkSampleDataset)."""
+
+    def __len__(self) -> int: ...
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor]: ...
 
 
 @dataclass
@@ -101,7 +108,7 @@ class TrainData:
 
     stats: dict[str, dict[str, Any]]
     num_episodes: int
-    make_samples: Callable[[Sequence[int], int, tuple[int, int]], Dataset[dict[str, torch.Tensor]]]
+    make_samples: Callable[[Sequence[int], int, tuple[int, int]], SampleSet]
 
 
 def open_dataset(path: str | Path) -> TrainData:
@@ -110,7 +117,7 @@ def open_dataset(path: str | Path) -> TrainData:
 
     dataset = EpisodeDataset.open(path)
 
-    def make_samples(indices: Sequence[int], chunk_size: int, image_size: tuple[int, int]) -> Dataset[dict[str, torch.Tensor]]:
+    def make_samples(indices: Sequence[int], chunk_size: int, image_size: tuple[int, int]) -> SampleSet:
         return ChunkSampleDataset(dataset, chunk_size=chunk_size, image_size=image_size, episode_indices=list(indices))
 
     return TrainData(stats=dataset.stats, num_episodes=len(dataset.episodes), make_samples=make_samples)
@@ -131,7 +138,7 @@ def step_seed(seed: int, step: int) -> int:
     return int(np.random.SeedSequence([seed, step]).generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
 
 
-def _collate(samples: Dataset[dict[str, torch.Tensor]], indices: Sequence[int]) -> dict[str, torch.Tensor]:
+def _collate(samples: SampleSet, indices: Sequence[int]) -> dict[str, torch.Tensor]:
     items = [samples[int(i)] for i in indices]
     return {key: torch.stack([item[key] for item in items]) for key in items[0]}
 
@@ -145,8 +152,9 @@ def build_optimizer(policy: ACTPolicy) -> torch.optim.AdamW:
     config = policy.config
     backbone = [p for n, p in policy.model.named_parameters() if n.startswith("backbone.") and p.requires_grad]
     rest = [p for n, p in policy.model.named_parameters() if not n.startswith("backbone.") and p.requires_grad]
+    groups: list[dict[str, Any]] = [{"params": rest}, {"params": backbone, "lr": config.optimizer_lr_backbone}]
     return torch.optim.AdamW(
-        [{"params": rest}, {"params": backbone, "lr": config.optimizer_lr_backbone}],
+        groups,
         lr=config.optimizer_lr, weight_decay=config.optimizer_weight_decay, fused=True,
     )
 

@@ -32,7 +32,7 @@ from scipy.spatial import cKDTree
 try:  # numba is optional: without it the index falls back to scipy's cKDTree
     from numba import njit
 except ImportError:  # pragma: no cover - exercised only where numba is absent
-    njit = None
+    njit = None  # type: ignore[assignment]
 
 from acorn.data.references import TrainingReferences
 from acorn.errors import ConfigError
