@@ -10,6 +10,7 @@ malformed, instead of each node comparing strings of its own.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 from collections.abc import Mapping
@@ -47,6 +48,18 @@ def parse_bool(text: str) -> bool:
 _CONVERT: dict[object, Any] = {int: int, float: float, bool: parse_bool, str: str}
 
 
+@functools.cache
+def _schema(cls: type) -> tuple[tuple[tuple[str, object, bool], ...], bool]:
+    """(name, type, required) of a payload's typed fields, and whether it keeps ``extra``: once per class
+    (resolving the annotations costs more than parsing a message)."""
+    hints = get_type_hints(cls)
+    fields = tuple(
+        (f.name, hints[f.name], f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING)
+        for f in dataclasses.fields(cls) if f.name != "extra"
+    )
+    return fields, any(f.name == "extra" for f in dataclasses.fields(cls))
+
+
 @dataclass(frozen=True)
 class Payload:
     """Base of the typed payloads: fields are int, float, bool or str; ``extra`` keeps the rest."""
@@ -72,25 +85,22 @@ class Payload:
         Raises:
             PayloadError: a key without a default is missing, or a value is not of its type.
         """
-        hints = get_type_hints(cls)
         typed: dict[str, object] = {}
-        for f in dataclasses.fields(cls):
-            if f.name == "extra":
+        fields, has_extra = _schema(cls)  # type: ignore[arg-type]  # a class is hashable
+        for name, kind, required in fields:
+            if name not in values:
+                if required:
+                    raise PayloadError(f"{cls.TOPIC or cls.__name__}: no {name!r} in {dict(values)}")
                 continue
-            if f.name not in values:
-                if f.default is dataclasses.MISSING:
-                    raise PayloadError(f"{cls.TOPIC or cls.__name__}: no {f.name!r} in {dict(values)}")
-                continue
-            kind = hints[f.name]
-            convert = _CONVERT.get(kind, str)
             try:
-                typed[f.name] = convert(values[f.name])
+                typed[name] = _CONVERT.get(kind, str)(values[name])
             except ValueError:
                 raise PayloadError(
-                    f"{cls.TOPIC or cls.__name__}: {f.name}={values[f.name]!r} is not {getattr(kind, '__name__', kind)}"
+                    f"{cls.TOPIC or cls.__name__}: {name}={values[name]!r} is not {getattr(kind, '__name__', kind)}"
                 ) from None
-        if any(f.name == "extra" for f in dataclasses.fields(cls)):
-            typed["extra"] = {key: text for key, text in values.items() if key not in typed and key not in cls.keys()}
+        if has_extra:
+            known = {name for name, _, _ in fields}
+            typed["extra"] = {key: text for key, text in values.items() if key not in known}
         return cls(**typed)
 
 
