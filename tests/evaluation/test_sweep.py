@@ -185,3 +185,16 @@ def test_resuming_after_the_checkpoint_changed_under_the_same_path_is_refused(
     (checkpoint / "model.safetensors").write_bytes(b"retrained weights")
     with pytest.raises(ConfigError, match="policy act: the checkpoint's files changed since its episodes ran"):
         _sweep(monkeypatch, _config(tmp_path / "out", episodes=1, policies=policies), FakeBackend())
+
+
+def test_a_task_runs_with_every_sweep_option_the_worker_was_given(tmp_path: Path) -> None:
+    from acorn.evaluation.worker import task_run_config
+
+    options = WorkerOptions(out=tmp_path, image_size=(96, 128), mode="realtime", max_steps=120, startup_timeout_s=30.0,
+                            stall_timeout_s=20.0, cpu_threads=1)
+    task = Task(index=0, policy=PolicyEntry("expert", "expert"), noise="light", seeds=(7, 8, 9))
+    config = task_run_config(task, options, [8, 9], tmp_path / "bags")
+    assert (config.policy, config.noise, config.seed, config.episodes) == ("expert", "light", 8, 2)
+    assert (config.mode, config.image_size, config.max_steps, config.record) == ("realtime", (96, 128), 120, True)
+    assert (config.bag_dir, config.startup_timeout_s, config.stall_timeout_s, config.cpu_threads) == (
+        tmp_path / "bags", 30.0, 20.0, 1)

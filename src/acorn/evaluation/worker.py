@@ -22,10 +22,14 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
+from acorn.deploy.modes import Mode
 from acorn.evaluation.plan import Task, bag_folder, bag_pattern, log_folder
 from acorn.evaluation.resume import move_aside
+
+if TYPE_CHECKING:
+    from acorn.launcher.config import RunConfig
 
 #: Stack bring-ups after the first, per task, when a node died or the loop stalled.
 MAX_RESTARTS = 2
@@ -42,7 +46,7 @@ class WorkerOptions:
 
     out: Path
     image_size: tuple[int, int] = (480, 640)
-    mode: str = "lockstep"
+    mode: Mode = "lockstep"
     max_steps: int = 400
     references: Path | None = None
     startup_timeout_s: float = 60.0
@@ -87,6 +91,18 @@ def _outcome(task: Task, seed: int, **values: Any) -> dict[str, Any]:
     }
     base.update(values)
     return base
+
+
+def task_run_config(task: Task, options: WorkerOptions, seeds: list[int], bag_dir: Path) -> RunConfig:
+    """The stack configuration that runs ``seeds`` (consecutive) of ``task``, recording into ``bag_dir``."""
+    from acorn.launcher.config import RunConfig
+
+    return RunConfig(
+        policy=task.policy.checkpoint, noise=task.noise, episodes=len(seeds), seed=seeds[0],
+        mode=options.mode, image_size=options.image_size, max_steps=options.max_steps, record=True,
+        bag_dir=bag_dir, references=options.references, startup_timeout_s=options.startup_timeout_s,
+        stall_timeout_s=options.stall_timeout_s, cpu_threads=options.cpu_threads,
+    )
 
 
 def _tar_bag(bag: Path) -> bytes:
@@ -139,7 +155,6 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
     from acorn.environment import apply_defaults
 
     apply_defaults()  # before rclpy / mujoco are imported by the stack
-    from acorn.launcher.config import RunConfig
     from acorn.launcher.stack import NodeDied, Stack, StackError
     from acorn_ros.runtime import EXIT_CONFIG_ERROR
 
@@ -168,12 +183,7 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
                     aside_root = options.out if staging is None else Path(f"{staging}-aside")
                     move_aside(leftover, aside_root, label=task.policy.label, noise=task.noise,
                                reason=f"left by stack attempt {bring_ups - 1} of task {task.name}")
-        config = RunConfig(
-            policy=task.policy.checkpoint, noise=task.noise, episodes=len(remaining), seed=remaining[0],
-            mode=options.mode, image_size=options.image_size,  # type: ignore[arg-type]  # RunConfig checks it max_steps=options.max_steps, record=True,
-            bag_dir=bag_dir, references=options.references, startup_timeout_s=options.startup_timeout_s,
-            stall_timeout_s=options.stall_timeout_s, cpu_threads=options.cpu_threads,
-        )
+        config = task_run_config(task, options, remaining, bag_dir)
         up_started = time.monotonic()
         try:
             with Stack(config, log_dir=logs / f"stack{bring_ups}") as stack:
