@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from acorn.deploy.modes import Mode
 from acorn.errors import ConfigError, OutputError
 from acorn.evaluation.plan import (
     PolicyEntry,
@@ -93,7 +94,7 @@ class SweepConfig:
     backend: str = "local"
     address: str = ""
     image_size: tuple[int, int] = (480, 640)
-    mode: str = "lockstep"
+    mode: Mode = "lockstep"
     max_steps: int = 400
     references: Path | None = None
     startup_timeout_s: float = 60.0
