@@ -45,3 +45,8 @@ def test_acorn_run_and_the_launch_file_put_every_node_in_the_runs_namespace() ->
     assert run_config_from_launch({"namespace": "r1"}) == RunConfig(namespace="/r1")
     command = node_command("sim_bridge_node", [], "r1")
     assert command[command.index("--ros-args"):][:3] == ["--ros-args", "-r", "__ns:=/r1"]
+
+
+def test_a_stacks_diagnostics_names_carry_its_namespace() -> None:
+    assert [topics.diagnostics_name(ns) for ns in ("/acorn", "r1", "/robots/left", "/")] == [
+        "acorn", "r1", "robots/left", "acorn"]

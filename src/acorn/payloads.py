@@ -10,7 +10,6 @@ malformed, instead of each node comparing strings of its own.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import re
 from collections.abc import Mapping
@@ -48,16 +47,21 @@ def parse_bool(text: str) -> bool:
 _CONVERT: dict[object, Any] = {int: int, float: float, bool: parse_bool, str: str}
 
 
-@functools.cache
-def _schema(cls: type) -> tuple[tuple[tuple[str, object, bool], ...], bool]:
+Schema = tuple[tuple[tuple[str, object, bool], ...], bool]
+_SCHEMAS: dict[type, Schema] = {}
+
+
+def _schema(cls: type) -> Schema:
     """(name, type, required) of a payload's typed fields, and whether it keeps ``extra``: once per class
     (resolving the annotations costs more than parsing a message)."""
-    hints = get_type_hints(cls)
-    fields = tuple(
-        (f.name, hints[f.name], f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING)
-        for f in dataclasses.fields(cls) if f.name != "extra"
-    )
-    return fields, any(f.name == "extra" for f in dataclasses.fields(cls))
+    if cls not in _SCHEMAS:
+        hints = get_type_hints(cls)
+        fields = tuple(
+            (f.name, hints[f.name], f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING)
+            for f in dataclasses.fields(cls) if f.name != "extra"
+        )
+        _SCHEMAS[cls] = fields, any(f.name == "extra" for f in dataclasses.fields(cls))
+    return _SCHEMAS[cls]
 
 
 @dataclass(frozen=True)
@@ -69,14 +73,15 @@ class Payload:
 
     def values(self) -> dict[str, object]:
         """The key/value pairs to publish (``extra`` last, as received)."""
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "extra"}
+        out: dict[str, object] = {name: getattr(self, name) for name in self.keys()}
         out.update(getattr(self, "extra", {}))
         return out
 
     @classmethod
     def keys(cls) -> tuple[str, ...]:
         """The typed keys, in order."""
-        return tuple(f.name for f in dataclasses.fields(cls) if f.name != "extra")
+        fields, _ = _schema(cls)
+        return tuple(name for name, _, _ in fields)
 
     @classmethod
     def parse(cls: type[P], values: Mapping[str, str]) -> P:
@@ -86,7 +91,7 @@ class Payload:
             PayloadError: a key without a default is missing, or a value is not of its type.
         """
         typed: dict[str, object] = {}
-        fields, has_extra = _schema(cls)  # type: ignore[arg-type]  # a class is hashable
+        fields, has_extra = _schema(cls)
         for name, kind, required in fields:
             if name not in values:
                 if required:

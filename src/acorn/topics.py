@@ -107,6 +107,12 @@ def in_namespace(name: str, namespace: str) -> str:
     return f"/{rel}" if ns == "/" else f"{ns}/{rel}"
 
 
+def diagnostics_name(namespace: str) -> str:
+    """What a stack's /diagnostics status names start with (``acorn`` in the default or the root
+    namespace, ``r1`` in ``/r1``), so that several stacks on one /diagnostics are told apart."""
+    return normalize_namespace(namespace).strip("/") or NAMESPACE.strip("/")
+
+
 def namespace_of(names: Iterable[str]) -> str:
     """The namespace of a stack's topics (a bag's, a graph's), found from its sim-step topic.
 

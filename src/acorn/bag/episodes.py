@@ -37,7 +37,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from acorn import topics
+from acorn import payloads, topics
 from acorn.bag.messages import time_ns_of, values_of
 from acorn.bag.reader import BagReader
 from acorn.errors import AcornError, BagError
@@ -75,13 +75,13 @@ OPTIONAL_TOPICS: Final[tuple[str, ...]] = (topics.EPISODE_EVENTS, topics.NOISE_E
 
 
 def parse_bool(text: str) -> bool:
-    """``repr`` of a bool (``"True"``/``"False"``), also ``true``/``1``/``yes``."""
-    value = text.strip().lower()
-    if value in ("true", "1", "yes"):
-        return True
-    if value in ("false", "0", "no", ""):
+    """A payload boolean (:func:`acorn.payloads.parse_bool`); an empty value (a plain-ROS bag) is false."""
+    if not text.strip():
         return False
-    raise BagError(f"expected a boolean, got {text!r}")
+    try:
+        return payloads.parse_bool(text)
+    except ValueError:
+        raise BagError(f"expected a boolean, got {text!r}") from None
 
 
 @dataclass

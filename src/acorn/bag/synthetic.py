@@ -144,11 +144,12 @@ def write_episode_bag(
     topic_types = {name: t for name, t in RECORDED_TOPICS.items() if name != topics.CAMERA_IMAGE}
     if frame is not None:
         topic_types.update(image_topics or {topics.CAMERA_IMAGE: RECORDED_TOPICS[topics.CAMERA_IMAGE]})
+    wire = {name: topics.in_namespace(name, namespace) for name in topic_types}
     with BagWriter(path, metadata=dict(metadata or {}), **writer_options) as bag:
         for name, msgtype in topic_types.items():
-            bag.add_topic(topics.in_namespace(name, namespace), msgtype)
+            bag.add_topic(wire[name], msgtype)
         for topic, t, cdr in episode_messages(episode, frame=frame, image_filter=image_filter):
-            bag.write(topics.in_namespace(topic, namespace), t, cdr)
+            bag.write(wire[topic], t, cdr)
     return path
 
 

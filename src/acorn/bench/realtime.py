@@ -48,8 +48,8 @@ class ModeResult:
     invalid: list[str] = field(default_factory=list)  # episodes that ended but whose bag is not whole
 
     def add(self, end: dict[str, str]) -> None:
-        number = lambda key: float(end.get(key, "nan"))  # noqa: E731
         ended = EpisodeEvent.parse(end)
+        number = ended.number
         self.successes.append(ended.success)
         self.steps.append(ended.steps)
         self.missed.append(int(end.get("missed_commands", 0)))

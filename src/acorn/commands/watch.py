@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     topic = args.topic or topics.in_namespace(topics.SAFETY, args.namespace)
-    diagnostics_prefix = topics.normalize_namespace(args.namespace).strip("/") or "acorn"
+    diagnostics_prefix = topics.diagnostics_name(args.namespace)
     live = count is None and sys.stdout.isatty()
     seen = 0
     levels: dict[str, int] = {}

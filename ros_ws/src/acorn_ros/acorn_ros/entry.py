@@ -37,9 +37,11 @@ def safety_monitor_node() -> int:
     return _start("safety_monitor_node")
 
 
+NODES = (sim_bridge_node, acorn_policy_node, noise_injector_node, safety_monitor_node)
+
 if __name__ == "__main__":  # python -m acorn_ros.entry <node> [ROS arguments]
+    names = [entry.__name__ for entry in NODES]
     node = sys.argv.pop(1) if len(sys.argv) > 1 else ""
-    if node not in ("sim_bridge_node", "acorn_policy_node", "noise_injector_node", "safety_monitor_node"):
-        sys.exit(f"usage: python -m acorn_ros.entry NODE [--ros-args ...]; NODE is one of sim_bridge_node, "
-                 f"acorn_policy_node, noise_injector_node, safety_monitor_node (got {node!r})")
+    if node not in names:
+        sys.exit(f"usage: python -m acorn_ros.entry NODE [--ros-args ...]; NODE is one of {', '.join(names)} (got {node!r})")
     raise SystemExit(_start(node))

@@ -226,7 +226,7 @@ class SafetyMonitorNode(Node):
         # Bags hold the topics as they are on the wire, in this node's namespace.
         self._wire = {name: self.resolve_topic_name(topics.relative(name)) for name in (*RECORDED_TOPICS, *OWN_TOPICS)}
         self._canonical = {wire: name for name, wire in self._wire.items()}
-        self._diagnostics_prefix = self.get_namespace().strip("/") or "acorn"
+        self._diagnostics_prefix = topics.diagnostics_name(self.get_namespace())
         images = parse_image_recording(value("image_recording"))
         bag_dir: str = value("bag_dir")
         self._recorder: EpisodeRecorder | None = None
