@@ -10,6 +10,7 @@ from acorn.payloads import (
     NoiseEventMessage,
     PayloadError,
     PolicyStatus,
+    RecorderStatus,
     SimStep,
     format_value,
     parse_reset_reply,
@@ -71,6 +72,13 @@ def test_the_reset_reply_is_read_back_and_a_foreign_one_refused() -> None:
     ChunkSwitchMessage(episode_id=2, step=47, anchor_step=41, jump=0.18650627606321411, age_ms=120.0),
     PolicyStatus(inference_latency_ms=93.5, observation_age_ms=0.0, queue_depth=12, stale_observations=0, episode_id=2,
                  step=47, extra={"waiting_steps": "1"}),
-], ids=["noise", "chunk-switch", "policy-status"])
+    RecorderStatus(state="ready", topics=15),
+    RecorderStatus(state="failed", episode_id=3, reason="[Errno 28] No space left on device"),
+], ids=["noise", "chunk-switch", "policy-status", "recorder-ready", "recorder-failed"])
 def test_every_payload_round_trips_exactly(payload) -> None:  # noqa: ANN001
     assert type(payload).parse(wire(payload.values())) == payload  # floats as repr: exact
+
+
+def test_a_recorder_state_other_than_ready_or_failed_is_refused() -> None:
+    with pytest.raises(PayloadError, match="state='recording' is neither 'ready' nor 'failed'"):
+        RecorderStatus.parse({"state": "recording"})

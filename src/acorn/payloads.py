@@ -201,6 +201,31 @@ class PolicyStatus(Payload):
     extra: dict[str, object] = field(default_factory=dict)
 
 
+RECORDER_READY = "ready"
+RECORDER_FAILED = "failed"
+
+
+@dataclass(frozen=True)
+class RecorderStatus(Payload):
+    """RECORDER_STATUS: the monitor's recorder, for the launcher (not a log line to scrape).
+
+    ``ready``: every recorded topic has a matched publisher (``topics``: how many), so a step
+    published from now on reaches the bag. ``failed``: the bag of ``episode_id`` could not be
+    written, ``reason`` says why.
+    """
+
+    TOPIC: ClassVar[str] = "recorder status"
+
+    state: str
+    episode_id: int = -1
+    topics: int = 0
+    reason: str = ""
+
+    def __post_init__(self) -> None:
+        if self.state not in (RECORDER_READY, RECORDER_FAILED):
+            raise PayloadError(f"{self.TOPIC}: state={self.state!r} is neither {RECORDER_READY!r} nor {RECORDER_FAILED!r}")
+
+
 _RESET_REPLY = re.compile(r"episode (-?\d+) seed (\d+)")
 
 

@@ -57,10 +57,12 @@ NOISE_EVENT: Final = f"{NAMESPACE}/noise/event"  # diagnostic_msgs/DiagnosticArr
 # safety_monitor_node publishes:
 SAFETY: Final = f"{NAMESPACE}/safety"  # diagnostic_msgs/DiagnosticArray, the live safety topic
 DIAGNOSTICS: Final = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, OK/WARN/ERROR/STALE
+#: diagnostic_msgs/DiagnosticArray (acorn.payloads.RecorderStatus): recording ready, or an episode's bag failed
+RECORDER_STATUS: Final = f"{NAMESPACE}/monitor/recorder"
 
 # The key/value payloads (diagnostic_msgs/DiagnosticArray, one DiagnosticStatus whose ``values``
 # hold the keys) are typed in :mod:`acorn.payloads` (SimStep, EpisodeEvent, NoiseEventMessage,
-# ChunkSwitchMessage, PolicyStatus), which publishers and subscribers share.
+# ChunkSwitchMessage, PolicyStatus, RecorderStatus), which publishers and subscribers share.
 #
 # Step semantics: the observation published at stamp t_k is the state *before* command k; the
 # SIM_STEP message at t_k carries the reward of the transition into that state (0 at reset).

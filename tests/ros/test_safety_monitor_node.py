@@ -19,12 +19,13 @@ from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from acorn import topics  # noqa: E402
 from acorn.bag import BagReader  # noqa: E402
 from acorn.data.references import TrainingReferences  # noqa: E402
 from acorn.deploy.monitoring import SAFETY_KEYS  # noqa: E402
-from acorn.payloads import PolicyStatus  # noqa: E402
+from acorn.payloads import PolicyStatus, RecorderStatus  # noqa: E402
 from acorn.safety.monitor import OnlineSafetyMonitor  # noqa: E402
 from acorn.sim import JOINT_NAMES  # noqa: E402
 from acorn_ros.messages import (  # noqa: E402
@@ -37,7 +38,7 @@ from acorn_ros.messages import (  # noqa: E402
     read_key_values,
     time_from_ns,
 )
-from acorn_ros.qos import EVENT_QOS, IMAGE_QOS, SAFETY_QOS, STATE_QOS  # noqa: E402
+from acorn_ros.qos import EVENT_QOS, IMAGE_QOS, RECORDER_STATUS_QOS, SAFETY_QOS, STATE_QOS  # noqa: E402
 from ros_support import Probe  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -255,6 +256,30 @@ def test_an_episode_is_recorded_to_a_bag_the_reader_reads_back_untouched(start_n
         for profiles in (in_yaml[topic], in_mcap[topic]):
             (profile,) = profiles  # one publisher
             assert (profile["reliability"], profile["durability"], profile["history"], profile["depth"]) == want, topic
+
+
+def test_the_recorder_says_ready_only_once_every_topic_has_a_publisher_and_names_an_episode_it_cannot_record(
+    start_node, probe, tmp_path
+):
+    # More free space than any disk has: the first episode's bag cannot be opened.
+    node = start_node("safety_monitor_node", {"bag_dir": str(tmp_path / "bags"), "expected_bag_mb": 1e12, **FAST})
+    received = probe.collect(DiagnosticArray, topics.RECORDER_STATUS, RECORDER_STATUS_QOS)
+    statuses = lambda: [RecorderStatus.parse(read_key_values(m)) for m in received]  # noqa: E731
+    stack = FakeStack(probe, recording=True)
+    probe.spin_for(0.5)
+    assert statuses() == []  # the sim's, the noise node's and the chunk topics have no publisher yet
+    rest = [probe.node.create_publisher(kind, topic, qos) for kind, topic, qos in (
+        (Image, topics.CAMERA_IMAGE, IMAGE_QOS), (DiagnosticArray, topics.SIM_STEP, STATE_QOS),
+        (JointTrajectory, topics.POLICY_CHUNK, STATE_QOS), (JointTrajectory, topics.POLICY_TRAJECTORY, STATE_QOS),
+        (JointState, topics.COMMAND, STATE_QOS),
+        (DiagnosticArray, topics.NOISE_EVENT, STATE_QOS))]
+    assert probe.spin_until(lambda: len(statuses()) == 1, TIMEOUT) and rest, node.log_tail()
+    ((ready,),) = [statuses()]
+    assert ready.state == "ready" and ready.topics >= 13
+    stack.event("start", episode_id=4, seed=9)
+    assert probe.spin_until(lambda: len(statuses()) == 2, TIMEOUT)
+    failed = statuses()[1]
+    assert (failed.state, failed.episode_id) == ("failed", 4) and "cannot open its bag" in failed.reason
 
 
 def test_sigterm_finalises_the_open_bag(start_node, probe, tmp_path):

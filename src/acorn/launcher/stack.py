@@ -29,7 +29,7 @@ from typing import Any
 
 from acorn import topics
 from acorn.bag.metadata import METADATA_FILE
-from acorn.deploy.recording import RECORDING_FAILED, RECORDING_READY, bag_name, describe_losses, message_losses
+from acorn.deploy.recording import bag_name, describe_losses, message_losses
 from acorn.environment import DEFAULTS
 from acorn.errors import AcornError
 from acorn.launcher.config import (
@@ -47,7 +47,7 @@ from acorn.launcher.config import (
 from acorn.launcher.domain import DomainLease, lease_domain
 from acorn.launcher.processes import NodeProcess, stop_all
 from acorn.launcher.transport import PROFILE_VARIABLES, with_stack_profile
-from acorn.payloads import EpisodeEvent, PayloadError, SimStep, parse_reset_reply
+from acorn.payloads import RECORDER_READY, EpisodeEvent, PayloadError, RecorderStatus, SimStep, parse_reset_reply
 
 RESET_TIMEOUT_S = 20.0
 #: How long the monitor may take to finalise a bag after the episode's end event [s] (it waits
@@ -133,6 +133,8 @@ class Stack:
         self._steps_seen = 0
         self._current_step = 0
         self._last_where: tuple[int, int] | None = None
+        self._recorder_ready = False
+        self._recording_failures: dict[int, str] = {}  # episode id -> the monitor's reason
         self.exit_codes: dict[str, int] = {}
         self.current: EpisodeOutcome | None = None  # the episode running (or last run)
 
@@ -194,7 +196,7 @@ class Stack:
         from rclpy.signals import SignalHandlerOptions
         from std_srvs.srv import Trigger
 
-        from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, STATE_QOS
+        from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, RECORDER_STATUS_QOS, STATE_QOS
 
         self._context = Context()
         # No rclpy signal handlers: Ctrl-C must reach the caller as KeyboardInterrupt so it can
@@ -210,11 +212,26 @@ class Stack:
         self._step_sub = self._node.create_subscription(
             DiagnosticArray, topics.relative(topics.SIM_STEP), self._on_step, STATE_QOS
         )
+        self._recorder_sub = self._node.create_subscription(
+            DiagnosticArray, topics.relative(topics.RECORDER_STATUS), self._on_recorder_status, RECORDER_STATUS_QOS
+        )
 
     def _on_event(self, message: Any) -> None:
         from acorn_ros.messages import read_key_values
 
         self._events.append(read_key_values(message))
+
+    def _on_recorder_status(self, message: Any) -> None:
+        from acorn_ros.messages import read_key_values
+
+        try:
+            status = RecorderStatus.parse(read_key_values(message))
+        except PayloadError:
+            return  # the monitor never sends one; nothing the launcher could act on
+        if status.state == RECORDER_READY:
+            self._recorder_ready = True
+        else:
+            self._recording_failures.setdefault(status.episode_id, status.reason)
 
     def _on_step(self, message: Any) -> None:
         from acorn_ros.messages import read_key_values
@@ -261,7 +278,7 @@ class Stack:
                 missing.append(f"{publisher} publishing {topic}")
             if subscriber not in subscribers:
                 missing.append(f"{subscriber} subscribing to {topic}")
-        if self.config.record and RECORDING_READY not in self.processes[MONITOR_NODE].log_text():
+        if self.config.record and not self._recorder_ready:
             # Only the monitor knows when its readers have matched every writer; a step published
             # before that would be missing from the bag.
             missing.append(f"{MONITOR_NODE} matched to every recorded topic")
@@ -362,14 +379,8 @@ class Stack:
         return Path(self.config.bag_dir).resolve() / name
 
     def recording_failure(self, episode_id: int) -> str | None:
-        """Why the monitor could not record episode ``episode_id`` (from its log), or None."""
-        if MONITOR_NODE not in self.processes:
-            return None
-        marker = f"{RECORDING_FAILED} for episode {episode_id}: "
-        for line in self.processes[MONITOR_NODE].log_text().splitlines():
-            if marker in line:
-                return line.split(marker, 1)[1].strip()
-        return None
+        """Why the monitor could not record episode ``episode_id`` (its recorder status), or None."""
+        return self._recording_failures.get(episode_id)
 
     def _wait_for_bag(self, outcome: EpisodeOutcome) -> None:
         path = self.bag_path(outcome) / METADATA_FILE

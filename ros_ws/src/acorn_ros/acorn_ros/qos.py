@@ -19,6 +19,7 @@
 - ``/clock``: reliable, keep last 1 (compatible with rclpy's best-effort TimeSource subscription).
 - The live safety topic: reliable + transient local, keep last 1, so a viewer that joins late
   (or whose match completes after the writer's) gets the current state at once.
+- The recorder's status: reliable + transient local, keep last 10 ("ready", then failures).
 """
 
 from __future__ import annotations
@@ -59,6 +60,13 @@ SAFETY_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+#: The recorder's status: a late joiner (the launcher) still gets "ready" and the recent failures.
+RECORDER_STATUS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 #: /diagnostics: rclpy's default (reliable, volatile, keep last 10), as diagnostic tools use it.
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -79,6 +87,7 @@ _PUBLISHED_QOS: dict[str, QoSProfile] = {
     topics.CLOCK: CLOCK_QOS,
     topics.SAFETY: SAFETY_QOS,
     topics.DIAGNOSTICS: DIAGNOSTICS_QOS,
+    topics.RECORDER_STATUS: RECORDER_STATUS_QOS,
 }
 
 

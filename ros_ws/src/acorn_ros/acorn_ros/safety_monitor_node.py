@@ -32,8 +32,9 @@ SIGINT/SIGTERM. Metadata: policy, noise, seed, episode id, versions, image recor
 signal, references, the episode's outcome, and per topic the messages sent (the sim's counts in
 its end event, else the span of the publication sequence numbers) next to those recorded.
 ``bag_dir`` must take files at start-up, and each episode needs ``expected_bag_mb`` free there;
-a recording that fails is logged as ``recording failed for episode <id>: <reason>`` (the launcher
-marks that episode invalid).
+readiness (every recorded topic matched) and a recording that fails are published on
+RECORDER_STATUS (:class:`acorn.payloads.RecorderStatus`; the launcher waits for the first and
+marks the episode of the second invalid) and logged (``recording failed for episode <id>: <reason>``).
 """
 
 from __future__ import annotations
@@ -76,13 +77,14 @@ from acorn.deploy.recording import (
 )
 from acorn.environment import apply_defaults
 from acorn.errors import AcornError, BagError, ConfigError
-from acorn.payloads import ChunkSwitchMessage, PayloadError, PolicyStatus
+from acorn.payloads import RECORDER_FAILED, RECORDER_READY, ChunkSwitchMessage, PayloadError, PolicyStatus, RecorderStatus
 from acorn.sim.constants import JOINT_NAMES
 from acorn_ros.messages import format_value, key_values_message, ns_from_time, read_key_values
 from acorn_ros.qos import (
     DIAGNOSTICS_QOS,
     EVENT_SUBSCRIBER_QOS,
     RECORDER_IMAGE_QOS,
+    RECORDER_STATUS_QOS,
     SAFETY_QOS,
     STATE_QOS,
     offered_qos_yaml,
@@ -265,6 +267,9 @@ class SafetyMonitorNode(Node):
         self._safety_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.SAFETY), SAFETY_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.DIAGNOSTICS), DIAGNOSTICS_QOS)
         self._halt_pub = self.create_publisher(String, topics.relative(topics.HALT), STATE_QOS)
+        self._recorder_pub = self.create_publisher(
+            DiagnosticArray, topics.relative(topics.RECORDER_STATUS), RECORDER_STATUS_QOS
+        )
         handlers: dict[str, Callable[[Any], None]] = {
             topics.EPISODE_EVENTS: self._on_episode,
             topics.EE_POSES: self._on_ee_poses,
@@ -309,6 +314,7 @@ class SafetyMonitorNode(Node):
             self._match_timer.cancel()
             self._match_timer = None
             self.get_logger().info(f"{RECORDING_READY} ({len(RECORDED_TOPICS)} topics)")
+            self._publish_recorder_status(RecorderStatus(RECORDER_READY, topics=len(RECORDED_TOPICS)))
 
     def _offered_qos(self, topic: str) -> str:
         """What the publishers of ``topic`` (a wire name) offer, as the bag records it (rosbag2's format)."""
@@ -351,9 +357,16 @@ class SafetyMonitorNode(Node):
             self._recording_failed(str(error))
 
     def _recording_failed(self, reason: str) -> None:
-        """Log the episode's failed recording once, in the form the launcher looks for."""
+        """Say that the episode's recording failed: logged, and published for the launcher."""
         self._record_failed = reason
         self._log_final(f"{RECORDING_FAILED} for episode {self._bag_episode_id}: {reason}", error=True)
+        self._publish_recorder_status(RecorderStatus(RECORDER_FAILED, episode_id=self._bag_episode_id, reason=reason))
+
+    def _publish_recorder_status(self, status: RecorderStatus) -> None:
+        if self.context.ok():  # after SIGINT/SIGTERM only the log takes it
+            self._recorder_pub.publish(
+                key_values_message("recorder", status.values(), self._latest_stamp_ns)
+            )
 
     @property
     def _episode(self) -> Episode | None:
