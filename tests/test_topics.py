@@ -6,7 +6,7 @@ import pytest
 
 from acorn import topics
 from acorn.errors import ConfigError
-from acorn.launcher.config import RunConfig, node_command, run_config_from_launch
+from acorn.launcher.config import RunConfig, run_config_from_launch
 
 
 def test_the_stacks_topics_are_created_relative_to_the_nodes_namespace() -> None:
@@ -43,6 +43,8 @@ def test_the_namespace_of_a_bag_is_found_from_its_sim_step_topic() -> None:
 def test_acorn_run_and_the_launch_file_put_every_node_in_the_runs_namespace() -> None:
     assert RunConfig().namespace == "/acorn"
     assert run_config_from_launch({"namespace": "r1"}) == RunConfig(namespace="/r1")
+    from acorn_ros.launcher.nodes import node_command  # the ROS side: how a node is started
+
     command = node_command("sim_bridge_node", [], "r1")
     assert command[command.index("--ros-args"):][:3] == ["--ros-args", "-r", "__ns:=/r1"]
 

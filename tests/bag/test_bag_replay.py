@@ -16,9 +16,10 @@ from acorn import topics
 from acorn.bag import BagReader
 from acorn.bag.messages import deserialize, time_ns_of
 from acorn.bag.reader import BagMessage
-from acorn.bag.replay import message_class, timeline
+from acorn.bag.replay import timeline
 from acorn.bag.synthetic import make_episode, write_episode_bag
 from acorn.errors import BagError, ConfigError
+from acorn_ros.tools.replay import message_class
 
 
 class FakeTime:

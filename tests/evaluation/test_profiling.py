@@ -7,7 +7,7 @@ import os
 import time
 from pathlib import Path
 
-from acorn.evaluation.profiling import cpu_seconds, cpu_table, node_summary
+from acorn_ros.bench.profiling import cpu_seconds, cpu_table, node_summary
 
 
 def test_cpu_seconds_of_this_process_grows_with_work() -> None:

@@ -19,6 +19,10 @@ from conftest import cut_bag, write_sweep_bag
 POLICIES = (PolicyEntry("act", "expert"), PolicyEntry("acorn", "expert"))
 
 
+def never_run(task: Task, options: WorkerOptions, progress: Any, cancel: Any) -> TaskResult:
+    raise AssertionError("the fake backend runs no task")
+
+
 class FakeBackend:
     """Writes a synthetic bag per seed where the monitor would, and reports outcomes like run_task."""
 
@@ -26,8 +30,9 @@ class FakeBackend:
         self.tasks: list[Task] = []
         self.broken = broken or {}  # (label, seed) -> "died" | "cut"
 
-    def __call__(self, tasks: list[Task], options: WorkerOptions, *, workers: int, on_result: Any,
+    def __call__(self, tasks: list[Task], options: WorkerOptions, *, runner: Any, workers: int, on_result: Any,
                  on_progress: Any) -> None:
+        assert runner is never_run  # the runner the sweep was given reaches the backend
         for task in tasks:
             self.tasks.append(task)
             result = TaskResult(task=task.name, stack_up_s=[1.0])
@@ -57,7 +62,7 @@ def _config(out: Path, episodes: int = 3, **changes: Any) -> SweepConfig:
 def _sweep(monkeypatch: pytest.MonkeyPatch, config: SweepConfig, backend: FakeBackend) -> tuple[int, str]:
     monkeypatch.setattr(backends, "run_local", backend)
     stream = io.StringIO()
-    code = run_sweep(config, command="acorn eval test", out_stream=stream)
+    code = run_sweep(config, runner=never_run, command="acorn eval test", out_stream=stream)
     return code, stream.getvalue()
 
 
@@ -141,13 +146,13 @@ class DiskFillingBackend(FakeBackend):
         super().__init__(**kwargs)
         self.disk = disk
 
-    def __call__(self, tasks: list[Task], options: WorkerOptions, *, workers: int, on_result: Any,
+    def __call__(self, tasks: list[Task], options: WorkerOptions, *, runner: Any, workers: int, on_result: Any,
                  on_progress: Any) -> None:
         def fill_then(task: Task, result: TaskResult) -> None:
             self.disk.fill()
             on_result(task, result)
 
-        super().__call__(tasks, options, workers=workers, on_result=fill_then, on_progress=on_progress)
+        super().__call__(tasks, options, runner=runner, workers=workers, on_result=fill_then, on_progress=on_progress)
 
 
 def test_a_disk_that_fills_up_during_a_sweep_ends_it_with_one_error_naming_the_fix(

@@ -25,7 +25,7 @@ from acorn.launcher.domain import lease_domain
 from acorn.launcher.processes import NodeProcess
 from ros_support import READY_TIMEOUT_S, ROS_WS, Probe, node_command, node_env, use_stack_profile_in_this_process
 
-# Nodes and probes use the Fast DDS profile the launcher ships (see acorn.launcher.transport).
+# Nodes and probes use the Fast DDS profile the launcher ships (see acorn_ros.launcher.transport).
 use_stack_profile_in_this_process()
 
 

@@ -12,8 +12,8 @@ from typing import Any
 
 import pytest
 
-from acorn.launcher.config import node_executable
-from acorn.launcher.transport import with_stack_profile
+from acorn.launcher.config import with_stack_profile
+from acorn_ros.launcher.nodes import node_executable
 
 #: How long a started node may take to log ``ready`` [s].
 READY_TIMEOUT_S = 20.0

@@ -18,10 +18,11 @@ import yaml
 
 from acorn.deploy.recording import expected_bag_bytes
 from acorn.errors import CheckpointError, ConfigError
-from acorn.launcher.config import RunConfig, node_parameters, package_config_dir, run_config_from_launch, write_parameters_file
+from acorn.launcher.config import RunConfig, node_parameters, run_config_from_launch, write_parameters_file
 from acorn.launcher.domain import discovery_port, lease_domain
-from acorn.launcher.run import run, summary_table
-from acorn.launcher.stack import EpisodeOutcome
+from acorn_ros.launcher.nodes import package_config_dir
+from acorn_ros.launcher.run import run, summary_table
+from acorn_ros.launcher.stack import EpisodeOutcome
 
 SMALL = ["--image-size", "96", "128"]
 SHIPPED_ACT = Path(__file__).resolve().parents[2] / "checkpoints" / "act_compact"
@@ -109,7 +110,7 @@ def test_the_sim_gets_the_runs_realtime_priority_and_a_bad_one_is_refused() -> N
 
 
 def test_a_node_can_be_started_through_its_entry_point_as_a_module_and_a_wrong_name_is_refused() -> None:
-    from acorn.launcher.config import node_executable
+    from acorn_ros.launcher.nodes import node_executable
 
     assert Path(node_executable("sim_bridge_node")[-1]).name == "sim_bridge_node"
     refused = subprocess.run([sys.executable, "-m", "acorn_ros.entry", "sim_node"], capture_output=True, text=True,

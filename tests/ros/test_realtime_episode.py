@@ -13,7 +13,7 @@ from acorn import topics  # noqa: E402
 from acorn.bag import BagReader  # noqa: E402
 from acorn.bag.episodes import read_episode_records  # noqa: E402
 from acorn.launcher.config import RunConfig  # noqa: E402
-from acorn.launcher.stack import Stack  # noqa: E402
+from acorn_ros.launcher.stack import Stack  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 COUNTERS = ("missed_commands", "rejected_trajectories", "duplicate_trajectories", "out_of_order_trajectories",

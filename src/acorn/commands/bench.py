@@ -5,13 +5,16 @@ from __future__ import annotations
 import argparse
 import importlib
 
-# target -> module under acorn.bench offering add_arguments(parser) and run(args) -> int
+from acorn.commands import ROS_MODULES
+
+# target -> module offering add_arguments(parser) and run(args) -> int; the two that run the ROS
+# stack are on the ROS side (listed only where acorn_ros is installed)
 TARGETS: dict[str, str] = {
-    "sim": "sim",
-    "policy": "policy",
-    "stack": "stack",
-    "monitor": "monitor",
-    "realtime": "realtime",
+    "sim": "acorn.bench.sim",
+    "policy": "acorn.bench.policy",
+    "stack": "acorn_ros.bench.stack",
+    "monitor": "acorn.bench.monitor",
+    "realtime": "acorn_ros.bench.realtime",
 }
 
 
@@ -20,9 +23,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     targets = parser.add_subparsers(dest="target", metavar="TARGET", required=True)
     for name, module_name in TARGETS.items():
         try:
-            module = importlib.import_module(f"acorn.bench.{module_name}")
+            module = importlib.import_module(module_name)
         except ModuleNotFoundError as error:
-            if error.name != f"acorn.bench.{module_name}":
+            if error.name != module_name and (error.name or "").split(".")[0] not in ROS_MODULES:
                 raise
             continue
         target_parser = targets.add_parser(name, help=(module.__doc__ or "").strip().splitlines()[0])

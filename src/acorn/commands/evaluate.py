@@ -73,7 +73,10 @@ def run(args: argparse.Namespace) -> int:
         startup_timeout_s=args.startup_timeout, stall_timeout_s=args.stall_timeout, transfer=args.ray_transfer,
         plots=not args.no_plots,
     )
-    return run_sweep(config, command=command_line(args))
+    from acorn.commands import ros_side
+
+    runner = ros_side("acorn eval", "evaluation.worker").run_task
+    return run_sweep(config, runner=runner, command=command_line(args))
 
 
 def canonical_command(args: argparse.Namespace) -> str:

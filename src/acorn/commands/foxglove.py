@@ -10,10 +10,9 @@ reduced rate. Open Foxglove, "Open connection", ws://HOST:PORT. Ctrl-C stops it.
 from __future__ import annotations
 
 import argparse
-import sys
 
 from acorn import topics
-from acorn.deploy.live_view import DEFAULT_PORT, FORWARDED
+from acorn.deploy.live_view import DEFAULT_PORT
 from acorn.errors import ConfigError
 
 
@@ -33,46 +32,6 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--camera-rate must be >= 0 Hz, got {args.camera_rate}")
     if not 0 <= args.port <= 65535:
         raise ConfigError(f"--port must be in 0..65535, got {args.port}")
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from acorn.commands import ros_side
 
-    from acorn.bag.messages import deserialize, values_of
-    from acorn.bag.replay import message_class
-    from acorn.deploy.live_view import LiveView
-    from acorn.deploy.recording import cdr_stamp_ns
-    from acorn_ros.qos import published_qos
-
-    view = LiveView(host=args.host, port=args.port,
-                    camera_period_s=1.0 / args.camera_rate if args.camera_rate > 0 else 0.0)
-    context = Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("acorn_foxglove", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-
-    def forwarder(topic: str, msgtype: str):  # noqa: ANN202
-        def on_message(cdr: bytes) -> None:
-            view.forward(topic, cdr, cdr_stamp_ns(cdr) if topic == topics.CAMERA_IMAGE else 0)
-            if topic == topics.SAFETY:
-                view.publish_safety(values_of(deserialize(cdr, msgtype)))
-        return on_message
-
-    for topic, msgtype in FORWARDED.items():
-        if topic == topics.CAMERA_IMAGE and args.camera_rate == 0:
-            continue
-        node.create_subscription(message_class(msgtype), topics.in_namespace(topic, args.namespace),
-                                 forwarder(topic, msgtype), published_qos(topic), raw=True)
-    print(f"acorn foxglove: serving ws://{view.host}:{view.port} ({len(FORWARDED)} topics + /acorn/safety/values); "
-          "Ctrl-C stops", flush=True)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        view.close()
-        print("acorn foxglove: forwarded " + ", ".join(f"{t} {n}" for t, n in view.forwarded.items()), file=sys.stderr)
-    return 0
+    return int(ros_side("acorn foxglove", "tools.foxglove").serve(args))

@@ -47,50 +47,6 @@ def run(args: argparse.Namespace) -> int:
     if args.wait_for_subscribers < 0 or args.delay < 0 or args.wait_timeout <= 0:
         raise ConfigError("--wait-for-subscribers and --delay must be >= 0, --wait-timeout > 0")
 
-    import time
+    from acorn.commands import ros_side
 
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-
-    from acorn.bag import BagReader
-    from acorn.bag.replay import BagReplayer
-
-    reader = BagReader(_one_bag(args.bag))
-    for warning in reader.warnings:
-        print(f"acorn replay: warning: {warning}", file=sys.stderr)
-    rclpy.init()
-    node = rclpy.create_node("acorn_replay")
-    try:
-        replayer = BagReplayer(node, reader, topics=args.topics, clock=not args.no_clock)
-        for topic, why in replayer.skipped.items():
-            print(f"acorn replay: skipping {topic}: {why}", file=sys.stderr)
-        if args.wait_for_subscribers and not replayer.wait_for_subscribers(
-            args.wait_for_subscribers, args.wait_timeout
-        ):
-            print(f"acorn replay: warning: not every topic has {args.wait_for_subscribers} subscriber(s) "
-                  f"after {args.wait_timeout} s; playing anyway", file=sys.stderr)
-        time.sleep(args.delay)
-        passes = 0
-        while True:
-            stats = replayer.play(rate=args.rate, should_continue=rclpy.ok)
-            passes += 1
-            print(f"acorn replay: pass {passes}: {stats.messages} messages on {len(stats.per_topic)} topics, "
-                  f"{stats.bag_duration_s:.2f} s of bag time in {stats.wall_s:.2f} s (rate {args.rate})",
-                  flush=True)
-            if stats.messages == 0 and rclpy.ok():
-                print(f"acorn replay: error: published nothing: the replayed topics of {args.bag} hold no "
-                      "message; pick other --topics", file=sys.stderr)
-                return 1
-            if not args.loop or not rclpy.ok():
-                break
-        if rclpy.ok() and not replayer.wait_until_delivered(args.wait_timeout):
-            print(f"acorn replay: warning: not every subscriber acknowledged the last messages within "
-                  f"{args.wait_timeout} s", file=sys.stderr)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        print("acorn replay: interrupted", file=sys.stderr)
-        return 130
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+    return int(ros_side("acorn replay", "tools.replay").replay(args, _one_bag(args.bag)))

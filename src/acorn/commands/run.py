@@ -61,7 +61,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from acorn.launcher.run import run
+    from acorn.commands import ros_side
 
     config = RunConfig(
         policy=args.policy,
@@ -82,4 +82,5 @@ def _run(args: argparse.Namespace) -> int:
         namespace=args.namespace,
         realtime_priority=args.realtime_priority,
     )
-    return run(config, log_dir=args.log_dir, summary_json=args.summary_json)
+    run = ros_side("acorn run", "launcher.run").run
+    return int(run(config, log_dir=args.log_dir, summary_json=args.summary_json))

@@ -33,6 +33,9 @@ from acorn.errors import ConfigError
 from acorn.sim.commands import validate_command
 from acorn.sim.constants import DT_NS, JOINT_NAMES
 
+#: A plan's points: positions per point (lists, or the float64 arrays the ROS side converts to).
+Points = Sequence[Sequence[float]] | Sequence[np.ndarray]
+
 COUNTERS: tuple[str, ...] = (
     "missed_commands",
     "rejected_trajectories",
@@ -116,7 +119,7 @@ class TrajectoryExecutor:
         self,
         stamp_ns: int,
         joint_names: Sequence[str],
-        points: Sequence[Sequence[float]],
+        points: Points,
         times_from_start_ns: Sequence[int],
         *,
         current_step: int,
@@ -142,7 +145,7 @@ class TrajectoryExecutor:
         self,
         stamp_ns: int,
         joint_names: Sequence[str],
-        points: Sequence[Sequence[float]],
+        points: Points,
         times_from_start_ns: Sequence[int],
         current_step: int,
     ) -> tuple[int, np.ndarray]:
@@ -176,7 +179,7 @@ class TrajectoryExecutor:
         return anchor, plan
 
     def _plan_array(
-        self, joint_names: Sequence[str], points: Sequence[Sequence[float]], times_from_start_ns: Sequence[int]
+        self, joint_names: Sequence[str], points: Points, times_from_start_ns: Sequence[int]
     ) -> np.ndarray:
         refuse = lambda reason: TrajectoryRefused("rejected_trajectories", reason)  # noqa: E731
         if len(points) == 0:

@@ -1,6 +1,8 @@
 """Where the tasks of a sweep run: local worker processes, or an existing Ray cluster.
 
-Both backends run the same :func:`acorn.evaluation.worker.run_task` and hand every
+Both backends run the task runner they are given (``acorn eval``:
+:func:`acorn_ros.evaluation.worker.run_task`, a module-level function so that it pickles by
+name into spawned processes and Ray workers) and hand every
 :class:`~acorn.evaluation.worker.TaskResult` to ``on_result`` as it completes, and every episode
 outcome to ``on_progress`` as it happens (through a queue the workers put into). Neither decides
 anything about the sweep: which seeds to run is the planner's, what is finished is the bags'.
@@ -28,7 +30,7 @@ from typing import Any
 
 from acorn.errors import ConfigError
 from acorn.evaluation.plan import Task
-from acorn.evaluation.worker import TaskResult, WorkerOptions, run_task
+from acorn.evaluation.worker import TaskResult, TaskRunner, WorkerOptions
 
 OnResult = Callable[[Task, TaskResult], None]
 OnProgress = Callable[[dict[str, Any]], None]
@@ -58,8 +60,8 @@ def _drain(source: Any, on_progress: OnProgress, stop: threading.Event) -> None:
         on_progress(item)
 
 
-def run_local(tasks: Sequence[Task], options: WorkerOptions, *, workers: int, on_result: OnResult,
-              on_progress: OnProgress) -> None:
+def run_local(tasks: Sequence[Task], options: WorkerOptions, *, runner: TaskRunner, workers: int,
+              on_result: OnResult, on_progress: OnProgress) -> None:
     """Run ``tasks`` in ``workers`` local processes (see the module docstring)."""
     if workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {workers}")
@@ -73,7 +75,7 @@ def run_local(tasks: Sequence[Task], options: WorkerOptions, *, workers: int, on
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, max_tasks_per_child=1)
         try:
             futures: dict[Future[TaskResult], Task] = {
-                pool.submit(run_task, task, options, progress, cancel): task for task in tasks
+                pool.submit(runner, task, options, progress, cancel): task for task in tasks
             }
             pending = set(futures)
             while pending:
@@ -108,8 +110,8 @@ def run_local(tasks: Sequence[Task], options: WorkerOptions, *, workers: int, on
                     break
 
 
-def run_ray(tasks: Sequence[Task], options: WorkerOptions, *, address: str, workers: int, on_result: OnResult,
-            on_progress: OnProgress, cpus_per_task: float = 1.0) -> None:
+def run_ray(tasks: Sequence[Task], options: WorkerOptions, *, runner: TaskRunner, address: str, workers: int,
+            on_result: OnResult, on_progress: OnProgress, cpus_per_task: float = 1.0) -> None:
     """Run ``tasks`` as Ray tasks on the cluster at ``address`` (see the module docstring)."""
     try:
         import ray
@@ -130,14 +132,14 @@ def run_ray(tasks: Sequence[Task], options: WorkerOptions, *, address: str, work
                 "running there? Ray 2.61 clusters use token auth: export the cluster's RAY_AUTH_TOKEN here too)"
             ) from error
     try:
-        remote = ray.remote(num_cpus=cpus_per_task, max_retries=0)(run_task)
+        remote = ray.remote(num_cpus=cpus_per_task, max_retries=0)(runner)
         progress = Queue()
         waiting = list(tasks)
         in_flight: dict[Any, Task] = {}
         while waiting or in_flight:
             while waiting and len(in_flight) < workers:
                 task = waiting.pop(0)
-                in_flight[remote.remote(task, options, progress)] = task
+                in_flight[remote.remote(task, options, progress, None)] = task
             ready, _ = ray.wait(list(in_flight), num_returns=1, timeout=0.5)
             for item in progress.get_nowait_batch(progress.qsize()) if progress.qsize() else []:
                 on_progress(item)

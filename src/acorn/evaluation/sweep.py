@@ -11,7 +11,7 @@
    stack called valid with the bag reader (a missing or incomplete bag makes it invalid), move the
    bags of invalid episodes aside, append every attempt to ``episodes.jsonl``. An episode whose
    recording failed (full disk) or whose bag is not whole is already invalid from the stack
-   (:func:`acorn.launcher.stack.check_bag`): it is marked and the sweep goes on with the next
+   (:func:`acorn_ros.launcher.stack.check_bag`): it is marked and the sweep goes on with the next
    (each new episode checks the free space first, so a full disk fails them quickly).
 5. Score every finished episode of the plan and write ``report/``.
 
@@ -48,7 +48,7 @@ from acorn.evaluation.plan import (
     sweep_seeds,
 )
 from acorn.evaluation.resume import move_aside, read_finished, scan_condition
-from acorn.evaluation.worker import TOKEN_FILE, TaskResult, WorkerOptions
+from acorn.evaluation.worker import TOKEN_FILE, TaskResult, TaskRunner, WorkerOptions
 from acorn.safety.records import EpisodeRecord
 
 EXIT_OK = 0
@@ -257,27 +257,29 @@ def _sigterm_as_interrupt() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    from acorn.launcher.run import sigterm_as_keyboard_interrupt
+    from acorn.launcher.processes import sigterm_as_keyboard_interrupt
 
     with sigterm_as_keyboard_interrupt():
         yield
 
 
-def _dispatch(tasks: list[Task], options: WorkerOptions, config: SweepConfig, run: _Run) -> None:
+def _dispatch(tasks: list[Task], options: WorkerOptions, config: SweepConfig, run: _Run, runner: TaskRunner) -> None:
     if tasks and config.backend == "local":
         from acorn.evaluation.backends import run_local
 
-        run_local(tasks, options, workers=config.workers, on_result=run.on_result, on_progress=run.on_progress)
+        run_local(tasks, options, runner=runner, workers=config.workers, on_result=run.on_result,
+                  on_progress=run.on_progress)
     elif tasks:
         from acorn.evaluation.backends import run_ray
 
-        run_ray(tasks, options, address=config.address, workers=config.workers, on_result=run.on_result,
-                on_progress=run.on_progress)
+        run_ray(tasks, options, runner=runner, address=config.address, workers=config.workers,
+                on_result=run.on_result, on_progress=run.on_progress)
 
 
-def run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO | None = None) -> int:
+def run_sweep(config: SweepConfig, *, runner: TaskRunner, command: str, out_stream: TextIO | None = None) -> int:
     """Run (or resume) the sweep and write its report; returns the exit code (module docstring).
 
+    ``runner`` runs each task (``acorn eval``: :func:`acorn_ros.evaluation.worker.run_task`).
     Progress goes to ``out_stream`` (``sys.stdout`` at call time by default).
 
     Raises:
@@ -285,7 +287,7 @@ def run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO | None = 
             aside, the manifest); what was written stays and the same command resumes.
     """
     try:
-        return _run_sweep(config, command=command, out_stream=out_stream)
+        return _run_sweep(config, runner=runner, command=command, out_stream=out_stream)
     except OSError as error:
         where = error.filename or config.out
         raise OutputError(
@@ -294,7 +296,7 @@ def run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO | None = 
         ) from None
 
 
-def _run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO | None) -> int:
+def _run_sweep(config: SweepConfig, *, runner: TaskRunner, command: str, out_stream: TextIO | None) -> int:
     out_stream = sys.stdout if out_stream is None else out_stream
     from acorn.evaluation.machine import describe_machine
     from acorn.evaluation.report import write_report
@@ -337,7 +339,7 @@ def _run_sweep(config: SweepConfig, *, command: str, out_stream: TextIO | None) 
         run.last_result_at = started
         try:
             with _sigterm_as_interrupt():
-                _dispatch(tasks, options, config, run)
+                _dispatch(tasks, options, config, run, runner)
         except KeyboardInterrupt:
             run.say("acorn eval: interrupted; every stack was stopped. Run the same command again to resume "
                     "(finished episodes are kept, half-written bags are redone).")

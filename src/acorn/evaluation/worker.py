@@ -1,40 +1,26 @@
-"""One task of a sweep: a batch of consecutive seeds of one condition through the full ROS stack.
+"""One task of a sweep: what it is given, what it hands back, and the stack configuration it runs.
 
-:func:`run_task` is what every backend runs (a spawned local process, a Ray task). It brings up
-the launcher's :class:`acorn.launcher.stack.Stack` (four node processes in a leased ROS domain,
-the monitor recording one bag per episode), runs the episodes and returns one outcome per seed.
-
-A node that dies makes its episode invalid (reported, never scored); the stack is then brought up
-again for the seeds left, at most :data:`MAX_RESTARTS` times per task. A stalled episode is
-handled the same way. Bags go straight into the condition's folder of the shared ``--out``
+A task is a batch of consecutive seeds of one condition through the full ROS stack. The function
+that runs it, :func:`acorn_ros.evaluation.worker.run_task` (a :data:`TaskRunner`), is on the ROS
+side; ``acorn eval`` hands it to the backends, which run it in a spawned local process or as a
+Ray task. Bags go straight into the condition's folder of the shared ``--out``
 (``transfer="shared"``) or into a temporary folder whose bags come back as tar bytes
 (``transfer="bytes"``, for workers that do not see ``--out``).
 """
 
 from __future__ import annotations
 
-import io
-import shutil
-import tarfile
-import tempfile
-import time
-import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from acorn.deploy.modes import Mode
-from acorn.evaluation.plan import Task, bag_folder, bag_pattern, log_folder
-from acorn.evaluation.resume import move_aside
+from acorn.evaluation.plan import Task
 
 if TYPE_CHECKING:
     from acorn.launcher.config import RunConfig
 
-#: Stack bring-ups after the first, per task, when a node died or the loop stalled.
-MAX_RESTARTS = 2
-#: How long the last episode's bag may take to be finalised before the stack is stopped [s].
-BAG_CLOSE_TIMEOUT_S = 10.0
 Transfer = Literal["shared", "bytes", "auto"]
 TOKEN_FILE = ".sweep-token"
 Progress = Callable[[dict[str, Any]], None]
@@ -84,7 +70,8 @@ class TaskResult:
 LOG_TAIL_LINES = 20
 
 
-def _outcome(task: Task, seed: int, **values: Any) -> dict[str, Any]:
+def outcome_entry(task: Task, seed: int, **values: Any) -> dict[str, Any]:
+    """One seed's outcome as a task reports it (invalid and empty unless ``values`` say otherwise)."""
     base: dict[str, Any] = {
         "task": task.name, "policy": task.policy.label, "noise": task.noise, "seed": seed, "valid": False,
         "success": False, "max_reward": 0, "steps": 0, "wall_time_s": 0.0, "reason": "", "bag": "",
@@ -105,139 +92,6 @@ def task_run_config(task: Task, options: WorkerOptions, seeds: list[int], bag_di
     )
 
 
-def _tar_bag(bag: Path) -> bytes:
-    buffer = io.BytesIO()
-    with tarfile.open(fileobj=buffer, mode="w") as archive:  # MCAP chunks are zstd already
-        archive.add(bag, arcname=bag.name)
-    return buffer.getvalue()
-
-
-def wait_for_bag(bag_dir: Path, seed: int, timeout_s: float = BAG_CLOSE_TIMEOUT_S) -> bool:
-    """Wait until the bag of ``seed`` is finalised (its ``metadata.yaml``, written last, exists).
-
-    The monitor closes a bag ``close_grace`` after it receives the episode's end event; it may
-    lag the launcher by a few steps, so stopping the stack at once would cut the bag short, and
-    resetting at once would put the next episode's first steps into it.
-    """
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if any((bag / "metadata.yaml").is_file() for bag in bag_dir.glob(bag_pattern(seed))):
-            return True
-        time.sleep(0.1)
-    return False
-
-
-def run_task(task: Task, options: WorkerOptions, progress: Any = None, cancel: Any = None) -> TaskResult:
-    """Run every seed of ``task`` (see :func:`_run_task`); SIGTERM stops it like Ctrl-C.
-
-    ``cancel``: an event (``is_set()``); when it is set before the task starts (the sweep was
-    interrupted after the pool had already queued this task) nothing is run.
-    """
-    import threading
-
-    if cancel is not None and cancel.is_set():
-        return TaskResult(task=task.name)
-
-    if threading.current_thread() is not threading.main_thread():
-        return _run_task(task, options, progress)
-    from acorn.launcher.run import sigterm_as_keyboard_interrupt
-
-    with sigterm_as_keyboard_interrupt():
-        return _run_task(task, options, progress)
-
-
-def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskResult:
-    """Run every seed of ``task``; never raises for an episode's failure (it becomes an outcome).
-
-    ``progress``: an object with ``put(dict)`` (a queue) or a callable, given each outcome as it
-    happens. KeyboardInterrupt propagates after the stack is stopped.
-    """
-    from acorn.environment import apply_defaults
-
-    apply_defaults()  # before rclpy / mujoco are imported by the stack
-    from acorn.launcher.stack import NodeDied, Stack, StackError
-    from acorn_ros.runtime import EXIT_CONFIG_ERROR
-
-    def report(outcome: dict[str, Any]) -> None:
-        if progress is None:
-            return
-        try:
-            (progress.put if hasattr(progress, "put") else progress)(outcome)
-        except Exception:  # noqa: BLE001 - progress is best effort; the result carries everything
-            pass
-
-    started = time.monotonic()
-    result = TaskResult(task=task.name)
-    transfer = resolve_transfer(options)
-    result.transfer = transfer
-    staging = Path(tempfile.mkdtemp(prefix="acorn-eval-bags-")) if transfer == "bytes" else None
-    bag_dir = staging if staging is not None else bag_folder(options.out, task.policy.label, task.noise)
-    logs = log_folder(options.out, task) if staging is None else staging.parent / f"{staging.name}-logs"
-    remaining = list(task.seeds)
-    bring_ups = 0
-    while remaining and bring_ups <= MAX_RESTARTS:
-        bring_ups += 1
-        if bring_ups > 1:  # a failed bring-up or reset may have left a partial bag of a seed still to run
-            for seed in remaining:
-                for leftover in sorted(bag_dir.glob(bag_pattern(seed))):
-                    aside_root = options.out if staging is None else Path(f"{staging}-aside")
-                    move_aside(leftover, aside_root, label=task.policy.label, noise=task.noise,
-                               reason=f"left by stack attempt {bring_ups - 1} of task {task.name}")
-        config = task_run_config(task, options, remaining, bag_dir)
-        up_started = time.monotonic()
-        try:
-            with Stack(config, log_dir=logs / f"stack{bring_ups}") as stack:
-                result.stack_up_s.append(time.monotonic() - up_started)
-                for index, seed in enumerate(list(remaining)):
-                    episode_started = time.monotonic()
-                    try:
-                        outcome = stack.run_episode(index)
-                    except NodeDied as died:
-                        process = died.process
-                        reason = f"node {process.name} died (exit {process.returncode()}); log {process.log_path}"
-                        entry = _outcome(task, seed, reason=reason, wall_time_s=time.monotonic() - episode_started)
-                        result.outcomes.append(entry)
-                        report(entry)
-                        remaining.remove(seed)
-                        break
-                    valid = outcome.valid and outcome.seed == seed
-                    reason = outcome.reason if outcome.seed == seed else (
-                        f"the sim ran seed {outcome.seed}, expected {seed}")
-                    entry = _outcome(
-                        task, seed, valid=valid, success=outcome.success, max_reward=outcome.max_reward,
-                        steps=outcome.steps, wall_time_s=time.monotonic() - episode_started,
-                        sim_wall_time_s=outcome.wall_time_s, reason=reason, episode_id=outcome.episode_id,
-                    )
-                    if valid:
-                        # Before the next reset (or the stop): let the monitor close this bag. It keeps
-                        # a bag open for a grace period after the end event, and the next episode's
-                        # first messages would land in it if the reset came sooner (seen under load).
-                        wait_for_bag(bag_dir, seed)
-                    if not valid:  # the logs may stay on a remote machine: what they said travels with the entry
-                        entry["node_logs"] = {name: p.log_tail(LOG_TAIL_LINES) for name, p in stack.processes.items()}
-                    result.outcomes.append(entry)
-                    report(entry)
-                    remaining.remove(seed)
-                    if not valid:
-                        break  # a stalled loop: bring a fresh stack up for the rest
-        except StackError as failure:
-            result.error = str(failure)
-            if isinstance(failure, NodeDied) and failure.process.returncode() == EXIT_CONFIG_ERROR:
-                break  # a node refused its parameters (bad checkpoint, ...): another try would too
-        except Exception as failure:  # noqa: BLE001 - anything else ends the task; its seeds are reported
-            result.error = "".join(traceback.format_exception_only(failure)).strip()
-            break
-    for seed in remaining:  # never run: the stack could not be brought up (again)
-        entry = _outcome(task, seed, reason=f"not run: {result.error or 'the stack could not start'}")
-        result.outcomes.append(entry)
-        report(entry)
-    for entry in result.outcomes:  # the stacks are stopped: every bag is finalised now
-        bags = sorted(bag_dir.glob(bag_pattern(entry["seed"])))
-        if bags:
-            entry["bag"] = str(bags[-1])
-            if staging is not None:
-                result.bag_tars[entry["seed"]] = _tar_bag(bags[-1])
-    if staging is not None:  # its bags travel back as bytes; logs and leftovers stay beside it
-        shutil.rmtree(staging, ignore_errors=True)
-    result.wall_s = time.monotonic() - started
-    return result
+#: ``runner(task, options, progress, cancel)``: runs every seed of ``task`` (progress: a queue or
+#: callable given each outcome; cancel: an event, set when the sweep was interrupted).
+TaskRunner = Callable[["Task", WorkerOptions, Any, Any], TaskResult]

@@ -2,13 +2,12 @@
 
 Every node gets ``--ros-args --params-file <package config/<node>.yaml> --params-file <run.yaml>``:
 the package's YAML defaults first (the same files the launch file uses), then the overrides
-this module writes from the run configuration, so both paths share one set of defaults.
+this module writes from the run configuration, so both paths share one set of defaults. The
+command lines themselves are :mod:`acorn_ros.launcher.nodes` (they need the installed package).
 """
 
 from __future__ import annotations
 
-import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
@@ -228,6 +227,30 @@ def check_policy(config: RunConfig) -> None:
 THREAD_VARIABLES: Final[tuple[str, ...]] = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
+#: Environment variables that make Fast DDS load a profile file (old and new names).
+PROFILE_VARIABLES: Final[tuple[str, ...]] = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def with_stack_profile(env: dict[str, str]) -> dict[str, str]:
+    """``env`` with the shipped Fast DDS profile (:data:`acorn.environment.FASTDDS_PROFILE`), unless
+    the user chose a profile already."""
+    from acorn.environment import FASTDDS_PROFILE
+
+    if any(env.get(name) for name in PROFILE_VARIABLES):
+        return dict(env)
+    return profile_env(env, FASTDDS_PROFILE)
+
+
+def profile_env(env: dict[str, str], profile: Path | None) -> dict[str, str]:
+    """``env`` with the Fast DDS profile variables set to ``profile`` (or removed for None)."""
+    result = dict(env)
+    for name in PROFILE_VARIABLES:
+        result.pop(name, None)
+        if profile is not None:
+            result[name] = str(profile)
+    return result
+
+
 def node_environment(config: RunConfig, env: dict[str, str]) -> dict[str, str]:
     """``env`` with the thread limits of ``config.cpu_threads`` (unchanged when it is None)."""
     if config.cpu_threads is None:
@@ -295,43 +318,3 @@ def write_parameters_file(config: RunConfig, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump(document, sort_keys=False))
     return path
-
-
-def package_config_dir() -> Path:
-    """The acorn_ros package's config/ folder: the installed share/ (colcon) or the source tree."""
-    if os.environ.get("AMENT_PREFIX_PATH"):  # a sourced colcon install space
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
-        try:
-            installed = Path(get_package_share_directory("acorn_ros")) / "config"
-            if installed.is_dir():
-                return installed
-        except (PackageNotFoundError, OSError):
-            pass
-    import acorn_ros
-
-    return Path(acorn_ros.__file__).resolve().parent.parent / "config"
-
-
-def node_executable(node: str) -> list[str]:
-    """How to start ``node`` from this environment: its console script where pip put it (the
-    venv's bin/, or lib/acorn_ros/ where ``ros2 run`` looks, as the package's setup.cfg asks for a
-    develop install), else through the same entry point with ``python -m acorn_ros.entry``."""
-    for script in (Path(sys.executable).parent / node, Path(sys.prefix) / "lib" / "acorn_ros" / node):
-        if script.exists():
-            return [str(script)]
-    return [sys.executable, "-m", "acorn_ros.entry", node]
-
-
-def node_command(node: str, parameter_files: list[Path], namespace: str = topics.NAMESPACE) -> list[str]:
-    """Command line of one node with the run's parameter files, in ``namespace``."""
-    command = node_executable(node) + ["--ros-args", "-r", f"__ns:={topics.normalize_namespace(namespace)}"]
-    for path in parameter_files:
-        command += ["--params-file", str(path)]
-    return command
-
-
-def node_parameter_files(node: str, overrides: Path) -> list[Path]:
-    """The package default file of ``node`` (when it exists), then the run's overrides."""
-    default = package_config_dir() / f"{node}.yaml"
-    return [default, overrides] if default.is_file() else [overrides]

@@ -455,8 +455,9 @@ class AcornPolicyNode(Node):
         if self._mode != "realtime":
             return
         steps = range(chunk.anchor_step, chunk.anchor_step + len(chunk.actions))
-        planned = [self._runner.plan.action_for(step) for step in steps]
-        if any(action is None for action in planned):  # a chunk the plan did not take (an older anchor)
+        found = [self._runner.plan.action_for(step) for step in steps]
+        planned = [action for action in found if action is not None]
+        if len(planned) < len(found):  # a chunk the plan did not take (an older anchor)
             return
         self._trajectory_pub.publish(trajectory_message(JOINT_NAMES, np.stack(planned), stamp_ns))  # (k, 14)
 

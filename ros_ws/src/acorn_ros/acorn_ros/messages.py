@@ -71,7 +71,7 @@ def stamp_ns_of_tick(tick: int) -> int:
 def float_array(values: Sequence[float] | np.ndarray) -> array.array:
     """A float64 ``array.array`` (the fast path of rclpy's float64[] setters; no per-element checks)."""
     data = array.array("d")
-    data.frombytes(memoryview(np.ascontiguousarray(values, dtype=np.float64).reshape(-1)).cast("B"))
+    data.frombytes(np.ascontiguousarray(values, dtype=np.float64).reshape(-1).data.cast("B"))
     return data
 
 
@@ -147,7 +147,7 @@ def image_message(image: np.ndarray, stamp_ns: int, *, frame_id: str = "top") ->
     message.header.stamp = time_from_ns(stamp_ns)
     message.header.frame_id = frame_id
     data = array.array("B")
-    data.frombytes(np.ascontiguousarray(image).reshape(-1))  # one copy, through the buffer protocol
+    data.frombytes(np.ascontiguousarray(image).reshape(-1).data)  # one copy, through the buffer protocol
     message.data = data
     return message
 

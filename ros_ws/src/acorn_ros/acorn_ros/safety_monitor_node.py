@@ -284,8 +284,10 @@ class SafetyMonitorNode(Node):
             message_type, _, qos = RECORDED_TOPICS[name]
             if self._recorder is None and name not in handlers:
                 continue
+            # rclpy passes the message info to a two-argument callback (its annotation says one).
             subscription = self.create_subscription(
-                message_type, topics.relative(name), self._raw_callback(name, message_type, handlers.get(name)), qos, raw=True
+                message_type, topics.relative(name), self._raw_callback(name, message_type, handlers.get(name)),  # type: ignore[arg-type]
+                qos, raw=True,
             )
             if self._recorder is not None and (realtime or name not in REALTIME_TOPICS):
                 self._unmatched[name] = subscription
@@ -499,10 +501,11 @@ class SafetyMonitorNode(Node):
             self._halt_pub.publish(String(data=halt_reason))
             self.get_logger().warning(f"episode {episode.episode_id} step {step}: safety stop: {halt_reason}")
         values["status"] = level.name
-        values["alerts"] = "; ".join(reasons)
+        alerts = "; ".join(reasons)
+        values["alerts"] = alerts
         message = key_values_message(
             "safety", {key: values[key] for key in SAFETY_KEYS}, stamp_ns,
-            level=bytes([int(level)]), message=values["alerts"] or "ok",
+            level=bytes([int(level)]), message=alerts or "ok",
         )
         self._safety_pub.publish(message)
         if self._recorder is not None and self._recorder.is_open:

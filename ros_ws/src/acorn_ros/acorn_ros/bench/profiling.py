@@ -1,6 +1,6 @@
 """Where the time of episodes through the full stack goes (lockstep or real time): cProfile inside every node.
 
-``python -m acorn.evaluation.profiling --image-size 480 640 --episodes 1 --out DIR`` (add
+``python -m acorn_ros.bench.profiling --image-size 480 640 --episodes 1 --out DIR`` (add
 ``--mode realtime`` for the real-time stack: CPU ms of each process per 20 ms tick) runs
 the launcher's stack once without profiling (the honest steps/s) and once with every node under
 ``cProfile`` (a ``sitecustomize`` on the nodes' ``PYTHONPATH`` starts a profiler at interpreter
@@ -144,7 +144,7 @@ def run_stack(*, policy: str = "expert", episodes: int, image_size: tuple[int, i
 
     apply_defaults()
     from acorn.launcher.config import RunConfig
-    from acorn.launcher.stack import Stack
+    from acorn_ros.launcher.stack import Stack
 
     env = dict(os.environ)
     if profile_dir is not None:

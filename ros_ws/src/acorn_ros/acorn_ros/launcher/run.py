@@ -13,36 +13,20 @@ from __future__ import annotations
 
 import json
 import shutil
-import signal
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 from typing import TextIO
 
 from acorn.launcher.config import RunConfig, check_policy
-from acorn.launcher.stack import EpisodeOutcome, NodeDied, Stack, StackError, check_bag
+from acorn.launcher.processes import sigterm_as_keyboard_interrupt
+from acorn_ros.launcher.stack import EpisodeOutcome, NodeDied, Stack, StackError, check_bag
 
 EXIT_OK = 0
 EXIT_INVALID = 1
 EXIT_INTERRUPTED = 130
-
-
-@contextmanager
-def sigterm_as_keyboard_interrupt() -> Iterator[None]:
-    """Within the block, SIGTERM raises KeyboardInterrupt (one clean-up path for both)."""
-
-    def handler(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def episode_label(index: int, planned: int) -> str:

@@ -1,4 +1,4 @@
-"""DDS transport of the stack: the Fast DDS profile the launcher ships, and its measurement.
+"""DDS transport of the stack: measuring the Fast DDS profile the launcher ships.
 
 Why a profile: a 480x640 rgb8 frame is 921,600 bytes. Under Fast DDS defaults with
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, rmw_fastrtps uses UDP on 127.0.0.1 plus a shared-memory
@@ -8,7 +8,7 @@ reader falls behind. :func:`measure_image_transport` measures loss and latency o
 topic (same QoS, same size, same rate) with and without a profile, in two processes, so the
 choice is made on numbers (``acorn bench stack`` reports them).
 
-``python -m acorn.launcher.transport publish|subscribe ...`` are the two sides of the measurement.
+``python -m acorn_ros.launcher.transport publish|subscribe ...`` are the two sides of the measurement.
 """
 
 from __future__ import annotations
@@ -24,10 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-#: Profile shipped with the launcher (shared memory with room for several frames).
-PROFILE_PATH = Path(__file__).with_name("fastdds_profile.xml")
-#: Environment variables that make Fast DDS load a profile file (old and new names).
-PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+from acorn.launcher.config import profile_env
+
 MEASURE_TOPIC = "/acorn_transport_probe/image"
 
 
@@ -44,23 +42,6 @@ class TransportResult:
     @property
     def lost(self) -> int:
         return self.sent - self.received
-
-
-def with_stack_profile(env: dict[str, str]) -> dict[str, str]:
-    """``env`` with the shipped profile, unless the user chose a profile already."""
-    if any(env.get(name) for name in PROFILE_VARIABLES):
-        return dict(env)
-    return profile_env(env, PROFILE_PATH)
-
-
-def profile_env(env: dict[str, str], profile: Path | None) -> dict[str, str]:
-    """``env`` with the Fast DDS profile variables set to ``profile`` (or removed for None)."""
-    result = dict(env)
-    for name in PROFILE_VARIABLES:
-        result.pop(name, None)
-        if profile is not None:
-            result[name] = str(profile)
-    return result
 
 
 def _node(domain_id: int, name: str):  # noqa: ANN202 - rclpy types
@@ -148,7 +129,7 @@ def measure_image_transport(
     env["ROS_DOMAIN_ID"] = str(domain_id)
     out = work_dir / f"latencies-{label}.json"
     duration = 6.0 + count / rate_hz
-    module = [sys.executable, "-m", "acorn.launcher.transport"]
+    module = [sys.executable, "-m", "acorn_ros.launcher.transport"]
     subscriber = subprocess.Popen(
         module + ["subscribe", "--domain", str(domain_id), "--duration", str(duration), "--out", str(out)], env=env
     )

@@ -36,18 +36,18 @@ from acorn.launcher.config import (
     MONITOR_NODE,
     NOISE_NODE,
     POLICY_NODE,
+    PROFILE_VARIABLES,
     SIM_NODE,
     RunConfig,
     check_policy,
-    node_command,
     node_environment,
-    node_parameter_files,
+    with_stack_profile,
     write_parameters_file,
 )
 from acorn.launcher.domain import DomainLease, lease_domain
 from acorn.launcher.processes import NodeProcess, stop_all
-from acorn.launcher.transport import PROFILE_VARIABLES, with_stack_profile
 from acorn.payloads import RECORDER_READY, EpisodeEvent, PayloadError, RecorderStatus, SimStep, parse_reset_reply
+from acorn_ros.launcher.nodes import node_command, node_parameter_files
 
 RESET_TIMEOUT_S = 20.0
 #: How long the monitor may take to finalise a bag after the episode's end event [s] (it waits

@@ -6,7 +6,7 @@ Measured in one run, one after the other on this machine:
    policy and resolution, in this process, its sim rendering the same frames as the stack's
    (the launcher's ``image_period``: every ``n_action_steps``-th for a chunking ACT);
 2. lockstep: the same episodes through the stack, interleaved with (1) seed by seed so that a
-   change in machine load hits both loops alike (``acorn.launcher.Stack``: sim_bridge_node,
+   change in machine load hits both loops alike (``acorn_ros.launcher.stack.Stack``: sim_bridge_node,
    acorn_policy_node, noise_injector_node and, unless ``--no-record``, safety_monitor_node),
    steps/s taken from the sim's own episode wall time (reset to end event); the ratio to (1)
    (target >= 0.9);
@@ -106,7 +106,7 @@ def time_lockstep(args: argparse.Namespace, work: Path) -> tuple[LoopTiming, Loo
     """Bare and ROS episodes interleaved (bare seed s, ROS seed s, next seed ...), so a change of
     machine load hits both loops alike; returns both timings and the per-seed ratios."""
     from acorn.launcher.config import camera_image_period
-    from acorn.launcher.stack import Stack, StackError
+    from acorn_ros.launcher.stack import Stack, StackError
 
     config = _stack_config(
         args, mode="lockstep", episodes=args.episodes, max_steps=args.max_steps, bag_dir=work / "bags",
@@ -143,7 +143,7 @@ def time_lockstep(args: argparse.Namespace, work: Path) -> tuple[LoopTiming, Loo
 
 
 def time_stack_realtime(args: argparse.Namespace, work: Path) -> dict[str, str]:
-    from acorn.launcher.stack import Stack, StackError
+    from acorn_ros.launcher.stack import Stack, StackError
 
     # The control loop's own period: without the recorder competing for the CPU.
     config = _stack_config(
@@ -187,11 +187,12 @@ def run(args: argparse.Namespace) -> int:
         )
 
     if args.transport:
+        from acorn.environment import FASTDDS_PROFILE
         from acorn.launcher.domain import lease_domain
-        from acorn.launcher.transport import PROFILE_PATH, measure_image_transport
+        from acorn_ros.launcher.transport import measure_image_transport
 
         print(f"DDS transport of {size[0]}x{size[1]} rgb8 frames, sensor-data QoS, 50 Hz, two processes:")
-        for label, profile in (("Fast DDS defaults", None), ("shipped profile (SHM)", PROFILE_PATH)):
+        for label, profile in (("Fast DDS defaults", None), ("shipped profile (SHM)", FASTDDS_PROFILE)):
             with lease_domain() as lease:
                 result = measure_image_transport(
                     label.split()[0].lower(), profile=profile, domain_id=lease.domain_id,

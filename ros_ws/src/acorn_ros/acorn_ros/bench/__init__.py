@@ -1,0 +1,1 @@
+"""Benchmarks and profiling that need the ROS stack (``acorn bench stack|realtime``)."""

@@ -1,0 +1,1 @@
+"""The ROS side of the CLI tools: bag replay, the live safety view, the Foxglove bridge."""
