@@ -20,8 +20,8 @@ from typing import ClassVar
 import numpy as np
 
 from acorn.errors import ConfigError
+from acorn.task import ACTION_DIM
 
-ACTION_DIM = 14
 # A fixed constant mixed into the seed so the noise stream never coincides with another
 # component's stream seeded by the same (seed, step) (e.g. a sim or a policy sampler).
 NOISE_STREAM_ID = 0x4E015E  # "NOISE"
@@ -67,6 +67,33 @@ class NoiseSpec:
             )
         p, sigma = NOISE_PRESETS[key]
         return cls(key, p, sigma)
+
+    @classmethod
+    def from_text(cls, text: str) -> NoiseSpec:
+        """A preset name (``normal``) or a custom level ``p=0.25,sigma=0.05`` (keys in either order).
+
+        This is how ``acorn run --noise`` and the launch file's ``noise`` argument name a level.
+        """
+        if "=" not in text:
+            return cls.parse(text)
+        values: dict[str, float] = {}
+        for part in text.split(","):
+            key, _, value = part.partition("=")
+            key = key.strip().lower()
+            if key not in ("p", "sigma") or key in values:
+                raise ConfigError(f"noise {text!r}: give a preset ({', '.join(NOISE_PRESETS)}) or 'p=P,sigma=S'")
+            try:
+                values[key] = float(value)
+            except ValueError:
+                raise ConfigError(f"noise {text!r}: {key}={value.strip()!r} is not a number") from None
+        if set(values) != {"p", "sigma"}:
+            raise ConfigError(f"noise {text!r}: a custom level needs both p and sigma ('p=P,sigma=S')")
+        return cls.custom(values["p"], values["sigma"])
+
+    @property
+    def label(self) -> str:
+        """The level's name in bag names, metadata and report rows: the preset, or ``custom-p<p>-s<sigma>``."""
+        return f"{self.CUSTOM}-p{self.p:g}-s{self.sigma:g}" if self.name == self.CUSTOM else self.name
 
     @classmethod
     def custom(cls, p: float, sigma: float) -> NoiseSpec:

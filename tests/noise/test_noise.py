@@ -26,6 +26,26 @@ def test_unknown_preset_lists_the_choices() -> None:
         NoiseSpec.parse("extreme")
 
 
+def test_a_level_is_named_by_its_preset_or_as_p_and_sigma() -> None:
+    assert NoiseSpec.from_text("Heavy") == NoiseSpec("heavy", 0.3, 0.08)
+    custom = NoiseSpec.from_text("sigma=0.05, p=0.25")
+    assert custom == NoiseSpec("custom", 0.25, 0.05) and custom.label == "custom-p0.25-s0.05"
+    assert NoiseSpec.from_text("normal").label == "normal"
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("p=0.25", "needs both p and sigma"),
+    ("p=0.2,sigma=0.1,p=0.3", "give a preset"),
+    ("p=0.2,beta=0.1", "give a preset"),
+    ("p=0.2,sigma=wide", "sigma='wide' is not a number"),
+    ("p=1.5,sigma=0.1", "must be a probability in"),
+    ("extreme", "unknown noise preset 'extreme'"),
+])
+def test_a_level_that_is_neither_is_refused_saying_why(text: str, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        NoiseSpec.from_text(text)
+
+
 @pytest.mark.parametrize("p", [-0.1, 1.5, float("nan")])
 def test_probability_outside_unit_interval_is_rejected(p: float) -> None:
     with pytest.raises(ConfigError, match="p must be a probability"):

@@ -42,6 +42,15 @@ def test_run_config_refuses_an_unknown_noise_preset() -> None:
         RunConfig(noise="medium")
 
 
+def test_a_custom_noise_level_reaches_the_noise_node_and_labels_the_bags(tmp_path: Path) -> None:
+    config = RunConfig(noise="p=0.25,sigma=0.05", image_size=(96, 128), bag_dir=tmp_path / "bags")
+    document = yaml.safe_load(write_parameters_file(config, tmp_path / "p.yaml").read_text())
+    assert document["/**/noise_injector_node"]["ros__parameters"] == {
+        "preset": "custom", "p": 0.25, "sigma": 0.05, "mode": "lockstep"}
+    assert document["/**/safety_monitor_node"]["ros__parameters"]["noise_preset"] == "custom-p0.25-s0.05"
+    assert run_config_from_launch({"noise": "p=0.25,sigma=0.05"}).noise_spec == config.noise_spec
+
+
 def test_parameters_file_sets_the_first_seed_once_and_the_same_mode_on_sim_and_policy(tmp_path: Path) -> None:
     config = RunConfig(seed=17, mode="realtime", noise="heavy", image_size=(96, 128), record=False)
     document = yaml.safe_load(write_parameters_file(config, tmp_path / "p.yaml").read_text())
@@ -265,7 +274,7 @@ def in_process_steps(policy: str, noise: str, seeds: tuple[int, ...]) -> tuple[l
     loaded = load_policy(policy)
     states: list[np.ndarray] = []
     commands: list[np.ndarray] = []
-    spec = NoiseSpec.parse(noise)
+    spec = NoiseSpec.from_text(noise)
     for seed in seeds:
         result = run_episode(sim, loaded, spec, seed)
         replay = TransferCubeSim(SimConfig(render_images=False))
@@ -321,8 +330,8 @@ def test_two_lockstep_expert_episodes_succeed_through_the_stack(tmp_path: Path) 
 @pytest.mark.slow
 @pytest.mark.ros
 @pytest.mark.parametrize(
-    ("policy", "noise"), [("expert", "none"), ("expert", "heavy"), (str(SHIPPED_ACT), "normal")],
-    ids=["expert-none", "expert-heavy", "act-normal"],
+    ("policy", "noise"), [("expert", "none"), ("expert", "p=0.5,sigma=0.15"), (str(SHIPPED_ACT), "normal")],
+    ids=["expert-none", "expert-custom-noise", "act-normal"],
 )
 def test_lockstep_reproduces_the_in_process_loop_step_for_step(
     tmp_path: Path, ros_domain: int, policy: str, noise: str

@@ -31,6 +31,7 @@ from typing import Any, Literal
 import numpy as np
 
 from acorn.bag import messages
+from acorn.bag.schemas import jazzy_typestore
 from acorn.errors import BagError, ConfigError
 
 RAW_TYPE = "sensor_msgs/msg/Image"
@@ -85,7 +86,7 @@ def compress_image_cdr(
     """
     raw = messages.deserialize(cdr, RAW_TYPE)
     data = encode(image_array(raw), fmt, quality=quality, level=level)
-    types = messages.jazzy_typestore().types
+    types = jazzy_typestore().types
     compressed = types[COMPRESSED_TYPE](
         header=raw.header,
         format=f"rgb8; {fmt} compressed bgr8",

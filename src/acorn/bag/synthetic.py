@@ -21,6 +21,7 @@ from acorn.bag import messages
 from acorn.bag.episodes import RECORDED_TOPICS
 from acorn.bag.writer import BagWriter
 from acorn.sim.constants import DT_NS  # one control period [ns], exact
+from acorn.task import IMAGE_HEIGHT, IMAGE_WIDTH
 
 JOINTS = 14
 CHUNK = 100  # ACT chunk size k: a chunk message every CHUNK_EVERY steps
@@ -153,7 +154,7 @@ def write_episode_bag(
     return path
 
 
-def sim_like_frame(seed: int = 0, height: int = 480, width: int = 640) -> np.ndarray:
+def sim_like_frame(seed: int = 0, height: int = IMAGE_HEIGHT, width: int = IMAGE_WIDTH) -> np.ndarray:
     """A (H, W, 3) uint8 frame with a rendered scene's statistics: flat table, shaded blocks.
 
     Used when no rendered frame is at hand; zstd compresses it about as well as gym-aloha's
@@ -165,7 +166,7 @@ def sim_like_frame(seed: int = 0, height: int = 480, width: int = 640) -> np.nda
     phase = rng.uniform(0.0, 2.0 * np.pi)
     # A lit table: a vertical light gradient with soft shading, the way a render varies.
     table = 90 + 40 * rows / height + 4 * np.sin(cols / 23 + phase) * np.cos(rows / 37)  # (H, W)
-    frame = (table[..., None] * np.array([1.0, 0.9, 0.8])).astype(np.uint8)  # (H, W, 3)
+    frame: np.ndarray = (table[..., None] * np.array([1.0, 0.9, 0.8])).astype(np.uint8)  # (H, W, 3)
     for _ in range(6):  # arm links and the cube as shaded rectangles
         y, x = rng.integers(0, height - 80), rng.integers(0, width - 120)
         h, w = rng.integers(30, 80), rng.integers(40, 120)

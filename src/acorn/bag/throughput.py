@@ -19,9 +19,11 @@ import numpy as np
 from acorn import topics
 from acorn.bag.episodes import RECORDED_TOPICS
 from acorn.bag.images import COMPRESSED_TYPE, make_compressor
-from acorn.bag.synthetic import DT_NS, episode_messages, make_episode, sim_like_frame
+from acorn.bag.synthetic import episode_messages, make_episode, sim_like_frame
 from acorn.bag.writer import BagWriter
 from acorn.errors import ConfigError
+from acorn.sim.constants import DT_NS
+from acorn.task import EPISODE_STEPS
 
 #: The image options measured by default: ``raw``, ``compressed`` (JPEG q90), ``png``,
 #: ``every_nth:N`` (raw, every N-th frame), ``off``.
@@ -77,7 +79,7 @@ class RecorderThroughput:
 def measure_recorder(
     image_option: str,
     *,
-    steps: int = 400,
+    steps: int = EPISODE_STEPS,
     frames: np.ndarray | None = None,
     directory: Path | None = None,
 ) -> RecorderThroughput:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from acorn.errors import ConfigError
+from acorn.task import IMAGE_SIZE
 
 #: Target speed-up of the core over gym-aloha's env.step (issue "Foundation", Benchmark).
 TARGET_RATIO = 10.0
@@ -42,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=50, help="control steps per loop (default 50)")
     parser.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
     parser.add_argument(
-        "--image-size", type=int, nargs=2, default=(480, 640), metavar=("H", "W"), help="frame size (default 480 640)"
+        "--image-size", type=int, nargs=2, default=IMAGE_SIZE, metavar=("H", "W"), help="camera frame size [px]"
     )
     parser.add_argument("--skip-gym-aloha", action="store_true", help="time only the core (no ratio)")
 

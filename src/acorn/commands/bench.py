@@ -18,7 +18,7 @@ TARGETS: dict[str, str] = {
 }
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser("bench", help="run a benchmark (sim, policy, stack, monitor, realtime)")
     targets = parser.add_subparsers(dest="target", metavar="TARGET", required=True)
     for name, module_name in TARGETS.items():

@@ -8,16 +8,18 @@ import shlex
 import sys
 from pathlib import Path
 
+from acorn.task import IMAGE_SIZE
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
+
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
         "collect", help="record scripted-expert demonstrations (parquet + H.264, LeRobot-style layout)")
     parser.add_argument("--episodes", type=int, default=50, help="successful episodes to write (default 50)")
     parser.add_argument("--out", type=Path, required=True, help="dataset folder to create")
     parser.add_argument("--seed", type=int, default=0,
                         help="first seed; seeds seed, seed+1, ... are tried in order (default 0)")
-    parser.add_argument("--image-size", type=int, nargs=2, metavar=("H", "W"), default=(480, 640),
-                        help="top-camera frame size stored [px] (default 480 640, the sim's and the "
+    parser.add_argument("--image-size", type=int, nargs=2, metavar=("H", "W"), default=IMAGE_SIZE,
+                        help="top-camera frame size stored [px] (the sim's and the "
                              "deployed camera's; the policy down-samples it)")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                         help="worker processes rendering episodes (default: min(2, CPUs))")

@@ -11,11 +11,12 @@ from pathlib import Path
 
 from acorn.deploy.modes import MODES
 from acorn.noise import NOISE_PRESETS
+from acorn.task import EPISODE_STEPS, IMAGE_SIZE
 
 DEFAULT_WORKERS = max(1, min(2, os.cpu_count() or 1))
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
         "eval",
         help="evaluation sweep: policies x noise levels x seeds through the ROS stack, Table I with CIs",
@@ -46,11 +47,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         help="how Ray tasks deliver bags: shared (write into --out, which every node must see), "
                              "bytes (return them through Ray), auto (shared where a task sees --out; default)")
     parser.add_argument("--out", type=Path, required=True, help="sweep folder (bags, logs, report)")
-    parser.add_argument("--image-size", type=int, nargs=2, metavar=("H", "W"), default=(480, 640),
-                        help="camera size (default 480 640)")
+    parser.add_argument("--image-size", type=int, nargs=2, metavar=("H", "W"), default=IMAGE_SIZE,
+                        help="camera frame size [px]")
     parser.add_argument("--mode", choices=MODES, default="lockstep",
                         help="lockstep (deterministic, as fast as the stack goes; default) or realtime (50 Hz)")
-    parser.add_argument("--max-steps", type=int, default=400, help="control steps per episode (default 400)")
+    parser.add_argument("--max-steps", type=int, default=EPISODE_STEPS, help="control steps per episode")
     parser.add_argument("--references", type=Path, default=None,
                         help="training references (acorn references) for AM-J, AM-E and TDL; without them only "
                              "SR, ACR and ACR-F are scored")

@@ -8,7 +8,7 @@ from pathlib import Path
 from acorn.errors import ConfigError
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
         "export", help="write a checkpoint or a dataset in LeRobot 0.4's format (docs/LEROBOT.md)",
         description="SOURCE is a policy checkpoint folder (ours or LeRobot's legacy format: it holds "

@@ -16,7 +16,7 @@ from acorn.deploy.live_view import DEFAULT_PORT
 from acorn.errors import ConfigError
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser("foxglove", help="serve the live topics to Foxglove (websocket)", description=__doc__)
     parser.add_argument("--host", default="127.0.0.1", help="address to listen on; 0.0.0.0 serves other machines too")
     parser.add_argument("--port", type=int, default=DEFAULT_PORT, help="TCP port (0: a free one, printed)")

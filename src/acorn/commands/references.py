@@ -8,7 +8,7 @@ from pathlib import Path
 from acorn.data.references import DEFAULT_MIN_HALF_WIDTH, DEFAULT_Z
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
         "references", help="training actions, EE positions and joint bands for AM-J / AM-E / TDL")
     parser.add_argument("dataset", type=Path, help="dataset folder written by acorn collect")

@@ -9,7 +9,7 @@ from pathlib import Path
 from acorn.errors import ConfigError
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
         "replay", help="republish a bag's messages (and /clock) on live ROS 2 topics with their timing"
     )

@@ -7,9 +7,10 @@ import time
 
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS
+from acorn.task import EPISODE_STEPS
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
         "rollout", help="run a policy (checkpoint folder or 'expert') in the sim, print success and reward"
     )
@@ -19,7 +20,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         help="noise preset: p and sigma of the paper's Gaussian action noise (default none)")
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the first episode; episode i uses seed+i for the sim and the noise")
-    parser.add_argument("--max-steps", type=int, default=400, help="control steps per episode (default 400)")
+    parser.add_argument("--max-steps", type=int, default=EPISODE_STEPS, help="control steps per episode")
     parser.add_argument("--temporal-ensemble-coeff", type=float, default=None,
                         help="run an ACT with temporal ensembling weights exp(-m*i) (replans every step)")
     parser.set_defaults(func=run)

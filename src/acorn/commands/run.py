@@ -5,13 +5,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from acorn.deploy.modes import MODES
 from acorn.deploy.scheduling import DEFAULT_PRIORITY
-from acorn.launcher.config import MODES, RunConfig
+from acorn.launcher.config import RunConfig
 from acorn.noise import NOISE_PRESETS
+from acorn.task import EPISODE_STEPS, IMAGE_SIZE
 from acorn.topics import NAMESPACE
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
         "run",
         help="run episodes through the ROS 2 nodes in an isolated ROS domain",
@@ -20,7 +22,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "(episode i uses seed S+i) and print a summary. Ctrl-C stops every node cleanly.",
     )
     parser.add_argument("--policy", required=True, help="checkpoint folder (ours or LeRobot's) or 'expert'")
-    parser.add_argument("--noise", default="none", choices=list(NOISE_PRESETS), help="noise preset (default none)")
+    parser.add_argument("--noise", default="none", metavar="LEVEL",
+                        help=f"noise preset ({', '.join(NOISE_PRESETS)}) or a custom level p=P,sigma=S, e.g. p=0.25,sigma=0.05")
     parser.add_argument("--episodes", type=int, default=1, help="number of episodes (default 1)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     parser.add_argument("--mode", default="lockstep", choices=list(MODES), help="default lockstep")
@@ -28,9 +31,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--no-record", action="store_true", help="do not start the safety monitor (no bag)")
     parser.add_argument("--references", type=Path, default=None, help="training-references file for the monitor")
     parser.add_argument(
-        "--image-size", type=int, nargs=2, metavar=("H", "W"), default=(480, 640), help="camera size (default 480 640)"
+        "--image-size", type=int, nargs=2, metavar=("H", "W"), default=IMAGE_SIZE, help="camera frame size [px]"
     )
-    parser.add_argument("--max-steps", type=int, default=400, help="control steps per episode (default 400)")
+    parser.add_argument("--max-steps", type=int, default=EPISODE_STEPS, help="control steps per episode")
     parser.add_argument(
         "--image-period", type=int, default=None,
         help="the sim renders a camera frame every N steps (default: in lockstep a chunking policy's n_action_steps, "

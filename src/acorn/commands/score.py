@@ -19,7 +19,7 @@ EPILOG = (
 )
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
         "score", help="SR, ACR, ACR-F, AM-J, AM-E, TDL from bags, grouped by policy and noise", epilog=EPILOG)
     parser.add_argument("bags", nargs="+", type=Path, metavar="BAG",

@@ -15,7 +15,7 @@ from acorn import topics
 from acorn.errors import ConfigError
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser("watch", help="live view of the safety monitor", description=__doc__)
     parser.add_argument("--once", action="store_true", help="print the first safety message and exit")
     parser.add_argument("--count", type=int, default=None, metavar="N", help="exit after N safety messages")

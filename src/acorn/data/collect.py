@@ -25,6 +25,7 @@ from pathlib import Path
 from acorn.data.writer import DatasetWriter, EpisodeRecorder, RecordedEpisode, check_target
 from acorn.environment import apply_defaults
 from acorn.errors import ConfigError, DatasetError
+from acorn.task import IMAGE_SIZE
 
 FPS = 50  # 1 / acorn.sim.DT
 
@@ -119,7 +120,7 @@ def _check(episodes: int, seed: int, image_size: tuple[int, int], workers: int) 
         raise ConfigError(f"--workers must be >= 1, got {workers}")
 
 
-def collect(root: Path, *, episodes: int, seed: int = 0, image_size: tuple[int, int] = (480, 640),
+def collect(root: Path, *, episodes: int, seed: int = 0, image_size: tuple[int, int] = IMAGE_SIZE,
             workers: int = 2, overwrite: bool = False, command: str | None = None,
             progress: Callable[[int, int], None] | None = None) -> CollectReport:
     """Write ``episodes`` successful expert demonstrations to ``root``.

@@ -59,7 +59,7 @@ def _vector(table: pa.Table, name: str, size: int, path: Path) -> np.ndarray:
     column = table.column(name).combine_chunks()
     if not pa.types.is_fixed_size_list(column.type) or column.type.list_size != size:
         raise DatasetError(f"{path}: column {name!r} is {column.type}, expected {size} floats per row")
-    return column.flatten().to_numpy(zero_copy_only=False).astype(np.float64).reshape(-1, size)
+    return np.asarray(column.flatten().to_numpy(zero_copy_only=False), dtype=np.float64).reshape(-1, size)
 
 
 class EpisodeDataset:

@@ -194,7 +194,8 @@ class LeRobotV3Dataset(EpisodeDataset):
 
     def _row(self, index: int) -> dict[str, Any]:
         self._check_index(index)
-        return self._rows[index]
+        row: dict[str, Any] = self._rows[index]
+        return row
 
     def arrays(self, index: int) -> EpisodeArrays:
         if index in self._arrays:
@@ -220,7 +221,7 @@ class LeRobotV3Dataset(EpisodeDataset):
         def scalars(key: str, dtype: type) -> np.ndarray:
             if key not in table.column_names:
                 return np.zeros(length, dtype) if dtype is bool else np.full(length, np.nan, dtype)
-            return table.column(key).to_numpy().astype(dtype)
+            return np.asarray(table.column(key).to_numpy(), dtype=dtype)
 
         arrays = EpisodeArrays(**{field: vectors(key, fmt.VECTOR_FEATURES[key]) for key, field in _ARRAYS.items()},
                                reward=scalars(fmt.REWARD, np.float32), success=scalars(fmt.SUCCESS, bool))

@@ -94,7 +94,7 @@ class ImageCache:
         path = self._file(index)
         if path is not None and path.is_file():
             try:
-                cached = np.load(path, allow_pickle=False)
+                cached: np.ndarray = np.load(path, allow_pickle=False)
                 if cached.shape == shape and cached.dtype == np.uint16:
                     return cached
             except (OSError, ValueError):

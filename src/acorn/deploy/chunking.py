@@ -121,11 +121,11 @@ class ChunkPlan:
             return None
         if not self.config.ensembling:
             anchor, chunk = covering[-1]
-            return chunk[step - anchor].copy()
+            return np.array(chunk[step - anchor], dtype=np.float64)
         m = float(self.config.temporal_ensemble_coeff)  # type: ignore[arg-type]
         weights = np.exp(-m * np.arange(len(covering)))  # (n,), i = 0 is the oldest prediction
         rows = np.stack([chunk[step - anchor] for anchor, chunk in covering])  # (n, D)
-        return (weights[:, None] * rows).sum(axis=0) / weights.sum()  # (D,)
+        return np.asarray((weights[:, None] * rows).sum(axis=0) / weights.sum(), dtype=np.float64)  # (D,)
 
     def _prune(self, step: int) -> None:
         # Drop chunks that end before ``step``; a newer chunk never covers less, so the scan can

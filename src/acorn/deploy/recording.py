@@ -76,7 +76,7 @@ def cdr_stamp_ns(cdr: bytes | memoryview) -> int:
         seconds, nanoseconds = _CDR_STAMP_BE.unpack_from(cdr, 4)
     else:
         raise BagError(f"unsupported CDR encapsulation 0x{cdr[0]:02x}{cdr[1]:02x} (expected plain CDR)")
-    return seconds * 1_000_000_000 + nanoseconds
+    return int(seconds) * 1_000_000_000 + int(nanoseconds)
 
 
 @dataclass(frozen=True)
@@ -164,7 +164,9 @@ def bag_name(policy: str, noise: str, seed: int, episode_id: int) -> str:
     A checkpoint path as the policy gives its last component (``runs/act_acorn`` -> act_acorn).
     """
     policy_label = Path(policy.rstrip("/")).name or policy
-    clean = lambda text: re.sub(r"[^A-Za-z0-9.\-]+", "-", text).strip("-") or "unknown"  # noqa: E731
+    def clean(text: str) -> str:
+        return re.sub(r"[^A-Za-z0-9.\-]+", "-", text).strip("-") or "unknown"
+
     return f"{clean(policy_label)}_{clean(noise)}_seed{seed}_ep{episode_id:04d}"
 
 

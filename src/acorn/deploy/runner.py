@@ -14,7 +14,6 @@ chunks by a :class:`~acorn.deploy.chunking.ChunkPlan`.
 
 from __future__ import annotations
 
-import inspect
 import math
 import threading
 import time
@@ -27,7 +26,8 @@ import numpy as np
 from acorn.deploy.chunking import ChunkingConfig, ChunkPlan
 from acorn.deploy.replanning import ReplanScheduler
 from acorn.errors import ConfigError
-from acorn.sim.constants import DT as CONTROL_PERIOD_S
+from acorn.policy.rollout import reset_policy
+from acorn.sim.constants import DT
 
 
 class Policy(Protocol):
@@ -100,19 +100,6 @@ def chunking_for(
                           temporal_ensemble_coeff=coeff), True
 
 
-def reset_policy(policy: Any, seed: int | None) -> None:
-    """Call ``policy.reset``, passing ``seed`` if it takes one (the privileged expert does)."""
-    reset = policy.reset
-    try:
-        takes_seed = "seed" in inspect.signature(reset).parameters
-    except (TypeError, ValueError):
-        takes_seed = False
-    if takes_seed:
-        reset(seed=seed)
-    else:
-        reset()
-
-
 def _predictor(policy: Any, chunked: bool) -> Callable[[Any], np.ndarray]:
     if chunked:
         predict = policy.predict_action_chunk
@@ -182,7 +169,7 @@ class RealtimeRunner:
         initial_latency_s: float = 0.2,
         margin_steps: int = 2,
         replan_threshold: int | None = None,
-        period_s: float = CONTROL_PERIOD_S,
+        period_s: float = DT,
     ) -> None:
         self.policy = policy
         config, chunked = chunking_for(policy, temporal_ensemble_coeff, realtime=True)

@@ -181,7 +181,9 @@ class TrajectoryExecutor:
     def _plan_array(
         self, joint_names: Sequence[str], points: Points, times_from_start_ns: Sequence[int]
     ) -> np.ndarray:
-        refuse = lambda reason: TrajectoryRefused("rejected_trajectories", reason)  # noqa: E731
+        def refuse(reason: str) -> TrajectoryRefused:
+            return TrajectoryRefused("rejected_trajectories", reason)
+
         if len(points) == 0:
             raise refuse("trajectory has no points")
         if len(points) > self.max_points:

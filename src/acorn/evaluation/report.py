@@ -74,8 +74,9 @@ def group_intervals(records: Sequence[EpisodeRecord], references: TrainingRefere
     failed = [t for r, t in zip(valid, terms, strict=True) if not r.success]
     successes = sum(r.success for r in valid)
     low, high = wilson_interval(successes, len(valid))
-    boot = lambda values: bootstrap_mean_interval(np.asarray(values, dtype=np.float64),  # noqa: E731
-                                                  resamples=resamples, seed=seed)
+    def boot(values: list[float]) -> Interval:
+        return bootstrap_mean_interval(np.asarray(values, dtype=np.float64), resamples=resamples, seed=seed)
+
     return {
         "sr": (100.0 * low, 100.0 * high),
         "acr": boot([t.reward_sum for t in terms]),

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from acorn.bag.episodes import read_finished
 from acorn.deploy.modes import Mode
 from acorn.errors import ConfigError, OutputError
 from acorn.evaluation.plan import (
@@ -47,9 +48,10 @@ from acorn.evaluation.plan import (
     plan_tasks,
     sweep_seeds,
 )
-from acorn.evaluation.resume import move_aside, read_finished, scan_condition
+from acorn.evaluation.resume import move_aside, scan_condition
 from acorn.evaluation.worker import TOKEN_FILE, TaskResult, TaskRunner, WorkerOptions
 from acorn.safety.records import EpisodeRecord
+from acorn.task import EPISODE_STEPS, IMAGE_SIZE
 
 EXIT_OK = 0
 EXIT_INVALID = 1
@@ -93,9 +95,9 @@ class SweepConfig:
     batch_size: int = 10
     backend: str = "local"
     address: str = ""
-    image_size: tuple[int, int] = (480, 640)
+    image_size: tuple[int, int] = IMAGE_SIZE
     mode: Mode = "lockstep"
-    max_steps: int = 400
+    max_steps: int = EPISODE_STEPS
     references: Path | None = None
     startup_timeout_s: float = 60.0
     stall_timeout_s: float = 60.0

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from acorn.deploy.modes import Mode
 from acorn.evaluation.plan import Task
+from acorn.task import EPISODE_STEPS, IMAGE_SIZE
 
 if TYPE_CHECKING:
     from acorn.launcher.config import RunConfig
@@ -31,9 +32,9 @@ class WorkerOptions:
     """What every task of a sweep shares (picklable: it travels to worker processes)."""
 
     out: Path
-    image_size: tuple[int, int] = (480, 640)
+    image_size: tuple[int, int] = IMAGE_SIZE
     mode: Mode = "lockstep"
-    max_steps: int = 400
+    max_steps: int = EPISODE_STEPS
     references: Path | None = None
     startup_timeout_s: float = 60.0
     stall_timeout_s: float = 60.0
@@ -45,7 +46,7 @@ class WorkerOptions:
 def resolve_transfer(options: WorkerOptions) -> Literal["shared", "bytes"]:
     """``auto``: ``shared`` when this worker sees the driver's ``--out`` (its token file), else ``bytes``."""
     if options.transfer != "auto":
-        return options.transfer  # type: ignore[return-value]
+        return options.transfer
     try:
         seen = (Path(options.out) / TOKEN_FILE).read_text().strip()
     except OSError:

@@ -185,4 +185,4 @@ class MocapTransferCube:
 
     def cube_pose(self) -> np.ndarray:
         """``(7,)`` cube position [m] and wxyz quaternion."""
-        return self.data.qpos[self._cube_qpos : self._cube_qpos + 7].copy()
+        return np.array(self.data.qpos[self._cube_qpos : self._cube_qpos + 7], dtype=np.float64)

@@ -22,9 +22,10 @@ import numpy as np
 
 from acorn.errors import ConfigError
 from acorn.expert.mocap import GripperPose, MocapTransferCube
-from acorn.expert.waypoints import EPISODE_STEPS, interpolate, transfer_waypoints
+from acorn.expert.waypoints import interpolate, transfer_waypoints
 from acorn.sim.commands import command_limits
 from acorn.sim.constants import GRIPPER_INDICES, sample_cube_pose
+from acorn.task import EPISODE_STEPS
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ class ExpertPlan:
     @property
     def tracking_error(self) -> np.ndarray:
         """``(T, 2)`` distance [m] between reached and scripted TCP positions."""
-        return np.linalg.norm(self.tcp_positions - self.tcp_targets, axis=-1)
+        return np.asarray(np.linalg.norm(self.tcp_positions - self.tcp_targets, axis=-1))
 
 
 def plan_from_cube_pose(cube_pose: np.ndarray, steps: int = EPISODE_STEPS) -> ExpertPlan:

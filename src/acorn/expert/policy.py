@@ -49,7 +49,7 @@ class ExpertPolicy:
     def select_action(self, observation: Observation) -> np.ndarray:
         """``(14,)`` command for ``observation.step``."""
         actions = self._plan_for(observation).actions  # (T, 14)
-        return actions[min(observation.step, len(actions) - 1)].copy()
+        return np.array(actions[min(observation.step, len(actions) - 1)])
 
     def predict_action_chunk(self, observation: Observation, k: int | None = None) -> np.ndarray:
         """``(k, 14)`` commands for steps ``observation.step ...`` (last command repeated past the end)."""

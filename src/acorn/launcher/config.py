@@ -19,7 +19,8 @@ from acorn.deploy.modes import MODES, Mode
 from acorn.deploy.recording import expected_bag_bytes
 from acorn.deploy.scheduling import DEFAULT_PRIORITY
 from acorn.errors import ConfigError
-from acorn.noise import NOISE_PRESETS
+from acorn.noise import NOISE_PRESETS, NoiseSpec
+from acorn.task import EPISODE_STEPS, IMAGE_SIZE
 
 SIM_NODE: Final = "sim_bridge_node"
 POLICY_NODE: Final = "acorn_policy_node"
@@ -34,7 +35,7 @@ class RunConfig:
 
     Attributes:
         policy: checkpoint folder (ours or LeRobot's) or ``"expert"``.
-        noise: noise preset (none, light, normal, heavy).
+        noise: noise preset (none, light, normal, heavy) or a custom level ``p=P,sigma=S``.
         episodes: episodes to run; episode i uses seed ``seed + i``.
         seed: seed of the first episode (>= 0).
         mode: ``lockstep`` (deterministic) or ``realtime`` (50 Hz wall clock).
@@ -63,8 +64,8 @@ class RunConfig:
     episodes: int = 1
     seed: int = 0
     mode: Mode = "lockstep"
-    image_size: tuple[int, int] = (480, 640)
-    max_steps: int = 400
+    image_size: tuple[int, int] = IMAGE_SIZE
+    max_steps: int = EPISODE_STEPS
     record: bool = True
     bag_dir: Path = Path("bags")
     references: Path | None = None
@@ -76,14 +77,18 @@ class RunConfig:
     namespace: str = topics.NAMESPACE
     realtime_priority: int = DEFAULT_PRIORITY
 
+    @property
+    def noise_spec(self) -> NoiseSpec:
+        """The noise level ``noise`` names (:meth:`acorn.noise.NoiseSpec.from_text`)."""
+        return NoiseSpec.from_text(self.noise)
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "namespace", topics.normalize_namespace(self.namespace))
         if not self.policy.strip():
             raise ConfigError("policy must be a checkpoint folder or 'expert'")
         if self.policy != "expert" and not Path(self.policy).exists():
             raise ConfigError(f"policy checkpoint {self.policy!r} does not exist; give a checkpoint folder or 'expert'")
-        if self.noise not in NOISE_PRESETS:
-            raise ConfigError(f"unknown noise preset {self.noise!r}; choose one of: {', '.join(NOISE_PRESETS)}")
+        NoiseSpec.from_text(self.noise)  # a preset name or p=P,sigma=S (ConfigError otherwise)
         if self.episodes < 1:
             raise ConfigError(f"episodes must be >= 1, got {self.episodes}")
         if self.seed < 0:
@@ -121,7 +126,7 @@ class RunConfig:
 #: as two), with RunConfig's defaults; "" stands for None.
 LAUNCH_ARGUMENTS: Final[dict[str, str]] = {
     "policy": "checkpoint folder (ours or LeRobot's) or 'expert'",
-    "noise": f"noise preset: {', '.join(NOISE_PRESETS)}",
+    "noise": f"noise preset ({', '.join(NOISE_PRESETS)}) or a custom level p=P,sigma=S",
     "mode": f"{' or '.join(MODES)}",
     "seed": "seed of the first episode (each reset uses it, then increments it)",
     "image_height": "camera frame height [px]",
@@ -140,7 +145,9 @@ LAUNCH_ARGUMENTS: Final[dict[str, str]] = {
 def launch_defaults() -> dict[str, str]:
     """The launch arguments' defaults, as text: RunConfig's."""
     config = RunConfig()
-    optional = lambda value: "" if value is None else str(value)  # noqa: E731
+    def optional(value: object) -> str:
+        return "" if value is None else str(value)
+
     text = {
         "policy": config.policy, "noise": config.noise, "mode": config.mode, "seed": str(config.seed),
         "image_height": str(config.image_size[0]), "image_width": str(config.image_size[1]),
@@ -258,6 +265,13 @@ def node_environment(config: RunConfig, env: dict[str, str]) -> dict[str, str]:
     return {**env, **dict.fromkeys(THREAD_VARIABLES, str(config.cpu_threads))}
 
 
+def noise_parameters(spec: NoiseSpec) -> dict[str, object]:
+    """The noise node's parameters for ``spec`` (``p`` and ``sigma`` only with preset ``custom``)."""
+    if spec.name == NoiseSpec.CUSTOM:
+        return {"preset": spec.name, "p": float(spec.p), "sigma": float(spec.sigma)}
+    return {"preset": spec.name}
+
+
 def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
     """Per node, the parameters this run sets on top of the package defaults."""
     height, width = config.image_size
@@ -278,7 +292,7 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
             "image_height": height,
             "image_width": width,
         },
-        NOISE_NODE: {"preset": config.noise, "mode": config.mode},
+        NOISE_NODE: noise_parameters(config.noise_spec) | {"mode": config.mode},
     }
     if config.cpu_threads is not None:
         parameters[POLICY_NODE]["torch_threads"] = config.cpu_threads
@@ -290,7 +304,7 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
         monitor: dict[str, object] = {
             "bag_dir": str(Path(config.bag_dir).resolve()),
             "policy_name": config.policy,
-            "noise_preset": config.noise,
+            "noise_preset": config.noise_spec.label,
             "mode": config.mode,
         }
         monitor["expected_bag_mb"] = expected_bag_bytes(

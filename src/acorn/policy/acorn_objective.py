@@ -118,9 +118,9 @@ def dual_perturbation_negatives(
 
 def _step_norm(difference: Tensor, joint_weights: Tensor | None) -> Tensor:
     """Per-step (optionally joint-weighted) Euclidean norm ``(B, k, A) -> (B, k)``."""
-    if joint_weights is None:
-        return torch.linalg.vector_norm(difference, dim=-1)
-    return torch.linalg.vector_norm(difference * joint_weights.sqrt(), dim=-1)
+    weighted = difference if joint_weights is None else difference * joint_weights.sqrt()
+    norm: Tensor = torch.linalg.vector_norm(weighted, dim=-1)
+    return norm
 
 
 def contrastive_hinge_loss(
@@ -200,16 +200,12 @@ def joint_priority_weights(config: ACTConfig) -> Tensor | None:
     """
     if not config.use_joint_priority:
         return None
-    from acorn.policy.configuration_act import (
-        JOINT_PRIORITY_GRIPPER,
-        JOINT_PRIORITY_HIGH,
-        JOINT_PRIORITY_SECONDARY,
-    )
+    from acorn.safety.joints import JOINT_GROUPS
+    from acorn.sim.constants import GRIPPER_INDICES
 
+    groups = (JOINT_GROUPS["high_priority"], JOINT_GROUPS["secondary"], GRIPPER_INDICES)  # the paper's groups, as TDL's
     weights = torch.ones(config.action_dim)
-    for group, value in zip(
-        (JOINT_PRIORITY_HIGH, JOINT_PRIORITY_SECONDARY, JOINT_PRIORITY_GRIPPER), config.joint_priority_weights, strict=True
-    ):
+    for group, value in zip(groups, config.joint_priority_weights, strict=True):
         weights[list(group)] = value
     return weights
 

@@ -68,7 +68,8 @@ class BasicBlock(nn.Module):
         identity = x if self.downsample is None else self.downsample(x)
         out = self.relu(self.bn1(self.conv1(x)))
         out = self.bn2(self.conv2(out))
-        return self.relu(out + identity)
+        result: Tensor = self.relu(out + identity)
+        return result
 
 
 class ResNet18Backbone(nn.Module):
@@ -99,4 +100,5 @@ class ResNet18Backbone(nn.Module):
         x = self.layer1(x)
         x = self.layer2(x)
         x = self.layer3(x)
-        return self.layer4(x)  # (B, 512, H/32, W/32)
+        features: Tensor = self.layer4(x)  # (B, 512, H/32, W/32)
+        return features

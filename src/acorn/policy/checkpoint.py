@@ -144,7 +144,7 @@ def load_policy(spec: str | Path, **config_overrides: Any) -> Any:
     """
     if str(spec) == "expert":
         try:
-            from acorn.expert import ExpertPolicy  # type: ignore[attr-defined]
+            from acorn.expert import ExpertPolicy
         except ImportError as error:
             raise CheckpointError(f"the scripted expert is not available in this build ({error})") from error
         return ExpertPolicy()

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from acorn.errors import ConfigError
+from acorn.task import IMAGE_SIZE
 
 STATE_KEY = "observation.state"
 IMAGE_KEY = "observation.images.top"
@@ -40,13 +41,6 @@ CONTRASTIVE_AVERAGES = ("steps", "elements")
 
 #: The normalisation of every feature type; the only one this ACT implements.
 LEROBOT_NORMALIZATION_MAPPING = {"VISUAL": "MEAN_STD", "STATE": "MEAN_STD", "ACTION": "MEAN_STD"}
-
-# gym-aloha joint order: per arm waist, shoulder, elbow, forearm_roll, wrist_angle, wrist_rotate,
-# gripper; left arm first. The paper's joint-priority grouping (high: shoulder, elbow, forearm
-# roll; secondary: waist, wrist angle, wrist rotate; grippers) indexes this order.
-JOINT_PRIORITY_HIGH = (1, 2, 3, 8, 9, 10)
-JOINT_PRIORITY_SECONDARY = (0, 4, 5, 7, 11, 12)
-JOINT_PRIORITY_GRIPPER = (6, 13)
 
 #: LeRobot's ``ACTConfig`` defaults (lerobot/policies/act/configuration_act.py) of every model field
 #: read from a LeRobot config.json: the one place a LeRobot checkpoint's missing field is filled.
@@ -82,7 +76,7 @@ class ACTConfig:
     # --- features -----------------------------------------------------------------------------
     state_dim: int = 14
     action_dim: int = 14
-    image_size: tuple[int, int] = (480, 640)
+    image_size: tuple[int, int] = IMAGE_SIZE
     # --- model (LeRobot ACTConfig names and defaults) -----------------------------------------
     chunk_size: int = 100
     n_action_steps: int = 100

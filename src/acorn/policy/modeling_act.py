@@ -141,7 +141,8 @@ class ACTEncoder(nn.Module):
     def forward(self, x: Tensor, pos_embed: Tensor | None = None, key_padding_mask: Tensor | None = None) -> Tensor:
         for layer in self.layers:
             x = layer(x, pos_embed=pos_embed, key_padding_mask=key_padding_mask)
-        return self.norm(x)
+        out: Tensor = self.norm(x)
+        return out
 
 
 class ACTDecoderLayer(nn.Module):
@@ -208,7 +209,8 @@ class ACTDecoder(nn.Module):
     def forward(self, x: Tensor, encoder_out: Tensor, decoder_pos_embed: Tensor, encoder_pos_embed: Tensor) -> Tensor:
         for layer in self.layers:
             x = layer(x, encoder_out, decoder_pos_embed=decoder_pos_embed, encoder_pos_embed=encoder_pos_embed)
-        return self.norm(x)
+        out: Tensor = self.norm(x)
+        return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -402,7 +404,7 @@ class ACTPolicy(nn.Module):
                     raise CheckpointError(f"statistic {key}.{stat} holds NaN or Inf")
 
     def _apply(self, fn, recurse=True):  # type: ignore[no-untyped-def]
-        super()._apply(fn, recurse)
+        super()._apply(fn, recurse)  # type: ignore[no-untyped-call]  # torch leaves Module._apply unannotated
         self.stats = {k: {s: fn(t) for s, t in v.items()} for k, v in self.stats.items()}
         return self
 

@@ -46,14 +46,16 @@ def _predict(policy: ACTPolicy, norm: dict[str, torch.Tensor], *, posterior: boo
     if posterior:
         _validation_mode(policy)  # the CVAE encoder runs, dropout is off: what validation sees
         zeros = torch.zeros(norm[ACTION_KEY].shape[0], policy.config.latent_dim)
-        return policy.model(norm, latent_noise=zeros)
+        posterior_out: tuple[torch.Tensor, Any] = policy.model(norm, latent_noise=zeros)
+        return posterior_out
     policy.eval()
-    return policy.model({k: v for k, v in norm.items() if k not in (ACTION_KEY, "action_is_pad")})
+    prior_out: tuple[torch.Tensor, Any] = policy.model({k: v for k, v in norm.items() if k not in (ACTION_KEY, "action_is_pad")})
+    return prior_out
 
 
 def _phase(samples: Any, index: int) -> int:
     episode = int(samples._episode_of[index])
-    return min(PHASES - 1, int(samples._step_of[index]) * PHASES // samples.dataset.episodes[episode].length)
+    return min(PHASES - 1, int(samples._step_of[index]) * PHASES // int(samples.dataset.episodes[episode].length))
 
 
 def probe_policy(policy: ACTPolicy, samples: Any, indices: np.ndarray, *, batch_size: int = 16,

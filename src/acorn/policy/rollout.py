@@ -63,8 +63,10 @@ class EpisodeResult:
         return len(self.steps)
 
 
-def reset_policy(policy: Any, seed: int) -> None:
-    """``policy.reset()``, passing ``seed`` when the policy takes one (the scripted expert)."""
+def reset_policy(policy: Any, seed: int | None) -> None:
+    """``policy.reset()``, passing ``seed`` when the policy takes one (the scripted expert).
+
+    The one reset of both loops: the in-process rollout and the nodes' runner (acorn.deploy.runner)."""
     try:
         takes_seed = "seed" in inspect.signature(policy.reset).parameters
     except (TypeError, ValueError):

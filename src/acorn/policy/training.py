@@ -118,7 +118,9 @@ def open_dataset(path: str | Path) -> TrainData:
     dataset = EpisodeDataset.open(path)
 
     def make_samples(indices: Sequence[int], chunk_size: int, image_size: tuple[int, int]) -> SampleSet:
-        return ChunkSampleDataset(dataset, chunk_size=chunk_size, image_size=image_size, episode_indices=list(indices))
+        samples: SampleSet = ChunkSampleDataset(dataset, chunk_size=chunk_size, image_size=image_size,
+                                                episode_indices=list(indices))
+        return samples
 
     return TrainData(stats=dataset.stats, num_episodes=len(dataset.episodes), make_samples=make_samples)
 
@@ -325,7 +327,7 @@ class Trainer:
         self.optimizer.step()
         if not math.isfinite(log["loss"]):
             raise ConfigError(f"the loss became {log['loss']} at step {step}; lower the learning rate")
-        return log
+        return dict(log)
 
     @torch.no_grad()
     def validate(self) -> dict[str, float] | None:

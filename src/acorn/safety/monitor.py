@@ -110,7 +110,7 @@ def _squared_distance(points: np.ndarray, row: int, query: np.ndarray, limit: fl
         k += 8
         total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
         if total > limit:  # the rest only adds to it: this point cannot be the nearest
-            return total
+            return float(total)
     while k < dims:
         t = points[row, k] - query[k]
         total += t * t

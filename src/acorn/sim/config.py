@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Final, Literal, get_args
 
 from acorn.errors import ConfigError
+from acorn.task import EPISODE_STEPS, IMAGE_HEIGHT, IMAGE_WIDTH
 
 RenderQuality = Literal["fast", "original"]
 RENDER_QUALITIES: Final[tuple[str, ...]] = get_args(RenderQuality)
@@ -33,9 +34,9 @@ class SimConfig:
             those frames only (the reset observation, step 0, always has one).
     """
 
-    image_height: int = 480
-    image_width: int = 640
-    max_steps: int = 400
+    image_height: int = IMAGE_HEIGHT
+    image_width: int = IMAGE_WIDTH
+    max_steps: int = EPISODE_STEPS
     end_on_success: bool = True
     render_quality: RenderQuality = "fast"
     render_images: bool = True

@@ -14,6 +14,8 @@ import gym_aloha
 import numpy as np
 
 from acorn.errors import ConfigError
+from acorn.task import ACTION_DIM as ACTION_DIM  # re-exported: the sim module names every fact
+from acorn.task import JOINT_NAMES as JOINT_NAMES
 
 #: Folder holding gym-aloha's MJCF files and meshes.
 ASSETS_DIR: Final[Path] = Path(gym_aloha.__file__).resolve().parent / "assets"
@@ -27,25 +29,6 @@ DT: Final[float] = 0.02
 #: The same period in nanoseconds, exact: stamps of consecutive control steps differ by this.
 DT_NS: Final[int] = 20_000_000
 
-#: The 14 command / observation entries in gym-aloha's order. Arm joints are absolute joint
-#: positions [rad]; the two grippers are normalised finger positions (0 closed, 1 open).
-JOINT_NAMES: Final[tuple[str, ...]] = (
-    "left_arm_waist",
-    "left_arm_shoulder",
-    "left_arm_elbow",
-    "left_arm_forearm_roll",
-    "left_arm_wrist_angle",
-    "left_arm_wrist_rotate",
-    "left_arm_gripper",
-    "right_arm_waist",
-    "right_arm_shoulder",
-    "right_arm_elbow",
-    "right_arm_forearm_roll",
-    "right_arm_wrist_angle",
-    "right_arm_wrist_rotate",
-    "right_arm_gripper",
-)
-ACTION_DIM: Final[int] = len(JOINT_NAMES)
 #: Indices of the two normalised gripper entries in a 14-D vector.
 GRIPPER_INDICES: Final[tuple[int, int]] = (6, 13)
 #: Indices of the twelve arm-joint entries in a 14-D vector.

@@ -192,7 +192,7 @@ class TransferCubeSim:
         """``(H, W, 3)`` uint8 RGB frame of the top camera for the current state."""
         renderer = self._renderer if self._renderer is not None else self._make_renderer()
         renderer.update_scene(self.data, camera=TOP_CAMERA)
-        return renderer.render()
+        return np.asarray(renderer.render())
 
     def _make_renderer(self) -> mujoco.Renderer:
         height, width = self.config.image_height, self.config.image_width

@@ -59,6 +59,7 @@ from acorn.deploy.runner import Chunk, LockstepRunner, RealtimeRunner, StepResul
 from acorn.deploy.staleness import StalenessGate
 from acorn.payloads import PayloadError, PolicyStatus, SimStep
 from acorn.sim.constants import JOINT_NAMES, sample_cube_pose
+from acorn.task import IMAGE_HEIGHT, IMAGE_WIDTH
 from acorn_ros.messages import (
     DT_NS,
     image_array,
@@ -102,8 +103,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "joint_state_topic", topics.relative(topics.JOINT_STATES), "joint state topic (sensor_msgs/JointState, 14 joints)",
         _topic_name,
     ),
-    ParameterSpec("image_height", 480, "expected camera frame height [px]", in_range(1, 4096, integer=True)),
-    ParameterSpec("image_width", 640, "expected camera frame width [px]", in_range(1, 4096, integer=True)),
+    ParameterSpec("image_height", IMAGE_HEIGHT, "expected camera frame height [px]", in_range(1, 4096, integer=True)),
+    ParameterSpec("image_width", IMAGE_WIDTH, "expected camera frame width [px]", in_range(1, 4096, integer=True)),
     ParameterSpec(
         "max_observation_age", 0.1,
         "realtime: observations older than this on the sim clock are not acted on [s]", in_range(0.001, 3600.0),

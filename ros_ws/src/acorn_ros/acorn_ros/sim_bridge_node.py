@@ -65,6 +65,7 @@ from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
 from acorn.payloads import ChunkSwitchMessage, EpisodeEvent, SimStep, reset_reply
 from acorn.sim import JOINT_NAMES, Observation, SimConfig, TransferCubeSim, validate_command
 from acorn.sim.config import RENDER_QUALITIES
+from acorn.task import EPISODE_STEPS, IMAGE_HEIGHT, IMAGE_WIDTH
 from acorn_ros.messages import (
     image_message,
     joint_names_mismatch,
@@ -88,15 +89,15 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "seed", 0, "seed of the next episode; each reset uses it, then increments it",
         in_range(0, 2**31 - 1, integer=True), read_only=False,
     ),
-    ParameterSpec("image_height", 480, "camera frame height [px]", in_range(1, 4096, integer=True)),
-    ParameterSpec("image_width", 640, "camera frame width [px]", in_range(1, 4096, integer=True)),
+    ParameterSpec("image_height", IMAGE_HEIGHT, "camera frame height [px]", in_range(1, 4096, integer=True)),
+    ParameterSpec("image_width", IMAGE_WIDTH, "camera frame width [px]", in_range(1, 4096, integer=True)),
     ParameterSpec("render_quality", "fast", "fast (no shadows/reflections) or original", one_of(*RENDER_QUALITIES)),
     ParameterSpec("publish_images", True, "render and publish camera images"),
     ParameterSpec(
         "image_period", 1, "publish a camera frame on episode steps that are multiples of this (1: every step)",
         in_range(1, 10**6, integer=True),
     ),
-    ParameterSpec("max_steps", 400, "control steps after which an episode ends", in_range(1, 10**7, integer=True)),
+    ParameterSpec("max_steps", EPISODE_STEPS, "control steps after which an episode ends", in_range(1, 10**7, integer=True)),
     ParameterSpec("end_on_success", True, "end an episode at the first step with reward 4"),
     ParameterSpec(
         "resend_period", 0.25, "lockstep: re-send the current observation after this many idle seconds",

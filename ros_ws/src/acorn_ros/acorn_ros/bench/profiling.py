@@ -57,6 +57,7 @@ import time
 from pathlib import Path
 
 from acorn.deploy.modes import MODES
+from acorn.task import IMAGE_SIZE
 
 #: Started in every node process when ACORN_PROFILE_DIR is set.
 SITECUSTOMIZE = '''\
@@ -192,7 +193,7 @@ def cpu_table(cpu: dict[str, float], steps: int) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", default="expert", help="checkpoint folder or 'expert' (default)")
-    parser.add_argument("--image-size", type=int, nargs=2, default=(480, 640), metavar=("H", "W"))
+    parser.add_argument("--image-size", type=int, nargs=2, default=IMAGE_SIZE, metavar=("H", "W"))
     parser.add_argument("--episodes", type=int, default=1)
     parser.add_argument("--no-record", action="store_true", help="without the monitor (no bag)")
     parser.add_argument("--skip-plain", action="store_true", help="only the profiled run")

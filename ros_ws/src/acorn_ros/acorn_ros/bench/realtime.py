@@ -23,6 +23,7 @@ import numpy as np
 
 from acorn.deploy.scheduling import DEFAULT_PRIORITY
 from acorn.payloads import EpisodeEvent
+from acorn.task import EPISODE_STEPS, IMAGE_SIZE
 
 #: camera rate [Hz] -> the sim's image_period at 50 Hz control.
 CAMERA_RATES: dict[int, int] = {50: 1, 25: 2, 10: 5}
@@ -67,9 +68,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=50, help="episodes per mode (default 50)")
     parser.add_argument("--seed", type=int, default=1000, help="seed of the first episode (default 1000)")
     parser.add_argument("--noise", default="normal", help="noise preset (default normal)")
-    parser.add_argument("--image-size", type=int, nargs=2, default=(480, 640), metavar=("H", "W"),
-                        help="camera frame size (default 480 640)")
-    parser.add_argument("--max-steps", type=int, default=400, help="step limit per episode (default 400)")
+    parser.add_argument("--image-size", type=int, nargs=2, default=IMAGE_SIZE, metavar=("H", "W"),
+                        help="camera frame size [px]")
+    parser.add_argument("--max-steps", type=int, default=EPISODE_STEPS, help="step limit per episode")
     parser.add_argument(
         "--camera-rate", type=int, choices=sorted(CAMERA_RATES, reverse=True), default=50,
         help="real time: camera frames per second (default 50: every step); lockstep keeps the launcher's choice",

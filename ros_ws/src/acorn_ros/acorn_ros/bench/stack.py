@@ -24,6 +24,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from acorn.task import EPISODE_STEPS, IMAGE_SIZE
+
 #: Targets of issue 5's benchmark.
 TARGET_RATIO = 0.9
 TARGET_P99_MS = 22.0
@@ -47,9 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=2, help="lockstep episodes per loop (default 2)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     parser.add_argument(
-        "--image-size", type=int, nargs=2, default=(480, 640), metavar=("H", "W"), help="frame size (default 480 640)"
+        "--image-size", type=int, nargs=2, default=IMAGE_SIZE, metavar=("H", "W"), help="camera frame size [px]"
     )
-    parser.add_argument("--max-steps", type=int, default=400, help="step limit per episode (default 400)")
+    parser.add_argument("--max-steps", type=int, default=EPISODE_STEPS, help="step limit per episode")
     parser.add_argument("--realtime-steps", type=int, default=250, help="steps of the real-time episode (0: skip)")
     parser.add_argument("--no-record", action="store_true", help="leave the safety monitor (bag recording) out")
     parser.add_argument("--transport", action="store_true", help="also measure DDS transport (defaults vs profile)")

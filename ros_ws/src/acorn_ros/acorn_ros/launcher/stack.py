@@ -375,7 +375,7 @@ class Stack:
 
     def bag_path(self, outcome: EpisodeOutcome) -> Path:
         """Where the monitor writes the bag of ``outcome``'s episode."""
-        name = bag_name(self.config.policy, self.config.noise, outcome.seed, outcome.episode_id)
+        name = bag_name(self.config.policy, self.config.noise_spec.label, outcome.seed, outcome.episode_id)
         return Path(self.config.bag_dir).resolve() / name
 
     def recording_failure(self, episode_id: int) -> str | None:

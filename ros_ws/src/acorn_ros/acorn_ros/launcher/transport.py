@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from acorn.launcher.config import profile_env
+from acorn.task import IMAGE_SIZE
 
 MEASURE_TOPIC = "/acorn_transport_probe/image"
 
@@ -120,7 +121,7 @@ def measure_image_transport(
     domain_id: int,
     count: int = 250,
     rate_hz: float = 50.0,
-    size: tuple[int, int] = (480, 640),
+    size: tuple[int, int] = IMAGE_SIZE,
     work_dir: Path,
     base_env: dict[str, str] | None = None,
 ) -> TransportResult:
@@ -166,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     pub.add_argument("--domain", type=int, required=True)
     pub.add_argument("--count", type=int, default=250)
     pub.add_argument("--rate", type=float, default=50.0)
-    pub.add_argument("--size", type=int, nargs=2, default=(480, 640))
+    pub.add_argument("--size", type=int, nargs=2, default=IMAGE_SIZE)
     pub.add_argument("--match-timeout", type=float, default=10.0)
     sub_ = sub.add_parser("subscribe")
     sub_.add_argument("--domain", type=int, required=True)
