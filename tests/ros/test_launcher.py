@@ -414,6 +414,34 @@ def test_a_signal_stops_every_node_cleanly_and_leaves_no_process(tmp_path: Path,
 
 @pytest.mark.slow
 @pytest.mark.ros
+def test_a_loop_that_stops_stepping_makes_the_episode_invalid_though_the_sim_still_re_sends(tmp_path: Path) -> None:
+    # A frozen policy node: the sim keeps re-sending its waiting observation (the same step), which
+    # is not progress, so after stall_timeout_s the episode is reported invalid, never scored.
+    from acorn.launcher.config import POLICY_NODE
+    from acorn_ros.launcher.stack import Stack
+
+    config = RunConfig(policy="expert", image_size=(96, 128), record=False, stall_timeout_s=3.0)
+    frozen: list[float] = []
+    with Stack(config, log_dir=tmp_path / "logs") as stack:
+        policy = stack.processes[POLICY_NODE]
+
+        def freeze_after_ten_steps(step: int) -> None:
+            if step >= 10 and not frozen:
+                policy.signal_group(signal.SIGSTOP)
+                frozen.append(time.monotonic())
+            elif frozen and time.monotonic() - frozen[0] > 30.0:
+                raise AssertionError("30 s after the policy froze the launcher still sees progress (re-sends?)")
+
+        try:
+            outcome = stack.run_episode(0, on_progress=freeze_after_ten_steps)
+        finally:
+            policy.signal_group(signal.SIGCONT)
+    assert frozen, "the episode ended before the policy could be frozen"
+    assert not outcome.valid and outcome.reason == "stalled: no sim step for 3 s"
+
+
+@pytest.mark.slow
+@pytest.mark.ros
 def test_a_killed_node_makes_the_launcher_fail_loudly_and_the_episode_invalid(tmp_path: Path) -> None:
     logs = tmp_path / "logs"
     summary = tmp_path / "summary.json"
