@@ -130,9 +130,9 @@ class Stack:
         self._executor: Any = None
         self._events: list[dict[str, str]] = []
         self._last_step_wall = time.monotonic()
+        self._steps_seen = 0
         self._current_step = 0
         self._last_where: tuple[int, int] | None = None
-        self._newest_step: bytes | None = None  # the newest SIM_STEP, as received (CDR), not yet looked at
         self._recorder_ready = False
         self._recording_failures: dict[int, str] = {}  # episode id -> the monitor's reason
         self.exit_codes: dict[str, int] = {}
@@ -209,10 +209,8 @@ class Stack:
         self._event_sub = self._node.create_subscription(
             DiagnosticArray, topics.relative(topics.EPISODE_EVENTS), self._on_event, EVENT_SUBSCRIBER_QOS
         )
-        # raw: the launcher needs only the newest step, so it keeps the bytes and decodes one per
-        # spin (_note_progress), not every message of a 100+ steps/s loop.
         self._step_sub = self._node.create_subscription(
-            DiagnosticArray, topics.relative(topics.SIM_STEP), self._on_step, STATE_QOS, raw=True
+            DiagnosticArray, topics.relative(topics.SIM_STEP), self._on_step, STATE_QOS
         )
         self._recorder_sub = self._node.create_subscription(
             DiagnosticArray, topics.relative(topics.RECORDER_STATUS), self._on_recorder_status, RECORDER_STATUS_QOS
@@ -235,26 +233,17 @@ class Stack:
         else:
             self._recording_failures.setdefault(status.episode_id, status.reason)
 
-    def _on_step(self, data: bytes) -> None:
-        self._newest_step = data
-
-    def _note_progress(self) -> None:
-        """Count the newest sim step as progress when it is a new (episode, step), not a re-send."""
-        data, self._newest_step = self._newest_step, None
-        if data is None:
-            return
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.serialization import deserialize_message
-
+    def _on_step(self, message: Any) -> None:
         from acorn_ros.messages import read_key_values
 
         try:
-            step = SimStep.parse(read_key_values(deserialize_message(data, DiagnosticArray)))
+            step = SimStep.parse(read_key_values(message))
         except PayloadError:
             return  # not progress the launcher can follow; the nodes log malformed sim steps
         where = (step.episode_id, step.step)
-        if where != self._last_where:
+        if where != self._last_where:  # progress, not a re-sent observation
             self._last_where = where
+            self._steps_seen += 1
             self._last_step_wall = time.monotonic()
             self._current_step = step.step
 
@@ -267,7 +256,6 @@ class Stack:
             if "Unable to convert call argument" in str(error):
                 raise KeyboardInterrupt from error
             raise
-        self._note_progress()
 
     def check_processes(self) -> None:
         """Raise :class:`NodeDied` if any node has exited."""
