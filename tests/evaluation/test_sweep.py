@@ -14,6 +14,7 @@ from acorn.errors import ConfigError
 from acorn.evaluation.plan import PolicyEntry, Task
 from acorn.evaluation.sweep import EXIT_INVALID, EXIT_OK, SweepConfig, run_sweep
 from acorn.evaluation.worker import TaskResult, WorkerOptions
+from acorn.launcher.config import RunConfig
 from conftest import cut_bag, write_sweep_bag
 
 POLICIES = (PolicyEntry("act", "expert"), PolicyEntry("acorn", "expert"))
@@ -54,7 +55,7 @@ class FakeBackend:
 def _config(out: Path, episodes: int = 3, **changes: Any) -> SweepConfig:
     # Few bags: reading one costs ~0.5-1 s (the bag reader's pure-Python YAML of the QoS texts).
     values: dict[str, Any] = dict(out=out, policies=POLICIES[:1], noises=("normal",), episodes=episodes, seed=0,
-                                  batch_size=10, image_size=(120, 160), plots=False)
+                                  batch_size=10, stack=RunConfig(image_size=(120, 160), record=True), plots=False)
     values.update(changes)
     return SweepConfig(**values)
 
@@ -126,7 +127,7 @@ def test_throughput_is_total_steps_over_wall_time(monkeypatch: pytest.MonkeyPatc
 def test_resuming_with_another_checkpoint_or_image_size_is_refused(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     _sweep(monkeypatch, _config(tmp_path, episodes=1), FakeBackend())
     with pytest.raises(ConfigError, match="image_size"):
-        _sweep(monkeypatch, _config(tmp_path, episodes=1, image_size=(480, 640)), FakeBackend())
+        _sweep(monkeypatch, _config(tmp_path, episodes=1, stack=RunConfig(image_size=(480, 640), record=True)), FakeBackend())
     other = (PolicyEntry("act", str(tmp_path)),)
     with pytest.raises(ConfigError, match="policy act"):
         _sweep(monkeypatch, _config(tmp_path, episodes=1, policies=other), FakeBackend())
@@ -195,8 +196,9 @@ def test_resuming_after_the_checkpoint_changed_under_the_same_path_is_refused(
 def test_a_task_runs_with_every_sweep_option_the_worker_was_given(tmp_path: Path) -> None:
     from acorn.evaluation.worker import task_run_config
 
-    options = WorkerOptions(out=tmp_path, image_size=(96, 128), mode="realtime", max_steps=120, startup_timeout_s=30.0,
-                            stall_timeout_s=20.0, cpu_threads=1)
+    stack = RunConfig(image_size=(96, 128), mode="realtime", max_steps=120, startup_timeout_s=30.0,
+                      stall_timeout_s=20.0, cpu_threads=1)
+    options = WorkerOptions(out=tmp_path, stack=stack)
     task = Task(index=0, policy=PolicyEntry("expert", "expert"), noise="light", seeds=(7, 8, 9))
     config = task_run_config(task, options, [8, 9], tmp_path / "bags")
     assert (config.policy, config.noise, config.seed, config.episodes) == ("expert", "light", 8, 2)

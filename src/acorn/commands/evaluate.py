@@ -65,13 +65,17 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 def run(args: argparse.Namespace) -> int:
     from acorn.evaluation.plan import PolicyEntry
     from acorn.evaluation.sweep import SweepConfig, run_sweep
+    from acorn.launcher.config import RunConfig
 
+    stack = RunConfig(
+        image_size=(args.image_size[0], args.image_size[1]), mode=args.mode, max_steps=args.max_steps,
+        references=args.references, startup_timeout_s=args.startup_timeout, stall_timeout_s=args.stall_timeout,
+        record=True,
+    )
     config = SweepConfig(
         out=args.out, policies=tuple(PolicyEntry.parse(text) for text in args.policy), noises=tuple(args.noise),
         episodes=args.episodes, seed=args.seed, workers=args.workers, batch_size=args.batch_size,
-        backend=args.backend, address=args.address, image_size=(args.image_size[0], args.image_size[1]),
-        mode=args.mode, max_steps=args.max_steps, references=args.references,
-        startup_timeout_s=args.startup_timeout, stall_timeout_s=args.stall_timeout, transfer=args.ray_transfer,
+        backend=args.backend, address=args.address, stack=stack, transfer=args.ray_transfer,
         plots=not args.no_plots,
     )
     from acorn.commands import ros_side

@@ -21,6 +21,7 @@ A filesystem error writing the sweep folder ends the sweep with one line
 
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import io
 import json
@@ -37,7 +38,6 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from acorn.bag.episodes import read_finished
-from acorn.deploy.modes import Mode
 from acorn.errors import ConfigError, OutputError
 from acorn.evaluation.plan import (
     PolicyEntry,
@@ -50,8 +50,8 @@ from acorn.evaluation.plan import (
 )
 from acorn.evaluation.resume import move_aside, scan_condition
 from acorn.evaluation.worker import TOKEN_FILE, TaskResult, TaskRunner, WorkerOptions
+from acorn.launcher.config import RunConfig
 from acorn.safety.records import EpisodeRecord
-from acorn.task import EPISODE_STEPS, IMAGE_SIZE
 
 EXIT_OK = 0
 EXIT_INVALID = 1
@@ -84,7 +84,12 @@ def checkpoint_contents(checkpoint: str) -> str:
 
 @dataclass(frozen=True)
 class SweepConfig:
-    """One ``acorn eval`` invocation (see ``acorn eval --help`` for each field)."""
+    """One ``acorn eval`` invocation (see ``acorn eval --help`` for each field).
+
+    ``stack``: what every episode's stack shares (image size, mode, step limit, references,
+    timeouts), as the run configuration of ``acorn run`` holds it and validates it; its
+    policy, noise and seeds are the sweep's own fields.
+    """
 
     out: Path
     policies: tuple[PolicyEntry, ...]
@@ -95,12 +100,7 @@ class SweepConfig:
     batch_size: int = 10
     backend: str = "local"
     address: str = ""
-    image_size: tuple[int, int] = IMAGE_SIZE
-    mode: Mode = "lockstep"
-    max_steps: int = EPISODE_STEPS
-    references: Path | None = None
-    startup_timeout_s: float = 60.0
-    stall_timeout_s: float = 60.0
+    stack: RunConfig = field(default_factory=lambda: RunConfig(record=True))
     transfer: str = "auto"  # ray only: shared | bytes | auto
     plots: bool = True
 
@@ -114,8 +114,6 @@ class SweepConfig:
             raise ConfigError("--backend ray needs --address HOST:PORT of a running Ray head (or 'auto')")
         if self.transfer not in ("shared", "bytes", "auto"):
             raise ConfigError(f"--ray-transfer must be shared, bytes or auto, got {self.transfer!r}")
-        if self.references is not None and not Path(self.references).is_file():
-            raise ConfigError(f"references file {self.references} does not exist (make one with `acorn references`)")
 
     @property
     def seeds(self) -> tuple[int, ...]:
@@ -126,10 +124,10 @@ class SweepConfig:
         return {
             "policies": {p.label: p.checkpoint for p in self.policies},
             "policy_contents": {p.label: checkpoint_contents(p.checkpoint) for p in self.policies},
-            "image_size": list(self.image_size),
-            "mode": self.mode,
-            "max_steps": self.max_steps,
-            "references": str(Path(self.references).resolve()) if self.references else None,
+            "image_size": list(self.stack.image_size),
+            "mode": self.stack.mode,
+            "max_steps": self.stack.max_steps,
+            "references": str(Path(self.stack.references).resolve()) if self.stack.references else None,
         }
 
 
@@ -328,14 +326,15 @@ def _run_sweep(config: SweepConfig, *, runner: TaskRunner, command: str, out_str
         run.say(f"acorn eval: {len(labels)} policies x {len(config.noises)} noise levels x {config.episodes} episodes "
                 f"(seeds {config.seed}..{config.seed + config.episodes - 1}); {skipped} finished already, {total} to "
                 f"run in {len(tasks)} tasks on {config.workers} {config.backend} worker(s)")
-        options = WorkerOptions(
-            out=out.resolve(), image_size=config.image_size, mode=config.mode, max_steps=config.max_steps,
-            references=Path(config.references).resolve() if config.references else None,
-            startup_timeout_s=config.startup_timeout_s, stall_timeout_s=config.stall_timeout_s,
-            transfer="shared" if config.backend == "local" else config.transfer,  # type: ignore[arg-type]
-            token=token,
+        stack = dataclasses.replace(
+            config.stack, record=True,
+            references=Path(config.stack.references).resolve() if config.stack.references else None,
             # Local stacks share this machine's cores; Ray places tasks on machines it knows.
             cpu_threads=max(1, (os.cpu_count() or 1) // config.workers) if config.backend == "local" else None,
+        )
+        options = WorkerOptions(
+            out=out.resolve(), stack=stack, token=token,
+            transfer="shared" if config.backend == "local" else config.transfer,  # type: ignore[arg-type]
         )
         started = time.monotonic()
         run.last_result_at = started
@@ -374,17 +373,17 @@ def _run_sweep(config: SweepConfig, *, runner: TaskRunner, command: str, out_str
             "policies": manifest["fixed"]["policies"], "noises": list(config.noises), "episodes": config.episodes,
             "seeds": f"{config.seed}..{config.seed + config.episodes - 1}", "batch_size": config.batch_size,
             "workers": config.workers, "backend": config.backend, "address": config.address,
-            "image_size": f"{config.image_size[0]}x{config.image_size[1]}", "mode": config.mode,
-            "max_steps": config.max_steps, "references": manifest["fixed"]["references"],
+            "image_size": f"{config.stack.image_size[0]}x{config.stack.image_size[1]}", "mode": config.stack.mode,
+            "max_steps": config.stack.max_steps, "references": manifest["fixed"]["references"],
             "throughput": throughput,
         }
         manifest["last_run"] = {"command": command, "run": run.run_id, **sweep}
         (out / MANIFEST).write_text(json.dumps(manifest, indent=1))
         references = None
-        if config.references is not None:
+        if config.stack.references is not None:
             from acorn.data.references import TrainingReferences
 
-            references = TrainingReferences.load(config.references)
+            references = TrainingReferences.load(config.stack.references)
         files = write_report(out / "report", records, policies=labels, noises=list(config.noises),
                              references=references, command=command, machine=describe_machine(), sweep=sweep,
                              invalid=invalid, plots=config.plots)

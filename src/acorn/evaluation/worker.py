@@ -10,17 +10,14 @@ Ray task. Bags go straight into the condition's folder of the shared ``--out``
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
-from acorn.deploy.modes import Mode
 from acorn.evaluation.plan import Task
-from acorn.task import EPISODE_STEPS, IMAGE_SIZE
-
-if TYPE_CHECKING:
-    from acorn.launcher.config import RunConfig
+from acorn.launcher.config import RunConfig
 
 Transfer = Literal["shared", "bytes", "auto"]
 TOKEN_FILE = ".sweep-token"
@@ -29,18 +26,16 @@ Progress = Callable[[dict[str, Any]], None]
 
 @dataclass(frozen=True)
 class WorkerOptions:
-    """What every task of a sweep shares (picklable: it travels to worker processes)."""
+    """What every task of a sweep shares (picklable: it travels to worker processes).
+
+    ``stack``: the run configuration every task starts from (image size, mode, step limit,
+    references, timeouts, threads per node); a task sets its policy, noise, seeds and bag folder.
+    """
 
     out: Path
-    image_size: tuple[int, int] = IMAGE_SIZE
-    mode: Mode = "lockstep"
-    max_steps: int = EPISODE_STEPS
-    references: Path | None = None
-    startup_timeout_s: float = 60.0
-    stall_timeout_s: float = 60.0
+    stack: RunConfig = field(default_factory=lambda: RunConfig(record=True))
     transfer: Transfer = "shared"
     token: str = ""  # contents of <out>/.sweep-token; "auto" transfer: shared if this worker reads it
-    cpu_threads: int | None = None  # per node's numeric libraries (RunConfig.cpu_threads)
 
 
 def resolve_transfer(options: WorkerOptions) -> Literal["shared", "bytes"]:
@@ -83,13 +78,9 @@ def outcome_entry(task: Task, seed: int, **values: Any) -> dict[str, Any]:
 
 def task_run_config(task: Task, options: WorkerOptions, seeds: list[int], bag_dir: Path) -> RunConfig:
     """The stack configuration that runs ``seeds`` (consecutive) of ``task``, recording into ``bag_dir``."""
-    from acorn.launcher.config import RunConfig
-
-    return RunConfig(
-        policy=task.policy.checkpoint, noise=task.noise, episodes=len(seeds), seed=seeds[0],
-        mode=options.mode, image_size=options.image_size, max_steps=options.max_steps, record=True,
-        bag_dir=bag_dir, references=options.references, startup_timeout_s=options.startup_timeout_s,
-        stall_timeout_s=options.stall_timeout_s, cpu_threads=options.cpu_threads,
+    return dataclasses.replace(
+        options.stack, policy=task.policy.checkpoint, noise=task.noise, episodes=len(seeds), seed=seeds[0],
+        record=True, bag_dir=bag_dir,
     )
 
 
