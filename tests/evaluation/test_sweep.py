@@ -55,7 +55,7 @@ class FakeBackend:
 def _config(out: Path, episodes: int = 3, **changes: Any) -> SweepConfig:
     # Few bags: reading one costs ~0.5-1 s (the bag reader's pure-Python YAML of the QoS texts).
     values: dict[str, Any] = dict(out=out, policies=POLICIES[:1], noises=("normal",), episodes=episodes, seed=0,
-                                  batch_size=10, stack=RunConfig(image_size=(120, 160), record=True), plots=False)
+                                  batch_size=10, stack=RunConfig(image_size=(120, 160)), plots=False)
     values.update(changes)
     return SweepConfig(**values)
 
@@ -127,7 +127,7 @@ def test_throughput_is_total_steps_over_wall_time(monkeypatch: pytest.MonkeyPatc
 def test_resuming_with_another_checkpoint_or_image_size_is_refused(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     _sweep(monkeypatch, _config(tmp_path, episodes=1), FakeBackend())
     with pytest.raises(ConfigError, match="image_size"):
-        _sweep(monkeypatch, _config(tmp_path, episodes=1, stack=RunConfig(image_size=(480, 640), record=True)), FakeBackend())
+        _sweep(monkeypatch, _config(tmp_path, episodes=1, stack=RunConfig(image_size=(480, 640))), FakeBackend())
     other = (PolicyEntry("act", str(tmp_path)),)
     with pytest.raises(ConfigError, match="policy act"):
         _sweep(monkeypatch, _config(tmp_path, episodes=1, policies=other), FakeBackend())

@@ -26,7 +26,6 @@ from acorn.errors import ConfigError
 
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 SYNTHETIC_CLOCK_PERIOD_NS = 10_000_000  # a generated /clock at most every 10 ms of bag time
-MIN_HISTORY_DEPTH = 100  # replay bursts (rate > 1) must not overwrite unsent samples
 
 
 @dataclass

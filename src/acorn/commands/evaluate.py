@@ -70,7 +70,6 @@ def run(args: argparse.Namespace) -> int:
     stack = RunConfig(
         image_size=(args.image_size[0], args.image_size[1]), mode=args.mode, max_steps=args.max_steps,
         references=args.references, startup_timeout_s=args.startup_timeout, stall_timeout_s=args.stall_timeout,
-        record=True,
     )
     config = SweepConfig(
         out=args.out, policies=tuple(PolicyEntry.parse(text) for text in args.policy), noises=tuple(args.noise),

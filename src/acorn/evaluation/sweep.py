@@ -28,7 +28,6 @@ import json
 import os
 import sys
 import tarfile
-import threading
 import time
 import uuid
 from collections.abc import Iterator
@@ -51,6 +50,7 @@ from acorn.evaluation.plan import (
 from acorn.evaluation.resume import move_aside, scan_condition
 from acorn.evaluation.worker import TOKEN_FILE, TaskResult, TaskRunner, WorkerOptions
 from acorn.launcher.config import RunConfig
+from acorn.launcher.processes import sigterm_as_keyboard_interrupt
 from acorn.safety.records import EpisodeRecord
 
 EXIT_OK = 0
@@ -100,7 +100,7 @@ class SweepConfig:
     batch_size: int = 10
     backend: str = "local"
     address: str = ""
-    stack: RunConfig = field(default_factory=lambda: RunConfig(record=True))
+    stack: RunConfig = field(default_factory=RunConfig)
     transfer: str = "auto"  # ray only: shared | bytes | auto
     plots: bool = True
 
@@ -251,18 +251,6 @@ class _Run:
         self.last_result_at = time.monotonic()
 
 
-@contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """SIGTERM ends the sweep like Ctrl-C (main thread only; elsewhere a no-op)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    from acorn.launcher.processes import sigterm_as_keyboard_interrupt
-
-    with sigterm_as_keyboard_interrupt():
-        yield
-
-
 def _dispatch(tasks: list[Task], options: WorkerOptions, config: SweepConfig, run: _Run, runner: TaskRunner) -> None:
     if tasks and config.backend == "local":
         from acorn.evaluation.backends import run_local
@@ -327,7 +315,7 @@ def _run_sweep(config: SweepConfig, *, runner: TaskRunner, command: str, out_str
                 f"(seeds {config.seed}..{config.seed + config.episodes - 1}); {skipped} finished already, {total} to "
                 f"run in {len(tasks)} tasks on {config.workers} {config.backend} worker(s)")
         stack = dataclasses.replace(
-            config.stack, record=True,
+            config.stack,
             references=Path(config.stack.references).resolve() if config.stack.references else None,
             # Local stacks share this machine's cores; Ray places tasks on machines it knows.
             cpu_threads=max(1, (os.cpu_count() or 1) // config.workers) if config.backend == "local" else None,
@@ -339,7 +327,7 @@ def _run_sweep(config: SweepConfig, *, runner: TaskRunner, command: str, out_str
         started = time.monotonic()
         run.last_result_at = started
         try:
-            with _sigterm_as_interrupt():
+            with sigterm_as_keyboard_interrupt():
                 _dispatch(tasks, options, config, run, runner)
         except KeyboardInterrupt:
             run.say("acorn eval: interrupted; every stack was stopped. Run the same command again to resume "

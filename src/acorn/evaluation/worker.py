@@ -33,7 +33,7 @@ class WorkerOptions:
     """
 
     out: Path
-    stack: RunConfig = field(default_factory=lambda: RunConfig(record=True))
+    stack: RunConfig = field(default_factory=RunConfig)
     transfer: Transfer = "shared"
     token: str = ""  # contents of <out>/.sweep-token; "auto" transfer: shared if this worker reads it
 

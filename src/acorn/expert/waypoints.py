@@ -22,7 +22,6 @@ MEET_XYZ = np.array([0.0, 0.5, 0.25])
 #: Gripper orientations with the gripper level, pointing at the other arm (wxyz).
 LEFT_REST_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 RIGHT_REST_QUAT = np.array([0.0, 0.0, 0.0, 1.0])  # 180 degrees about z
-#: Episode length the waypoints are written for [control steps].
 
 
 @dataclass(frozen=True)

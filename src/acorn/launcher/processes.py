@@ -11,6 +11,7 @@ import ctypes
 import os
 import signal
 import subprocess
+import threading
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -126,7 +127,13 @@ def stop_all(processes: Sequence[NodeProcess], *, interrupt_timeout: float = 10.
 
 @contextmanager
 def sigterm_as_keyboard_interrupt() -> Iterator[None]:
-    """Within the block, SIGTERM raises KeyboardInterrupt (one clean-up path for both)."""
+    """Within the block, SIGTERM raises KeyboardInterrupt (one clean-up path for both).
+
+    Off the main thread (where Python cannot install a signal handler) the block runs as is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
 
     def handler(signum: int, frame: object) -> None:
         raise KeyboardInterrupt

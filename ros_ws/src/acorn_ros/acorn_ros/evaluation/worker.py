@@ -31,8 +31,6 @@ from acorn.evaluation.worker import (
 
 #: Stack bring-ups after the first, per task, when a node died or the loop stalled.
 MAX_RESTARTS = 2
-#: How long the last episode's bag may take to be finalised before the stack is stopped [s].
-BAG_CLOSE_TIMEOUT_S = 10.0
 
 
 def _tar_bag(bag: Path) -> bytes:
@@ -42,36 +40,16 @@ def _tar_bag(bag: Path) -> bytes:
     return buffer.getvalue()
 
 
-def wait_for_bag(bag_dir: Path, seed: int, timeout_s: float = BAG_CLOSE_TIMEOUT_S) -> bool:
-    """Wait until the bag of ``seed`` is finalised (its ``metadata.yaml``, written last, exists).
-
-    The monitor closes a bag ``close_grace`` after it receives the episode's end event; it may
-    lag the launcher by a few steps, so stopping the stack at once would cut the bag short, and
-    resetting at once would put the next episode's first steps into it.
-    """
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if any((bag / "metadata.yaml").is_file() for bag in bag_dir.glob(bag_pattern(seed))):
-            return True
-        time.sleep(0.1)
-    return False
-
-
 def run_task(task: Task, options: WorkerOptions, progress: Any = None, cancel: Any = None) -> TaskResult:
     """Run every seed of ``task`` (see :func:`_run_task`); SIGTERM stops it like Ctrl-C.
 
     ``cancel``: an event (``is_set()``); when it is set before the task starts (the sweep was
     interrupted after the pool had already queued this task) nothing is run.
     """
-    import threading
+    from acorn.launcher.processes import sigterm_as_keyboard_interrupt
 
     if cancel is not None and cancel.is_set():
         return TaskResult(task=task.name)
-
-    if threading.current_thread() is not threading.main_thread():
-        return _run_task(task, options, progress)
-    from acorn.launcher.processes import sigterm_as_keyboard_interrupt
-
     with sigterm_as_keyboard_interrupt():
         return _run_task(task, options, progress)
 
@@ -138,11 +116,8 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
                         steps=outcome.steps, wall_time_s=time.monotonic() - episode_started,
                         sim_wall_time_s=outcome.wall_time_s, reason=reason, episode_id=outcome.episode_id,
                     )
-                    if valid:
-                        # Before the next reset (or the stop): let the monitor close this bag. It keeps
-                        # a bag open for a grace period after the end event, and the next episode's
-                        # first messages would land in it if the reset came sooner (seen under load).
-                        wait_for_bag(bag_dir, seed)
+                    # A sweep records: run_episode returned only once the monitor had closed this bag
+                    # (before the next reset: its first messages would land in it) and read it back.
                     if not valid:  # the logs may stay on a remote machine: what they said travels with the entry
                         entry["node_logs"] = {name: p.log_tail(LOG_TAIL_LINES) for name, p in stack.processes.items()}
                     result.outcomes.append(entry)

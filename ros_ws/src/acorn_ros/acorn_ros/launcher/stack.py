@@ -130,7 +130,6 @@ class Stack:
         self._executor: Any = None
         self._events: list[dict[str, str]] = []
         self._last_step_wall = time.monotonic()
-        self._steps_seen = 0
         self._current_step = 0
         self._last_where: tuple[int, int] | None = None
         self._recorder_ready = False
@@ -243,7 +242,6 @@ class Stack:
         where = (step.episode_id, step.step)
         if where != self._last_where:  # progress, not a re-sent observation
             self._last_where = where
-            self._steps_seen += 1
             self._last_step_wall = time.monotonic()
             self._current_step = step.step
 

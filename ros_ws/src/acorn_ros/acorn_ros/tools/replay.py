@@ -18,8 +18,10 @@ from typing import Any
 from acorn import topics as topic_names
 from acorn.bag.metadata import parse_qos_yaml
 from acorn.bag.reader import BagReader
-from acorn.bag.replay import CLOCK_TYPE, MIN_HISTORY_DEPTH, ReplayStats, timeline
+from acorn.bag.replay import CLOCK_TYPE, ReplayStats, timeline
 from acorn.errors import BagError
+
+MIN_HISTORY_DEPTH = 100  # replay bursts (rate > 1) must not overwrite unsent samples
 
 
 def message_class(msgtype: str) -> type:
@@ -158,8 +160,6 @@ def replay(args: argparse.Namespace, bag: Path) -> int:
     """``acorn replay`` once its arguments are checked (:mod:`acorn.commands.replay`): play ``bag``."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
-
-    from acorn.bag import BagReader
 
     reader = BagReader(bag)
     for warning in reader.warnings:
