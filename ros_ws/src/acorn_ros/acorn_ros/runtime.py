@@ -14,8 +14,8 @@ from __future__ import annotations
 import signal
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
+from acorn.deploy.parameters import ParameterSpec, Validator, in_range, one_of
 from acorn.environment import apply_defaults
 from acorn.errors import AcornError, ConfigError
 
@@ -24,49 +24,9 @@ EXIT_CONFIG_ERROR = 2
 #: The line a node logs once it is ready (subscriptions, publishers and services exist).
 READY_MESSAGE = "ready"
 
-#: A validator returns the reason a value is refused, or None.
-Validator = Callable[[object], "str | None"]
-
-
-@dataclass(frozen=True)
-class ParameterSpec:
-    """One declared parameter: name, default (its type is the parameter's type), help text."""
-
-    name: str
-    default: object
-    description: str
-    validate: Validator | None = None
-    read_only: bool = True
-
-
-def one_of(*choices: str) -> Validator:
-    """A validator accepting exactly ``choices``."""
-
-    def check(value: object) -> str | None:
-        if value not in choices:
-            return f"{value!r} is not one of: {', '.join(choices)}"
-        return None
-
-    return check
-
-
-def in_range(low: float | None = None, high: float | None = None, *, integer: bool = False) -> Validator:
-    """A validator accepting numbers in [low, high] (either bound optional)."""
-
-    def check(value: object) -> str | None:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            return f"{value!r} is not a number"
-        if integer and not isinstance(value, int):
-            return f"{value!r} is not an integer"
-        if value != value:  # NaN
-            return "NaN is not allowed"
-        if low is not None and value < low:
-            return f"{value!r} is below {low}"
-        if high is not None and value > high:
-            return f"{value!r} is above {high}"
-        return None
-
-    return check
+__all__ = [
+    "EXIT_CONFIG_ERROR", "READY_MESSAGE", "ParameterSpec", "Validator", "declare_parameters", "in_range", "one_of", "run_node",
+]
 
 
 def declare_parameters(node: object, specs: Sequence[ParameterSpec]) -> None:

@@ -1,0 +1,55 @@
+"""The nodes' parameter tables, ROS-free: name, default (its type is the parameter's type), help, check.
+
+Each stage module defines the table of the node that runs it (``PARAMETERS``); the node declares
+it with ``acorn_ros.runtime.declare_parameters`` and builds its stage's configuration from the
+values, so a default or a check is written once, beside the behaviour it configures.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+#: A validator returns the reason a value is refused, or None.
+Validator = Callable[[object], "str | None"]
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One declared parameter: name, default (its type is the parameter's type), help text."""
+
+    name: str
+    default: object
+    description: str
+    validate: Validator | None = None
+    read_only: bool = True
+
+
+def one_of(*choices: str) -> Validator:
+    """A validator accepting exactly ``choices``."""
+
+    def check(value: object) -> str | None:
+        if value not in choices:
+            return f"{value!r} is not one of: {', '.join(choices)}"
+        return None
+
+    return check
+
+
+def in_range(low: float | None = None, high: float | None = None, *, integer: bool = False) -> Validator:
+    """A validator accepting numbers in [low, high] (either bound optional)."""
+
+    def check(value: object) -> str | None:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"{value!r} is not a number"
+        if integer and not isinstance(value, int):
+            return f"{value!r} is not an integer"
+        if value != value:  # NaN
+            return "NaN is not allowed"
+        if low is not None and value < low:
+            return f"{value!r} is below {low}"
+        if high is not None and value > high:
+            return f"{value!r} is above {high}"
+        return None
+
+    return check

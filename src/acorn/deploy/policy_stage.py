@@ -1,0 +1,422 @@
+"""The policy stage: what acorn_policy_node does, without ROS.
+
+Inputs are the camera frame and the joint state of each observation (paired by their shared
+sim-time stamp, :class:`acorn.deploy.ObservationPairer`), the sim's SIM_STEP and EPISODE_EVENTS
+payloads and the sim clock; each paired observation is answered with one 14-D action stamped
+with the observation's stamp. Each computed chunk is also handed out (the chunk's anchor
+observation stamp, row i for step anchor + i), and every answered step gets a
+:class:`acorn.payloads.PolicyStatus` (latency, observation age, queue depth, stale
+observations, episode_id, step, and the counters refused_images, refused_joint_states,
+waiting_steps, failed_inferences).
+
+Modes:
+
+- ``lockstep``: chunks are computed synchronously when the plan needs one (every
+  ``n_action_steps``, or every step with temporal ensembling): the run is deterministic. A step
+  whose action is already planned is answered from its joint state alone, without waiting for
+  (or needing) its camera frame, so the sim may render only the frames a new chunk is computed
+  from (its ``image_period``); a step that needs a chunk but for which the sim says no frame
+  comes (SIM_STEP ``image`` false) is logged as an error naming the fix.
+- ``realtime``: chunks are computed ahead in a worker thread (:class:`acorn.deploy.RealtimeRunner`)
+  from the newest paired observation, so an input never waits for an inference. Every joint
+  state of the episode is answered with its step's planned action, also when its camera frame
+  was lost (the frame only matters for the next chunk). Observations older than
+  ``max_observation_age`` (sim clock) are not acted on, warned about and counted. Until the
+  episode's first chunk lands no action is given (the sim holds its position); a later step no
+  plan covers (a chunk landed late: the sim holds and counts the step missed) gets the last
+  action again, counted in ``waiting_steps``, so the episode's record stays whole. Each new
+  chunk's plan (from its anchor to its end, ensembled with the older chunks when ensembling)
+  goes out as a trajectory.
+
+Episodes: the plan is reset and the policy re-seeded on each episode ``start`` (the scripted
+expert plans from the episode seed). Observations are only acted on inside an episode whose
+start stamp they do not precede; one that pairs before its start event arrives is held and
+answered when the event comes. Once SIM_STEP payloads arrive, an observation is answered only
+when its SIM_STEP is in, and the terminal one (``done``) is not answered at all, so the action
+stream is the same whatever the arrival order.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from acorn import topics
+from acorn.deploy.episodes import Episode, EpisodeEventError, EpisodeTracker
+from acorn.deploy.modes import MODES
+from acorn.deploy.pairing import ObservationPairer, Pair
+from acorn.deploy.parameters import ParameterSpec, in_range, one_of
+from acorn.deploy.runner import Chunk, LockstepRunner, RealtimeRunner, StepResult
+from acorn.deploy.stage_log import Log, Throttle
+from acorn.deploy.staleness import StalenessGate
+from acorn.payloads import PayloadError, PolicyStatus, SimStep
+from acorn.sim.constants import DT_NS, JOINT_NAMES, sample_cube_pose
+from acorn.task import IMAGE_HEIGHT, IMAGE_WIDTH
+
+#: The runtimes build their input tensors on the CPU; no other device is offered until they move themselves.
+DEVICES = ("cpu",)
+
+
+def _topic_name(value: object) -> str | None:
+    if not isinstance(value, str) or not value.strip("/") or " " in value or "//" in value:
+        return f"{value!r} is not a topic name (absolute, or relative to the node's namespace)"
+    return None
+
+
+def _policy_spec(value: object) -> str | None:
+    if not isinstance(value, str) or not value.strip():
+        return "give a checkpoint folder (ours or LeRobot's) or 'expert'"
+    return None
+
+
+#: acorn_policy_node's parameters (the two topic names are relative to the node's namespace).
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("policy", "expert", "checkpoint folder (ours or LeRobot's) or 'expert'", _policy_spec),
+    ParameterSpec("mode", "lockstep", "lockstep (synchronous, deterministic) or realtime (worker thread)", one_of(*MODES)),
+    ParameterSpec("image_topic", topics.relative(topics.CAMERA_IMAGE), "camera image topic (sensor_msgs/Image, rgb8)", _topic_name),
+    ParameterSpec(
+        "joint_state_topic", topics.relative(topics.JOINT_STATES), "joint state topic (sensor_msgs/JointState, 14 joints)",
+        _topic_name,
+    ),
+    ParameterSpec("image_height", IMAGE_HEIGHT, "expected camera frame height [px]", in_range(1, 4096, integer=True)),
+    ParameterSpec("image_width", IMAGE_WIDTH, "expected camera frame width [px]", in_range(1, 4096, integer=True)),
+    ParameterSpec(
+        "max_observation_age", 0.1,
+        "realtime: observations older than this on the sim clock are not acted on [s]", in_range(0.001, 3600.0),
+    ),
+    ParameterSpec(
+        "temporal_ensemble_coeff", -1.0,
+        "m of ACT's ensembling weights exp(-m i) (>= 0 turns ensembling on; < 0 keeps the checkpoint's setting)",
+        in_range(-1.0, 100.0),
+    ),
+    ParameterSpec("device", "cpu", "torch device of the model (cpu only: the runtimes build CPU tensors)", one_of(*DEVICES)),
+    ParameterSpec(
+        "initial_latency", 0.2,
+        "realtime: inference latency assumed before the first measurement [s] (sets how early the next chunk is asked for)",
+        in_range(0.0, 10.0),
+    ),
+    ParameterSpec(
+        "margin_steps", 2, "realtime: extra steps of lead when asking for the next chunk", in_range(0, 1000, integer=True)
+    ),
+    ParameterSpec(
+        "replan_threshold", -1,
+        "realtime: ask for the next chunk when this many planned steps are left "
+        "(-1: automatic, the p99 of the measured inference latency in steps + margin_steps)",
+        in_range(-1, 10**6, integer=True),
+    ),
+    ParameterSpec(
+        "torch_threads", 0, "torch intra-op threads (0: torch's default, one per core)", in_range(0, 256, integer=True)
+    ),
+    ParameterSpec(
+        "warmup", True,
+        "run one inference on a blank observation at start-up (the first torch call is ~10x slower) and use its "
+        "latency as the realtime initial estimate",
+    ),
+)
+
+
+class PolicyOutputs(Protocol):
+    """Where the policy stage's results go (a node publishes them; the in-process loop takes them)."""
+
+    def action(self, stamp_ns: int, action: np.ndarray) -> None:
+        """The ``(14,)`` action answering the observation stamped ``stamp_ns``."""
+
+    def chunk(self, stamp_ns: int, actions: np.ndarray) -> None:
+        """A new ``(k, 14)`` chunk, stamped with the observation it came from."""
+
+    def trajectory(self, stamp_ns: int, actions: np.ndarray) -> None:
+        """Real time: the plan a new chunk makes, ``(k, 14)`` for steps anchor, anchor + 1, ..."""
+
+    def status(self, stamp_ns: int, status: PolicyStatus) -> None:
+        """The status of one answered (or refused) step."""
+
+
+@dataclass(frozen=True)
+class PolicyStageConfig:
+    """How the stage runs its policy (the node's parameters of the same names)."""
+
+    mode: str = "lockstep"
+    max_observation_age_s: float = 0.1
+    temporal_ensemble_coeff: float | None = None  # None: the checkpoint's own setting
+    initial_latency_s: float = 0.2
+    margin_steps: int = 2
+    replan_threshold: int | None = None  # None: automatic
+    label: str = "expert"  # the policy spec, the text of every status
+
+
+@dataclass(frozen=True)
+class StateHalf:
+    """The joint-state half of an observation."""
+
+    qpos: np.ndarray  # (14,)
+    qvel: np.ndarray  # (14,)
+
+
+def blank_observation(height: int, width: int) -> Any:
+    """A zero observation of the given frame size (warm-up inference)."""
+    from acorn.sim import Observation
+
+    zeros = np.zeros(len(JOINT_NAMES))
+    return Observation(qpos=zeros, qvel=zeros, image=np.zeros((height, width, 3), np.uint8),
+                       ee_positions=np.zeros((2, 3)), step=0, cube_pose=np.zeros(7))
+
+
+def warm_up(policy: object, height: int, width: int) -> float | None:
+    """One chunk prediction on a blank observation (chunking policies only); its latency [s].
+
+    The first forward pass of a torch model allocates and initialises kernels and takes several
+    times a normal one; doing it at start-up keeps it out of the first episode.
+    """
+    if not hasattr(getattr(policy, "config", None), "n_action_steps"):
+        return None  # the expert plans per episode; nothing to warm
+    blank = blank_observation(height, width)
+    policy.predict_action_chunk(blank)  # type: ignore[attr-defined]  # the slow first call
+    started = time.perf_counter()
+    policy.predict_action_chunk(blank)  # type: ignore[attr-defined]
+    return time.perf_counter() - started
+
+
+class PolicyStage:
+    """See the module docstring."""
+
+    def __init__(self, policy: object, config: PolicyStageConfig, outputs: PolicyOutputs, log: Log) -> None:
+        self.config = config
+        self._outputs = outputs
+        self._log = log
+        self._throttle = Throttle()
+        self._realtime = config.mode == "realtime"
+        self._runner: LockstepRunner | RealtimeRunner
+        if self._realtime:
+            self._runner = RealtimeRunner(
+                policy, temporal_ensemble_coeff=config.temporal_ensemble_coeff, initial_latency_s=config.initial_latency_s,
+                margin_steps=config.margin_steps, replan_threshold=config.replan_threshold,
+            )
+        else:
+            self._runner = LockstepRunner(policy, temporal_ensemble_coeff=config.temporal_ensemble_coeff)
+        self.gate = StalenessGate(max_age_s=config.max_observation_age_s)
+        self._pairer: ObservationPairer[np.ndarray, StateHalf] = ObservationPairer()
+        self._episodes = EpisodeTracker()
+        self._held: Pair[np.ndarray, StateHalf] | None = None  # paired before its start event
+        self._sim_step_seen = False  # a sim that publishes SIM_STEP marks the terminal observation
+        self._done: dict[int, bool] = {}  # stamp -> SIM_STEP's done flag (recent steps)
+        self._awaiting_step: dict[int, Pair[np.ndarray, StateHalf]] = {}  # paired, SIM_STEP not yet in
+        self._last_lockstep_ns = -1  # lockstep: newest stamp answered (or claimed for an answer)
+        self.counters = {"refused_images": 0, "refused_joint_states": 0, "waiting_steps": 0, "failed_inferences": 0}
+        self._last_action: np.ndarray | None = None  # the episode's last action (14,)
+
+    @property
+    def runner(self) -> LockstepRunner | RealtimeRunner:
+        return self._runner
+
+    def describe(self) -> str:
+        """The chunking in words (the node's ready line)."""
+        plan = self._runner.plan.config
+        if plan.ensembling:
+            return f"temporal ensembling m={plan.temporal_ensemble_coeff}"
+        return f"n_action_steps={plan.n_action_steps}"
+
+    def _warn(self, kind: str, text: str, level: str = "warning") -> None:
+        if self._throttle.allows(kind):
+            self._log(level, text)  # type: ignore[arg-type]
+
+    # -- inputs -----------------------------------------------------------------------------
+
+    def clock(self, stamp_ns: int) -> None:
+        self.gate.observe_clock(stamp_ns)
+
+    def episode_event(self, values: Mapping[str, str], stamp_ns: int) -> None:
+        try:
+            change = self._episodes.apply(dict(values), stamp_ns)
+        except EpisodeEventError as error:
+            self._log("warning", f"ignoring {error}")
+            return
+        episode = self._episodes.episode
+        if change == "started" and episode is not None:
+            self._runner.reset(seed=episode.seed)
+            self._last_action = None
+            self._log("info", f"episode {episode.episode_id} (seed {episode.seed}) started: queue reset")
+            held, self._held = self._held, None
+            if held is not None and held.stamp_ns >= episode.start_ns:
+                self._act(held)
+
+    def refused(self, kind: str, stamp_ns: int, problem: str) -> None:
+        """An input (``image`` or ``joint_state``) the node could not convert."""
+        counter = f"refused_{kind}s"
+        self.counters[counter] += 1
+        self._warn(counter, f"refused {kind.replace('_', ' ')} at stamp {stamp_ns} ns: {problem} "
+                            f"({self.counters[counter]} refused)")
+
+    def image(self, stamp_ns: int, pixels: np.ndarray) -> None:
+        """A camera frame ``(H, W, 3)`` uint8 the stage may keep."""
+        self._on_half(self._pairer.add_image(stamp_ns, pixels))
+
+    def joint_state(self, stamp_ns: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        state = StateHalf(qpos, qvel)
+        if self._realtime:
+            self._on_half(self._pairer.add_state(stamp_ns, state))
+            self._act_realtime(stamp_ns)
+        elif self._is_planned(stamp_ns):
+            if stamp_ns > self._last_lockstep_ns:  # a re-sent observation is answered once
+                self._last_lockstep_ns = stamp_ns
+                self._on_half(Pair(stamp_ns, None, state))  # type: ignore[arg-type]  # no frame needed
+        else:
+            self._on_half(self._pairer.add_state(stamp_ns, state))
+
+    def sim_step(self, values: Mapping[str, str], stamp_ns: int) -> None:
+        try:
+            sim_step = SimStep.parse(values)
+        except PayloadError as error:
+            self._warn("sim_step", f"ignoring a malformed sim step: {error}")
+            return
+        done = sim_step.done
+        self._sim_step_seen = True
+        self._done[stamp_ns] = done
+        if not sim_step.image and not done and not self._realtime:
+            self._check_frame_not_needed(stamp_ns)
+        while len(self._done) > 64:
+            del self._done[min(self._done)]
+        pair = self._awaiting_step.pop(stamp_ns, None)
+        if pair is not None and not done:
+            self._dispatch(pair)
+
+    def close(self) -> None:
+        """Stop the inference worker (real-time mode)."""
+        self._runner.close()
+
+    # -- protocol ---------------------------------------------------------------------------
+
+    def _episode_step(self, stamp_ns: int) -> int | None:
+        episode = self._episodes.episode
+        return episode.step_of(stamp_ns) if episode is not None and episode.covers(stamp_ns) else None
+
+    def _is_planned(self, stamp_ns: int) -> bool:
+        """Lockstep: whether the action of ``stamp_ns`` is already planned (no new chunk, hence no
+        camera frame, is needed for it)."""
+        step = self._episode_step(stamp_ns)
+        return step is not None and not self._runner.plan.needs_chunk(step)
+
+    def _check_frame_not_needed(self, stamp_ns: int) -> None:
+        step = self._episode_step(stamp_ns)
+        if step is not None and self._runner.plan.needs_chunk(step):
+            plan = self._runner.plan.config
+            every = "every step (temporal ensembling)" if plan.ensembling else f"every {plan.n_action_steps} steps"
+            self._warn("no_frame", f"step {step} needs a new chunk but the sim publishes no camera frame for it: this "
+                                   f"policy replans {every}; set sim_bridge_node's image_period to 1 or to a divisor of that",
+                       level="error")
+
+    def _on_half(self, pair: Pair[np.ndarray, StateHalf] | None) -> None:
+        if pair is None:
+            return
+        if self._sim_step_seen:
+            # The sim says which observation is terminal (done): it gets no action, whichever
+            # of the observation and the SIM_STEP message arrives first.
+            done = self._done.get(pair.stamp_ns)
+            if done is None:
+                self._awaiting_step[pair.stamp_ns] = pair
+                while len(self._awaiting_step) > 8:
+                    del self._awaiting_step[min(self._awaiting_step)]
+                return
+            if done:
+                return
+        self._dispatch(pair)
+
+    def _dispatch(self, pair: Pair[np.ndarray, StateHalf]) -> None:
+        episode = self._episodes.episode
+        if episode is None or not episode.covers(pair.stamp_ns):
+            self._held = pair  # answered if the next start event says it belongs to that episode
+            return
+        self._act(pair)
+
+    def _act(self, pair: Pair[np.ndarray, StateHalf]) -> None:
+        """A complete observation of the episode: lockstep answers it; realtime offers it."""
+        episode = self._episodes.episode
+        assert episode is not None  # callers check
+        step = episode.step_of(pair.stamp_ns)
+        if isinstance(self._runner, RealtimeRunner):
+            runner = self._runner
+            if self.gate.age_s(pair.stamp_ns) <= self.gate.max_age_s:  # an old frame starts no chunk
+                self._run(lambda: runner.offer(self._observation(pair, step, episode), step), step, episode)
+            return
+        lockstep = self._runner
+        self._last_lockstep_ns = max(self._last_lockstep_ns, pair.stamp_ns)
+        self._answer(pair.stamp_ns, step, episode, lambda: lockstep.step(self._observation(pair, step, episode), step))
+
+    def _act_realtime(self, stamp_ns: int) -> None:
+        """Realtime: every joint state of the episode gets the planned action of its step."""
+        episode = self._episodes.episode
+        if episode is None or not episode.covers(stamp_ns) or self._done.get(stamp_ns):
+            return
+        step = episode.step_of(stamp_ns)
+        assert isinstance(self._runner, RealtimeRunner)
+        runner = self._runner
+        self._answer(stamp_ns, step, episode, lambda: runner.act(step))
+
+    def _answer(self, stamp_ns: int, step: int, episode: Episode, compute: Callable[[], StepResult]) -> None:
+        accepted, age_s = self.gate.accept(stamp_ns)
+        if not accepted:
+            self._warn("stale", f"not acting on the observation of step {step}: it is {age_s * 1e3:.0f} ms old "
+                                f"(max_observation_age {self.gate.max_age_s * 1e3:.0f} ms; {self.gate.stale_count} stale so far)")
+            self._status(stamp_ns, episode, step, StepResult(None), age_s)
+            return
+        result = self._run(compute, step, episode)
+        if result is None:
+            return
+        action = result.action
+        if action is None:
+            self.counters["waiting_steps"] += 1
+            # Real time: on a step no plan covers the sim holds its last command (and counts the
+            # step missed); the record of the step holds the last action likewise.
+            action = self._last_action if self._realtime else None
+        else:
+            self._last_action = action
+        if action is not None:
+            self._outputs.action(stamp_ns, action)
+        self._status(stamp_ns, episode, step, result, age_s)
+
+    def _run(self, compute: Callable[[], Any], step: int, episode: Episode) -> Any:
+        """``compute()`` with inference failures logged, not raised; new chunks go out."""
+        try:
+            result = compute()
+        except Exception as error:  # noqa: BLE001 - a failing policy is reported, not a crash
+            self.counters["failed_inferences"] += 1
+            self._warn("failed", f"policy inference failed at step {step}: {error!r} "
+                                 f"({self.counters['failed_inferences']} failures)", level="error")
+            return None
+        for chunk in result.chunks if isinstance(result, StepResult) else result:
+            self._chunk(chunk, episode)
+        return result
+
+    def _observation(self, pair: Pair[np.ndarray, StateHalf], step: int, episode: Episode) -> Any:
+        from acorn.sim import Observation
+
+        return Observation(
+            qpos=pair.state.qpos, qvel=pair.state.qvel, image=pair.image,
+            ee_positions=np.full((2, 3), np.nan),  # not an input of any policy here
+            step=step,
+            cube_pose=sample_cube_pose(episode.seed),  # the start pose: the privileged expert plans from it
+        )
+
+    def _chunk(self, chunk: Chunk, episode: Episode) -> None:
+        stamp_ns = episode.start_ns + chunk.anchor_step * DT_NS  # the observation it came from
+        self._outputs.chunk(stamp_ns, chunk.actions)
+        if not self._realtime:
+            return
+        steps = range(chunk.anchor_step, chunk.anchor_step + len(chunk.actions))
+        found = [self._runner.plan.action_for(step) for step in steps]
+        planned = [action for action in found if action is not None]
+        if len(planned) < len(found):  # a chunk the plan did not take (an older anchor)
+            return
+        self._outputs.trajectory(stamp_ns, np.stack(planned))  # (k, 14)
+
+    def _status(self, stamp_ns: int, episode: Episode, step: int, result: StepResult, age_s: float) -> None:
+        latency = result.inference_latency_s
+        self._outputs.status(stamp_ns, PolicyStatus(
+            inference_latency_ms=latency * 1e3 if not math.isnan(latency) else math.nan,
+            observation_age_ms=age_s * 1e3, queue_depth=result.queue_depth, stale_observations=self.gate.stale_count,
+            episode_id=episode.episode_id, step=step, extra=dict(self.counters),
+        ))
