@@ -57,14 +57,6 @@ def read_key_values(array: DiagnosticArray) -> dict[str, str]:
     return {pair.key: pair.value for pair in array.status[0].values}
 
 
-# -- stamps of control steps --------------------------------------------------------------
-
-
-def stamp_ns_of_tick(tick: int) -> int:
-    """Sim-time stamp [ns] of control tick ``tick`` (t = tick * DT)."""
-    return int(tick) * DT_NS
-
-
 # -- joint vectors --------------------------------------------------------------------------
 
 
