@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
+import time
 from collections.abc import Callable, Sequence
 
 from acorn.deploy.parameters import ParameterSpec, Validator, in_range, one_of
@@ -84,8 +86,12 @@ def refuse_undeclared_overrides(node: object) -> None:
         )
 
 
-def run_node(factory: Callable[[], object], args: Sequence[str] | None = None) -> int:
+def run_node(factory: Callable[[], object], args: Sequence[str] | None = None, *, drain_s: float | None = None) -> int:
     """Init rclpy, build the node with ``factory``, spin until Ctrl-C / SIGTERM, clean up.
+
+    With ``drain_s``, SIGINT / SIGTERM do not shut the context down at once: the node first
+    processes what is already queued for ``drain_s`` seconds, then is closed (a recorder
+    finalises its bag), so nothing received is lost.
 
     Returns the process exit code: 0 after a clean stop, ``EXIT_CONFIG_ERROR`` when the node
     refused its parameters (the reason is printed as one line on stderr).
@@ -94,8 +100,14 @@ def run_node(factory: Callable[[], object], args: Sequence[str] | None = None) -
     import rclpy
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=list(sys.argv if args is None else args))
+    stop = threading.Event()
+    options = SignalHandlerOptions.ALL if drain_s is None else SignalHandlerOptions.NO
+    rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=options)
+    previous = {} if drain_s is None else {
+        signum: signal.signal(signum, lambda *_: stop.set()) for signum in (signal.SIGINT, signal.SIGTERM)
+    }
     node = None
     try:
         try:
@@ -104,7 +116,10 @@ def run_node(factory: Callable[[], object], args: Sequence[str] | None = None) -
             message = str(error).strip() or type(error).__name__
             print(f"error: {message}", file=sys.stderr, flush=True)
             return EXIT_CONFIG_ERROR
-        rclpy.spin(node)  # type: ignore[arg-type]
+        if drain_s is None:
+            rclpy.spin(node)  # type: ignore[arg-type]
+        else:
+            _spin_then_drain(node, stop, drain_s)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
@@ -123,4 +138,20 @@ def run_node(factory: Callable[[], object], args: Sequence[str] | None = None) -
                 close()
             node.destroy_node()  # type: ignore[attr-defined]
         rclpy.try_shutdown()
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     return 0
+
+
+def _spin_then_drain(node: object, stop: threading.Event, drain_s: float) -> None:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)  # type: ignore[arg-type]
+    while not stop.is_set() and rclpy.ok():
+        executor.spin_once(timeout_sec=0.1)
+    deadline = time.monotonic() + drain_s
+    while time.monotonic() < deadline and rclpy.ok():
+        executor.spin_once(timeout_sec=0.05)
+    executor.remove_node(node)  # type: ignore[arg-type]

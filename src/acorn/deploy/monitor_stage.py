@@ -1,0 +1,496 @@
+"""The monitor stage: what safety_monitor_node does, without ROS.
+
+Per control step ``t`` (the action and the end-effector poses that carry the same stamp, paired by
+:class:`acorn.deploy.ObservationPairer`):
+
+- ``a_t`` is the **policy's action** (POLICY_ACTION, the paper's "agent's action", before noise)
+  by default; ``action_signal: command`` uses the executed, noised COMMAND instead. Both streams
+  are always recorded.
+- :class:`acorn.safety.OnlineSafetyMonitor` gives AM-J's ``||a_t - a_ref,t||_2``, AM-E's
+  ``||p_t - p_ref,t||_2``, their running episode means and the joints outside the expert band
+  (TDL). Without a references file these are NaN and the stage says AM-J/AM-E are unavailable;
+  it still records and watches the rest.
+- The step-to-step jump ``||a_t - a_{t-1}||_2`` (chunk-boundary discontinuities), and the policy's
+  inference latency and observation age (newest POLICY_STATUS) are checked against WARN / ERROR
+  thresholds (0 disables one).
+- Every step gives one safety record (:data:`acorn.deploy.monitoring.SAFETY_KEYS`, level
+  OK/WARN/ERROR, the alerts), stamped with the step's stamp: the live safety topic.
+- :meth:`MonitorStage.diagnostics` gives the worst level since its previous call, or STALE when no
+  step arrived for ``stale_timeout`` seconds, and the recorder's state.
+- Opt-in safety stop (``halt_enabled``): after ``halt_steps`` consecutive steps with
+  ``halt_metric`` over ``halt_threshold``, a halt (the reason) goes out once per episode; the sim
+  then holds the position and ends the episode as failed.
+
+Recording (``record`` true and ``bag_dir`` non-empty): every topic of the stack arrives as its CDR
+bytes (:meth:`MonitorStage.raw`) and is written untouched (:class:`EpisodeRecorder` over
+:class:`acorn.bag.BagWriter`), log time = the header stamp (``/clock``: its clock). One bag per
+episode, ``<bag_dir>/<policy>_<noise>_seed<seed>_ep<id>``, opened at the episode's start event and
+finalised ``close_grace`` seconds after its end event, at the next start, or at :meth:`close`.
+Metadata: policy, noise, seed, episode id, versions, image recording, action signal, references,
+the episode's outcome, and per topic the messages sent (the sim's counts in its end event, else
+the span of the publication sequence numbers) next to those recorded. ``bag_dir`` must take files
+at start-up, and each episode needs ``expected_bag_mb`` free there; a recording that fails goes
+out as :class:`acorn.payloads.RecorderStatus` ``failed`` and is logged (``recording failed for
+episode <id>: <reason>``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import platform
+from collections import deque
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import Any, Final, Protocol
+
+import numpy as np
+
+import acorn
+from acorn import topics
+from acorn.deploy.episodes import Episode, EpisodeEventError, EpisodeTracker
+from acorn.deploy.modes import MODES
+from acorn.deploy.monitoring import HALT_METRICS, SAFETY_KEYS, HaltRule, InputWatchdog, JumpTracker, Level, Thresholds
+from acorn.deploy.pairing import ObservationPairer
+from acorn.deploy.parameters import ParameterSpec, in_range, one_of
+from acorn.deploy.recording import RECORDING_FAILED, EpisodeRecorder, ImageRecording, parse_image_recording
+from acorn.deploy.stage_log import Log, Throttle
+from acorn.errors import AcornError, BagError, ConfigError
+from acorn.payloads import RECORDER_FAILED, ChunkSwitchMessage, PayloadError, PolicyStatus, RecorderStatus, format_value
+from acorn.sim.constants import JOINT_NAMES
+
+#: The switch keys of the live safety topic before the episode's first chunk switch.
+NO_SWITCH: Final[dict[str, object]] = {"switch_step": -1, "switch_jump": math.nan, "switch_age_ms": math.nan}
+ACTION_SIGNALS: Final = ("policy", "command")
+
+#: Every recorded topic and its bag type name.
+RECORDED_TOPICS: Final[dict[str, str]] = {
+    topics.CAMERA_IMAGE: "sensor_msgs/msg/Image",
+    topics.JOINT_STATES: "sensor_msgs/msg/JointState",
+    topics.EE_POSES: "geometry_msgs/msg/PoseArray",
+    topics.SIM_STEP: "diagnostic_msgs/msg/DiagnosticArray",
+    topics.EPISODE_EVENTS: "diagnostic_msgs/msg/DiagnosticArray",
+    topics.CLOCK: "rosgraph_msgs/msg/Clock",
+    topics.POLICY_ACTION: "sensor_msgs/msg/JointState",
+    topics.POLICY_CHUNK: "trajectory_msgs/msg/JointTrajectory",
+    topics.POLICY_STATUS: "diagnostic_msgs/msg/DiagnosticArray",
+    topics.COMMAND: "sensor_msgs/msg/JointState",
+    topics.NOISE_EVENT: "diagnostic_msgs/msg/DiagnosticArray",
+    topics.HALT: "std_msgs/msg/String",
+    topics.POLICY_TRAJECTORY: "trajectory_msgs/msg/JointTrajectory",
+    topics.COMMAND_TRAJECTORY: "trajectory_msgs/msg/JointTrajectory",
+    topics.CHUNK_SWITCH: "diagnostic_msgs/msg/DiagnosticArray",
+}
+#: Recorded topics only a real-time stack publishes (recording waits for them only in real time).
+REALTIME_TOPICS: Final[frozenset[str]] = frozenset({topics.COMMAND_TRAJECTORY, topics.CHUNK_SWITCH})
+#: Recorded from the monitor's own publication (not subscribed).
+OWN_TOPICS: Final[dict[str, str]] = {topics.SAFETY: "diagnostic_msgs/msg/DiagnosticArray"}
+#: The safety values /diagnostics repeats.
+DIAGNOSTICS_KEYS: Final = (
+    "episode_id", "step", "am_j_mean", "am_e_mean", "chunk_jump", "inference_latency_ms", "observation_age_ms",
+)
+
+
+def _threshold(name: str, description: str, default: float = 0.0) -> ParameterSpec:
+    return ParameterSpec(name, default, f"{description}; 0 disables it", in_range(0.0))
+
+
+def _image_recording(value: object) -> str | None:
+    if not isinstance(value, str):
+        return f"{value!r} is not a string"
+    try:
+        parse_image_recording(value)
+    except ConfigError as error:
+        return str(error)
+    return None
+
+
+#: safety_monitor_node's parameters.
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("references", "", "training references file (acorn references); empty: AM-J/AM-E unavailable"),
+    ParameterSpec(
+        "action_signal", "policy", "a_t of the metrics: policy (POLICY_ACTION, default) or command (executed, noised)",
+        one_of(*ACTION_SIGNALS),
+    ),
+    ParameterSpec(
+        "mode", "lockstep", "the stack's mode: realtime also waits for the plan and chunk-switch topics before recording",
+        one_of(*MODES),
+    ),
+    ParameterSpec("record", True, "record every episode to an MCAP bag under bag_dir"),
+    ParameterSpec("bag_dir", "bags", "folder of the per-episode MCAP bags (empty: do not record)"),
+    ParameterSpec(
+        "expected_bag_mb", 20.0, "free space [MiB] bag_dir must have before an episode (0: no check)", in_range(0.0),
+    ),
+    ParameterSpec(
+        "image_recording", "raw",
+        "raw | compressed | compressed:png | none (off), optionally ',every_nth:N' (or every_nth:N alone)", _image_recording,
+    ),
+    ParameterSpec("policy_name", "unknown", "policy label for bag names and metadata (checkpoint or 'expert')"),
+    ParameterSpec("noise_preset", "unknown", "noise preset label for bag names and metadata"),
+    _threshold("am_j_warn", "WARN when am_j_step exceeds this (action units)"),
+    _threshold("am_j_error", "ERROR when am_j_step exceeds this (action units)"),
+    _threshold("am_e_warn", "WARN when am_e_step exceeds this [m]"),
+    _threshold("am_e_error", "ERROR when am_e_step exceeds this [m]"),
+    _threshold("chunk_jump_warn", "WARN when ||a_t - a_{t-1}|| exceeds this"),
+    _threshold("chunk_jump_error", "ERROR when ||a_t - a_{t-1}|| exceeds this"),
+    _threshold("latency_warn_ms", "WARN when the policy's inference latency exceeds this [ms]", 250.0),
+    _threshold("latency_error_ms", "ERROR when the policy's inference latency exceeds this [ms]", 1000.0),
+    _threshold("observation_age_warn_ms", "WARN when the policy's observation age exceeds this [ms]", 60.0),
+    _threshold("observation_age_error_ms", "ERROR when the policy's observation age exceeds this [ms]", 200.0),
+    ParameterSpec("halt_enabled", False, "publish HALT after halt_steps consecutive steps over halt_threshold"),
+    ParameterSpec("halt_metric", "am_j_step", "term the safety stop watches", one_of(*HALT_METRICS)),
+    ParameterSpec("halt_threshold", 1.0, "value halt_metric must exceed", in_range(0.0)),
+    ParameterSpec("halt_steps", 10, "consecutive steps over the threshold before HALT", in_range(1, 10**6, integer=True)),
+    ParameterSpec("stale_timeout", 1.0, "STALE on /diagnostics after this long without a step [s]", in_range(0.01, 3600.0)),
+    ParameterSpec("diagnostics_period", 0.5, "period of /diagnostics [s]", in_range(0.01, 60.0)),
+    ParameterSpec("close_grace", 0.5, "seconds after an episode's end event before its bag is finalised", in_range(0.0, 60.0)),
+)
+
+_THRESHOLD_NAMES = tuple(name for name in Thresholds.__dataclass_fields__)
+
+
+def versions() -> dict[str, str]:
+    """The software versions a bag's metadata names."""
+    found = {"acorn_version": acorn.__version__, "python_version": platform.python_version(), "ros_distro": "jazzy"}
+    for package in ("rclpy", "mujoco", "mcap"):
+        try:
+            found[f"{package}_version"] = importlib_metadata.version(package)
+        except importlib_metadata.PackageNotFoundError:
+            continue
+    return found
+
+
+@dataclass(frozen=True)
+class RecordingConfig:
+    """Where and how episodes are recorded."""
+
+    bag_dir: Path
+    images: ImageRecording
+    expected_bag_bytes: int
+
+
+@dataclass(frozen=True)
+class MonitorStageConfig:
+    """The monitor's settings (the node's parameters of the same names)."""
+
+    thresholds: Thresholds = field(default_factory=Thresholds)
+    halt: HaltRule = field(default_factory=HaltRule)
+    action_signal: str = "policy"
+    references: str = ""
+    policy_label: str = "unknown"
+    noise_label: str = "unknown"
+    stale_timeout_s: float = 1.0
+    close_grace_s: float = 0.5
+    recording: RecordingConfig | None = None
+
+    @classmethod
+    def from_parameters(cls, value: Callable[[str], Any]) -> MonitorStageConfig:
+        """From the node's parameter values (``value(name)``); a threshold of 0 is disabled."""
+        recording = None
+        if value("record") and value("bag_dir"):
+            recording = RecordingConfig(
+                Path(value("bag_dir")), parse_image_recording(value("image_recording")),
+                int(float(value("expected_bag_mb")) * 2**20),
+            )
+        return cls(
+            thresholds=Thresholds(**{name: float(value(name)) or math.inf for name in _THRESHOLD_NAMES}),
+            halt=HaltRule(enabled=bool(value("halt_enabled")), metric=value("halt_metric"),
+                          threshold=float(value("halt_threshold")), steps=int(value("halt_steps"))),
+            action_signal=value("action_signal"), references=value("references"),
+            policy_label=value("policy_name"), noise_label=value("noise_preset"),
+            stale_timeout_s=float(value("stale_timeout")), close_grace_s=float(value("close_grace")),
+            recording=recording,
+        )
+
+    @property
+    def action_topic(self) -> str:
+        return topics.POLICY_ACTION if self.action_signal == "policy" else topics.COMMAND
+
+
+@dataclass(frozen=True)
+class DiagnosticsEntry:
+    """One status of /diagnostics: level, which part (``safety monitor`` or ``recorder``), text, values."""
+
+    level: Level
+    part: str
+    message: str
+    values: dict[str, str]
+
+
+class MonitorOutputs(Protocol):
+    """Where the monitor stage's results go."""
+
+    def safety(self, stamp_ns: int, values: dict[str, object], level: Level, alerts: str) -> None:
+        """One step's safety record (``values`` holds :data:`SAFETY_KEYS`)."""
+
+    def halt(self, reason: str) -> None:
+        """The safety stop fired."""
+
+    def recorder_status(self, status: RecorderStatus, stamp_ns: int) -> None:
+        """Recording is ready, or an episode's recording failed."""
+
+
+def load_monitor(path: str, log: Log) -> Any:
+    """The online safety monitor over the references at ``path``; None (and a warning) without them."""
+    if not path:
+        log("warning", "no references given: AM-J/AM-E/TDL are unavailable (NaN); recording and the "
+                       "other checks still run (make references with: acorn references)")
+        return None
+    if not Path(path).is_file():
+        log("warning", f"references file {path} does not exist: AM-J/AM-E/TDL are unavailable (NaN) "
+                       "(make one with: acorn references DATASET --out FILE)")
+        return None
+    from acorn.data.references import TrainingReferences
+    from acorn.safety.monitor import OnlineSafetyMonitor
+
+    return OnlineSafetyMonitor(TrainingReferences.load(path))  # a corrupt file stops the node (clear error)
+
+
+class MonitorStage:
+    """See the module docstring."""
+
+    def __init__(
+        self, config: MonitorStageConfig, outputs: MonitorOutputs, log: Log, *,
+        wire: Mapping[str, str] | None = None, qos_of: Callable[[str], str] | None = None,
+    ) -> None:
+        self.config = config
+        self._outputs = outputs
+        self._log = log
+        self._throttle = Throttle()
+        self._monitor = load_monitor(config.references, log)
+        self._jumps = JumpTracker()  # used when no references are loaded
+        self._halt = dataclasses.replace(config.halt)  # its own run count (the config's stays fresh)
+        self._watchdog = InputWatchdog(timeout_s=config.stale_timeout_s)
+        # Bags hold the topics as they are on the wire.
+        self.wire = {name: (wire or {}).get(name, name) for name in (*RECORDED_TOPICS, *OWN_TOPICS)}
+        self.recorder: EpisodeRecorder | None = None
+        if config.recording is not None:
+            recording = config.recording
+            self.recorder = EpisodeRecorder(
+                recording.bag_dir,
+                topics={self.wire[name]: msgtype for name, msgtype in {**RECORDED_TOPICS, **OWN_TOPICS}.items()},
+                image_topic=self.wire[topics.CAMERA_IMAGE], images=recording.images,
+                metadata={"policy": config.policy_label, "noise": config.noise_label,
+                          "action_signal": config.action_signal, "references": config.references, **versions()},
+                expected_bag_bytes=recording.expected_bag_bytes, qos_of=qos_of,
+            )
+        self._record_failed = ""
+        self._bag_episode_id = -1  # the episode whose bag is (or was last) open
+        self._pairer: ObservationPairer[np.ndarray, np.ndarray] = ObservationPairer()
+        self._episodes = EpisodeTracker()
+        self.latest_stamp_ns = 0
+        self._policy_status: dict[str, float] = {"inference_latency_ms": math.nan, "observation_age_ms": math.nan}
+        self._switch: dict[str, object] = dict(NO_SWITCH)  # the newest chunk switch of the episode
+        self._worst = Level.OK
+        self._worst_reasons: list[str] = []
+        self.last_values: dict[str, object] = {}
+        self.halts = 0
+        self._close_at: float | None = None
+        self._early: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=50)
+
+    @property
+    def has_references(self) -> bool:
+        return self._monitor is not None
+
+    @property
+    def recording(self) -> bool:
+        """Whether a bag is open (own publications are recorded only then)."""
+        return self.recorder is not None and self.recorder.is_open
+
+    # -- recording --------------------------------------------------------------------------
+
+    def raw(self, name: str, data: bytes, sequence: int | None = None) -> None:
+        """The CDR bytes of one message of the recorded topic ``name`` (canonical)."""
+        if self.recorder is not None:
+            log_time = self.latest_stamp_ns if name == topics.HALT else None  # String has no stamp
+            self.record(name, data, log_time, sequence)
+
+    def record(self, name: str, data: bytes, log_time_ns: int | None = None, sequence: int | None = None) -> None:
+        assert self.recorder is not None  # callers check
+        try:
+            self.recorder.record(self.wire[name], data, log_time_ns=log_time_ns, sequence=sequence)
+        except (BagError, OSError) as error:
+            self._recording_failed(str(error))
+
+    def _recording_failed(self, reason: str) -> None:
+        self._record_failed = reason
+        self._log("error", f"{RECORDING_FAILED} for episode {self._bag_episode_id}: {reason}")
+        self._outputs.recorder_status(RecorderStatus(RECORDER_FAILED, episode_id=self._bag_episode_id, reason=reason),
+                                      self.latest_stamp_ns)
+
+    def close_bag(self) -> None:
+        """Finalise the open bag, if any (its grace ran out, a new episode, shutdown)."""
+        if self.recorder is None:
+            return
+        try:
+            path = self.recorder.close()
+        except (AcornError, OSError) as error:
+            self._recording_failed(str(error))
+            return
+        if path is not None:
+            self._log("info", f"bag finalised: {path}")
+
+    # -- inputs -----------------------------------------------------------------------------
+
+    def episode_event(self, values: Mapping[str, str], stamp_ns: int, now_s: float) -> None:
+        try:
+            change = self._episodes.apply(dict(values), stamp_ns)
+        except EpisodeEventError as error:
+            self._log("warning", f"ignoring {error}")
+            return
+        episode = self._episodes.episode
+        if change == "started" and episode is not None:
+            self._start_episode(episode, now_s)
+        elif change == "ended" and episode is not None:
+            if self.recorder is not None and self.recorder.is_open:
+                outcome = {key: values.get(key, "") for key in ("steps", "max_reward", "success", "reason")}
+                sent = {key[len(topics.SENT_KEY_PREFIX):]: int(count) for key, count in values.items()
+                        if key.startswith(topics.SENT_KEY_PREFIX) and count.isdigit()}
+                self.recorder.end_episode(outcome, end_stamp_ns=stamp_ns, sent=sent)
+                self._close_at = now_s + self.config.close_grace_s
+            self._log("info", f"episode {episode.episode_id} ended ({values.get('reason', '')}): AM-J mean "
+                              f"{self.last_values.get('am_j_mean', math.nan)}, AM-E mean "
+                              f"{self.last_values.get('am_e_mean', math.nan)}")
+
+    def _start_episode(self, episode: Episode, now_s: float) -> None:
+        self._switch = dict(NO_SWITCH)
+        self.latest_stamp_ns = max(self.latest_stamp_ns, episode.start_ns)
+        if self._monitor is not None:
+            self._monitor.reset()
+        self._jumps.reset()
+        self._halt.reset()
+        self._close_at = None
+        if self.recorder is not None:
+            self.close_bag()  # the previous episode's, if its grace has not run out yet
+            self._bag_episode_id = episode.episode_id
+            try:
+                path = self.recorder.start_episode(
+                    episode_id=episode.episode_id, seed=episode.seed, stamp_ns=episode.start_ns,
+                    policy=self.config.policy_label, noise=self.config.noise_label,
+                )
+                self._record_failed = ""
+                self._log("info", f"episode {episode.episode_id} (seed {episode.seed}): recording {path}")
+            except (AcornError, OSError) as error:
+                self._recording_failed(f"cannot open its bag: {error}")
+        early = sorted((item for item in self._early if item[0] >= episode.start_ns), key=lambda item: item[0])
+        self._early.clear()
+        for stamp_ns, action, ee_positions in early:
+            self._step(stamp_ns, action, ee_positions, now_s)
+
+    def policy_status(self, values: Mapping[str, str]) -> None:
+        try:
+            status = PolicyStatus.parse(values)
+        except PayloadError as error:
+            self._warn("policy_status", f"ignoring a malformed policy status: {error}")
+            return
+        self._policy_status = {
+            "inference_latency_ms": status.inference_latency_ms, "observation_age_ms": status.observation_age_ms,
+        }
+
+    def chunk_switch(self, values: Mapping[str, str]) -> None:
+        try:
+            switch = ChunkSwitchMessage.parse(values)
+        except PayloadError as error:
+            self._warn("chunk_switch", f"ignoring a malformed chunk switch: {error}")
+            return
+        self._switch = {"switch_step": switch.step, "switch_jump": switch.jump, "switch_age_ms": switch.age_ms}
+
+    def action(self, stamp_ns: int, positions: np.ndarray, now_s: float) -> None:
+        if len(positions) != len(JOINT_NAMES):
+            self._warn("action", f"ignoring a {self.config.action_signal} message with {len(positions)} positions "
+                                 f"(expected {len(JOINT_NAMES)})")
+            return
+        pair = self._pairer.add_image(stamp_ns, np.asarray(positions, dtype=np.float64))
+        if pair is not None:
+            self._step(pair.stamp_ns, pair.image, pair.state, now_s)
+
+    def ee_poses(self, stamp_ns: int, positions: np.ndarray, now_s: float) -> None:
+        """The end-effector positions ``(n, 3)`` [m] of one step (n must be 2: left, right)."""
+        self.latest_stamp_ns = max(self.latest_stamp_ns, stamp_ns)
+        if len(positions) != 2:
+            self._warn("ee_poses", f"ignoring EE poses with {len(positions)} poses (expected 2: left, right)")
+            return
+        pair = self._pairer.add_state(stamp_ns, np.asarray(positions, dtype=np.float64))
+        if pair is not None:
+            self._step(pair.stamp_ns, pair.image, pair.state, now_s)
+
+    def _warn(self, kind: str, text: str) -> None:
+        if self._throttle.allows(kind):
+            self._log("warning", text)
+
+    # -- one control step -------------------------------------------------------------------
+
+    def _step(self, stamp_ns: int, action: np.ndarray, ee_positions: np.ndarray, now_s: float) -> None:
+        episode = self._episodes.episode
+        if episode is None or not episode.covers(stamp_ns):
+            # Before its episode's start event (events and steps travel on different topics):
+            # kept and computed when the start arrives, if it belongs to that episode.
+            self._early.append((stamp_ns, action, ee_positions))
+            return
+        self._watchdog.feed(now_s)
+        step = episode.step_of(stamp_ns)
+        values: dict[str, object] = {"episode_id": episode.episode_id, "step": step,
+                                     "action_signal": self.config.action_signal}
+        if self._monitor is not None:
+            try:
+                terms = self._monitor.step(action, ee_positions, step)
+            except AcornError as error:
+                self._warn("terms", f"step {step}: no safety terms: {error}")
+                return
+            values.update(
+                am_j_step=terms.am_j_step, am_e_step=terms.am_e_step, am_j_mean=terms.am_j_mean,
+                am_e_mean=terms.am_e_mean, tdl_outside=",".join(JOINT_NAMES[i] for i in np.flatnonzero(terms.outside)),
+                chunk_jump=terms.jump,
+            )
+        else:
+            values.update(am_j_step=math.nan, am_e_step=math.nan, am_j_mean=math.nan, am_e_mean=math.nan,
+                          tdl_outside="", chunk_jump=self._jumps.update(action))
+        values.update(self._policy_status)
+        values.update(self._switch)
+        numbers = {k: v for k, v in values.items() if isinstance(v, float)}
+        level, reasons = self.config.thresholds.classify(numbers)
+        halt_reason = self._halt.update(numbers)
+        if halt_reason is not None:
+            self.halts += 1
+            level = Level.ERROR
+            reasons.append(f"HALT: {halt_reason}")
+            self._outputs.halt(halt_reason)
+            self._log("warning", f"episode {episode.episode_id} step {step}: safety stop: {halt_reason}")
+        values["status"] = level.name
+        values["alerts"] = alerts = "; ".join(reasons)
+        self._outputs.safety(stamp_ns, {key: values[key] for key in SAFETY_KEYS}, level, alerts)
+        self.last_values = values
+        if level >= self._worst:
+            self._worst, self._worst_reasons = level, reasons
+
+    # -- diagnostics ------------------------------------------------------------------------
+
+    def diagnostics(self, now_s: float) -> list[DiagnosticsEntry]:
+        """The periodic report (and the bag closing whose grace ran out): the worst level since
+        the previous report, or STALE without steps; the recorder's state when recording."""
+        if self._close_at is not None and now_s >= self._close_at:
+            self._close_at = None
+            self.close_bag()
+        if self._watchdog.is_stale(now_s):
+            silence = self._watchdog.silence_s(now_s)
+            level = Level.STALE
+            text = "no step received yet" if math.isinf(silence) else f"no step for {silence:.1f} s"
+        else:
+            level = self._worst
+            text = "; ".join(self._worst_reasons) or "ok"
+        self._worst, self._worst_reasons = Level.OK, []
+        values = {key: format_value(self.last_values[key]) for key in DIAGNOSTICS_KEYS if key in self.last_values}
+        values["references"] = self.config.references or "unavailable"
+        values["halts"] = str(self.halts)
+        entries = [DiagnosticsEntry(level, "safety monitor", text, values)]
+        if self.recorder is not None:
+            recorder = self.recorder
+            message = self._record_failed or (f"recording {recorder.current_path}" if recorder.is_open else "idle")
+            entries.append(DiagnosticsEntry(
+                Level.ERROR if self._record_failed else Level.OK, "recorder", message,
+                {"bags_finished": str(len(recorder.finished)), "messages_written": str(recorder.written),
+                 "bytes_written": str(recorder.bytes_written)},
+            ))
+        return entries
