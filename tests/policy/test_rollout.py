@@ -12,7 +12,7 @@ from acorn.noise import NoiseSpec, perturb
 from acorn.policy.modeling_act import ACTPolicy
 from acorn.policy.rollout import run_episode
 from acorn.policy.runtime import ACTRuntime
-from acorn.sim import SimConfig, TransferCubeSim
+from acorn.sim import Observation, SimConfig, TransferCubeSim
 from acorn.sim.constants import START_ARM_POSE
 
 
@@ -25,23 +25,28 @@ class FakeObservation:
 
 @dataclass
 class FakeStep:
-    observation: FakeObservation
+    observation: Observation
     reward: int
     done: bool
     success: bool
 
 
 class FakeSim:
-    """Records the commands it receives; done after ``length`` steps, success at step 3."""
+    """Records the commands it receives; done after ``length`` steps, success at step 3; a tiny frame."""
 
     def __init__(self, length: int = 6) -> None:
         self.length = length
         self.commands: list[np.ndarray] = []
 
-    def _obs(self) -> FakeObservation:
+    @property
+    def episode_step(self) -> int:
+        return len(self.commands)
+
+    def _obs(self) -> Observation:
         qpos = np.concatenate([START_ARM_POSE[:7], START_ARM_POSE[8:15]])
         qpos[[6, 13]] = 0.5
-        return FakeObservation(qpos=qpos, ee_positions=np.zeros((2, 3)))
+        return Observation(qpos=qpos, qvel=np.zeros(14), image=np.zeros((4, 4, 3), np.uint8), ee_positions=np.zeros((2, 3)),
+                           step=len(self.commands), cube_pose=np.zeros(7))
 
     def reset(self, seed: int) -> FakeObservation:
         self.commands = []
@@ -90,15 +95,26 @@ def test_episode_records_success_and_max_reward_and_resets_policy() -> None:
 def test_refused_command_holds_the_last_valid_one() -> None:
     action = _action()
     bad = action.copy()
-    bad[0] = np.nan
+    bad[0] = 100.0  # far outside the waist's range: the sim refuses it
     policy = ConstantPolicy(action)
     sim = FakeSim(length=3)
 
     calls = iter([action, bad, action])
     policy.select_action = lambda observation: next(calls)  # type: ignore[method-assign]
     result = run_episode(sim, policy, NoiseSpec.parse("none"), seed=0)  # type: ignore[arg-type]
-    assert result.steps[1].refused is not None and "NaN" in result.steps[1].refused
+    assert result.steps[1].refused is not None and "is outside" in result.steps[1].refused
     np.testing.assert_array_equal(sim.commands[1], sim.commands[0])
+    np.testing.assert_array_equal(result.steps[1].command, sim.commands[0])
+
+
+def test_a_policy_that_answers_nan_stops_the_episode_with_the_reason_as_the_node_would() -> None:
+    from acorn.errors import SimError
+
+    bad = _action()
+    bad[0] = np.nan
+    policy = ConstantPolicy(bad)
+    with pytest.raises(SimError, match="stalled after 0 steps: policy inference failed at step 0.*NaN"):
+        run_episode(FakeSim(length=3), policy, NoiseSpec.parse("none"), seed=0)  # type: ignore[arg-type]
 
 
 def test_act_runtime_runs_a_short_episode_in_the_real_sim(make_config, stats) -> None:  # type: ignore[no-untyped-def]

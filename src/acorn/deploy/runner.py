@@ -14,6 +14,7 @@ chunks by a :class:`~acorn.deploy.chunking.ChunkPlan`.
 
 from __future__ import annotations
 
+import inspect
 import math
 import threading
 import time
@@ -26,8 +27,19 @@ import numpy as np
 from acorn.deploy.chunking import ChunkingConfig, ChunkPlan
 from acorn.deploy.replanning import ReplanScheduler
 from acorn.errors import ConfigError
-from acorn.policy.rollout import reset_policy
 from acorn.sim.constants import DT
+
+
+def reset_policy(policy: Any, seed: int | None) -> None:
+    """``policy.reset()``, passing ``seed`` when the policy takes one (the scripted expert)."""
+    try:
+        takes_seed = "seed" in inspect.signature(policy.reset).parameters
+    except (TypeError, ValueError):
+        takes_seed = False
+    if takes_seed:
+        policy.reset(seed=seed)
+    else:
+        policy.reset()
 
 
 class Policy(Protocol):

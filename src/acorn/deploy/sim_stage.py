@@ -166,6 +166,7 @@ class SimStage:
         self._sent: dict[str, int] = {}  # topic -> messages published in the episode (for the recorder's check)
         self._episode_start_wall = 0.0
         self._awaiting_plan = False  # realtime: the episode's clock waits for its first plan
+        self.last_refusal: str | None = None  # why the newest lockstep command was refused (None: taken)
 
     # -- episodes ---------------------------------------------------------------------------
 
@@ -300,6 +301,7 @@ class SimStage:
             self.counters["stale_commands"] += 1
             return
         reason = problem if problem is not None else validate_command(positions)
+        self.last_refusal = reason
         if reason is not None:
             self.counters["rejected_commands"] += 1
             self._log("warning", f"rejected command for step {self.sim.episode_step}: {reason}; holding the last valid "
