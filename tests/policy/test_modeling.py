@@ -5,21 +5,25 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from acorn.policy.modeling_act import ACTPolicy, ACTTemporalEnsembler, create_sinusoidal_pos_embedding
+from acorn.policy.modeling_act import ACTPolicy, create_sinusoidal_pos_embedding
 
 
-def test_online_temporal_ensembler_equals_offline_weighted_average() -> None:
+def test_select_action_with_ensembling_is_the_offline_weighted_average(make_config, stats, make_batch) -> None:  # type: ignore[no-untyped-def]
+    torch.manual_seed(0)
     k, m, steps = 5, 0.3, 12
-    gen = torch.Generator().manual_seed(0)
-    chunks = [torch.randn(1, k, 3, generator=gen) for _ in range(steps)]
-    ensembler = ACTTemporalEnsembler(m, k)
-    online = [ensembler.update(chunk) for chunk in chunks]
+    policy = ACTPolicy(make_config(chunk_size=k, n_action_steps=1, temporal_ensemble_coeff=m), stats)
+    batch = make_batch(policy.config)
+    observations = [{key: value[t % 2 : t % 2 + 1] for key, value in batch.items() if key.startswith("observation")}
+                    for t in range(steps)]
+    chunks = [policy.predict_action_chunk(obs)[0] for obs in observations]  # (k, A) each
+    policy.reset()
+    online = [policy.select_action(obs)[0] for obs in observations]
     for t in range(steps):
         starts = list(range(max(0, t - k + 1), t + 1))  # oldest first
-        weights = torch.exp(-m * torch.arange(len(starts), dtype=torch.float32))
-        stacked = torch.stack([chunks[s][0, t - s] for s in starts])  # (n, 3)
+        weights = torch.exp(-m * torch.arange(len(starts), dtype=torch.float64))
+        stacked = torch.stack([chunks[s][t - s].double() for s in starts])  # (n, A)
         expected = (weights[:, None] * stacked).sum(0) / weights.sum()
-        torch.testing.assert_close(online[t][0], expected, atol=1e-6, rtol=1e-6)
+        torch.testing.assert_close(online[t].double(), expected, atol=1e-6, rtol=1e-6)
 
 
 def test_select_action_replans_every_n_action_steps(make_config, stats, make_batch) -> None:  # type: ignore[no-untyped-def]

@@ -16,7 +16,6 @@ LeRobot's: ``observation.state`` (B, 14), ``observation.images.top`` (B, 3, H, W
 from __future__ import annotations
 
 import math
-from collections import deque
 from itertools import chain
 
 import numpy as np
@@ -24,6 +23,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import Tensor, nn
 
+from acorn.deploy.chunking import ChunkingConfig, ChunkPlan
 from acorn.errors import CheckpointError, ConfigError
 from acorn.policy import acorn_objective as objective
 from acorn.policy.backbone import ResNet18Backbone
@@ -311,45 +311,6 @@ class ACT(nn.Module):
 
 
 # --------------------------------------------------------------------------------------------
-# Temporal ensembling
-# --------------------------------------------------------------------------------------------
-class ACTTemporalEnsembler:
-    """Online weighted average of overlapping chunks, weights ``w_i = exp(-m * i)``.
-
-    ``i = 0`` is the oldest prediction for a step (ACT's convention: with m > 0 older actions
-    weigh more). Equivalent to LeRobot's ``ACTTemporalEnsembler``.
-    """
-
-    def __init__(self, temporal_ensemble_coeff: float, chunk_size: int) -> None:
-        self.chunk_size = chunk_size
-        self.ensemble_weights = torch.exp(-temporal_ensemble_coeff * torch.arange(chunk_size))  # (k,)
-        self.ensemble_weights_cumsum = torch.cumsum(self.ensemble_weights, dim=0)  # (k,)
-        self.reset()
-
-    def reset(self) -> None:
-        self.ensembled_actions: Tensor | None = None  # (B, k', A)
-        self.ensembled_actions_count: Tensor | None = None  # (k', 1)
-
-    def update(self, actions: Tensor) -> Tensor:
-        """Fold a new chunk ``(B, k, A)`` in and pop the action for this step ``(B, A)``."""
-        if self.ensembled_actions is None or self.ensembled_actions_count is None:
-            self.ensembled_actions = actions.clone()
-            self.ensembled_actions_count = torch.ones((self.chunk_size, 1), dtype=torch.long, device=actions.device)
-        else:
-            count = self.ensembled_actions_count
-            self.ensembled_actions = self.ensembled_actions * self.ensemble_weights_cumsum[count - 1]
-            self.ensembled_actions = self.ensembled_actions + actions[:, :-1] * self.ensemble_weights[count]
-            self.ensembled_actions = self.ensembled_actions / self.ensemble_weights_cumsum[count]
-            count = torch.clamp(count + 1, max=self.chunk_size)
-            self.ensembled_actions = torch.cat([self.ensembled_actions, actions[:, -1:]], dim=1)
-            self.ensembled_actions_count = torch.cat([count, torch.ones_like(count[-1:])])
-        action = self.ensembled_actions[:, 0]  # (B, A)
-        self.ensembled_actions = self.ensembled_actions[:, 1:]
-        self.ensembled_actions_count = self.ensembled_actions_count[1:]
-        return action
-
-
-# --------------------------------------------------------------------------------------------
 # Policy
 # --------------------------------------------------------------------------------------------
 def stats_to_tensors(stats: dict[str, dict[str, object]]) -> Stats:
@@ -381,11 +342,10 @@ class ACTPolicy(nn.Module):
         self.model = ACT(config)
         self.stats = stats_to_tensors(stats)
         self._check_stats()
-        self.temporal_ensembler = (
-            ACTTemporalEnsembler(config.temporal_ensemble_coeff, config.chunk_size)
-            if config.temporal_ensemble_coeff is not None
-            else None
-        )
+        ensembling = config.temporal_ensemble_coeff is not None
+        # The one chunk executor of every path (ACT's queue, or its temporal ensembling).
+        self.chunking = ChunkingConfig(n_action_steps=1 if ensembling else config.n_action_steps,
+                                       temporal_ensemble_coeff=config.temporal_ensemble_coeff)
         self.reset()
 
     def _check_stats(self) -> None:
@@ -426,9 +386,14 @@ class ACTPolicy(nn.Module):
     # --- inference -----------------------------------------------------------------------------
     def reset(self) -> None:
         """Clear the action queue / ensembler; call at every episode start."""
-        if self.temporal_ensembler is not None:
-            self.temporal_ensembler.reset()
-        self._action_queue: deque[Tensor] = deque([], maxlen=self.config.n_action_steps)
+        self._plan = ChunkPlan(self.chunking)
+        self._step = 0
+        self._batch_shape: tuple[int, int] = (0, 0)  # (B, A) of the newest chunk
+
+    @property
+    def needs_observation(self) -> bool:
+        """Whether the next :meth:`select_action` predicts a chunk (looks at its batch)."""
+        return self._plan.needs_chunk(self._step)
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor]) -> Tensor:
@@ -439,14 +404,20 @@ class ACTPolicy(nn.Module):
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor]) -> Tensor:
-        """One action ``(B, A)``: pops the queue, re-planning when it is empty."""
+        """One action ``(B, A)``: the queue's next row (re-planning every ``n_action_steps``), or the
+        temporally ensembled action, through :class:`acorn.deploy.chunking.ChunkPlan`."""
         self.eval()
-        if self.temporal_ensembler is not None:
-            return self.temporal_ensembler.update(self.predict_action_chunk(batch))
-        if not self._action_queue:
-            actions = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]  # (B, n, A)
-            self._action_queue.extend(actions.transpose(0, 1))  # n x (B, A)
-        return self._action_queue.popleft()
+        if self._plan.needs_chunk(self._step):
+            chunk = self.predict_action_chunk(batch)  # (B, k, A)
+            batch_size, k, action_dim = chunk.shape
+            self._batch_shape = (batch_size, action_dim)
+            # One plan over the flattened batch: row i holds every element's action i.
+            self._plan.add_chunk(self._step, chunk.transpose(0, 1).reshape(k, -1).cpu().numpy())  # (k, B*A)
+        action = self._plan.action_for(self._step)
+        assert action is not None  # a chunk was just added for this step or covers it
+        self._step += 1
+        device = next(self.parameters()).device
+        return torch.from_numpy(action.reshape(self._batch_shape)).to(dtype=torch.float32, device=device)
 
     # --- training ----------------------------------------------------------------------------
     def forward(

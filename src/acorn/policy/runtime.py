@@ -54,8 +54,7 @@ class ACTRuntime:
         a camera frame (a sim with ``image_period = n_action_steps`` renders only the frames a
         chunk is predicted from).
         """
-        queued = self.policy.temporal_ensembler is None and bool(self.policy._action_queue)
-        batch = {} if queued else self._batch(observation)
+        batch = self._batch(observation) if self.policy.needs_observation else {}
         action = self.policy.select_action(batch)  # (1, 14)
         return action[0].numpy().astype(np.float64)
 
