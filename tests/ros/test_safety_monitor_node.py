@@ -6,6 +6,7 @@ import math
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -300,11 +301,12 @@ def test_acorn_watch_shows_the_live_safety_view(start_node, probe, ros_env, refe
     watch = subprocess.Popen([sys.executable, "-m", "acorn.cli", "watch", "--count", "3", "--timeout", str(TIMEOUT)],
                              env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        for step in range(40):  # until watch has seen its 3 steps
+        # Steps until watch has seen its 3 (its start-up, discovery included, takes seconds on a busy machine).
+        deadline, step = time.monotonic() + TIMEOUT, 0
+        while watch.poll() is None and time.monotonic() < deadline:
             stack.step(step)
+            step += 1
             probe.spin_for(0.1)
-            if watch.poll() is not None:
-                break
         output, _ = watch.communicate(timeout=TIMEOUT)
     finally:
         if watch.poll() is None:

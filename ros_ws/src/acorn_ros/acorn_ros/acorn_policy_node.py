@@ -26,7 +26,6 @@ from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
 from acorn.deploy.policy_stage import PARAMETERS, PolicyStage, PolicyStageConfig, warm_up
-from acorn.deploy.stage_log import LogLevel
 from acorn.payloads import PolicyStatus
 from acorn.sim.constants import JOINT_NAMES
 from acorn_ros.messages import (
@@ -40,7 +39,7 @@ from acorn_ros.messages import (
     trajectory_message,
 )
 from acorn_ros.qos import CLOCK_QOS, EVENT_SUBSCRIBER_QOS, IMAGE_QOS, STATE_QOS
-from acorn_ros.runtime import READY_MESSAGE, declare_parameters, run_node
+from acorn_ros.runtime import READY_MESSAGE, declare_parameters, run_node, stage_log
 
 NODE_NAME = "acorn_policy_node"
 __all__ = ["NODE_NAME", "PARAMETERS", "AcornPolicyNode", "main"]
@@ -80,7 +79,7 @@ class AcornPolicyNode(Node):
             replan_threshold=None if value("replan_threshold") < 0 else int(value("replan_threshold")),
             label=self._label,
         )
-        self._stage = PolicyStage(policy, config, self, self.log)
+        self._stage = PolicyStage(policy, config, self, stage_log(self))
 
         self._action_pub = self.create_publisher(JointState, topics.relative(topics.POLICY_ACTION), STATE_QOS)
         self._chunk_pub = self.create_publisher(JointTrajectory, topics.relative(topics.POLICY_CHUNK), STATE_QOS)
@@ -100,14 +99,6 @@ class AcornPolicyNode(Node):
             f"max_observation_age={config.max_observation_age_s} s"
         )
 
-    def log(self, level: LogLevel, text: str) -> None:
-        # rclpy refuses one call site logging at several severities, hence one call each.
-        if level == "error":
-            self.get_logger().error(text)
-        elif level == "warning":
-            self.get_logger().warning(text)
-        else:
-            self.get_logger().info(text)
 
     # -- messages in ------------------------------------------------------------------------
 

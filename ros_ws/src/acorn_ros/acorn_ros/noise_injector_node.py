@@ -23,7 +23,6 @@ from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
 from acorn.deploy.noise_stage import PARAMETERS, Command, NoiseStage, Plan, noise_spec_from_parameters
-from acorn.deploy.stage_log import LogLevel
 from acorn.payloads import NoiseEventMessage
 from acorn_ros.messages import (
     float_array,
@@ -35,7 +34,7 @@ from acorn_ros.messages import (
     trajectory_contents,
 )
 from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, STATE_QOS
-from acorn_ros.runtime import READY_MESSAGE, declare_parameters, run_node
+from acorn_ros.runtime import READY_MESSAGE, declare_parameters, run_node, stage_log
 
 NODE_NAME = "noise_injector_node"
 __all__ = ["NODE_NAME", "PARAMETERS", "NoiseInjectorNode", "main", "noise_spec_from_parameters"]
@@ -51,7 +50,7 @@ class NoiseInjectorNode(Node):
             self.get_parameter("preset").value, self.get_parameter("p").value, self.get_parameter("sigma").value
         )
         realtime = self.get_parameter("mode").value == "realtime"
-        self._stage = NoiseStage(spec, self, self.log, realtime=realtime)
+        self._stage = NoiseStage(spec, self, stage_log(self), realtime=realtime)
         self._event_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.NOISE_EVENT), STATE_QOS)
         if realtime:
             self._trajectory_pub = self.create_publisher(JointTrajectory, topics.relative(topics.COMMAND_TRAJECTORY), STATE_QOS)
@@ -65,12 +64,6 @@ class NoiseInjectorNode(Node):
             f"{READY_MESSAGE}: noise {spec.name} (p={spec.p}, sigma={spec.sigma}) mode={self.get_parameter('mode').value}"
         )
 
-    def log(self, level: LogLevel, text: str) -> None:
-        # rclpy refuses one call site logging at several severities, hence one call each.
-        if level == "warning":
-            self.get_logger().warning(text)
-        else:
-            self.get_logger().info(text)
 
     # -- messages in ------------------------------------------------------------------------
 

@@ -16,8 +16,10 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 from acorn.deploy.parameters import ParameterSpec, Validator, in_range, one_of
+from acorn.deploy.stage_log import Log, LogLevel
 from acorn.environment import apply_defaults
 from acorn.errors import AcornError, ConfigError
 
@@ -27,7 +29,7 @@ EXIT_CONFIG_ERROR = 2
 READY_MESSAGE = "ready"
 
 __all__ = [
-    "EXIT_CONFIG_ERROR", "READY_MESSAGE", "ParameterSpec", "Validator", "declare_parameters", "in_range", "one_of", "run_node",
+    "EXIT_CONFIG_ERROR", "READY_MESSAGE", "ParameterSpec", "Validator", "declare_parameters", "in_range", "one_of", "run_node", "stage_log",
 ]
 
 
@@ -84,6 +86,24 @@ def refuse_undeclared_overrides(node: object) -> None:
             f"{node.get_name()} has no parameter {', '.join(repr(n) for n in unknown)} "  # type: ignore[attr-defined]
             f"(misspelled?); its parameters: {', '.join(known)}"
         )
+
+
+def stage_log(node: Any) -> Log:
+    """A stage's log sink for ``node``: its logger, or stderr once the context is shut down (after
+    SIGINT/SIGTERM rosout cannot take a line)."""
+
+    def log(level: LogLevel, text: str) -> None:
+        # rclpy refuses one call site logging at several severities, hence one call each.
+        if not node.context.ok():
+            print(f"[{level.upper()}] [{node.get_name()}]: {text}", file=sys.stderr, flush=True)
+        elif level == "error":
+            node.get_logger().error(text)
+        elif level == "warning":
+            node.get_logger().warning(text)
+        else:
+            node.get_logger().info(text)
+
+    return log
 
 
 def run_node(factory: Callable[[], object], args: Sequence[str] | None = None, *, drain_s: float | None = None) -> int:

@@ -15,7 +15,6 @@ Parameters: :data:`acorn.deploy.monitor_stage.PARAMETERS`.
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -34,12 +33,11 @@ from acorn import topics
 from acorn.deploy.monitor_stage import PARAMETERS, REALTIME_TOPICS, RECORDED_TOPICS, MonitorStage, MonitorStageConfig
 from acorn.deploy.monitoring import Level
 from acorn.deploy.recording import RECORDING_READY, describe_image_recording
-from acorn.deploy.stage_log import LogLevel
 from acorn.payloads import RECORDER_READY, RecorderStatus
 from acorn_ros.messages import key_values_message, ns_from_time, read_key_values
 from acorn_ros.qos import DIAGNOSTICS_QOS, EVENT_SUBSCRIBER_QOS, RECORDER_IMAGE_QOS, RECORDER_STATUS_QOS, SAFETY_QOS, STATE_QOS
 from acorn_ros.qos import offered_qos_yaml as _offered_qos_yaml
-from acorn_ros.runtime import READY_MESSAGE, declare_parameters, run_node
+from acorn_ros.runtime import READY_MESSAGE, declare_parameters, run_node, stage_log
 
 NODE_NAME = "safety_monitor_node"
 __all__ = ["NODE_NAME", "PARAMETERS", "SafetyMonitorNode", "main"]
@@ -74,7 +72,7 @@ class SafetyMonitorNode(Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.DIAGNOSTICS), DIAGNOSTICS_QOS)
         self._halt_pub = self.create_publisher(String, topics.relative(topics.HALT), STATE_QOS)
         self._recorder_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.RECORDER_STATUS), RECORDER_STATUS_QOS)
-        self._stage = MonitorStage(config, self, self.log, wire=wire, qos_of=self._offered_qos)
+        self._stage = MonitorStage(config, self, stage_log(self), wire=wire, qos_of=self._offered_qos)
         stage = self._stage
         handlers: dict[str, Callable[[Any], None]] = {
             topics.EPISODE_EVENTS: lambda m: stage.episode_event(read_key_values(m), ns_from_time(m.header.stamp), time.monotonic()),
@@ -159,17 +157,6 @@ class SafetyMonitorNode(Node):
         if self.context.ok():  # after SIGINT/SIGTERM only the log takes it
             self._recorder_pub.publish(key_values_message("recorder", status.values(), stamp_ns))
 
-    def log(self, level: LogLevel, text: str) -> None:
-        # After SIGINT/SIGTERM the context is shut down and rosout cannot take the line.
-        # rclpy refuses one call site logging at several severities, hence one call each.
-        if not self.context.ok():
-            print(f"[{level.upper()}] [{NODE_NAME}]: {text}", file=sys.stderr, flush=True)
-        elif level == "error":
-            self.get_logger().error(text)
-        elif level == "warning":
-            self.get_logger().warning(text)
-        else:
-            self.get_logger().info(text)
 
     def close(self) -> None:
         """Finalise the open bag (SIGINT / SIGTERM / end of spin)."""

@@ -32,7 +32,6 @@ from trajectory_msgs.msg import JointTrajectory
 from acorn import topics
 from acorn.deploy.scheduling import use_realtime_priority
 from acorn.deploy.sim_stage import OBSERVATION_TOPICS, PARAMETERS, SimStage, SimStageConfig
-from acorn.deploy.stage_log import LogLevel
 from acorn.payloads import ChunkSwitchMessage, SimStep
 from acorn.sim import JOINT_NAMES, Observation, SimConfig, TransferCubeSim
 from acorn_ros.messages import (
@@ -47,7 +46,7 @@ from acorn_ros.messages import (
     trajectory_contents,
 )
 from acorn_ros.qos import CLOCK_QOS, EVENT_QOS, IMAGE_QOS, STATE_QOS
-from acorn_ros.runtime import READY_MESSAGE, declare_parameters, run_node
+from acorn_ros.runtime import READY_MESSAGE, declare_parameters, run_node, stage_log
 
 NODE_NAME = "sim_bridge_node"
 __all__ = ["NODE_NAME", "PARAMETERS", "SimBridgeNode", "main"]
@@ -73,7 +72,7 @@ class SimBridgeNode(Node):
         wire = {name: self.resolve_topic_name(topics.relative(name)) for name in (*OBSERVATION_TOPICS, topics.CAMERA_IMAGE)}
         config = SimStageConfig(mode=mode, resend_period_s=value("resend_period"),
                                 max_trajectory_points=value("max_trajectory_points"))
-        self._stage = SimStage(sim, config, self, self.log, wire=wire)
+        self._stage = SimStage(sim, config, self, stage_log(self), wire=wire)
 
         self._clock_pub = self.create_publisher(Clock, topics.relative(topics.CLOCK), CLOCK_QOS)
         self._step_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.SIM_STEP), STATE_QOS)
@@ -104,12 +103,6 @@ class SimBridgeNode(Node):
             f"max_steps={value('max_steps')} next seed={value('seed')}; waiting for {topics.RESET_SERVICE}"
         )
 
-    def log(self, level: LogLevel, text: str) -> None:
-        # rclpy refuses one call site logging at several severities, hence one call each.
-        if level == "warning":
-            self.get_logger().warning(text)
-        else:
-            self.get_logger().info(text)
 
     # -- messages in ------------------------------------------------------------------------
 
