@@ -11,7 +11,7 @@ import pytest
 
 @pytest.mark.slow
 @pytest.mark.ros
-def test_bench_stack_prints_both_loops_their_ratio_and_the_realtime_period() -> None:
+def test_bench_stack_prints_every_loop_its_ratio_and_cpu_and_the_realtime_period() -> None:
     result = subprocess.run(
         [sys.executable, "-m", "acorn.cli", "bench", "stack", "--episodes", "1", "--image-size", "96", "128",
          "--no-record", "--realtime-steps", "20"],
@@ -19,9 +19,12 @@ def test_bench_stack_prints_both_loops_their_ratio_and_the_realtime_period() -> 
     )
     assert result.returncode == 0, result.stdout + result.stderr
     out = result.stdout
-    bare = re.search(r"bare in-process loop\s+1\s+(\d+)\s+[\d.]+\s+([\d.]+)\s+1/1", out)
-    ros = re.search(r"ROS stack, lockstep \(3 nodes, no recording\)\s+1\s+(\d+)\s+[\d.]+\s+([\d.]+)\s+1/1", out)
-    assert bare and ros, out
-    assert bare.group(1) == ros.group(1)  # the same episode, step for step
-    assert re.search(r"ratio ROS/bare: \d+\.\d\d", out)
+    bare = re.search(r"bare in-process loop\s+1\s+(\d+)\s+[\d.]+\s+([\d.]+)\s+[\d.]+\s+1/1", out)
+    assert bare, out
+    for loop in ("a process per node", "composed"):
+        ros = re.search(rf"ROS lockstep, {loop} \(3 nodes, no recording\)\s+1\s+(\d+)\s+[\d.]+\s+([\d.]+)\s+[\d.]+\s+([\d.]+)\s+1/1", out)
+        assert ros, out
+        assert bare.group(1) == ros.group(1)  # the same episode, step for step
+        assert float(ros.group(3)) > 0  # CPU per step was measured
+        assert re.search(rf"ROS lockstep, {loop} \(3 nodes, no recording\): ratio to bare \d+\.\d\d .* ms per step above", out)
     assert re.search(r"real-time \(20 steps at 50 Hz, 3 nodes\): step period p50 [\d.]+ ms, p99 [\d.]+ ms", out)

@@ -37,6 +37,14 @@ def test_run_config_refuses_a_missing_checkpoint_with_what_to_do() -> None:
         RunConfig(policy="/nonexistent/checkpoint")
 
 
+def test_composed_runs_lockstep_only_and_names_only_known_nodes() -> None:
+    with pytest.raises(ConfigError, match="composed runs lockstep only"):
+        RunConfig(mode="realtime", composed=True)
+    result = subprocess.run([sys.executable, "-m", "acorn_ros.composed", "sim_bridge_node", "sim_brige_node"],
+                            capture_output=True, text=True, timeout=60, check=False)
+    assert result.returncode == 2 and "NODE is one of" in result.stderr and "sim_brige_node" in result.stderr
+
+
 def test_run_config_refuses_an_unknown_noise_preset() -> None:
     with pytest.raises(ConfigError, match="unknown noise preset 'medium'"):
         RunConfig(noise="medium")
@@ -330,11 +338,13 @@ def test_two_lockstep_expert_episodes_succeed_through_the_stack(tmp_path: Path) 
 @pytest.mark.slow
 @pytest.mark.ros
 @pytest.mark.parametrize(
-    ("policy", "noise"), [("expert", "none"), ("expert", "p=0.5,sigma=0.15"), (str(SHIPPED_ACT), "normal")],
-    ids=["expert-none", "expert-custom-noise", "act-normal"],
+    ("policy", "noise", "composed"),
+    [("expert", "none", False), ("expert", "p=0.5,sigma=0.15", False), (str(SHIPPED_ACT), "normal", False),
+     (str(SHIPPED_ACT), "normal", True)],
+    ids=["expert-none", "expert-custom-noise", "act-normal", "act-normal-composed"],
 )
 def test_lockstep_reproduces_the_in_process_loop_step_for_step(
-    tmp_path: Path, ros_domain: int, policy: str, noise: str
+    tmp_path: Path, ros_domain: int, policy: str, noise: str, composed: bool
 ) -> None:
     # The ACT case also checks that rendering only the frames the policy replans from (the
     # launcher's automatic image_period, 50 here) changes nothing: the in-process loop renders
@@ -345,13 +355,15 @@ def test_lockstep_reproduces_the_in_process_loop_step_for_step(
     bags = tmp_path / "bags"
     process = acorn_run(
         ["--policy", policy, "--episodes", "2", "--seed", str(seeds[0]), "--noise", noise, "--bag-dir", str(bags),
-         "--domain-id", str(ros_domain), *SMALL],
+         "--domain-id", str(ros_domain), *SMALL, *(["--composed"] if composed else [])],
         tmp_path / "logs",
     )
     out, err = process.communicate(timeout=RUN_TIMEOUT)
     assert process.returncode == 0, out + err
     episode_bags = sorted((path.parent for path in bags.glob("*/metadata.yaml")), key=lambda bag: bag.name[-4:])
     assert [bag.name[-6:] for bag in episode_bags] == ["ep0000", "ep0001"], out
+    if composed:  # the loop's three nodes in one process, the monitor in its own
+        assert set(node_pids(tmp_path / "logs")) == {"composed_stack", "safety_monitor_node"}
     ros_states, ros_commands = bag_steps(episode_bags)
     expected_states, expected_commands = in_process_steps(policy, noise, seeds)
     assert len(ros_states) == len(expected_states), "a different number of observations"

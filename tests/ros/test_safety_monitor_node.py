@@ -64,8 +64,9 @@ def references_file(tmp_path: Path) -> Path:
 class FakeStack:
     """Publishes what the sim, policy and noise nodes would; collects the monitor's outputs."""
 
-    def __init__(self, probe: Probe, *, images: bool = False, recording: bool = False) -> None:
+    def __init__(self, probe: Probe, *, images: bool = False, recording: bool = False, until_ready: bool = True) -> None:
         self.probe = probe
+        self.recording = recording
         self.safety: list[DiagnosticArray] = []
         # Transient local like the monitor's writer: a step message published before the writer has
         # matched this reader (discovery completes per side) is still delivered.
@@ -101,6 +102,21 @@ class FakeStack:
             probe.wait_for_subscribers(publisher, 1, TIMEOUT)
         # and the monitor's SAFETY writer must have matched our reader (volatile: else step 0 is lost)
         assert probe.spin_until(lambda: safety_subscription.get_publisher_count() >= 1, TIMEOUT)
+        if recording and until_ready:
+            self.wait_recorder_ready()
+
+    def wait_recorder_ready(self) -> None:
+        """Publish every other recorded topic and wait for the monitor's ``ready``, as the launcher
+        does: only then have the monitor's readers matched our writers (discovery completes per side,
+        and a volatile message sent before the reader's side matched is lost)."""
+        received = self.probe.collect(DiagnosticArray, topics.RECORDER_STATUS, RECORDER_STATUS_QOS)
+        self.others = [self.probe.node.create_publisher(kind, topic, qos) for kind, topic, qos in (
+            (Image, topics.CAMERA_IMAGE, IMAGE_QOS), (DiagnosticArray, topics.SIM_STEP, STATE_QOS),
+            (JointTrajectory, topics.POLICY_CHUNK, STATE_QOS), (JointTrajectory, topics.POLICY_TRAJECTORY, STATE_QOS),
+            (JointState, topics.COMMAND, STATE_QOS), (DiagnosticArray, topics.NOISE_EVENT, STATE_QOS))
+            if not (topic == topics.CAMERA_IMAGE and self.image_pub)]
+        ready = lambda: any(read_key_values(m).get("state") == "ready" for m in received)  # noqa: E731
+        assert self.probe.spin_until(ready, TIMEOUT), "the monitor never said its recording is ready"
 
     def _publish(self, publisher, topic: str, message) -> None:  # type: ignore[no-untyped-def]
         publisher.publish(message)
@@ -135,6 +151,13 @@ def run_steps(stack: FakeStack, steps: int) -> list[int]:
     stamps = []
     for step in range(steps):
         stamps.append(stack.step(step))
+        if step == 0 and not stack.recording:
+            # Without the recorder's ready there is no telling when the monitor's readers have
+            # matched ours: step 0 is sent again until it is answered (a repeat is dropped as stale).
+            for _ in range(int(TIMEOUT)):
+                if stack.probe.spin_until(lambda: len(stack.safety) >= 1, 1.0):
+                    break
+                stack.step(0)
         stack.wait_safety(step + 1)
     return stamps
 
@@ -266,7 +289,7 @@ def test_the_recorder_says_ready_only_once_every_topic_has_a_publisher_and_names
     node = start_node("safety_monitor_node", {"bag_dir": str(tmp_path / "bags"), "expected_bag_mb": 1e12, **FAST})
     received = probe.collect(DiagnosticArray, topics.RECORDER_STATUS, RECORDER_STATUS_QOS)
     statuses = lambda: [RecorderStatus.parse(read_key_values(m)) for m in received]  # noqa: E731
-    stack = FakeStack(probe, recording=True)
+    stack = FakeStack(probe, recording=True, until_ready=False)
     probe.spin_for(0.5)
     assert statuses() == []  # the sim's, the noise node's and the chunk topics have no publisher yet
     rest = [probe.node.create_publisher(kind, topic, qos) for kind, topic, qos in (

@@ -52,6 +52,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--realtime-priority", type=int, default=DEFAULT_PRIORITY, metavar="P",
                         help="real time: the sim's SCHED_FIFO priority, as a robot controller's (0: normal scheduling; "
                         "needs CAP_SYS_NICE, else the sim warns and runs normally)")
+    parser.add_argument("--composed", action="store_true",
+                        help="lockstep: the nodes in one process with one executor (each still its own node, as ROS 2 "
+                        "composition does); fewer process wake-ups per step")
     parser.add_argument("--log-dir", type=Path, default=None, help="node logs (default: a new temp folder)")
     parser.add_argument("--summary-json", type=Path, default=None, help="also write the outcomes as JSON here")
     parser.add_argument(
@@ -84,6 +87,7 @@ def _run(args: argparse.Namespace) -> int:
         cpu_threads=args.cpu_threads,
         namespace=args.namespace,
         realtime_priority=args.realtime_priority,
+        composed=args.composed,
     )
     run = ros_side("acorn run", "launcher.run").run
     return int(run(config, log_dir=args.log_dir, summary_json=args.summary_json))

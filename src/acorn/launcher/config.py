@@ -57,6 +57,8 @@ class RunConfig:
         namespace: the ROS namespace of the stack's nodes and topics (``acorn``: ``/acorn/...``);
             stacks in different namespaces share one ROS domain.
         realtime_priority: real time: the sim's SCHED_FIFO priority (0: normal scheduling).
+        composed: lockstep: run the nodes in one process with one executor (each still its own
+            node, as ROS 2 composition does) instead of one process each.
     """
 
     policy: str = "expert"
@@ -76,6 +78,7 @@ class RunConfig:
     cpu_threads: int | None = None
     namespace: str = topics.NAMESPACE
     realtime_priority: int = DEFAULT_PRIORITY
+    composed: bool = False
 
     @property
     def noise_spec(self) -> NoiseSpec:
@@ -114,6 +117,11 @@ class RunConfig:
             )
         if self.references is not None and not Path(self.references).is_file():
             raise ConfigError(f"references file {self.references} does not exist (make one with `acorn references`)")
+        if self.composed and self.mode != "lockstep":
+            raise ConfigError(
+                "composed runs lockstep only: in real time the sim ticks under its own SCHED_FIFO priority and the "
+                "policy infers in a worker thread, which one process would serialise (leave --composed out)"
+            )
 
     @property
     def nodes(self) -> tuple[str, ...]:

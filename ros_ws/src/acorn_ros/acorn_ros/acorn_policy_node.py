@@ -19,7 +19,6 @@ from collections.abc import Sequence
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -39,7 +38,7 @@ from acorn_ros.messages import (
     trajectory_message,
 )
 from acorn_ros.qos import CLOCK_QOS, EVENT_SUBSCRIBER_QOS, IMAGE_QOS, STATE_QOS
-from acorn_ros.runtime import READY_MESSAGE, declare_parameters, run_node, stage_log
+from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log
 
 NODE_NAME = "acorn_policy_node"
 __all__ = ["NODE_NAME", "PARAMETERS", "AcornPolicyNode", "main"]
@@ -52,7 +51,7 @@ def load_deployable_policy(spec: str) -> object:
     return load_policy(spec)
 
 
-class AcornPolicyNode(Node):
+class AcornPolicyNode(StackNode):
     """Messages in, :class:`PolicyStage` calls; its outputs out as messages."""
 
     def __init__(self) -> None:
@@ -88,7 +87,8 @@ class AcornPolicyNode(Node):
         # The episode subscription is created first: when an event and an observation are
         # ready in the same wait, rclpy's executor serves the event first.
         self.create_subscription(DiagnosticArray, topics.relative(topics.EPISODE_EVENTS), self._on_episode, EVENT_SUBSCRIBER_QOS)
-        self.create_subscription(Clock, topics.relative(topics.CLOCK), self._on_clock, CLOCK_QOS)
+        if config.mode == "realtime":  # in lockstep the sim waits for each command: every age is 0 without it
+            self.create_subscription(Clock, topics.relative(topics.CLOCK), self._on_clock, CLOCK_QOS)
         self.create_subscription(DiagnosticArray, topics.relative(topics.SIM_STEP), self._on_sim_step, STATE_QOS)
         self.create_subscription(JointState, value("joint_state_topic"), self._on_joint_state, STATE_QOS)
         self.create_subscription(Image, value("image_topic"), self._on_image, IMAGE_QOS)

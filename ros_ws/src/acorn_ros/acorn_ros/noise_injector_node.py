@@ -17,7 +17,6 @@ from collections.abc import Sequence
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -34,13 +33,13 @@ from acorn_ros.messages import (
     trajectory_contents,
 )
 from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, STATE_QOS
-from acorn_ros.runtime import READY_MESSAGE, declare_parameters, run_node, stage_log
+from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log
 
 NODE_NAME = "noise_injector_node"
 __all__ = ["NODE_NAME", "PARAMETERS", "NoiseInjectorNode", "main", "noise_spec_from_parameters"]
 
 
-class NoiseInjectorNode(Node):
+class NoiseInjectorNode(StackNode):
     """POLICY_ACTION -> perturb -> COMMAND, with one NOISE_EVENT per step."""
 
     def __init__(self) -> None:

@@ -18,6 +18,9 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.node import Node
+
 from acorn.deploy.parameters import ParameterSpec, Validator, in_range, one_of
 from acorn.deploy.stage_log import Log, LogLevel
 from acorn.environment import apply_defaults
@@ -29,7 +32,8 @@ EXIT_CONFIG_ERROR = 2
 READY_MESSAGE = "ready"
 
 __all__ = [
-    "EXIT_CONFIG_ERROR", "READY_MESSAGE", "ParameterSpec", "Validator", "declare_parameters", "in_range", "one_of", "run_node", "stage_log",
+    "EXIT_CONFIG_ERROR", "READY_MESSAGE", "ParameterSpec", "Validator", "declare_parameters", "in_range", "one_of", "run_node", "run_nodes",
+    "StackNode", "stage_log",
 ]
 
 
@@ -88,6 +92,26 @@ def refuse_undeclared_overrides(node: object) -> None:
         )
 
 
+class StackNode(Node):
+    """A node of the stack: an rclpy Node whose publishers and subscriptions get no default QoS
+    event handler unless the call passes its own ``event_callbacks``.
+
+    rclpy gives every publisher and subscription handlers that log an incompatible QoS or type;
+    each is one more waitable the executor adds to every wait set it builds, per message. The
+    stack's QoS is fixed and tested (and another tool's subscriber still warns on its own side);
+    leaving the handlers out took 1.3-2.1 CPU-ms off a lockstep step (``acorn bench stack``,
+    ``docs/results/overhead/README.md``).
+    """
+
+    def create_publisher(self, *args: Any, **kwargs: Any) -> Any:
+        kwargs.setdefault("event_callbacks", PublisherEventCallbacks(use_default_callbacks=False))
+        return super().create_publisher(*args, **kwargs)
+
+    def create_subscription(self, *args: Any, **kwargs: Any) -> Any:
+        kwargs.setdefault("event_callbacks", SubscriptionEventCallbacks(use_default_callbacks=False))
+        return super().create_subscription(*args, **kwargs)
+
+
 def stage_log(node: Any) -> Log:
     """A stage's log sink for ``node``: its logger, or stderr once the context is shut down (after
     SIGINT/SIGTERM rosout cannot take a line)."""
@@ -107,13 +131,21 @@ def stage_log(node: Any) -> Log:
 
 
 def run_node(factory: Callable[[], object], args: Sequence[str] | None = None, *, drain_s: float | None = None) -> int:
-    """Init rclpy, build the node with ``factory``, spin until Ctrl-C / SIGTERM, clean up.
+    """:func:`run_nodes` of one node (the body of every node's ``main``)."""
+    return run_nodes([factory], args, drain_s=drain_s)
 
-    With ``drain_s``, SIGINT / SIGTERM do not shut the context down at once: the node first
-    processes what is already queued for ``drain_s`` seconds, then is closed (a recorder
+
+def run_nodes(
+    factories: Sequence[Callable[[], object]], args: Sequence[str] | None = None, *, drain_s: float | None = None
+) -> int:
+    """Init rclpy, build the nodes with ``factories`` (in order), spin them with one executor until
+    Ctrl-C / SIGTERM, clean up (in reverse order).
+
+    With ``drain_s``, SIGINT / SIGTERM do not shut the context down at once: the nodes first
+    process what is already queued for ``drain_s`` seconds, then are closed (a recorder
     finalises its bag), so nothing received is lost.
 
-    Returns the process exit code: 0 after a clean stop, ``EXIT_CONFIG_ERROR`` when the node
+    Returns the process exit code: 0 after a clean stop, ``EXIT_CONFIG_ERROR`` when a node
     refused its parameters (the reason is printed as one line on stderr).
     """
     apply_defaults()
@@ -128,18 +160,16 @@ def run_node(factory: Callable[[], object], args: Sequence[str] | None = None, *
     previous = {} if drain_s is None else {
         signum: signal.signal(signum, lambda *_: stop.set()) for signum in (signal.SIGINT, signal.SIGTERM)
     }
-    node = None
+    nodes: list[Any] = []
     try:
         try:
-            node = factory()
+            for factory in factories:
+                nodes.append(factory())
         except (AcornError, ParameterException) as error:
             message = str(error).strip() or type(error).__name__
             print(f"error: {message}", file=sys.stderr, flush=True)
             return EXIT_CONFIG_ERROR
-        if drain_s is None:
-            rclpy.spin(node)  # type: ignore[arg-type]
-        else:
-            _spin_then_drain(node, stop, drain_s)
+        _spin(nodes, stop, drain_s)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
@@ -152,26 +182,31 @@ def run_node(factory: Callable[[], object], args: Sequence[str] | None = None, *
         # A Ctrl-C in a terminal reaches every process of the group, and `ros2 launch` forwards
         # one more to its children: a second SIGINT must not interrupt the clean-up midway.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        if node is not None:
+        for node in reversed(nodes):
             close = getattr(node, "close", None)
             if callable(close):
                 close()
-            node.destroy_node()  # type: ignore[attr-defined]
+            node.destroy_node()
         rclpy.try_shutdown()
         for signum, handler in previous.items():
             signal.signal(signum, handler)
     return 0
 
 
-def _spin_then_drain(node: object, stop: threading.Event, drain_s: float) -> None:
+def _spin(nodes: Sequence[Any], stop: threading.Event, drain_s: float | None) -> None:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
     executor = SingleThreadedExecutor()
-    executor.add_node(node)  # type: ignore[arg-type]
-    while not stop.is_set() and rclpy.ok():
-        executor.spin_once(timeout_sec=0.1)
-    deadline = time.monotonic() + drain_s
-    while time.monotonic() < deadline and rclpy.ok():
-        executor.spin_once(timeout_sec=0.05)
-    executor.remove_node(node)  # type: ignore[arg-type]
+    for node in nodes:
+        executor.add_node(node)
+    if drain_s is None:
+        executor.spin()
+    else:
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        deadline = time.monotonic() + drain_s
+        while time.monotonic() < deadline and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+    for node in nodes:
+        executor.remove_node(node)

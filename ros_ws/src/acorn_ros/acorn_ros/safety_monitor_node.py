@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray
-from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
@@ -37,7 +36,7 @@ from acorn.payloads import RECORDER_READY, RecorderStatus
 from acorn_ros.messages import key_values_message, ns_from_time, read_key_values
 from acorn_ros.qos import DIAGNOSTICS_QOS, EVENT_SUBSCRIBER_QOS, RECORDER_IMAGE_QOS, RECORDER_STATUS_QOS, SAFETY_QOS, STATE_QOS
 from acorn_ros.qos import offered_qos_yaml as _offered_qos_yaml
-from acorn_ros.runtime import READY_MESSAGE, declare_parameters, run_node, stage_log
+from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log
 
 NODE_NAME = "safety_monitor_node"
 __all__ = ["NODE_NAME", "PARAMETERS", "SafetyMonitorNode", "main"]
@@ -57,7 +56,7 @@ def _sequence_number(info: dict[str, Any]) -> int | None:
     return None if number is None or number in _NO_SEQUENCE else int(number)
 
 
-class SafetyMonitorNode(Node):
+class SafetyMonitorNode(StackNode):
     """Messages in, :class:`MonitorStage` calls; its outputs out as messages."""
 
     def __init__(self) -> None:

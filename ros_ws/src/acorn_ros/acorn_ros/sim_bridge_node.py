@@ -21,7 +21,6 @@ from collections.abc import Sequence
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
@@ -46,13 +45,13 @@ from acorn_ros.messages import (
     trajectory_contents,
 )
 from acorn_ros.qos import CLOCK_QOS, EVENT_QOS, IMAGE_QOS, STATE_QOS
-from acorn_ros.runtime import READY_MESSAGE, declare_parameters, run_node, stage_log
+from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log
 
 NODE_NAME = "sim_bridge_node"
 __all__ = ["NODE_NAME", "PARAMETERS", "SimBridgeNode", "main"]
 
 
-class SimBridgeNode(Node):
+class SimBridgeNode(StackNode):
     """The sim behind topics: messages in, :class:`SimStage` calls; its outputs out as messages."""
 
     def __init__(self) -> None:

@@ -131,7 +131,8 @@ def cpu_seconds(pid: int) -> float:
 
 def run_stack(*, policy: str = "expert", episodes: int, image_size: tuple[int, int], record: bool,
               profile_dir: Path | None, log_dir: Path, bag_dir: Path, image_period: int | None = None,
-              cpu_threads: int | None = None, mode: str = "lockstep") -> tuple[int, float, float, dict[str, float]]:
+              cpu_threads: int | None = None, mode: str = "lockstep",
+              composed: bool = False) -> tuple[int, float, float, dict[str, float]]:
     """Bring a stack of ``policy`` up in ``mode`` and run ``episodes`` (noise NORMAL, seeds from 0).
 
     In real time the wall time is the sim's clock (50 Hz), so the rate says nothing; CPU ms per
@@ -156,7 +157,7 @@ def run_stack(*, policy: str = "expert", episodes: int, image_size: tuple[int, i
         profile_dir.mkdir(parents=True, exist_ok=True)
     config = RunConfig(policy=policy, noise="normal", episodes=episodes, seed=0, mode=mode,  # type: ignore[arg-type]
                        image_size=image_size, record=record, bag_dir=bag_dir, image_period=image_period,
-                       cpu_threads=cpu_threads)
+                       cpu_threads=cpu_threads, composed=composed)
     started = time.monotonic()
     steps, wall = 0, 0.0
     with Stack(config, log_dir=log_dir, env=env) as stack:
@@ -203,9 +204,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cpu-threads", type=int, default=None, help="threads per node's numeric libraries")
     parser.add_argument("--mode", choices=MODES, default="lockstep",
                         help="realtime: CPU ms per 20 ms tick per process, the sim's tick period and missed steps")
+    parser.add_argument("--composed", action="store_true",
+                        help="lockstep: sim, policy and noise in one process (acorn run --composed)")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)
-    tuning = {"image_period": args.image_period, "cpu_threads": args.cpu_threads, "mode": args.mode}
+    tuning = {"image_period": args.image_period, "cpu_threads": args.cpu_threads, "mode": args.mode,
+              "composed": args.composed}
     size = (args.image_size[0], args.image_size[1])
     out: Path = args.out
     record = not args.no_record

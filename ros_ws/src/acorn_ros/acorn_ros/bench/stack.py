@@ -6,10 +6,12 @@ Measured in one run, one after the other on this machine:
    policy and resolution, in this process, its sim rendering the same frames as the stack's
    (the launcher's ``image_period``: every ``n_action_steps``-th for a chunking ACT);
 2. lockstep: the same episodes through the stack, interleaved with (1) seed by seed so that a
-   change in machine load hits both loops alike (``acorn_ros.launcher.stack.Stack``: sim_bridge_node,
-   acorn_policy_node, noise_injector_node and, unless ``--no-record``, safety_monitor_node),
-   steps/s taken from the sim's own episode wall time (reset to end event); the ratio to (1)
-   (target >= 0.9);
+   change in machine load hits every loop alike (``acorn_ros.launcher.stack.Stack``: sim_bridge_node,
+   acorn_policy_node, noise_injector_node and, unless ``--no-record``, safety_monitor_node), once
+   with a process per node and once composed (sim, policy and noise in one process and executor,
+   the monitor in its own); steps/s taken from the sim's own episode wall time (reset to end
+   event), the ratio to (1) (target >= 0.9), the milliseconds per step above (1), and the CPU per
+   step of the stack's processes and the launcher within the episodes;
 3. real-time: one episode in ``realtime`` mode: p50/p99/max of the sim's wall-clock step period
    (target p99 <= 22 ms at 50 Hz) and the commands that missed their step;
 4. DDS transport (``--transport``): loss and latency of the camera topic between two processes
@@ -19,6 +21,7 @@ Measured in one run, one after the other on this machine:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import tempfile
 import time
 from dataclasses import dataclass
@@ -104,33 +107,70 @@ def _stack_config(  # noqa: ANN202 - RunConfig, imported lazily
     )
 
 
-def time_lockstep(args: argparse.Namespace, work: Path) -> tuple[LoopTiming, LoopTiming, list[float]]:
-    """Bare and ROS episodes interleaved (bare seed s, ROS seed s, next seed ...), so a change of
-    machine load hits both loops alike; returns both timings and the per-seed ratios."""
+@dataclass
+class StackTally:
+    """One ROS loop's episodes so far: steps, the sim's episode seconds, successes, CPU seconds
+    of its processes and of the launcher within the episodes."""
+
+    name: str
+    steps: int = 0
+    seconds: float = 0.0
+    successes: int = 0
+    cpu_s: float = 0.0
+
+    def timing(self, episodes: int) -> LoopTiming:
+        return LoopTiming(self.name, episodes, self.steps, self.seconds, self.successes)
+
+    @property
+    def cpu_ms_per_step(self) -> float:
+        return 1e3 * self.cpu_s / self.steps if self.steps else float("nan")
+
+
+def time_lockstep(args: argparse.Namespace, work: Path) -> tuple[LoopTiming, list[StackTally], list[list[float]]]:
+    """Bare and ROS episodes interleaved (bare seed s, each ROS loop seed s, next seed ...), so a
+    change of machine load hits every loop alike: the stack of one process per node and the
+    composed one (sim, policy and noise in one process, the monitor in its own). Returns the bare
+    timing, each stack's tally and the per-seed ratios to the bare loop."""
+    from contextlib import ExitStack
+
     from acorn.launcher.config import camera_image_period
+    from acorn_ros.bench.profiling import cpu_seconds
     from acorn_ros.launcher.stack import Stack, StackError
 
     config = _stack_config(
         args, mode="lockstep", episodes=args.episodes, max_steps=args.max_steps, bag_dir=work / "bags",
         record=not args.no_record,
     )
+    configs = {"separate": config, "composed": dataclasses.replace(config, composed=True, bag_dir=work / "bags-composed")}
     bare_loop = BareLoop(args.policy, config.image_size, args.max_steps, args.seed, camera_image_period(config))
-    totals = {"bare": [0, 0.0, 0], "ros": [0, 0.0, 0]}
-    ratios: list[float] = []
+    bare = [0, 0.0, 0]
+    nodes = "4 nodes" if config.record else "3 nodes, no recording"
+    tallies = {"separate": StackTally(f"ROS lockstep, a process per node ({nodes})"),
+               "composed": StackTally(f"ROS lockstep, composed ({nodes})")}
+    ratios: list[list[float]] = [[], []]
     compute, wait = [], []
     try:
-        with Stack(config, log_dir=work / "lockstep") as stack:
+        with ExitStack() as stacks:
+            running = {name: stacks.enter_context(Stack(c, log_dir=work / f"lockstep-{name}")) for name, c in configs.items()}
             for index in range(args.episodes):
                 steps, seconds, success = bare_loop.episode(args.seed + index)
-                totals["bare"] = [totals["bare"][0] + steps, totals["bare"][1] + seconds, totals["bare"][2] + success]
-                outcome = stack.run_episode(index)
-                if not outcome.valid:
-                    raise StackError(f"lockstep episode {index} invalid: {outcome.reason} (logs in {work / 'lockstep'})")
-                so_far = totals["ros"]
-                totals["ros"] = [so_far[0] + outcome.steps, so_far[1] + outcome.wall_time_s, so_far[2] + outcome.success]
-                ratios.append((outcome.steps / outcome.wall_time_s) / (steps / seconds))
-                compute.append(float(outcome.end_event.get("compute_p50_ms", "nan")))
-                wait.append(float(outcome.end_event.get("command_wait_p50_ms", "nan")))
+                bare = [bare[0] + steps, bare[1] + seconds, bare[2] + success]
+                for column, (name, stack) in enumerate(running.items()):
+                    pids = [process.pid for process in stack.processes.values()]
+                    cpu_before = sum(cpu_seconds(pid) for pid in pids) + time.process_time()
+                    outcome = stack.run_episode(index)
+                    cpu = sum(cpu_seconds(pid) for pid in pids) + time.process_time() - cpu_before
+                    if not outcome.valid:
+                        raise StackError(f"lockstep episode {index} ({name}) invalid: {outcome.reason} (logs in {work})")
+                    tally = tallies[name]
+                    tally.steps += outcome.steps
+                    tally.seconds += outcome.wall_time_s
+                    tally.successes += outcome.success
+                    tally.cpu_s += cpu
+                    ratios[column].append((outcome.steps / outcome.wall_time_s) / (steps / seconds))
+                    if name == "separate":
+                        compute.append(float(outcome.end_event.get("compute_p50_ms", "nan")))
+                        wait.append(float(outcome.end_event.get("command_wait_p50_ms", "nan")))
     finally:
         bare_loop.close()
     print(
@@ -138,10 +178,7 @@ def time_lockstep(args: argparse.Namespace, work: Path) -> tuple[LoopTiming, Loo
         f"{sum(compute) / len(compute):.1f} ms, waiting for the policy -> noise -> command round trip "
         f"{sum(wait) / len(wait):.1f} ms"
     )
-    nodes = "4 nodes" if config.record else "3 nodes, no recording"
-    bare = LoopTiming("bare in-process loop", args.episodes, *totals["bare"])  # type: ignore[arg-type]
-    ros = LoopTiming(f"ROS stack, lockstep ({nodes})", args.episodes, *totals["ros"])  # type: ignore[arg-type]
-    return bare, ros, ratios
+    return LoopTiming("bare in-process loop", args.episodes, *bare), list(tallies.values()), ratios  # type: ignore[arg-type]
 
 
 def time_stack_realtime(args: argparse.Namespace, work: Path) -> dict[str, str]:
@@ -163,19 +200,26 @@ def run(args: argparse.Namespace) -> int:
     size = (args.image_size[0], args.image_size[1])
     work = Path(tempfile.mkdtemp(prefix="acorn-bench-stack-"))
     print(f"policy {args.policy}, {args.episodes} lockstep episodes (seeds {seeds[0]}..{seeds[-1]}), {size[0]}x{size[1]}, noise none")
-    bare, stack, ratios = time_lockstep(args, work)
-    print(f"{'loop':<40} {'episodes':>8} {'steps':>6} {'seconds':>8} {'steps/s':>8} {'success':>8}")
-    for timing in (bare, stack):
-        print(
-            f"{timing.name:<40} {timing.episodes:>8} {timing.steps:>6} {timing.seconds:>8.2f} "
-            f"{timing.steps_per_second:>8.1f} {timing.successes:>5}/{timing.episodes}"
-        )
-    ratio = stack.steps_per_second / bare.steps_per_second if bare.steps_per_second else 0.0
-    verdict = "meets" if ratio >= TARGET_RATIO else "below"
-    per_seed = ", ".join(f"{r:.2f}" for r in ratios)
-    print(f"ratio ROS/bare: {ratio:.2f} ({verdict} the target {TARGET_RATIO}); per seed, interleaved: {per_seed}")
-    if stack.steps != bare.steps:
-        print(f"warning: the loops ran different step counts ({stack.steps} vs {bare.steps})")
+    bare, tallies, ratios = time_lockstep(args, work)
+    print(f"{'loop':<44} {'episodes':>8} {'steps':>6} {'seconds':>8} {'steps/s':>8} {'ms/step':>8} {'CPU ms/step':>11} {'success':>8}")
+    bare_ms = 1e3 * bare.seconds / bare.steps
+    print(f"{bare.name:<44} {bare.episodes:>8} {bare.steps:>6} {bare.seconds:>8.2f} {bare.steps_per_second:>8.1f} "
+          f"{bare_ms:>8.2f} {'':>11} {bare.successes:>5}/{bare.episodes}")
+    for tally in tallies:
+        timing = tally.timing(bare.episodes)
+        print(f"{timing.name:<44} {timing.episodes:>8} {timing.steps:>6} {timing.seconds:>8.2f} "
+              f"{timing.steps_per_second:>8.1f} {1e3 * timing.seconds / timing.steps:>8.2f} {tally.cpu_ms_per_step:>11.1f} "
+              f"{timing.successes:>5}/{timing.episodes}")
+    for tally, per_seed_ratios in zip(tallies, ratios, strict=True):
+        timing = tally.timing(bare.episodes)
+        ratio = timing.steps_per_second / bare.steps_per_second if bare.steps_per_second else 0.0
+        verdict = "meets" if ratio >= TARGET_RATIO else "below"
+        overhead = 1e3 * timing.seconds / timing.steps - bare_ms
+        per_seed = ", ".join(f"{r:.2f}" for r in per_seed_ratios)
+        print(f"{tally.name}: ratio to bare {ratio:.2f} ({verdict} the target {TARGET_RATIO}), "
+              f"{overhead:+.2f} ms per step above the bare loop; per seed, interleaved: {per_seed}")
+        if timing.steps != bare.steps:
+            print(f"warning: the loops ran different step counts ({timing.steps} vs {bare.steps})")
 
     if args.realtime_steps > 0:
         end = time_stack_realtime(args, work)

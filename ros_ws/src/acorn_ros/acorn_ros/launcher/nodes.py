@@ -45,3 +45,16 @@ def node_parameter_files(node: str, overrides: Path) -> list[Path]:
     """The package default file of ``node`` (when it exists), then the run's overrides."""
     default = package_config_dir() / f"{node}.yaml"
     return [default, overrides] if default.is_file() else [overrides]
+
+
+#: The name of the one process of a composed stack (its log is ``<name>.log``).
+COMPOSED_PROCESS = "composed_stack"
+
+
+def composed_command(nodes: list[str], parameter_files: list[Path], namespace: str = topics.NAMESPACE) -> list[str]:
+    """Command line of one process holding ``nodes`` (:mod:`acorn_ros.composed`), in ``namespace``."""
+    command = [sys.executable, "-m", "acorn_ros.composed", *nodes, "--ros-args",
+               "-r", f"__ns:={topics.normalize_namespace(namespace)}"]
+    for path in parameter_files:
+        command += ["--params-file", str(path)]
+    return command

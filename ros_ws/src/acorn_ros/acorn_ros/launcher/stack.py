@@ -47,7 +47,8 @@ from acorn.launcher.config import (
 from acorn.launcher.domain import DomainLease, lease_domain
 from acorn.launcher.processes import NodeProcess, stop_all
 from acorn.payloads import RECORDER_READY, EpisodeEvent, PayloadError, RecorderStatus, SimStep, parse_reset_reply
-from acorn_ros.launcher.nodes import node_command, node_parameter_files
+from acorn_ros.launcher.nodes import COMPOSED_PROCESS, composed_command, node_command, node_parameter_files
+from acorn_ros.runtime import StackNode
 
 RESET_TIMEOUT_S = 20.0
 #: How long the monitor may take to finalise a bag after the episode's end event [s] (it waits
@@ -171,7 +172,17 @@ class Stack:
             if name in env:
                 os.environ[name] = env[name]
         overrides = write_parameters_file(self.config, self.log_dir / "parameters.yaml")
-        for node in self.config.nodes:
+        separate = list(self.config.nodes)
+        if self.config.composed:
+            # The control loop in one process; the monitor (recording) stays off its path, on its own.
+            loop = [node for node in self.config.nodes if node != MONITOR_NODE]
+            separate = [node for node in self.config.nodes if node == MONITOR_NODE]
+            files = [path for node in loop for path in node_parameter_files(node, overrides)[:-1]]
+            command = composed_command(loop, [*files, overrides], self.config.namespace)
+            self.processes[COMPOSED_PROCESS] = NodeProcess.start(
+                COMPOSED_PROCESS, command, env=env, log_path=self.log_dir / f"{COMPOSED_PROCESS}.log"
+            )
+        for node in separate:
             command = node_command(node, node_parameter_files(node, overrides), self.config.namespace)
             self.processes[node] = NodeProcess.start(node, command, env=env, log_path=self.log_dir / f"{node}.log")
         (self.log_dir / "processes.json").write_text(
@@ -201,7 +212,12 @@ class Stack:
         # No rclpy signal handlers: Ctrl-C must reach the caller as KeyboardInterrupt so it can
         # stop the nodes in order.
         rclpy.init(context=self._context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self._node = rclpy.create_node("acorn_launcher", namespace=self.config.namespace, context=self._context)
+        # It prints (no rosout: two stacks in one process would share the logger name) and has no
+        # parameters to serve; its entities get no QoS event handlers (StackNode says why).
+        self._node = StackNode(
+            "acorn_launcher", namespace=self.config.namespace, context=self._context, enable_rosout=False,
+            start_parameter_services=False,
+        )
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
         self._reset_client = self._node.create_client(Trigger, topics.relative(topics.RESET_SERVICE))
