@@ -58,6 +58,8 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--startup-timeout", type=float, default=60.0, help="seconds a stack may take to come up")
     parser.add_argument("--stall-timeout", type=float, default=60.0,
                         help="an episode without a sim step for this long is invalid (default 60)")
+    parser.add_argument("--composed", action="store_true",
+                        help="lockstep: each stack's sim, policy and noise nodes in one process (acorn run --composed)")
     parser.add_argument("--no-plots", action="store_true", help="skip the plots in the report")
     parser.set_defaults(func=run)
 
@@ -70,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     stack = RunConfig(
         image_size=(args.image_size[0], args.image_size[1]), mode=args.mode, max_steps=args.max_steps,
         references=args.references, startup_timeout_s=args.startup_timeout, stall_timeout_s=args.stall_timeout,
+        composed=args.composed,
     )
     config = SweepConfig(
         out=args.out, policies=tuple(PolicyEntry.parse(text) for text in args.policy), noises=tuple(args.noise),
@@ -97,6 +100,8 @@ def canonical_command(args: argparse.Namespace) -> str:
     if args.references is not None:
         words += ["--references", str(args.references)]
     words += ["--startup-timeout", f"{args.startup_timeout:g}", "--stall-timeout", f"{args.stall_timeout:g}"]
+    if args.composed:
+        words.append("--composed")
     if args.no_plots:
         words.append("--no-plots")
     return shlex.join(words)

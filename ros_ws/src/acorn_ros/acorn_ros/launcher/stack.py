@@ -51,6 +51,10 @@ from acorn_ros.launcher.nodes import COMPOSED_PROCESS, composed_command, node_co
 from acorn_ros.runtime import StackNode
 
 RESET_TIMEOUT_S = 20.0
+#: While an episode runs the launcher looks every this many seconds [s] and serves at most
+#: POLL_CALLBACKS callbacks (the newest step, events, recorder statuses) each time.
+POLL_S = 0.05
+POLL_CALLBACKS = 4
 #: How long the monitor may take to finalise a bag after the episode's end event [s] (it waits
 #: ``close_grace``, 0.5 s by default, then writes the summary).
 BAG_CLOSE_TIMEOUT_S = 15.0
@@ -206,7 +210,7 @@ class Stack:
         from rclpy.signals import SignalHandlerOptions
         from std_srvs.srv import Trigger
 
-        from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, RECORDER_STATUS_QOS, STATE_QOS
+        from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, PROGRESS_QOS, RECORDER_STATUS_QOS
 
         self._context = Context()
         # No rclpy signal handlers: Ctrl-C must reach the caller as KeyboardInterrupt so it can
@@ -225,7 +229,7 @@ class Stack:
             DiagnosticArray, topics.relative(topics.EPISODE_EVENTS), self._on_event, EVENT_SUBSCRIBER_QOS
         )
         self._step_sub = self._node.create_subscription(
-            DiagnosticArray, topics.relative(topics.SIM_STEP), self._on_step, STATE_QOS
+            DiagnosticArray, topics.relative(topics.SIM_STEP), self._on_step, PROGRESS_QOS
         )
         self._recorder_sub = self._node.create_subscription(
             DiagnosticArray, topics.relative(topics.RECORDER_STATUS), self._on_recorder_status, RECORDER_STATUS_QOS
@@ -270,6 +274,13 @@ class Stack:
             if "Unable to convert call argument" in str(error):
                 raise KeyboardInterrupt from error
             raise
+
+    def _poll(self) -> None:
+        """While an episode runs: sleep, then serve what arrived meanwhile. The step subscription
+        keeps only the newest step, so the launcher wakes every POLL_S, not at every step."""
+        time.sleep(POLL_S)
+        for _ in range(POLL_CALLBACKS):
+            self._spin(0.0)
 
     def check_processes(self) -> None:
         """Raise :class:`NodeDied` if any node has exited."""
@@ -369,7 +380,7 @@ class Stack:
             if on_progress is not None and time.monotonic() - last_progress > 0.5:
                 on_progress(self._current_step)
                 last_progress = time.monotonic()
-            self._spin(0.05)
+            self._poll()
         outcome.end_event = end
         try:
             ended = EpisodeEvent.parse(end)
