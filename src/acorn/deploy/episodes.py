@@ -7,9 +7,11 @@ matching ``end`` closes it, and observations count as the episode's only from it
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Literal
 
+from acorn.deploy.stage_log import Log
 from acorn.errors import AcornError
 from acorn.payloads import EpisodeEvent, PayloadError
 from acorn.sim.constants import DT_NS
@@ -72,3 +74,11 @@ class EpisodeTracker:
             current.active = False
             return "ended"
         return "other"
+
+    def follow(self, values: Mapping[str, str], stamp_ns: int, log: Log) -> Change | None:
+        """:meth:`apply`, with an event that cannot be followed logged as a warning (None)."""
+        try:
+            return self.apply(dict(values), stamp_ns)
+        except EpisodeEventError as error:
+            log("warning", f"ignoring {error}")
+            return None

@@ -50,7 +50,7 @@ import numpy as np
 
 import acorn
 from acorn import topics
-from acorn.deploy.episodes import Episode, EpisodeEventError, EpisodeTracker
+from acorn.deploy.episodes import Episode, EpisodeTracker
 from acorn.deploy.modes import MODES
 from acorn.deploy.monitoring import HALT_METRICS, SAFETY_KEYS, HaltRule, InputWatchdog, JumpTracker, Level, Thresholds
 from acorn.deploy.pairing import ObservationPairer
@@ -335,11 +335,7 @@ class MonitorStage:
     # -- inputs -----------------------------------------------------------------------------
 
     def episode_event(self, values: Mapping[str, str], stamp_ns: int, now_s: float) -> None:
-        try:
-            change = self._episodes.apply(dict(values), stamp_ns)
-        except EpisodeEventError as error:
-            self._log("warning", f"ignoring {error}")
-            return
+        change = self._episodes.follow(values, stamp_ns, self._log)
         episode = self._episodes.episode
         if change == "started" and episode is not None:
             self._start_episode(episode, now_s)

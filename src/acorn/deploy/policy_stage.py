@@ -47,7 +47,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from acorn import topics
-from acorn.deploy.episodes import Episode, EpisodeEventError, EpisodeTracker
+from acorn.deploy.episodes import Episode, EpisodeTracker
 from acorn.deploy.modes import MODES
 from acorn.deploy.pairing import ObservationPairer, Pair
 from acorn.deploy.parameters import ParameterSpec, in_range, one_of
@@ -230,11 +230,7 @@ class PolicyStage:
         self.gate.observe_clock(stamp_ns)
 
     def episode_event(self, values: Mapping[str, str], stamp_ns: int) -> None:
-        try:
-            change = self._episodes.apply(dict(values), stamp_ns)
-        except EpisodeEventError as error:
-            self._log("warning", f"ignoring {error}")
-            return
+        change = self._episodes.follow(values, stamp_ns, self._log)
         episode = self._episodes.episode
         if change == "started" and episode is not None:
             self._runner.reset(seed=episode.seed)
