@@ -209,10 +209,6 @@ class PolicyStage:
         self.counters = {"refused_images": 0, "refused_joint_states": 0, "waiting_steps": 0, "failed_inferences": 0}
         self._last_action: np.ndarray | None = None  # the episode's last action (14,)
 
-    @property
-    def runner(self) -> LockstepRunner | RealtimeRunner:
-        return self._runner
-
     def describe(self) -> str:
         """The chunking in words (the node's ready line)."""
         plan = self._runner.plan.config

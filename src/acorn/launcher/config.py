@@ -57,8 +57,8 @@ class RunConfig:
         namespace: the ROS namespace of the stack's nodes and topics (``acorn``: ``/acorn/...``);
             stacks in different namespaces share one ROS domain.
         realtime_priority: real time: the sim's SCHED_FIFO priority (0: normal scheduling).
-        composed: lockstep: run the nodes in one process with one executor (each still its own
-            node, as ROS 2 composition does) instead of one process each.
+        composed: lockstep: run the sim, policy and noise nodes in one process with one executor
+            (each still its own node, as ROS 2 composition does), the monitor in its own process.
     """
 
     policy: str = "expert"

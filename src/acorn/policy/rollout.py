@@ -79,6 +79,12 @@ class EpisodeResult:
         return len(self.steps)
 
 
+#: One input of a stage, ready to be delivered.
+Delivery = Callable[[], None]
+#: Reorders the inputs of one observation (tests: the arrival orders DDS may produce).
+Order = Callable[[list[Delivery]], Sequence[Delivery]]
+
+
 def as_text(values: dict[str, object]) -> dict[str, str]:
     """Key/values as they travel (``acorn.payloads.format_value``) and a node reads them back."""
     return {key: format_value(value) for key, value in values.items()}
@@ -89,9 +95,7 @@ class _Step:
     """What one step collected on its way round."""
 
     action: np.ndarray | None = None
-    started_s: float = 0.0
     inference_s: float = 0.0
-    command: np.ndarray | None = None
     event: NoiseEventMessage | None = None
 
 
@@ -100,17 +104,14 @@ class StageLoop:
 
     Each stage's outputs become the next stage's inputs through one first-in first-out queue, in
     the order the nodes publish them (:meth:`deliveries` lists the order an observation's inputs
-    reach the policy stage; tests permute it). ``log`` takes every stage's lines.
+    reach the policy stage; ``order`` may permute them, as tests do). ``lines`` holds every
+    stage's log lines.
     """
 
-    def __init__(
-        self, sim: TransferCubeSim, policy: Any, noise_spec: NoiseSpec, *,
-        log: Callable[[LogLevel, str], None] | None = None,
-        order: Callable[[list[Callable[[], None]]], Sequence[Callable[[], None]]] | None = None,
-    ) -> None:
+    def __init__(self, sim: TransferCubeSim, policy: Any, noise_spec: NoiseSpec, *, order: Order | None = None) -> None:
         self.lines: list[tuple[LogLevel, str]] = []
-        sink = log if log is not None else (lambda level, text: self.lines.append((level, text)))
-        self._queue: deque[Callable[[], None]] = deque()
+        sink = lambda level, text: self.lines.append((level, text))  # noqa: E731
+        self._queue: deque[Delivery] = deque()
         self._order = order
         self.sim = SimStage(sim, SimStageConfig(), _SimOut(self), sink)
         self.policy = PolicyStage(policy, PolicyStageConfig(), _PolicyOut(self), sink)
@@ -120,19 +121,19 @@ class StageLoop:
         self._observation_step: SimStep | None = None  # the newest observation's SIM_STEP
         self._last_observation: Any = None
 
-    def post(self, delivery: Callable[[], None]) -> None:
+    def post(self, delivery: Delivery) -> None:
         self._queue.append(delivery)
 
     def drain(self) -> None:
         while self._queue:
             self._queue.popleft()()
 
-    def deliveries(self, stamp_ns: int, observation: Any, step: SimStep) -> list[Callable[[], None]]:
+    def deliveries(self, stamp_ns: int, observation: Any, step: SimStep) -> list[Delivery]:
         """The inputs one observation gives the policy and noise stages, in the sim's publish order."""
         values = as_text(step.values())
         qpos = np.asarray(observation.qpos, dtype=np.float64)
-        qvel = np.asarray(getattr(observation, "qvel", np.zeros(len(JOINT_NAMES))), dtype=np.float64)
-        out: list[Callable[[], None]] = [
+        qvel = np.asarray(observation.qvel, dtype=np.float64)
+        out: list[Delivery] = [
             lambda: self.policy.clock(stamp_ns),
             lambda: self.policy.sim_step(values, stamp_ns),
             lambda: self.noise.sim_step(values, stamp_ns),
@@ -143,7 +144,7 @@ class StageLoop:
             out.append(lambda: self._timed(lambda: self.policy.image(stamp_ns, image)))
         return out
 
-    def _timed(self, deliver: Callable[[], None]) -> None:
+    def _timed(self, deliver: Delivery) -> None:
         started = time.perf_counter()
         deliver()
         self.current.inference_s += time.perf_counter() - started
@@ -205,7 +206,6 @@ class _NoiseOut:
 
     def command(self, stamp_ns: int, names: Sequence[str], command: np.ndarray) -> None:
         loop = self.loop
-        loop.current.command = command
         loop.post(lambda: _execute(loop, stamp_ns, command))
 
     def event(self, stamp_ns: int, event: NoiseEventMessage) -> None:
@@ -231,10 +231,7 @@ def _execute(loop: StageLoop, stamp_ns: int, command: np.ndarray) -> None:
     ))
 
 
-def run_episode(
-    sim: TransferCubeSim, policy: Any, noise_spec: NoiseSpec, seed: int, *,
-    order: Callable[[list[Callable[[], None]]], Sequence[Callable[[], None]]] | None = None,
-) -> EpisodeResult:
+def run_episode(sim: TransferCubeSim, policy: Any, noise_spec: NoiseSpec, seed: int, *, order: Order | None = None) -> EpisodeResult:
     """Run one episode of ``policy`` in ``sim`` under ``noise_spec`` from ``seed``, through the stages.
 
     The sim seed and the noise seed are both ``seed``; the noise of step ``k`` is

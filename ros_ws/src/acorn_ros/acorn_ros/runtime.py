@@ -99,7 +99,7 @@ class StackNode(Node):
     rclpy gives every publisher and subscription handlers that log an incompatible QoS or type;
     each is one more waitable the executor adds to every wait set it builds, per message. The
     stack's QoS is fixed and tested (and another tool's subscriber still warns on its own side);
-    leaving the handlers out took 1.3-2.1 CPU-ms off a lockstep step (``acorn bench stack``,
+    leaving the handlers out took 1.4-2.6 CPU-ms off a lockstep step (``acorn bench stack``,
     ``docs/results/overhead/README.md``).
     """
 

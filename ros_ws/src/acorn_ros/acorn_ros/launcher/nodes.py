@@ -33,12 +33,17 @@ def node_executable(node: str) -> list[str]:
     return [sys.executable, "-m", "acorn_ros.entry", node]
 
 
+def ros_arguments(parameter_files: list[Path], namespace: str) -> list[str]:
+    """``--ros-args``: the namespace remap and the parameter files, in order."""
+    arguments = ["--ros-args", "-r", f"__ns:={topics.normalize_namespace(namespace)}"]
+    for path in parameter_files:
+        arguments += ["--params-file", str(path)]
+    return arguments
+
+
 def node_command(node: str, parameter_files: list[Path], namespace: str = topics.NAMESPACE) -> list[str]:
     """Command line of one node with the run's parameter files, in ``namespace``."""
-    command = node_executable(node) + ["--ros-args", "-r", f"__ns:={topics.normalize_namespace(namespace)}"]
-    for path in parameter_files:
-        command += ["--params-file", str(path)]
-    return command
+    return node_executable(node) + ros_arguments(parameter_files, namespace)
 
 
 def node_parameter_files(node: str, overrides: Path) -> list[Path]:
@@ -53,8 +58,4 @@ COMPOSED_PROCESS = "composed_stack"
 
 def composed_command(nodes: list[str], parameter_files: list[Path], namespace: str = topics.NAMESPACE) -> list[str]:
     """Command line of one process holding ``nodes`` (:mod:`acorn_ros.composed`), in ``namespace``."""
-    command = [sys.executable, "-m", "acorn_ros.composed", *nodes, "--ros-args",
-               "-r", f"__ns:={topics.normalize_namespace(namespace)}"]
-    for path in parameter_files:
-        command += ["--params-file", str(path)]
-    return command
+    return [sys.executable, "-m", "acorn_ros.composed", *nodes, *ros_arguments(parameter_files, namespace)]
