@@ -138,8 +138,8 @@ def run_node(factory: Callable[[], object], args: Sequence[str] | None = None, *
 def run_nodes(
     factories: Sequence[Callable[[], object]], args: Sequence[str] | None = None, *, drain_s: float | None = None
 ) -> int:
-    """Init rclpy, build the nodes with ``factories`` (in order), spin them with one executor until
-    Ctrl-C / SIGTERM, clean up (in reverse order).
+    """Init rclpy, build the nodes with ``factories`` (in order), spin them with one
+    :class:`~acorn_ros.executor.LeanExecutor` until Ctrl-C / SIGTERM, clean up (in reverse order).
 
     With ``drain_s``, SIGINT / SIGTERM do not shut the context down at once: the nodes first
     process what is already queued for ``drain_s`` seconds, then are closed (a recorder
@@ -195,9 +195,10 @@ def run_nodes(
 
 def _spin(nodes: Sequence[Any], stop: threading.Event, drain_s: float | None) -> None:
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
 
-    executor = SingleThreadedExecutor()
+    from acorn_ros.executor import LeanExecutor
+
+    executor = LeanExecutor()
     for node in nodes:
         executor.add_node(node)
     if drain_s is None:
