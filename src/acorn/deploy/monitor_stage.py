@@ -87,6 +87,8 @@ RECORDED_TOPICS: Final[dict[str, str]] = {
 REALTIME_TOPICS: Final[frozenset[str]] = frozenset({topics.COMMAND_TRAJECTORY, topics.CHUNK_SWITCH})
 #: Recorded from the monitor's own publication (not subscribed).
 OWN_TOPICS: Final[dict[str, str]] = {topics.SAFETY: "diagnostic_msgs/msg/DiagnosticArray"}
+#: How often [s] the node asks :meth:`MonitorStage.close_due` whether a bag's grace has run out.
+CLOSE_CHECK_S: Final = 0.02
 #: The safety values /diagnostics repeats.
 DIAGNOSTICS_KEYS: Final = (
     "episode_id", "step", "am_j_mean", "am_e_mean", "chunk_jump", "inference_latency_ms", "observation_age_ms",
@@ -463,12 +465,23 @@ class MonitorStage:
 
     # -- diagnostics ------------------------------------------------------------------------
 
-    def diagnostics(self, now_s: float) -> list[DiagnosticsEntry]:
-        """The periodic report (and the bag closing whose grace ran out): the worst level since
-        the previous report, or STALE without steps; the recorder's state when recording."""
+    @property
+    def close_pending(self) -> bool:
+        """True while an ended episode's bag waits for its ``close_grace`` to run out."""
+        return self._close_at is not None
+
+    def close_due(self, now_s: float) -> None:
+        """Finalise the ended episode's bag once its ``close_grace`` has run out (the node calls
+        this every CLOSE_CHECK_S while :attr:`close_pending`: the launcher waits for the bag
+        before the next episode)."""
         if self._close_at is not None and now_s >= self._close_at:
             self._close_at = None
             self.close_bag()
+
+    def diagnostics(self, now_s: float) -> list[DiagnosticsEntry]:
+        """The periodic report (and the bag closing whose grace ran out): the worst level since
+        the previous report, or STALE without steps; the recorder's state when recording."""
+        self.close_due(now_s)
         if self._watchdog.is_stale(now_s):
             silence = self._watchdog.silence_s(now_s)
             level = Level.STALE

@@ -29,7 +29,14 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
-from acorn.deploy.monitor_stage import PARAMETERS, REALTIME_TOPICS, RECORDED_TOPICS, MonitorStage, MonitorStageConfig
+from acorn.deploy.monitor_stage import (
+    CLOSE_CHECK_S,
+    PARAMETERS,
+    REALTIME_TOPICS,
+    RECORDED_TOPICS,
+    MonitorStage,
+    MonitorStageConfig,
+)
 from acorn.deploy.monitoring import Level
 from acorn.deploy.recording import RECORDING_READY, describe_image_recording
 from acorn.payloads import RECORDER_READY, RecorderStatus
@@ -74,7 +81,7 @@ class SafetyMonitorNode(StackNode):
         self._stage = MonitorStage(config, self, stage_log(self), wire=wire, qos_of=self._offered_qos)
         stage = self._stage
         handlers: dict[str, Callable[[Any], None]] = {
-            topics.EPISODE_EVENTS: lambda m: stage.episode_event(read_key_values(m), ns_from_time(m.header.stamp), time.monotonic()),
+            topics.EPISODE_EVENTS: self._on_episode_event,
             topics.EE_POSES: lambda m: stage.ee_poses(
                 ns_from_time(m.header.stamp), np.array([[p.position.x, p.position.y, p.position.z] for p in m.poses]).reshape(-1, 3),
                 time.monotonic()),
@@ -99,6 +106,7 @@ class SafetyMonitorNode(StackNode):
                 self._unmatched[name] = subscription
         self._match_timer = self.create_timer(0.05, self._on_match_timer) if self._unmatched else None
         self.create_timer(float(value("diagnostics_period")), self._on_diagnostics_timer)
+        self._close_timer = self.create_timer(CLOSE_CHECK_S, self._on_close_timer, autostart=False)
         terms = f"AM-J/AM-E/TDL from {config.references}" if stage.has_references else "AM-J/AM-E/TDL UNAVAILABLE (no references)"
         recording = config.recording
         where = f"recording to {recording.bag_dir} (images: {describe_image_recording(recording.images)})" if recording else "not recording"
@@ -115,6 +123,16 @@ class SafetyMonitorNode(StackNode):
             self._stage.raw(name, data, _sequence_number(info))
 
         return callback
+
+    def _on_episode_event(self, message: Any) -> None:
+        self._stage.episode_event(read_key_values(message), ns_from_time(message.header.stamp), time.monotonic())
+        if self._stage.close_pending:
+            self._close_timer.reset()
+
+    def _on_close_timer(self) -> None:
+        self._stage.close_due(time.monotonic())
+        if not self._stage.close_pending:
+            self._close_timer.cancel()
 
     def _on_match_timer(self) -> None:
         """RECORDER_STATUS ready once every recorded topic has a matched publisher (then stop)."""

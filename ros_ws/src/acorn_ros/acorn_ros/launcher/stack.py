@@ -47,12 +47,14 @@ from acorn.launcher.config import (
 from acorn.launcher.domain import DomainLease, lease_domain
 from acorn.launcher.processes import NodeProcess, stop_all
 from acorn.payloads import RECORDER_READY, EpisodeEvent, PayloadError, RecorderStatus, SimStep, parse_reset_reply
+from acorn_ros.executor import LeanExecutor
 from acorn_ros.launcher.nodes import COMPOSED_PROCESS, composed_command, node_command, node_parameter_files
 from acorn_ros.runtime import StackNode
 
 RESET_TIMEOUT_S = 20.0
-#: While an episode runs the launcher looks every this many seconds [s] and serves at most
-#: POLL_CALLBACKS callbacks (the newest step, events, recorder statuses) each time.
+#: While an episode runs the launcher looks every this many seconds [s] and waits POLL_CALLBACKS
+#: times without blocking (each wait serves one message of every subscription that has one: the
+#: newest step, events, recorder statuses).
 POLL_S = 0.05
 POLL_CALLBACKS = 4
 #: How long the monitor may take to finalise a bag after the episode's end event [s] (it waits
@@ -206,7 +208,6 @@ class Stack:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
         from std_srvs.srv import Trigger
 
@@ -222,7 +223,7 @@ class Stack:
             "acorn_launcher", namespace=self.config.namespace, context=self._context, enable_rosout=False,
             start_parameter_services=False,
         )
-        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor = LeanExecutor(context=self._context)
         self._executor.add_node(self._node)
         self._reset_client = self._node.create_client(Trigger, topics.relative(topics.RESET_SERVICE))
         self._event_sub = self._node.create_subscription(
