@@ -191,3 +191,20 @@ def test_spin_returns_when_the_context_shuts_down(harness: Harness) -> None:
     thread.join(TIMEOUT_S)
     assert not thread.is_alive(), "spin() kept running after the context shut down"
     assert ended
+
+
+def test_a_waiting_message_is_served_before_a_timer_of_the_same_pass(harness: Harness) -> None:
+    """A timer that judges silence (the monitor's bag close) must see what already arrived."""
+    from std_msgs.msg import String
+
+    order: list[str] = []
+    harness.node.create_subscription(String, "/lean/order", lambda message: order.append("message"), 10)
+    publisher = harness.node.create_publisher(String, "/lean/order", 10)
+    assert harness.spin_until(lambda: publisher.get_subscription_count() == 1)
+    harness.node.create_timer(0.01, lambda: order.append("timer"))
+    harness.executor.spin_once(timeout_sec=0)  # the new timer's entity lists
+    order.clear()
+    publisher.publish(String(data="x"))
+    time.sleep(0.05)  # the message waits and the timer is due: both ready for the next wait
+    harness.executor.spin_once(timeout_sec=0)
+    assert order[:2] == ["message", "timer"]

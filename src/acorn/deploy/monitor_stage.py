@@ -25,7 +25,9 @@ Recording (``record`` true and ``bag_dir`` non-empty): every topic of the stack 
 bytes (:meth:`MonitorStage.raw`) and is written untouched (:class:`EpisodeRecorder` over
 :class:`acorn.bag.BagWriter`), log time = the header stamp (``/clock``: its clock). One bag per
 episode, ``<bag_dir>/<policy>_<noise>_seed<seed>_ep<id>``, opened at the episode's start event and
-finalised ``close_grace`` seconds after its end event, at the next start, or at :meth:`close`.
+finalised ``close_grace`` seconds after its end event (in lockstep sooner: once nothing has
+arrived for ``close_quiet`` seconds, the loop being still until the next reset), at the next start,
+or at :meth:`close`.
 Metadata: policy, noise, seed, episode id, versions, image recording, action signal, references,
 the episode's outcome, and per topic the messages sent (the sim's counts in its end event, else
 the span of the publication sequence numbers) next to those recorded. ``bag_dir`` must take files
@@ -148,6 +150,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("stale_timeout", 1.0, "STALE on /diagnostics after this long without a step [s]", in_range(0.01, 3600.0)),
     ParameterSpec("diagnostics_period", 0.5, "period of /diagnostics [s]", in_range(0.01, 60.0)),
     ParameterSpec("close_grace", 0.5, "seconds after an episode's end event before its bag is finalised", in_range(0.0, 60.0)),
+    ParameterSpec("close_quiet", 0.1, "lockstep: finalise the ended episode's bag once nothing has arrived for this long [s] "
+                                      "(close_grace stays the limit; 0: wait the whole grace)", in_range(0.0, 60.0)),
 )
 
 _THRESHOLD_NAMES = tuple(name for name in Thresholds.__dataclass_fields__)
@@ -185,6 +189,7 @@ class MonitorStageConfig:
     noise_label: str = "unknown"
     stale_timeout_s: float = 1.0
     close_grace_s: float = 0.5
+    close_quiet_s: float = 0.0  # 0: the whole grace (real time: the policy may still be publishing)
     recording: RecordingConfig | None = None
 
     @classmethod
@@ -203,6 +208,7 @@ class MonitorStageConfig:
             action_signal=value("action_signal"), references=value("references"),
             policy_label=value("policy_name"), noise_label=value("noise_preset"),
             stale_timeout_s=float(value("stale_timeout")), close_grace_s=float(value("close_grace")),
+            close_quiet_s=float(value("close_quiet")) if value("mode") == "lockstep" else 0.0,
             recording=recording,
         )
 
@@ -290,6 +296,7 @@ class MonitorStage:
         self.last_values: dict[str, object] = {}
         self.halts = 0
         self._close_at: float | None = None
+        self._last_arrival_s = -math.inf  # when the newest recorded message (or the end event) arrived
         self._early: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=50)
 
     @property
@@ -303,8 +310,11 @@ class MonitorStage:
 
     # -- recording --------------------------------------------------------------------------
 
-    def raw(self, name: str, data: bytes, sequence: int | None = None) -> None:
-        """The CDR bytes of one message of the recorded topic ``name`` (canonical)."""
+    def raw(self, name: str, data: bytes, sequence: int | None = None, now_s: float | None = None) -> None:
+        """The CDR bytes of one message of the recorded topic ``name`` (canonical), arrived at
+        ``now_s`` (monotonic; for ``close_quiet``)."""
+        if now_s is not None:
+            self._last_arrival_s = max(self._last_arrival_s, now_s)
         if self.recorder is not None:
             log_time = self.latest_stamp_ns if name == topics.HALT else None  # String has no stamp
             self.record(name, data, log_time, sequence)
@@ -348,6 +358,7 @@ class MonitorStage:
                         if key.startswith(topics.SENT_KEY_PREFIX) and count.isdigit()}
                 self.recorder.end_episode(outcome, end_stamp_ns=stamp_ns, sent=sent)
                 self._close_at = now_s + self.config.close_grace_s
+                self._last_arrival_s = max(self._last_arrival_s, now_s)
             self._log("info", f"episode {episode.episode_id} ended ({values.get('reason', '')}): AM-J mean "
                               f"{self.last_values.get('am_j_mean', math.nan)}, AM-E mean "
                               f"{self.last_values.get('am_e_mean', math.nan)}")
@@ -471,10 +482,11 @@ class MonitorStage:
         return self._close_at is not None
 
     def close_due(self, now_s: float) -> None:
-        """Finalise the ended episode's bag once its ``close_grace`` has run out (the node calls
-        this every CLOSE_CHECK_S while :attr:`close_pending`: the launcher waits for the bag
-        before the next episode)."""
-        if self._close_at is not None and now_s >= self._close_at:
+        """Finalise the ended episode's bag once its ``close_grace`` has run out, or (lockstep)
+        nothing has arrived for ``close_quiet`` (the node calls this every CLOSE_CHECK_S while
+        :attr:`close_pending`: the launcher waits for the bag before the next episode)."""
+        quiet = self.config.close_quiet_s
+        if self._close_at is not None and (now_s >= self._close_at or (quiet > 0 and now_s - self._last_arrival_s >= quiet)):
             self._close_at = None
             self.close_bag()
 

@@ -4,13 +4,16 @@ rclpy's ``SingleThreadedExecutor`` builds a new wait set for every callback it r
 every entity's handle, allocates an ``rcl_wait_set_t``, wraps the one callback it picks in a
 ``Task`` coroutine, and triggers its own guard condition twice per callback, so the next wait
 returns at once only to build everything again. For the stack (fourteen numbers a message, a
-handful of messages a step) that machinery is most of a node's CPU per step.
+handful of messages a step) that machinery was about half of a process's CPU per message (a
+JointState ping-pong between two processes: 641 → 321-364 CPU-µs per round trip).
 
 :class:`LeanExecutor` keeps rclpy's node interface (``add_node``, ``spin``, ``spin_once``,
 ``spin_until_future_complete``, ``create_task``, ``wake``, ``shutdown``: it is an rclpy
 ``Executor``) and changes only how it waits: one wait set kept across waits (re-made only when
 the number of entities grows), every entity that is ready after a wait served in that pass
-(timers, subscriptions, clients, services, then waitables, node by node, as rclpy orders them),
+(subscriptions first, then timers, guard conditions, clients, services and waitables: a timer
+that judges silence, such as the monitor's bag close or the sim's re-send, sees the messages
+that were already waiting; rclpy serves timers first),
 plain callbacks called directly, and a coroutine a callback returns run as an rclpy ``Task``.
 Callback groups are not consulted: in one thread no two callbacks ever overlap.
 """
@@ -148,17 +151,6 @@ class LeanExecutor(Executor):
             ]
         if entities.guard_pointer in guards_ready:
             self._cached = None
-        for pointer in timers_ready:
-            timer = entities.timers[pointer]
-            try:
-                with timer.handle:
-                    # rcl reports a cancelled timer as ready; rclpy checks again too.
-                    if not timer.handle.is_timer_ready():
-                        continue
-                    timer.handle.call_timer()
-            except InvalidHandle:
-                continue  # destroyed by a callback of this pass
-            self._call(timer.callback)
         for pointer in subscriptions_ready:
             subscription = entities.subscriptions[pointer]
             try:
@@ -172,6 +164,17 @@ class LeanExecutor(Executor):
                 self._call(subscription.callback, taken[0])
             else:
                 self._call(subscription.callback, *taken)
+        for pointer in timers_ready:
+            timer = entities.timers[pointer]
+            try:
+                with timer.handle:
+                    # rcl reports a cancelled timer as ready; rclpy checks again too.
+                    if not timer.handle.is_timer_ready():
+                        continue
+                    timer.handle.call_timer()
+            except InvalidHandle:
+                continue  # destroyed by a callback of this pass
+            self._call(timer.callback)
         for pointer in guards_ready:
             guard = entities.guards.get(pointer)
             if guard is not None and guard.callback is not None:

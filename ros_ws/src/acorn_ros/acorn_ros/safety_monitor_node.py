@@ -120,7 +120,7 @@ class SafetyMonitorNode(StackNode):
         def callback(data: bytes, info: dict[str, Any]) -> None:
             if handler is not None:
                 handler(deserialize_message(data, message_type))
-            self._stage.raw(name, data, _sequence_number(info))
+            self._stage.raw(name, data, _sequence_number(info), time.monotonic())
 
         return callback
 

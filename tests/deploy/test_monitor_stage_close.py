@@ -1,0 +1,81 @@
+"""When MonitorStage finalises an ended episode's bag: after close_grace, or in lockstep once the
+stack has been quiet for close_quiet (real bags written to tmp_path, read back)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from acorn import topics
+from acorn.bag import messages
+from acorn.bag.metadata import METADATA_FILE
+from acorn.deploy.monitor_stage import MonitorStage, MonitorStageConfig, RecordingConfig
+from acorn.deploy.recording import parse_image_recording
+from acorn.payloads import EpisodeEvent, format_value
+
+JOINTS = [f"j{index}" for index in range(14)]
+
+
+class Outputs:
+    def safety(self, *args: object) -> None: ...
+
+    def halt(self, reason: str) -> None: ...
+
+    def recorder_status(self, *args: object) -> None: ...
+
+
+def event(kind: str, *, steps: int = 0) -> dict[str, str]:
+    values = EpisodeEvent(event=kind, episode_id=0, seed=7, steps=steps, max_reward=0, success=False,
+                          reason="step_limit" if kind == "end" else "").values()
+    return {key: format_value(value) for key, value in values.items()}
+
+
+def run_to_end(tmp_path: Path, quiet_s: float) -> tuple[MonitorStage, Path]:
+    config = MonitorStageConfig(
+        close_grace_s=0.5, close_quiet_s=quiet_s,
+        recording=RecordingConfig(tmp_path, parse_image_recording("off"), 0),
+    )
+    stage = MonitorStage(config, Outputs(), lambda level, text: None)
+    stage.episode_event(event("start"), 0, now_s=10.0)
+    for step in range(3):
+        stage.raw(topics.JOINT_STATES, messages.joint_state(step * 20_000_000, JOINTS, np.zeros(14)), now_s=10.0 + step * 0.01)
+    stage.episode_event(event("end", steps=2), 40_000_000, now_s=10.03)
+    stage.raw(topics.EPISODE_EVENTS, messages.key_values(40_000_000, "episode", event("end", steps=2)), now_s=10.03)
+    (bag,) = [path for path in tmp_path.iterdir() if path.is_dir()]
+    return stage, bag
+
+
+def test_lockstep_closes_once_quiet_and_a_late_message_is_kept(tmp_path: Path) -> None:
+    stage, bag = run_to_end(tmp_path, quiet_s=0.1)
+    stage.close_due(10.08)
+    assert stage.close_pending and not (bag / METADATA_FILE).exists()
+    # A straggler of the last step within the quiet time restarts it and is in the bag.
+    stage.raw(topics.POLICY_ACTION, messages.joint_state(40_000_000, JOINTS, np.ones(14)), now_s=10.09)
+    stage.close_due(10.15)
+    assert stage.close_pending
+    stage.close_due(10.2)
+    assert not stage.close_pending and (bag / METADATA_FILE).is_file()
+    from acorn.bag.reader import BagReader
+
+    assert BagReader(bag).topics[topics.POLICY_ACTION].message_count == 1
+
+
+@pytest.mark.parametrize("quiet_s", [0.0])
+def test_without_quiet_close_the_whole_grace_is_waited(tmp_path: Path, quiet_s: float) -> None:
+    """What real time gets (its policy may still be publishing after the end event)."""
+    stage, bag = run_to_end(tmp_path, quiet_s)
+    stage.close_due(10.45)
+    assert stage.close_pending
+    stage.close_due(10.53)
+    assert not stage.close_pending and (bag / METADATA_FILE).is_file()
+
+
+def test_realtime_parameters_turn_the_quiet_close_off() -> None:
+    from acorn.deploy.monitor_stage import PARAMETERS
+
+    defaults = {spec.name: spec.default for spec in PARAMETERS}
+    for mode, expected in (("lockstep", defaults["close_quiet"]), ("realtime", 0.0)):
+        values = {**defaults, "mode": mode}
+        assert MonitorStageConfig.from_parameters(values.__getitem__).close_quiet_s == expected
