@@ -58,7 +58,8 @@ RESET_TIMEOUT_S = 20.0
 POLL_S = 0.05
 POLL_CALLBACKS = 4
 #: How long the monitor may take to finalise a bag after the episode's end event [s] (it waits
-#: ``close_grace``, 0.5 s by default, then writes the summary).
+#: until nothing has arrived for ``close_quiet``, 0.1 s, in lockstep, at most ``close_grace``,
+#: 0.5 s, then writes the summary).
 BAG_CLOSE_TIMEOUT_S = 15.0
 #: (topic, node that must publish it, node that must subscribe to it) for the control loop, per
 #: mode: lockstep sends one action per step, real time streams plans to the sim.
@@ -415,7 +416,7 @@ class Stack:
             self.check_processes()
             if time.monotonic() > deadline:
                 return  # check_bag reports the bag as not closed
-            self._spin(0.05)
+            self._spin(0.01)  # the bag closes ~0.1 s after the end (close_quiet): look often
 
     # -- shutdown ---------------------------------------------------------------------------
 
