@@ -153,11 +153,7 @@ class LeanExecutor(Executor):
             self._cached = None
         for pointer in subscriptions_ready:
             subscription = entities.subscriptions[pointer]
-            try:
-                with subscription.handle:
-                    taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
-            except InvalidHandle:
-                continue
+            taken = _take(subscription, "take_message", subscription.msg_type, subscription.raw)
             if taken is None:
                 continue
             if subscription._callback_type is subscription.CallbackType.MessageOnly:
@@ -181,11 +177,7 @@ class LeanExecutor(Executor):
                 self._call(guard.callback)
         for pointer in clients_ready:
             client = entities.clients[pointer]
-            try:
-                with client.handle:
-                    header, response = client.handle.take_response(client.srv_type.Response)
-            except InvalidHandle:
-                continue
+            header, response = _take(client, "take_response", client.srv_type.Response) or (None, None)
             if header is None:
                 continue
             try:
@@ -196,11 +188,7 @@ class LeanExecutor(Executor):
             future.set_result(response)
         for pointer in services_ready:
             service = entities.services[pointer]
-            try:
-                with service.handle:
-                    request, header = service.handle.service_take_request(service.srv_type.Request)
-            except InvalidHandle:
-                continue
+            request, header = _take(service, "service_take_request", service.srv_type.Request) or (None, None)
             if header is None:
                 continue
             response = service.callback(request, service.srv_type.Response())
@@ -216,6 +204,16 @@ class LeanExecutor(Executor):
                 with self._tasks_lock:
                     self._tasks.append((task, waitable, None))
         self._run_tasks()
+
+
+def _take(entity: Any, method: str, *args: Any) -> Any:
+    """``entity.handle.<method>(*args)`` with the handle held; None when a callback of this pass
+    destroyed the entity."""
+    try:
+        with entity.handle:
+            return getattr(entity.handle, method)(*args)
+    except InvalidHandle:
+        return None
 
 
 @dataclass(frozen=True)
