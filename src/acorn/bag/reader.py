@@ -24,9 +24,10 @@ from __future__ import annotations
 import heapq
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from types import TracebackType
-from typing import Any, NamedTuple, Self
+from typing import TYPE_CHECKING, Any, NamedTuple, Self
 
 import yaml
 from mcap.reader import SeekingReader
@@ -37,6 +38,9 @@ from acorn.bag.metadata import METADATA_FILE, BagMetadata, load_yaml, read_metad
 from acorn.bag.schemas import decoder_type_name, empty_typestore, register_schema
 from acorn.bag.writer import ACORN_METADATA_RECORD
 from acorn.errors import BagError
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 _MAGIC = b"\x89MCAP0\r\n"
 
@@ -213,6 +217,29 @@ def _resolve_files(path: Path) -> tuple[list[Path], BagMetadata | None, list[str
     return files, metadata, warnings
 
 
+@lru_cache(maxsize=16)
+def _typestore_of(schemas: tuple[tuple[str, str, bytes], ...]) -> tuple[Typestore, dict[tuple[str, bytes], str]]:
+    """A typestore with ``schemas`` (name, encoding, text) registered in order, and the reason each
+    refused one was refused ((name, text) -> reason).
+
+    Cached: the bags of one stack embed the same schemas, and building the typestore (rosbags
+    generates and compiles code per type) was 40 of the 136 CPU-ms of reading a 210-step bag. A
+    reader only deserializes with it; nothing registers into it afterwards.
+    """
+    store = empty_typestore()
+    refused: dict[tuple[str, bytes], str] = {}
+    for name, encoding, data in schemas:
+        key = (name, data)
+        if key in refused:
+            continue
+        try:
+            register_schema(store, name, encoding, data)
+            refused[key] = ""
+        except BagError as error:
+            refused[key] = str(error)
+    return store, refused
+
+
 class BagReader:
     """Read a rosbag2 MCAP bag (directory or single ``.mcap`` file).
 
@@ -248,8 +275,7 @@ class BagReader:
                 )
         self.closed = all(entry.closed for entry in self._entries)
         self.metadata = self._collect_metadata(yaml_metadata)
-        self._store = empty_typestore()
-        self._schema_problems = self._register_schemas()
+        self._store, self._schema_problems = self._register_schemas()
         self.topics = self._collect_topics(yaml_metadata)
         self.metadata_counts = (
             {t.name: t.message_count for t in yaml_metadata.topics} if yaml_metadata else {}
@@ -284,21 +310,21 @@ class BagReader:
             merged.update(yaml_metadata.custom_data)
         return merged
 
-    def _register_schemas(self) -> dict[tuple[int, int], str]:
-        problems: dict[tuple[int, int], str] = {}
-        seen: dict[tuple[str, bytes], str] = {}
-        for index, entry in enumerate(self._entries):
-            for schema_id, schema in entry.schemas.items():
-                key = (schema.name, bytes(schema.data))
-                if key not in seen:
-                    try:
-                        register_schema(self._store, schema.name, schema.encoding, schema.data)
-                        seen[key] = ""
-                    except BagError as error:
-                        seen[key] = str(error)
-                if seen[key]:
-                    problems[(index, schema_id)] = seen[key]
-        return problems
+    def _register_schemas(self) -> tuple[Typestore, dict[tuple[int, int], str]]:
+        """A typestore of the bag's embedded schemas, and why a schema could not be registered
+        ((file index, schema id) -> reason)."""
+        schemas = tuple(
+            (schema.name, schema.encoding, bytes(schema.data))
+            for entry in self._entries for schema in entry.schemas.values()
+        )
+        store, refused = _typestore_of(schemas)
+        problems = {
+            (index, schema_id): refused[(schema.name, bytes(schema.data))]
+            for index, entry in enumerate(self._entries)
+            for schema_id, schema in entry.schemas.items()
+            if refused.get((schema.name, bytes(schema.data)))
+        }
+        return store, problems
 
     def _collect_topics(self, yaml_metadata: BagMetadata | None) -> dict[str, TopicInfo]:
         counts: dict[str, int] = {}
