@@ -32,7 +32,8 @@ def node_command(executable: str, params: dict[str, Any] | None = None, extra: l
 class Probe:
     """A test-side node in its own rclpy context; callbacks run only inside :meth:`spin_until`."""
 
-    def __init__(self, domain_id: int) -> None:
+    def __init__(self, domain_id: int, *, executor_type: type | None = None) -> None:
+        """``executor_type``: rclpy's ``SingleThreadedExecutor`` unless given (an Executor class)."""
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -40,7 +41,7 @@ class Probe:
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node("test_probe", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = (executor_type or SingleThreadedExecutor)(context=self.context)
         self.executor.add_node(self.node)
         self._lock = threading.Lock()
 
