@@ -219,25 +219,24 @@ def _resolve_files(path: Path) -> tuple[list[Path], BagMetadata | None, list[str
 
 @lru_cache(maxsize=16)
 def _typestore_of(schemas: tuple[tuple[str, str, bytes], ...]) -> tuple[Typestore, dict[tuple[str, bytes], str]]:
-    """A typestore with ``schemas`` (name, encoding, text) registered in order, and the reason each
-    refused one was refused ((name, text) -> reason).
+    """A typestore with ``schemas`` (name, encoding, text) registered in order, and for each
+    (name, text) why it could not be registered ("" when it was).
 
     Cached: the bags of one stack embed the same schemas, and building the typestore (rosbags
     generates and compiles code per type) was 40 of the 136 CPU-ms of reading a 210-step bag. A
     reader only deserializes with it; nothing registers into it afterwards.
     """
     store = empty_typestore()
-    refused: dict[tuple[str, bytes], str] = {}
+    reasons: dict[tuple[str, bytes], str] = {}
     for name, encoding, data in schemas:
-        key = (name, data)
-        if key in refused:
+        if (name, data) in reasons:
             continue
         try:
             register_schema(store, name, encoding, data)
-            refused[key] = ""
+            reasons[(name, data)] = ""
         except BagError as error:
-            refused[key] = str(error)
-    return store, refused
+            reasons[(name, data)] = str(error)
+    return store, reasons
 
 
 class BagReader:
@@ -317,13 +316,13 @@ class BagReader:
             (schema.name, schema.encoding, bytes(schema.data))
             for entry in self._entries for schema in entry.schemas.values()
         )
-        store, refused = _typestore_of(schemas)
-        problems = {
-            (index, schema_id): refused[(schema.name, bytes(schema.data))]
-            for index, entry in enumerate(self._entries)
-            for schema_id, schema in entry.schemas.items()
-            if refused.get((schema.name, bytes(schema.data)))
-        }
+        store, reasons = _typestore_of(schemas)
+        problems = {}
+        for index, entry in enumerate(self._entries):
+            for schema_id, schema in entry.schemas.items():
+                reason = reasons[(schema.name, bytes(schema.data))]
+                if reason:
+                    problems[(index, schema_id)] = reason
         return store, problems
 
     def _collect_topics(self, yaml_metadata: BagMetadata | None) -> dict[str, TopicInfo]:

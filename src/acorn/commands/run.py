@@ -53,8 +53,8 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                         help="real time: the sim's SCHED_FIFO priority, as a robot controller's (0: normal scheduling; "
                         "needs CAP_SYS_NICE, else the sim warns and runs normally)")
     parser.add_argument("--composed", action="store_true",
-                        help="lockstep: the nodes in one process with one executor (each still its own node, as ROS 2 "
-                        "composition does); fewer process wake-ups per step")
+                        help="lockstep: the sim, policy and noise nodes in one process with one executor (each still its "
+                        "own node, as ROS 2 composition does), the monitor in its own; fewer process wake-ups per step")
     parser.add_argument("--log-dir", type=Path, default=None, help="node logs (default: a new temp folder)")
     parser.add_argument("--summary-json", type=Path, default=None, help="also write the outcomes as JSON here")
     parser.add_argument(

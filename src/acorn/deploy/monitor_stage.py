@@ -478,7 +478,7 @@ class MonitorStage:
 
     @property
     def close_pending(self) -> bool:
-        """True while an ended episode's bag waits for its ``close_grace`` to run out."""
+        """True while an ended episode's bag waits to be finalised (:meth:`close_due`)."""
         return self._close_at is not None
 
     def close_due(self, now_s: float) -> None:

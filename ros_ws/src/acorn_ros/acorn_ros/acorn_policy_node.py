@@ -85,7 +85,7 @@ class AcornPolicyNode(StackNode):
         self._trajectory_pub = self.create_publisher(JointTrajectory, topics.relative(topics.POLICY_TRAJECTORY), STATE_QOS)
         self._status_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.POLICY_STATUS), STATE_QOS)
         # The episode subscription is created first: when an event and an observation are
-        # ready in the same wait, rclpy's executor serves the event first.
+        # ready in the same wait, the executor serves the event first (creation order).
         self.create_subscription(DiagnosticArray, topics.relative(topics.EPISODE_EVENTS), self._on_episode, EVENT_SUBSCRIBER_QOS)
         if config.mode == "realtime":  # in lockstep the sim waits for each command: every age is 0 without it
             self.create_subscription(Clock, topics.relative(topics.CLOCK), self._on_clock, CLOCK_QOS)

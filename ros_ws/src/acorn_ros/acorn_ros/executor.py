@@ -54,10 +54,6 @@ class LeanExecutor(Executor):
         self._cached = None
         super().remove_node(node)
 
-    def spin(self) -> None:
-        while self._context.ok() and not self._is_shutdown:
-            self._spin_once_impl(-1)
-
     def spin_once(self, timeout_sec: float | None = None) -> None:
         self._spin_once_impl(timeout_sec_to_nsec(timeout_sec))
 
@@ -100,8 +96,10 @@ class LeanExecutor(Executor):
                 self._tasks.append((task, None, None))
 
     def _entities(self) -> _Entities:
-        """The nodes' entities, gathered again only after the executor's guard condition fired (a
-        node adds it on every entity created or destroyed, and on add_node / remove_node)."""
+        """The nodes' entities, gathered again only when they may have changed: :meth:`wake` (a
+        node calls it on every entity created or destroyed), add_node / remove_node, or a wait
+        that saw the executor's guard fire (an entity made in another thread while these lists
+        were being gathered)."""
         if self._cached is None:
             self._cached = _Entities.gather(self.get_nodes(), (self._guard, self._sigint_gc))
         return self._cached
