@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from acorn.deploy.modes import MODES
+from acorn.evaluation.plan import DEFAULT_BATCH_SIZE
 from acorn.noise import NOISE_PRESETS
 from acorn.task import EPISODE_STEPS, IMAGE_SIZE
 
@@ -38,8 +39,10 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--workers", type=int, default=DEFAULT_WORKERS,
                         help="stacks in parallel (local processes, or Ray tasks in flight); default "
                              f"{DEFAULT_WORKERS} (min(2, cores): on 2 cores 2 stacks gave 1.7x the steps/s of one)")
-    parser.add_argument("--batch-size", type=int, default=10,
-                        help="episodes per task: one stack bring-up (~10 s) per task (default 10)")
+    parser.add_argument("--batch-size", type=int, default=DEFAULT_BATCH_SIZE,
+                        help="episodes per task: one worker process and stack bring-up (~4 s, 6-7 CPU-s) per "
+                             f"task (default {DEFAULT_BATCH_SIZE}; smaller when a sweep has too few episodes "
+                             "to give every worker a task)")
     parser.add_argument("--backend", choices=("local", "ray"), default="local", help="default local")
     parser.add_argument("--address", default="",
                         help="Ray head address HOST:PORT (or 'auto') for --backend ray (default: none; --backend ray needs it)")

@@ -208,6 +208,8 @@ class PolicyStage:
         self._last_lockstep_ns = -1  # lockstep: newest stamp answered (or claimed for an answer)
         self.counters = {"refused_images": 0, "refused_joint_states": 0, "waiting_steps": 0, "failed_inferences": 0}
         self._last_action: np.ndarray | None = None  # the episode's last action (14,)
+        self._cube_seed: int | None = None
+        self._cube_start = np.zeros(7)
 
     def describe(self) -> str:
         """The chunking in words (the node's ready line)."""
@@ -390,8 +392,15 @@ class PolicyStage:
             qpos=pair.state.qpos, qvel=pair.state.qvel, image=pair.image,
             ee_positions=np.full((2, 3), np.nan),  # not an input of any policy here
             step=step,
-            cube_pose=sample_cube_pose(episode.seed),  # the start pose: the privileged expert plans from it
+            cube_pose=self._cube_pose(episode.seed),  # the start pose: the privileged expert plans from it
         )
+
+    def _cube_pose(self, seed: int) -> np.ndarray:
+        """The episode's cube start pose, drawn once per seed (a RandomState per step cost the
+        policy node ~0.3 ms a step in a profile)."""
+        if self._cube_seed != seed:
+            self._cube_seed, self._cube_start = seed, sample_cube_pose(seed)
+        return self._cube_start.copy()  # the observation's own, as a fresh draw was
 
     def _chunk(self, chunk: Chunk, episode: Episode) -> None:
         stamp_ns = episode.start_ns + chunk.anchor_step * DT_NS  # the observation it came from

@@ -29,6 +29,13 @@ from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS
 
 EXPERT: Final = "expert"
+#: Episodes per task (one stack bring-up each). Every task starts a fresh worker process and stack:
+#: about 4 s of wall time and 6-7 CPU-s on 2 cores. An 80-episode composed sweep on 2 workers
+#: (docs/results/overhead/README.md, session 9): batches of 10 gave 212.7 steps/s and 174 CPU-s,
+#: batches of 40 269.3 steps/s and 135 CPU-s. Larger batches lose nothing on interruption (a
+#: resumed sweep finds the finished episodes by their bags); the cost is a longer tail when the
+#: last task runs alone.
+DEFAULT_BATCH_SIZE: Final = 50
 _LABEL = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
 
 
@@ -161,7 +168,7 @@ def effective_batch_size(pending: int, workers: int, batch_size: int) -> int:
     """``batch_size``, made smaller when the sweep is too small to give every worker a task.
 
     A sweep of 4 episodes on 2 workers runs as 2 tasks of 2, not 1 task of 4 (one stack
-    bring-up, ~10 s, buys a second stack working in parallel).
+    bring-up, ~4 s, buys a second stack working in parallel).
     """
     if pending <= 0:
         return batch_size

@@ -39,6 +39,7 @@ from typing import Any, TextIO
 from acorn.bag.episodes import read_finished
 from acorn.errors import ConfigError, OutputError
 from acorn.evaluation.plan import (
+    DEFAULT_BATCH_SIZE,
     PolicyEntry,
     Task,
     bag_folder,
@@ -97,7 +98,7 @@ class SweepConfig:
     episodes: int
     seed: int = 0
     workers: int = 1
-    batch_size: int = 10
+    batch_size: int = DEFAULT_BATCH_SIZE
     backend: str = "local"
     address: str = ""
     stack: RunConfig = field(default_factory=RunConfig)
