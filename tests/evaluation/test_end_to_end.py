@@ -67,7 +67,7 @@ def test_an_interrupted_sweep_stops_cleanly_and_resumes_the_cut_episodes(tmp_pat
         for line in child.stdout:  # interrupt during the second episode
             lines.append(line)
             if line.startswith("[1/2]"):
-                time.sleep(2.0)
+                time.sleep(1.5)  # [1/2] comes up to 0.5 s into the second episode (its bag check)
                 os.killpg(child.pid, signal.SIGINT)  # what Ctrl-C does: the whole foreground group
                 break
         rest, _ = child.communicate(timeout=60)
@@ -97,3 +97,28 @@ def test_a_checkpoint_that_would_not_load_makes_the_episodes_invalid_without_sta
                for e in document["invalid"])
     assert document["scores"]["groups"][0]["invalid"] == 2 and document["scores"]["groups"][0]["episodes"] == 0
     assert not list((out / "logs").rglob("*.log"))  # refused before any node started, and not retried
+
+
+def test_a_task_reports_each_episode_after_its_bag_was_read_back_and_a_full_disk_never_as_valid(
+    tmp_path: Path, small_disk
+) -> None:
+    # The worker reads an episode's bag back while the next one runs; the last episode's is read
+    # after the loop. On a disk with room for one bag the second fails its recording: it must come
+    # back invalid with the recorder's reason, the first valid with its bag.
+    if not small_disk.real:
+        pytest.skip("the nodes are separate processes: a full disk needs a real tmpfs (run as root)")
+    from acorn.evaluation.plan import PolicyEntry, Task
+    from acorn.evaluation.worker import WorkerOptions
+    from acorn.launcher.config import RunConfig
+    from acorn_ros.evaluation.worker import run_task
+
+    out = tmp_path / "sweep"
+    (out / "bags" / "expert").mkdir(parents=True)
+    (out / "bags" / "expert" / "none").symlink_to(small_disk.path)
+    options = WorkerOptions(out=out, stack=RunConfig(image_size=(96, 128), cpu_threads=1))
+    result = run_task(Task(index=0, policy=PolicyEntry("expert", "expert"), noise="none", seeds=(0, 1)), options)
+    first, second = result.outcomes[:2]
+    assert first["seed"] == 0 and first["valid"] and first["bag"] and first["steps"] > 0, first
+    assert second["seed"] == 1 and not second["valid"] and second["reason"].startswith("recording failed: "), second
+    assert not any(entry["valid"] for entry in result.outcomes[1:]), result.outcomes
+    assert sorted({entry["seed"] for entry in result.outcomes}) == [0, 1]

@@ -96,35 +96,60 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
         try:
             with Stack(config, log_dir=logs / f"stack{bring_ups}") as stack:
                 result.stack_up_s.append(time.monotonic() - up_started)
-                for index, seed in enumerate(list(remaining)):
-                    episode_started = time.monotonic()
-                    try:
-                        outcome = stack.run_episode(index)
-                    except NodeDied as died:
-                        process = died.process
-                        reason = f"node {process.name} died (exit {process.returncode()}); log {process.log_path}"
-                        entry = outcome_entry(task, seed, reason=reason, wall_time_s=time.monotonic() - episode_started)
-                        result.outcomes.append(entry)
-                        report(entry)
-                        remaining.remove(seed)
-                        break
+
+                def settle(seed: int, outcome: Any, wall_time_s: float) -> bool:
+                    """Report ``outcome`` once its bag's read-back is done; whether it is valid."""
+                    stack.finish_check(outcome)
                     valid = outcome.valid and outcome.seed == seed
                     reason = outcome.reason if outcome.seed == seed else (
                         f"the sim ran seed {outcome.seed}, expected {seed}")
                     entry = outcome_entry(
                         task, seed, valid=valid, success=outcome.success, max_reward=outcome.max_reward,
-                        steps=outcome.steps, wall_time_s=time.monotonic() - episode_started,
-                        sim_wall_time_s=outcome.wall_time_s, reason=reason, episode_id=outcome.episode_id,
+                        steps=outcome.steps, wall_time_s=wall_time_s, sim_wall_time_s=outcome.wall_time_s,
+                        reason=reason, episode_id=outcome.episode_id,
                     )
-                    # A sweep records: run_episode returned only once the monitor had closed this bag
-                    # (before the next reset: its first messages would land in it) and read it back.
                     if not valid:  # the logs may stay on a remote machine: what they said travels with the entry
                         entry["node_logs"] = {name: p.log_tail(LOG_TAIL_LINES) for name, p in stack.processes.items()}
                     result.outcomes.append(entry)
                     report(entry)
                     remaining.remove(seed)
-                    if not valid:
-                        break  # a stalled loop: bring a fresh stack up for the rest
+                    return valid
+
+                # An episode's bag is read back (check_bag) while the next episode runs, and the
+                # episode reported once that is done (looked at every 0.5 s of the next one); the
+                # bag was finalised before the next reset.
+                pending: tuple[int, Any, float] | None = None
+                broken = False  # a reported episode was invalid: a fresh stack runs the rest
+
+                def settle_pending(wait: bool) -> None:
+                    nonlocal pending, broken
+                    if pending is not None and (wait or stack.check_done(pending[1])):
+                        broken = not settle(*pending) or broken
+                        pending = None
+
+                try:
+                    for index, seed in enumerate(list(remaining)):
+                        episode_started = time.monotonic()
+                        try:
+                            outcome = stack.run_episode(index, lambda _step: settle_pending(False), defer_check=True)
+                        except NodeDied as died:
+                            settle_pending(True)
+                            process = died.process
+                            reason = f"node {process.name} died (exit {process.returncode()}); log {process.log_path}"
+                            entry = outcome_entry(task, seed, reason=reason,
+                                                  wall_time_s=time.monotonic() - episode_started)
+                            result.outcomes.append(entry)
+                            report(entry)
+                            remaining.remove(seed)
+                            break
+                        current = (seed, outcome, time.monotonic() - episode_started)
+                        settle_pending(True)
+                        if broken or not (outcome.valid and outcome.seed == seed):
+                            settle(*current)
+                            break  # a stalled loop or a failed recording: bring a fresh stack up for the rest
+                        pending = current
+                finally:
+                    settle_pending(True)
         except StackError as failure:
             result.error = str(failure)
             if isinstance(failure, NodeDied) and failure.process.returncode() == EXIT_CONFIG_ERROR:

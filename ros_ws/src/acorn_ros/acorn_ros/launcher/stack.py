@@ -12,7 +12,9 @@ and increments it) and waits for the episode's end event. A node that exits, or 
 stops stepping for ``stall_timeout_s``, makes the episode invalid: it is reported, never scored.
 When recording, it then waits for the monitor to finalise the episode's bag and reads it back
 (:func:`check_bag`): a recording that failed or a bag that is not one whole episode makes the
-episode invalid too; the steps the bag holds and the messages it lost are reported.
+episode invalid too; the steps the bag holds and the messages it lost are reported. With
+``defer_check`` that read runs in a thread of its own while the caller goes on to the next episode
+(:meth:`Stack.finish_check` waits for it): the launcher is otherwise idle while an episode runs.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import os
 import signal
 import time
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -144,6 +147,8 @@ class Stack:
         self._recording_failures: dict[int, str] = {}  # episode id -> the monitor's reason
         self.exit_codes: dict[str, int] = {}
         self.current: EpisodeOutcome | None = None  # the episode running (or last run)
+        self._checker: ThreadPoolExecutor | None = None  # deferred bag read-backs, one at a time
+        self._checks: dict[int, Future[None]] = {}  # id(outcome) -> its deferred check
 
     @property
     def domain_id(self) -> int:
@@ -348,11 +353,15 @@ class Stack:
             raise StackError(f"reset refused: {response.message}")
         return str(response.message)
 
-    def run_episode(self, index: int, on_progress: Callable[[int], None] | None = None) -> EpisodeOutcome:
+    def run_episode(
+        self, index: int, on_progress: Callable[[int], None] | None = None, *, defer_check: bool = False
+    ) -> EpisodeOutcome:
         """Run episode ``index`` (seed ``config.seed + index``) to its end event.
 
         Raises :class:`NodeDied` when a node exits meanwhile (the outcome is then invalid, and
-        the caller must stop); a stall returns an invalid outcome.
+        the caller must stop); a stall returns an invalid outcome. ``defer_check``: return once
+        the bag is finalised and read it back in the background; the outcome is final only after
+        :meth:`finish_check`.
         """
         outcome = EpisodeOutcome(index=index, seed=self.config.seed + index)
         started = time.monotonic()
@@ -397,7 +406,27 @@ class Stack:
         outcome.valid = True
         if self.config.record:
             self._wait_for_bag(outcome)
-            check_bag(outcome, self.bag_path(outcome), self.recording_failure(outcome.episode_id))
+            arguments = (outcome, self.bag_path(outcome), self.recording_failure(outcome.episode_id))
+            if defer_check:
+                if self._checker is None:
+                    self._checker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="acorn-bag-check")
+                self._checks[id(outcome)] = self._checker.submit(check_bag, *arguments)
+            else:
+                check_bag(*arguments)
+        return outcome
+
+    def check_done(self, outcome: EpisodeOutcome) -> bool:
+        """Whether :meth:`finish_check` would return at once for ``outcome``."""
+        check = self._checks.get(id(outcome))
+        return check is None or check.done()
+
+    def finish_check(self, outcome: EpisodeOutcome) -> EpisodeOutcome:
+        """Wait until the deferred read-back of ``outcome``'s bag (``run_episode(...,
+        defer_check=True)``) has judged it; ``outcome`` as it stands then. Immediate when there is
+        none. An unexpected error of the check is raised here."""
+        check = self._checks.pop(id(outcome), None)
+        if check is not None:
+            check.result()
         return outcome
 
     def bag_path(self, outcome: EpisodeOutcome) -> Path:
@@ -422,6 +451,9 @@ class Stack:
 
     def close(self) -> None:
         """Stop every node (SIGINT, then escalate) and release the domain. Idempotent."""
+        if self._checker is not None:  # the bags are finalised: a deferred check only reads one
+            self._checker.shutdown(wait=True)
+            self._checker = None
         if self.processes and not self.exit_codes:
             try:
                 self.exit_codes = stop_all(list(self.processes.values()))
