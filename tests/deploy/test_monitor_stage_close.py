@@ -79,3 +79,34 @@ def test_realtime_parameters_turn_the_quiet_close_off() -> None:
     for mode, expected in (("lockstep", defaults["close_quiet"]), ("realtime", 0.0)):
         values = {**defaults, "mode": mode}
         assert MonitorStageConfig.from_parameters(values.__getitem__).close_quiet_s == expected
+
+
+def test_lockstep_closes_as_soon_as_every_message_the_episode_sent_is_in(tmp_path: Path) -> None:
+    config = MonitorStageConfig(
+        close_grace_s=0.5, close_quiet_s=0.1, recording=RecordingConfig(tmp_path, parse_image_recording("off"), 0),
+    )
+    stage = MonitorStage(config, Outputs(), lambda level, text: None)
+    stage.episode_event(event("start"), 0, now_s=10.0)
+    for step in range(3):  # two commands: observations at t0, t1, t2
+        stage.raw(topics.JOINT_STATES, messages.joint_state(step * 20_000_000, JOINTS, np.zeros(14)), now_s=10.0)
+    per_command = [topics.POLICY_ACTION, topics.POLICY_STATUS, topics.COMMAND, topics.NOISE_EVENT, topics.SAFETY]
+    for step in range(2):
+        for topic in per_command[:-2] if step == 1 else per_command:  # the last noise event and safety are late
+            data = (messages.joint_state(step * 20_000_000, JOINTS, np.ones(14)) if topic in (
+                topics.POLICY_ACTION, topics.COMMAND) else messages.key_values(step * 20_000_000, "x", {"step": str(step)}))
+            stage.raw(topic, data, now_s=10.0)
+    end = {**event("end", steps=2), f"{topics.SENT_KEY_PREFIX}{topics.JOINT_STATES}": "3"}
+    stage.episode_event(end, 40_000_000, now_s=10.01)
+    (bag,) = [path for path in tmp_path.iterdir() if path.is_dir()]
+    stage.close_due(10.02)
+    assert stage.close_pending and not stage.bag_whole  # step 1's noise event and safety are missing
+    stage.raw(topics.NOISE_EVENT, messages.key_values(20_000_000, "x", {"step": "1"}), now_s=10.02)
+    stage.close_due(10.021)
+    assert stage.close_pending
+    stage.raw(topics.SAFETY, messages.key_values(20_000_000, "x", {"step": "1"}), now_s=10.022)
+    stage.close_due(10.023)  # long before close_quiet (0.1 s) has passed
+    assert not stage.close_pending and (bag / METADATA_FILE).is_file()
+    from acorn.bag.reader import BagReader
+
+    counts = {name: info.message_count for name, info in BagReader(bag).topics.items()}
+    assert counts[topics.JOINT_STATES] == 3 and all(counts[topic] == 2 for topic in per_command)

@@ -25,9 +25,10 @@ Recording (``record`` true and ``bag_dir`` non-empty): every topic of the stack 
 bytes (:meth:`MonitorStage.raw`) and is written untouched (:class:`EpisodeRecorder` over
 :class:`acorn.bag.BagWriter`), log time = the header stamp (``/clock``: its clock). One bag per
 episode, ``<bag_dir>/<policy>_<noise>_seed<seed>_ep<id>``, opened at the episode's start event and
-finalised ``close_grace`` seconds after its end event (in lockstep sooner: once nothing has
-arrived for ``close_quiet`` seconds, the loop being still until the next reset), at the next start,
-or at :meth:`close`.
+finalised ``close_grace`` seconds after its end event (in lockstep sooner: as soon as every
+message the episode sent is in, :data:`PER_COMMAND_TOPICS` and the sim's counts in its end event,
+or once nothing has arrived for ``close_quiet`` seconds, the loop being still until the next
+reset), at the next start, or at :meth:`close`.
 Metadata: policy, noise, seed, episode id, versions, image recording, action signal, references,
 the episode's outcome, and per topic the messages sent (the sim's counts in its end event, else
 the span of the publication sequence numbers) next to those recorded. ``bag_dir`` must take files
@@ -89,8 +90,15 @@ RECORDED_TOPICS: Final[dict[str, str]] = {
 REALTIME_TOPICS: Final[frozenset[str]] = frozenset({topics.COMMAND_TRAJECTORY, topics.CHUNK_SWITCH})
 #: Recorded from the monitor's own publication (not subscribed).
 OWN_TOPICS: Final[dict[str, str]] = {topics.SAFETY: "diagnostic_msgs/msg/DiagnosticArray"}
-#: How often [s] the node asks :meth:`MonitorStage.close_due` whether a bag's grace has run out.
-CLOSE_CHECK_S: Final = 0.02
+#: Lockstep: the topics with one message per executed command (the end event's ``steps``). With
+#: them and the sim's own counts (its end event's ``sent:<topic>``) in, an ended episode's bag is
+#: whole. A chunk (POLICY_CHUNK) comes before its step's action from the same node; assumed, not
+#: counted: Fast DDS hands one writer process's samples to a reader process in order.
+PER_COMMAND_TOPICS: Final = (topics.POLICY_ACTION, topics.POLICY_STATUS, topics.COMMAND, topics.NOISE_EVENT,
+                             topics.SAFETY)
+#: How often [s] the node asks :meth:`MonitorStage.close_due` whether an ended episode's bag can
+#: be finalised (only while one waits: a few checks per episode).
+CLOSE_CHECK_S: Final = 0.005
 #: The safety values /diagnostics repeats.
 DIAGNOSTICS_KEYS: Final = (
     "episode_id", "step", "am_j_mean", "am_e_mean", "chunk_jump", "inference_latency_ms", "observation_age_ms",
@@ -150,8 +158,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("stale_timeout", 1.0, "STALE on /diagnostics after this long without a step [s]", in_range(0.01, 3600.0)),
     ParameterSpec("diagnostics_period", 0.5, "period of /diagnostics [s]", in_range(0.01, 60.0)),
     ParameterSpec("close_grace", 0.5, "seconds after an episode's end event before its bag is finalised", in_range(0.0, 60.0)),
-    ParameterSpec("close_quiet", 0.1, "lockstep: finalise the ended episode's bag once nothing has arrived for this long [s] "
-                                      "(close_grace stays the limit; 0: wait the whole grace)", in_range(0.0, 60.0)),
+    ParameterSpec("close_quiet", 0.1, "lockstep: finalise the ended episode's bag as soon as every message it sent is in, "
+                                      "or once nothing has arrived for this long [s] (close_grace stays the limit; 0: "
+                                      "wait the whole grace)", in_range(0.0, 60.0)),
 )
 
 _THRESHOLD_NAMES = tuple(name for name in Thresholds.__dataclass_fields__)
@@ -296,6 +305,7 @@ class MonitorStage:
         self.last_values: dict[str, object] = {}
         self.halts = 0
         self._close_at: float | None = None
+        self._expected: dict[str, int] = {}  # lockstep, an ended episode: wire topic -> messages it sent
         self._last_arrival_s = -math.inf  # when the newest recorded message (or the end event) arrived
         self._early: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=50)
 
@@ -358,6 +368,9 @@ class MonitorStage:
                         if key.startswith(topics.SENT_KEY_PREFIX) and count.isdigit()}
                 self.recorder.end_episode(outcome, end_stamp_ns=stamp_ns, sent=sent)
                 self._close_at = now_s + self.config.close_grace_s
+                steps = values.get("steps", "")
+                self._expected = {**sent, **{self.wire[name]: int(steps) for name in PER_COMMAND_TOPICS}} if (
+                    self.config.close_quiet_s > 0 and steps.isdigit()) else {}
                 self._last_arrival_s = max(self._last_arrival_s, now_s)
             self._log("info", f"episode {episode.episode_id} ended ({values.get('reason', '')}): AM-J mean "
                               f"{self.last_values.get('am_j_mean', math.nan)}, AM-E mean "
@@ -371,6 +384,7 @@ class MonitorStage:
         self._jumps.reset()
         self._halt.reset()
         self._close_at = None
+        self._expected = {}
         if self.recorder is not None:
             self.close_bag()  # the previous episode's, if its grace has not run out yet
             self._bag_episode_id = episode.episode_id
@@ -483,12 +497,24 @@ class MonitorStage:
 
     def close_due(self, now_s: float) -> None:
         """Finalise the ended episode's bag once its ``close_grace`` has run out, or (lockstep)
-        nothing has arrived for ``close_quiet`` (the node calls this every CLOSE_CHECK_S while
-        :attr:`close_pending`: the launcher waits for the bag before the next episode)."""
+        every message the episode sent is in (:attr:`bag_whole`) or nothing has arrived for
+        ``close_quiet`` (the node calls this every CLOSE_CHECK_S while :attr:`close_pending`:
+        the launcher waits for the bag before the next episode)."""
+        if self._close_at is None:
+            return
         quiet = self.config.close_quiet_s
-        if self._close_at is not None and (now_s >= self._close_at or (quiet > 0 and now_s - self._last_arrival_s >= quiet)):
+        if now_s >= self._close_at or self.bag_whole or (quiet > 0 and now_s - self._last_arrival_s >= quiet):
             self._close_at = None
+            self._expected = {}
             self.close_bag()
+
+    @property
+    def bag_whole(self) -> bool:
+        """Lockstep, an ended episode: its bag holds as many messages of every topic the episode
+        sent as it sent (the sim's counts, and one per command on :data:`PER_COMMAND_TOPICS`)."""
+        recorder = self.recorder
+        return bool(self._expected) and recorder is not None and all(
+            recorder.received(topic) >= count for topic, count in self._expected.items())
 
     def diagnostics(self, now_s: float) -> list[DiagnosticsEntry]:
         """The periodic report (and the bag closing whose grace ran out): the worst level since

@@ -310,6 +310,10 @@ class EpisodeRecorder:
         """True while an episode's bag is open."""
         return self._writer is not None
 
+    def received(self, topic: str) -> int:
+        """Messages of ``topic`` (as recorded, before ``every_nth`` thinning) in the open bag."""
+        return self._received.get(topic, 0)
+
     def start_episode(self, *, episode_id: int, seed: int, stamp_ns: int, policy: str, noise: str) -> Path:
         """Close any open bag and open the bag of a new episode starting at ``stamp_ns``.
 

@@ -41,6 +41,7 @@
     diagnostics_period: 0.5
     # Seconds after an episode's end event before its bag is finalised (late messages of the last step).
     close_grace: 0.5
-    # Lockstep: finalise it once nothing has arrived for close_quiet s (the loop is still until the
-    # next reset); 0 waits the whole grace. Real time always waits the grace.
+    # Lockstep: finalise it as soon as every message the episode sent is in, or once nothing has
+    # arrived for close_quiet s (the loop is still until the next reset); 0 turns both off and waits
+    # the whole grace. Real time always waits the grace.
     close_quiet: 0.1

@@ -60,10 +60,13 @@ RESET_TIMEOUT_S = 20.0
 #: newest step, events, recorder statuses).
 POLL_S = 0.05
 POLL_CALLBACKS = 4
-#: How long the monitor may take to finalise a bag after the episode's end event [s] (it waits
-#: until nothing has arrived for ``close_quiet``, 0.1 s, in lockstep, at most ``close_grace``,
-#: 0.5 s, then writes the summary).
+#: How long the monitor may take to finalise a bag after the episode's end event [s] (in lockstep
+#: until every message of the episode is in or nothing has arrived for ``close_quiet``, 0.1 s; at
+#: most ``close_grace``, 0.5 s; then it writes the summary).
 BAG_CLOSE_TIMEOUT_S = 15.0
+#: How often [s] the launcher looks for the ended episode's finalised bag (in lockstep the monitor
+#: finalises it within milliseconds once every message of the episode is in).
+BAG_POLL_S = 0.005
 #: (topic, node that must publish it, node that must subscribe to it) for the control loop, per
 #: mode: lockstep sends one action per step, real time streams plans to the sim.
 LOOP_ENDPOINTS: dict[str, tuple[tuple[str, str, str], ...]] = {
@@ -445,7 +448,7 @@ class Stack:
             self.check_processes()
             if time.monotonic() > deadline:
                 return  # check_bag reports the bag as not closed
-            self._spin(0.01)  # the bag closes ~0.1 s after the end (close_quiet): look often
+            self._spin(BAG_POLL_S)
 
     # -- shutdown ---------------------------------------------------------------------------
 
