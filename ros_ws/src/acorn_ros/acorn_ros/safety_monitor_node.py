@@ -163,9 +163,12 @@ class SafetyMonitorNode(StackNode):
 
     def safety(self, stamp_ns: int, values: dict[str, object], level: Level, alerts: str) -> None:
         message = key_values_message("safety", values, stamp_ns, level=bytes([int(level)]), message=alerts or "ok")
-        self._safety_pub.publish(message)
-        if self._stage.recording:
-            self._stage.record(topics.SAFETY, serialize_message(message))
+        if not self._stage.recording:
+            self._safety_pub.publish(message)
+            return
+        data = serialize_message(message)  # once: what goes out is what the bag holds
+        self._safety_pub.publish(data)
+        self._stage.record(topics.SAFETY, data)
 
     def halt(self, reason: str) -> None:
         self._halt_pub.publish(String(data=reason))
