@@ -97,3 +97,25 @@ def test_a_broken_step_inside_the_episode_still_makes_it_incomplete(tmp_path: Pa
                             drop_joint_state_at=5)
     record, why = read_finished(bag, label="act", noise="normal", seed=3)
     assert record is None and "broken steps" in why
+
+
+def test_the_launchers_stamp_only_check_judges_every_bag_as_the_full_read_does(tmp_path: Path) -> None:
+    from acorn.bag.episodes import check_whole_episode, read_episode_records, why_unfinished
+
+    bags = {
+        "whole": (_write_custom_bag(tmp_path / "a", 3, extra_terminal_command=False, drop_joint_state_at=None), 3),
+        "terminal command": (_write_custom_bag(tmp_path / "b", 3, extra_terminal_command=True, drop_joint_state_at=None), 3),
+        "broken step": (_write_custom_bag(tmp_path / "c", 3, extra_terminal_command=False, drop_joint_state_at=5), 3),
+        "other seed": (_write_custom_bag(tmp_path / "d", 3, extra_terminal_command=False, drop_joint_state_at=None), 4),
+        "cut": (cut_bag(write_sweep_bag(tmp_path / "e", "act", "normal", 1, episode_id=1)), 1),
+    }
+    verdicts = {}
+    for case, (bag, seed) in bags.items():
+        records = read_episode_records(bag)
+        steps, metadata, why = check_whole_episode(bag, seed)
+        assert (steps, why) == (sum(record.length for record in records), why_unfinished(records, seed)), case
+        assert metadata == records[0].info["metadata"], case
+        verdicts[case] = why
+    assert verdicts["whole"] == verdicts["terminal command"] == ""
+    assert "broken steps" in verdicts["broken step"] and "seed 3" in verdicts["other seed"]
+    assert "not closed" in verdicts["cut"]

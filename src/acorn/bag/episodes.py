@@ -148,7 +148,30 @@ def read_episode_records(
     return records
 
 
-def _read_bag(path: Path, policy_override: str | None) -> list[EpisodeRecord]:
+#: The topics whose vectors fill an EpisodeRecord's arrays (JointState positions, PoseArray xyz).
+VECTOR_TOPICS: Final[tuple[str, ...]] = (topics.JOINT_STATES, topics.EE_POSES, topics.POLICY_ACTION, topics.COMMAND)
+
+
+def check_whole_episode(path: Path | str, seed: int) -> tuple[int, dict[str, str], str]:
+    """Whether the bag at ``path`` is one whole episode of ``seed``, as :func:`why_unfinished`
+    judges its records, without decoding the joint and pose vectors (only their stamps).
+
+    Returns:
+        (steps the bag holds, its metadata, why it is not one whole episode or ""). The vectors'
+        values are the scorer's to read (:func:`read_episode_records`); a bag of ours decodes
+        about 1 500 messages there, here about 200 (the launcher checks every episode's bag).
+
+    Raises:
+        BagError: the bag cannot be read or lacks a required topic.
+    """
+    records = _read_bag(Path(path), None, decode_vectors=False)
+    metadata = records[0].info["metadata"] if records else {}
+    return sum(record.length for record in records), metadata, why_unfinished(records, seed)
+
+
+def _read_bag(path: Path, policy_override: str | None, *, decode_vectors: bool = True) -> list[EpisodeRecord]:
+    """The records of one bag; ``decode_vectors`` False: the VECTOR_TOPICS' stamps only, their
+    values zeros (for :func:`check_whole_episode`, never for scoring)."""
     from acorn.sim.constants import JOINT_NAMES  # imported here: it loads gym-aloha's assets path
 
     reader = BagReader(path)
@@ -170,7 +193,18 @@ def _read_bag(path: Path, policy_override: str | None) -> list[EpisodeRecord]:
     }
     presets: list[str] = []
     unassigned_events: list[tuple[int, dict[str, str]]] = []
-    for wire_topic, _msgtype, log_time_ns, message in reader.messages(wanted):
+    if not decode_vectors:
+        from acorn.deploy.recording import cdr_stamp_ns
+
+        placeholder = {topics.EE_POSES: np.zeros(6)}
+    for item in reader.messages(wanted, raw=not decode_vectors):
+        if not decode_vectors:
+            topic = canonical[item.topic]
+            if topic in VECTOR_TOPICS:  # one pass over the chunks: only the stamp
+                per_stamp[topic][cdr_stamp_ns(item.message)] = placeholder.get(topic, np.zeros(len(JOINT_NAMES)))
+                continue
+            item = reader.decode(item)
+        wire_topic, log_time_ns, message = item.topic, item.log_time_ns, item.message
         topic = canonical[wire_topic]
         stamp = time_ns_of(message.header.stamp) if hasattr(message, "header") else log_time_ns
         where = f"{path}: {wire_topic} at {stamp} ns"

@@ -463,14 +463,22 @@ class BagReader:
         msgtype = schema.name if schema is not None else ""
         if raw:
             return BagMessage(channel.topic, msgtype, message.log_time, bytes(message.data))
+        return self.decode(BagMessage(channel.topic, msgtype, message.log_time, message.data), entry.path)
+
+    def decode(self, message: BagMessage, where: Path | None = None) -> BagMessage:
+        """``message`` (raw, from :meth:`messages`) with its CDR bytes decoded.
+
+        Raises:
+            BagError: the bytes do not decode as the message's type.
+        """
         try:
-            decoded = self._store.deserialize_cdr(message.data, decoder_type_name(msgtype))
+            decoded = self._store.deserialize_cdr(message.message, decoder_type_name(message.msgtype))
         except Exception as error:
             raise BagError(
-                f"{entry.path}: message on {channel.topic} at {message.log_time} ns does not "
-                f"decode as {msgtype}: {error}"
+                f"{where or self.path}: message on {message.topic} at {message.log_time_ns} ns does not "
+                f"decode as {message.msgtype}: {error}"
             ) from None
-        return BagMessage(channel.topic, msgtype, message.log_time, decoded)
+        return BagMessage(message.topic, message.msgtype, message.log_time_ns, decoded)
 
     def __repr__(self) -> str:
         state = "closed" if self.closed else "NOT closed"

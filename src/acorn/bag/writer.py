@@ -25,7 +25,6 @@ from pathlib import Path
 from types import TracebackType
 from typing import Literal, Self
 
-import yaml
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
@@ -33,6 +32,7 @@ from acorn import __version__ as acorn_version
 from acorn.bag.metadata import (
     DEFAULT_QOS_YAML,
     TopicRecord,
+    dump_yaml,
     load_yaml,
     parse_qos_yaml,
     render_metadata,
@@ -285,7 +285,7 @@ class BagWriter:
             try:
                 self._mcap.flush()
                 # rosbag2_storage_mcap embeds the same YAML in a 'rosbag2' metadata record.
-                info = yaml.safe_dump(load_yaml(text)["rosbag2_bagfile_information"], sort_keys=False)
+                info = dump_yaml(load_yaml(text)["rosbag2_bagfile_information"])
                 self._mcap.add_metadata("rosbag2", {"serialized_metadata": info})
                 self._mcap.finish()
                 self._file.fsync()

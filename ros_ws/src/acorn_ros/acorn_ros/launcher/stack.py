@@ -483,14 +483,16 @@ class Stack:
 
 
 def check_bag(outcome: EpisodeOutcome, path: Path, failure: str | None) -> None:
-    """Read ``outcome``'s bag back: the steps it holds, the messages it lost, and whether it is whole.
+    """Read ``outcome``'s bag back: the steps it holds, the messages it lost, and whether it is whole
+(:func:`acorn.bag.episodes.check_whole_episode`: the stamps of the joint and pose vectors, not
+their values, which the scorer reads).
 
     ``failure``: the monitor's reason when its recording failed. The episode becomes invalid when
     the recording failed or the bag is not one whole episode of its seed (the scoring rule of
     :func:`acorn.bag.episodes.read_finished`); lost messages on a topic scoring does not need
     (camera frames) are reported, not invalidating.
     """
-    from acorn.bag.episodes import read_episode_records, why_unfinished
+    from acorn.bag.episodes import check_whole_episode
 
     outcome.bag = str(path)
     if failure is not None:
@@ -500,13 +502,11 @@ def check_bag(outcome: EpisodeOutcome, path: Path, failure: str | None) -> None:
             outcome.invalidate(f"no bag at {path}")
         return
     try:
-        records = read_episode_records(path)
+        outcome.bag_steps, metadata, why = check_whole_episode(path, outcome.seed)
     except (AcornError, OSError) as error:
         if outcome.valid:
             outcome.invalidate(f"bag {path.name} unreadable: {error}")
         return
-    outcome.bag_steps = sum(record.length for record in records)
-    outcome.lost_messages = describe_losses(message_losses(records[0].info["metadata"])) if records else ""
-    why = why_unfinished(records, outcome.seed)
+    outcome.lost_messages = describe_losses(message_losses(metadata))
     if why and outcome.valid:
         outcome.invalidate(f"bag {path.name} {why}")
