@@ -32,7 +32,9 @@ def event(kind: str, *, steps: int = 0) -> dict[str, str]:
     return {key: format_value(value) for key, value in values.items()}
 
 
-def run_to_end(tmp_path: Path, quiet_s: float) -> tuple[MonitorStage, Path]:
+def run_to_end(tmp_path: Path, quiet_s: float, *, counted: bool = False) -> tuple[MonitorStage, Path]:
+    """An episode of two commands whose end event gives no step count unless ``counted`` (so
+    only close_quiet or close_grace can close it)."""
     config = MonitorStageConfig(
         close_grace_s=0.5, close_quiet_s=quiet_s,
         recording=RecordingConfig(tmp_path, parse_image_recording("off"), 0),
@@ -41,7 +43,10 @@ def run_to_end(tmp_path: Path, quiet_s: float) -> tuple[MonitorStage, Path]:
     stage.episode_event(event("start"), 0, now_s=10.0)
     for step in range(3):
         stage.raw(topics.JOINT_STATES, messages.joint_state(step * 20_000_000, JOINTS, np.zeros(14)), now_s=10.0 + step * 0.01)
-    stage.episode_event(event("end", steps=2), 40_000_000, now_s=10.03)
+    end = event("end", steps=2)
+    if not counted:
+        del end["steps"]
+    stage.episode_event(end, 40_000_000, now_s=10.03)
     stage.raw(topics.EPISODE_EVENTS, messages.key_values(40_000_000, "episode", event("end", steps=2)), now_s=10.03)
     (bag,) = [path for path in tmp_path.iterdir() if path.is_dir()]
     return stage, bag
@@ -95,7 +100,9 @@ def test_lockstep_closes_as_soon_as_every_message_the_episode_sent_is_in(tmp_pat
             data = (messages.joint_state(step * 20_000_000, JOINTS, np.ones(14)) if topic in (
                 topics.POLICY_ACTION, topics.COMMAND) else messages.key_values(step * 20_000_000, "x", {"step": str(step)}))
             stage.raw(topic, data, now_s=10.0)
-    end = {**event("end", steps=2), f"{topics.SENT_KEY_PREFIX}{topics.JOINT_STATES}": "3"}
+    # A lost camera frame or /clock sample is never resent: the close does not wait for them.
+    end = {**event("end", steps=2), f"{topics.SENT_KEY_PREFIX}{topics.JOINT_STATES}": "3",
+           f"{topics.SENT_KEY_PREFIX}{topics.CAMERA_IMAGE}": "1", f"{topics.SENT_KEY_PREFIX}{topics.CLOCK}": "3"}
     stage.episode_event(end, 40_000_000, now_s=10.01)
     (bag,) = [path for path in tmp_path.iterdir() if path.is_dir()]
     stage.close_due(10.02)
@@ -110,3 +117,13 @@ def test_lockstep_closes_as_soon_as_every_message_the_episode_sent_is_in(tmp_pat
 
     counts = {name: info.message_count for name, info in BagReader(bag).topics.items()}
     assert counts[topics.JOINT_STATES] == 3 and all(counts[topic] == 2 for topic in per_command)
+
+
+def test_a_counted_episode_missing_a_message_waits_the_grace_not_the_quiet_time(tmp_path: Path) -> None:
+    """A reliable sample lost on the way holds back every later one of its topic until it is
+    resent: silence then does not mean the bag is whole."""
+    stage, bag = run_to_end(tmp_path, quiet_s=0.1, counted=True)  # no action, command, ... arrived
+    stage.close_due(10.3)
+    assert stage.close_pending and not stage.bag_whole and not (bag / METADATA_FILE).exists()
+    stage.close_due(10.53)
+    assert not stage.close_pending and (bag / METADATA_FILE).is_file()

@@ -27,8 +27,8 @@ bytes (:meth:`MonitorStage.raw`) and is written untouched (:class:`EpisodeRecord
 episode, ``<bag_dir>/<policy>_<noise>_seed<seed>_ep<id>``, opened at the episode's start event and
 finalised ``close_grace`` seconds after its end event (in lockstep sooner: as soon as every
 message the episode sent is in, :data:`PER_COMMAND_TOPICS` and the sim's counts in its end event,
-or once nothing has arrived for ``close_quiet`` seconds, the loop being still until the next
-reset), at the next start, or at :meth:`close`.
+or, for an end event without a step count, once nothing has arrived for ``close_quiet`` seconds,
+the loop being still until the next reset), at the next start, or at :meth:`close`.
 Metadata: policy, noise, seed, episode id, versions, image recording, action signal, references,
 the episode's outcome, and per topic the messages sent (the sim's counts in its end event, else
 the span of the publication sequence numbers) next to those recorded. ``bag_dir`` must take files
@@ -96,6 +96,10 @@ OWN_TOPICS: Final[dict[str, str]] = {topics.SAFETY: "diagnostic_msgs/msg/Diagnos
 #: counted: Fast DDS hands one writer process's samples to a reader process in order.
 PER_COMMAND_TOPICS: Final = (topics.POLICY_ACTION, topics.POLICY_STATUS, topics.COMMAND, topics.NOISE_EVENT,
                              topics.SAFETY)
+#: Sim topics the close does not count: the camera (best effort) and /clock (keep last 1) never
+#: resend a lost sample, so waiting for one gains nothing (the bag's metadata records the loss).
+#: Like a chunk, their last samples come before the end event from the same node.
+UNCOUNTED_TOPICS: Final = (topics.CAMERA_IMAGE, topics.CLOCK)
 #: How often [s] the node asks :meth:`MonitorStage.close_due` whether an ended episode's bag can
 #: be finalised (only while one waits: a few checks per episode).
 CLOSE_CHECK_S: Final = 0.005
@@ -369,7 +373,9 @@ class MonitorStage:
                 self.recorder.end_episode(outcome, end_stamp_ns=stamp_ns, sent=sent)
                 self._close_at = now_s + self.config.close_grace_s
                 steps = values.get("steps", "")
-                self._expected = {**sent, **{self.wire[name]: int(steps) for name in PER_COMMAND_TOPICS}} if (
+                uncounted = {self.wire[name] for name in UNCOUNTED_TOPICS}
+                counted = {topic: count for topic, count in sent.items() if topic not in uncounted}
+                self._expected = {**counted, **{self.wire[name]: int(steps) for name in PER_COMMAND_TOPICS}} if (
                     self.config.close_quiet_s > 0 and steps.isdigit()) else {}
                 self._last_arrival_s = max(self._last_arrival_s, now_s)
             self._log("info", f"episode {episode.episode_id} ended ({values.get('reason', '')}): AM-J mean "
@@ -497,12 +503,15 @@ class MonitorStage:
 
     def close_due(self, now_s: float) -> None:
         """Finalise the ended episode's bag once its ``close_grace`` has run out, or (lockstep)
-        every message the episode sent is in (:attr:`bag_whole`) or nothing has arrived for
-        ``close_quiet`` (the node calls this every CLOSE_CHECK_S while :attr:`close_pending`:
-        the launcher waits for the bag before the next episode)."""
+        every message the episode sent is in (:attr:`bag_whole`), or, when its end event gave no
+        step count, nothing has arrived for ``close_quiet`` (the node calls this every
+        CLOSE_CHECK_S while :attr:`close_pending`: the launcher waits for the bag before the
+        next episode)."""
         if self._close_at is None:
             return
-        quiet = self.config.close_quiet_s
+        # Quiet is no sign of a whole bag when the end event said what is still missing: a reliable
+        # sample lost on the way holds back every later one of its topic until it is resent.
+        quiet = self.config.close_quiet_s if not self._expected else 0.0
         if now_s >= self._close_at or self.bag_whole or (quiet > 0 and now_s - self._last_arrival_s >= quiet):
             self._close_at = None
             self._expected = {}
