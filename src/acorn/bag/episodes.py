@@ -158,8 +158,9 @@ def check_whole_episode(path: Path | str, seed: int) -> tuple[int, dict[str, str
 
     Returns:
         (steps the bag holds, its metadata, why it is not one whole episode or ""). The vectors'
-        values are the scorer's to read (:func:`read_episode_records`); a bag of ours decodes
-        about 1 500 messages there, here about 200 (the launcher checks every episode's bag).
+        values are the scorer's to read (:func:`read_episode_records`); a 210-step bag of ours
+        decodes about 1 270 messages there, here about 210 (the sim steps and the two episode
+        events; the launcher checks every episode's bag).
 
     Raises:
         BagError: the bag cannot be read or lacks a required topic.
@@ -171,7 +172,8 @@ def check_whole_episode(path: Path | str, seed: int) -> tuple[int, dict[str, str
 
 def _read_bag(path: Path, policy_override: str | None, *, decode_vectors: bool = True) -> list[EpisodeRecord]:
     """The records of one bag; ``decode_vectors`` False: the VECTOR_TOPICS' stamps only, their
-    values zeros (for :func:`check_whole_episode`, never for scoring)."""
+    values zeros, and no NOISE_EVENT (a label, no part of the verdict): for
+    :func:`check_whole_episode`, never for scoring."""
     from acorn.sim.constants import JOINT_NAMES  # imported here: it loads gym-aloha's assets path
 
     reader = BagReader(path)
@@ -185,23 +187,22 @@ def _read_bag(path: Path, policy_override: str | None, *, decode_vectors: bool =
             f"{path} lacks the topics scoring needs: {', '.join(missing)} (it has: "
             f"{', '.join(sorted(reader.topics)) or 'none'})"
         )
-    wanted = [topics.in_namespace(t, namespace) for t in REQUIRED_TOPICS + tuple(t for t in OPTIONAL_TOPICS if t in present)]
+    optional = tuple(t for t in OPTIONAL_TOPICS if t in present and (decode_vectors or t != topics.NOISE_EVENT))
+    wanted = [topics.in_namespace(t, namespace) for t in REQUIRED_TOPICS + optional]
     episodes: dict[str, _Episode] = {}
     owner: dict[int, str] = {}  # stamp -> episode id (from SIM_STEP)
-    per_stamp: dict[str, dict[int, np.ndarray]] = {
-        name: {} for name in (topics.JOINT_STATES, topics.EE_POSES, topics.POLICY_ACTION, topics.COMMAND)
-    }
+    per_stamp: dict[str, dict[int, np.ndarray]] = {name: {} for name in VECTOR_TOPICS}
     presets: list[str] = []
     unassigned_events: list[tuple[int, dict[str, str]]] = []
     if not decode_vectors:
         from acorn.deploy.recording import cdr_stamp_ns
 
-        placeholder = {topics.EE_POSES: np.zeros(6)}
+        placeholders = {name: np.zeros(6 if name == topics.EE_POSES else len(JOINT_NAMES)) for name in VECTOR_TOPICS}
     for item in reader.messages(wanted, raw=not decode_vectors):
         if not decode_vectors:
             topic = canonical[item.topic]
             if topic in VECTOR_TOPICS:  # one pass over the chunks: only the stamp
-                per_stamp[topic][cdr_stamp_ns(item.message)] = placeholder.get(topic, np.zeros(len(JOINT_NAMES)))
+                per_stamp[topic][cdr_stamp_ns(item.message)] = placeholders[topic]
                 continue
             item = reader.decode(item)
         wire_topic, log_time_ns, message = item.topic, item.log_time_ns, item.message

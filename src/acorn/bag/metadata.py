@@ -92,7 +92,6 @@ def load_yaml(text: str) -> Any:
     return yaml.load(text, Loader=_SAFE_LOADER)  # noqa: S506 - a safe loader
 
 
-
 def parse_qos_yaml(text: str, *, what: str) -> list[dict[str, Any]]:
     """Parse an ``offered_qos_profiles`` YAML string into a list of profile dicts.
 

@@ -484,8 +484,8 @@ class Stack:
 
 def check_bag(outcome: EpisodeOutcome, path: Path, failure: str | None) -> None:
     """Read ``outcome``'s bag back: the steps it holds, the messages it lost, and whether it is whole
-(:func:`acorn.bag.episodes.check_whole_episode`: the stamps of the joint and pose vectors, not
-their values, which the scorer reads).
+    (:func:`acorn.bag.episodes.check_whole_episode`: the stamps of the joint and pose vectors, not
+    their values, which the scorer reads).
 
     ``failure``: the monitor's reason when its recording failed. The episode becomes invalid when
     the recording failed or the bag is not one whole episode of its seed (the scoring rule of
