@@ -1,5 +1,6 @@
-"""When MonitorStage finalises an ended episode's bag: after close_grace, or in lockstep once the
-stack has been quiet for close_quiet (real bags written to tmp_path, read back)."""
+"""When MonitorStage finalises an ended episode's bag: after close_grace, or in lockstep as soon as
+every message the episode sent is in, or (an end event without a step count) once the stack has
+been quiet for close_quiet (real bags written to tmp_path, read back)."""
 
 from __future__ import annotations
 
