@@ -4,8 +4,9 @@
 order given) in one rclpy context and spins them with one single-threaded executor, as ROS 2's
 manual composition does: every node keeps its name, namespace, parameters (a parameters file's
 ``/**/<node>`` section reaches only that node), topics and services, and the graph and bags are
-those of separate processes. Messages still go through the middleware; what composition saves is
-the processes' wake-ups and scheduling between them. Lockstep only: in real time the sim's tick
+those of separate processes. A message for a node of the same process is handed over in the
+process (:mod:`acorn_ros.intra_process`); every message still goes through the middleware to the
+other processes (the monitor's bag, the launcher, the ROS 2 CLI). Lockstep only: in real time the sim's tick
 runs under its own SCHED_FIFO priority and the policy infers in a worker thread, which one
 interpreter would serialise. On SIGINT/SIGTERM what is queued is drained first when the monitor
 is among the nodes (it finalises its bag).
@@ -18,7 +19,9 @@ import sys
 from collections.abc import Callable, Sequence
 
 from acorn.environment import apply_defaults
+from acorn.errors import ConfigError
 from acorn.launcher.config import MONITOR_NODE, NODES
+from acorn_ros import intra_process
 from acorn_ros.runtime import EXIT_CONFIG_ERROR, run_nodes
 
 #: Module and class of each node.
@@ -55,6 +58,11 @@ def main(args: Sequence[str] | None = None) -> int:
     from acorn_ros.safety_monitor_node import DRAIN_S
 
     drain_s = DRAIN_S if MONITOR_NODE in names else None
+    try:
+        intra_process.enable()  # before run_nodes' rclpy.init creates the participant
+    except ConfigError as error:
+        print(f"error: {error}", file=sys.stderr, flush=True)
+        return EXIT_CONFIG_ERROR
     return run_nodes([_factory(name) for name in names], ros_args, drain_s=drain_s)
 
 

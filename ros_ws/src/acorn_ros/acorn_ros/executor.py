@@ -15,7 +15,10 @@ the number of entities grows), every entity that is ready after a wait served in
 that judges silence, such as the monitor's bag close or the sim's re-send, sees the messages
 that were already waiting; rclpy serves timers first),
 plain callbacks called directly, and a coroutine a callback returns run as an rclpy ``Task``.
-Callback groups are not consulted: in one thread no two callbacks ever overlap.
+Callback groups are not consulted: in one thread no two callbacks ever overlap. With
+:mod:`acorn_ros.intra_process` enabled it also runs the process's local deliveries (up to
+``DELIVERIES_PER_PASS`` a pass, before the middleware's messages of that pass, with a wait of zero
+while more are due).
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.task import Future, Task
 from rclpy.utilities import timeout_sec_to_nsec
 
+from acorn_ros import intra_process
+
 __all__ = ["LeanExecutor"]
 
 
@@ -41,6 +46,7 @@ class LeanExecutor(Executor):
         self._wait_set: Any = None
         self._capacity: tuple[int, ...] = (-1,) * 6
         self._cached: _Entities | None = None
+        self._local = intra_process.active()
 
     def wake(self) -> None:
         self._cached = None  # a node created or destroyed an entity
@@ -110,6 +116,11 @@ class LeanExecutor(Executor):
             return
         if self._run_tasks():
             timeout_ns = 0
+        local = self._local
+        if local is not None:
+            if local.pending:
+                timeout_ns = 0
+            local.attach(self._guard.trigger)
         entities = self._entities()
         if any(need > have for need, have in zip(entities.counts, self._capacity, strict=True)):
             self._release_wait_set()
@@ -149,6 +160,8 @@ class LeanExecutor(Executor):
             ]
         if entities.guard_pointer in guards_ready:
             self._cached = None
+        if local is not None:
+            local.deliver(self._call)
         for pointer in subscriptions_ready:
             subscription = entities.subscriptions[pointer]
             taken = _take(subscription, "take_message", subscription.msg_type, subscription.raw)

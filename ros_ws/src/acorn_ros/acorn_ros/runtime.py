@@ -25,6 +25,7 @@ from acorn.deploy.parameters import ParameterSpec, Validator, in_range, one_of
 from acorn.deploy.stage_log import Log, LogLevel
 from acorn.environment import apply_defaults
 from acorn.errors import AcornError, ConfigError
+from acorn_ros import intra_process
 
 #: Exit code of a node that refused its configuration.
 EXIT_CONFIG_ERROR = 2
@@ -101,15 +102,40 @@ class StackNode(Node):
     stack's QoS is fixed and tested (and another tool's subscriber still warns on its own side);
     leaving the handlers out took 1.4-2.6 CPU-ms off a lockstep step (``acorn bench stack``,
     ``docs/results/overhead/README.md``).
+
+    Once :func:`acorn_ros.intra_process.enable` was called (nodes composed in one process), its
+    publishers and subscriptions are also routes of the process's intra-process delivery.
     """
 
     def create_publisher(self, *args: Any, **kwargs: Any) -> Any:
         kwargs.setdefault("event_callbacks", PublisherEventCallbacks(use_default_callbacks=False))
-        return super().create_publisher(*args, **kwargs)
+        publisher = super().create_publisher(*args, **kwargs)
+        if (local := intra_process.active()) is not None:
+            local.add_publisher(publisher)
+        return publisher
 
     def create_subscription(self, *args: Any, **kwargs: Any) -> Any:
         kwargs.setdefault("event_callbacks", SubscriptionEventCallbacks(use_default_callbacks=False))
-        return super().create_subscription(*args, **kwargs)
+        subscription = super().create_subscription(*args, **kwargs)
+        if (local := intra_process.active()) is not None:
+            local.add_subscription(subscription)
+        return subscription
+
+    def destroy_publisher(self, publisher: Any) -> bool:
+        if (local := intra_process.active()) is not None:
+            local.remove(publisher)
+        return super().destroy_publisher(publisher)
+
+    def destroy_subscription(self, subscription: Any) -> bool:
+        if (local := intra_process.active()) is not None:
+            local.remove(subscription)
+        return super().destroy_subscription(subscription)
+
+    def destroy_node(self) -> None:
+        if (local := intra_process.active()) is not None:
+            for entity in [*self.publishers, *self.subscriptions]:
+                local.remove(entity)
+        super().destroy_node()
 
 
 def stage_log(node: Any) -> Log:
