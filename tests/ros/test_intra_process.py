@@ -88,6 +88,8 @@ def test_a_subscription_gets_what_the_middleware_would_give_it(node: Any) -> Non
     order: list[str] = []
     router.add_subscription(node.create_subscription(String, "/a", lambda m: (typed.append(m), order.append("a")), 2))
     router.add_subscription(node.create_subscription(String, "/a", raw.append, 10, raw=True))
+    infos: list[Any] = []
+    router.add_subscription(node.create_subscription(String, "/a", lambda _m, info: infos.append(info), 10))
     router.add_subscription(node.create_subscription(String, "/b", lambda m: (reliable.append(m), order.append("b")), 10))
     a = node.create_publisher(String, "/a", 10)
     b = node.create_publisher(String, "/b", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
@@ -100,11 +102,13 @@ def test_a_subscription_gets_what_the_middleware_would_give_it(node: Any) -> Non
     b.publish(String(data="best effort"))  # a reliable subscription does not match a best-effort publisher
     b_reliable.publish(String(data="reliable"))
     assert router.pending
-    assert run(router) == 2 + 3 + 1  # 3 sent on /a, the depth-2 subscription keeps the last 2
+    assert run(router) == 2 + 3 + 3 + 1  # 3 sent on /a, the depth-2 subscription keeps the last 2
     assert not router.pending
     assert typed == sent[1:] and typed[0] is sent[1]  # the publisher's own objects
     assert raw == [serialize_message(message) for message in sent]
     assert [m.data for m in reliable] == ["reliable"]
+    assert [info["publication_sequence_number"] for info in infos] == [1, 2, 3]  # the writer's, as rclpy gives them
+    assert all(info["source_timestamp"] > 0 for info in infos)
     assert order == ["a", "a", "b"]  # publish order across topics
 
 

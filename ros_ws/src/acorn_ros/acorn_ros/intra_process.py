@@ -13,7 +13,8 @@ and still receive from every other process.
 What a local subscription gets is what the middleware would have given it: the messages of a
 publisher whose QoS is compatible (rclpy's own check; a participant takes one type per topic), its
 history depth kept (the oldest dropped first), the last ``depth`` messages of a transient-local
-publisher when it joins late, bytes for a ``raw=True`` subscription and a message for a typed one.
+publisher when it joins late, bytes for a ``raw=True`` subscription and a message for a typed one,
+and for a callback that takes the message info the publisher's sequence number and publication time.
 It gets the publisher's object, not a copy: a node must not change a message once it has
 published it (none of the stack's nodes does; each builds a new one per publication).
 
@@ -24,6 +25,7 @@ pass; a publication from another thread wakes its wait.
 
 from __future__ import annotations
 
+import itertools
 import os
 import tempfile
 import threading
@@ -175,10 +177,11 @@ class IntraProcess:
         topic = publisher.topic_name
         self._publishers[id(publisher)] = (publisher, topic, history)
         middleware = publisher.publish
+        sequence = itertools.count(1)  # the writer's publication sequence numbers, as the middleware counts
 
         def publish(message: Any) -> None:
             middleware(message)
-            self.publish(publisher, topic, message, history)
+            self.publish(publisher, topic, message, history, next(sequence))
 
         publisher.publish = publish
 
@@ -193,8 +196,8 @@ class IntraProcess:
             if subscription.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL:
                 for publisher, topic, history in self._publishers.values():
                     if topic == local.topic and history and self._compatible(publisher, subscription):
-                        for message in history:
-                            self._queue(local, self._convert(publisher, subscription, message, {}))
+                        for message, number, stamp_ns in history:
+                            self._queue(local, self._convert(publisher, subscription, message, {}), number, stamp_ns)
         self._notify()
 
     def remove(self, entity: Any) -> None:
@@ -212,10 +215,11 @@ class IntraProcess:
 
     # -- delivery ------------------------------------------------------------------------------
 
-    def publish(self, publisher: Any, topic: str, message: Any, history: deque[Any] | None) -> None:
-        """Queue ``message`` for every compatible local subscription of ``topic``."""
+    def publish(self, publisher: Any, topic: str, message: Any, history: deque[Any] | None, sequence: int = 0) -> None:
+        """Queue ``message`` (the publisher's ``sequence``-th) for every compatible local subscription of ``topic``."""
+        stamp_ns = time.time_ns()
         if history is not None:
-            history.append(message)
+            history.append((message, sequence, stamp_ns))
         locals_ = self._subscriptions.get(topic)
         if not locals_:
             return
@@ -227,7 +231,7 @@ class IntraProcess:
                 if compatible is None:
                     compatible = self._compatibility[key] = self._compatible(publisher, local.subscription)
                 if compatible:
-                    self._queue(local, self._convert(publisher, local.subscription, message, converted))
+                    self._queue(local, self._convert(publisher, local.subscription, message, converted), sequence, stamp_ns)
         self._notify()
 
     @property
@@ -249,17 +253,17 @@ class IntraProcess:
                 local = self._order.popleft()
                 if not local.waiting:
                     continue  # dropped by its history depth
-                message, stamp_ns = local.waiting.popleft()
+                message, sequence, stamp_ns = local.waiting.popleft()
             ran += 1
             if local.with_info:
-                call(local.subscription.callback, message, _message_info(stamp_ns))
+                call(local.subscription.callback, message, _message_info(sequence, stamp_ns))
             else:
                 call(local.subscription.callback, message)
         self.delivered += ran
         return ran
 
-    def _queue(self, local: _Local, message: Any) -> None:
-        local.waiting.append((message, time.time_ns()))
+    def _queue(self, local: _Local, message: Any, sequence: int, stamp_ns: int) -> None:
+        local.waiting.append((message, sequence, stamp_ns))
         self._order.append(local)
 
     def _notify(self) -> None:
@@ -291,11 +295,12 @@ class IntraProcess:
         return converted[raw]
 
 
-def _message_info(stamp_ns: int) -> dict[str, int]:
-    """The fields rclpy's ``take_message`` gives a ``MessageInfo`` callback (its sequence numbers unknown here)."""
+def _message_info(sequence: int, stamp_ns: int) -> dict[str, int | None]:
+    """What rclpy's ``take_message`` gives a ``MessageInfo`` callback (the publication time for both
+    times; rclpy gives no reception sequence number either)."""
     return {
         "source_timestamp": stamp_ns,
         "received_timestamp": stamp_ns,
-        "publication_sequence_number": 0,
-        "reception_sequence_number": 0,
+        "publication_sequence_number": sequence,
+        "reception_sequence_number": None,
     }
