@@ -58,6 +58,13 @@ def test_a_profile_without_a_default_participant_gets_one_and_a_broken_one_is_re
         local_profile(broken, tmp_path)
 
 
+def test_a_profile_copy_that_cannot_be_written_is_a_clear_error(tmp_path: Path) -> None:
+    not_a_folder = tmp_path / "file"
+    not_a_folder.write_text("")
+    with pytest.raises(ConfigError, match="cannot write the composed process's Fast DDS profile .*TMPDIR"):
+        local_profile(FASTDDS_PROFILE, not_a_folder)
+
+
 def test_another_middleware_is_refused() -> None:
     with pytest.raises(ConfigError, match="needs rmw_fastrtps_cpp .*rmw_cyclonedds_cpp"):
         enable({"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"})

@@ -25,6 +25,7 @@ pass; a publication from another thread wakes its wait.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import tempfile
@@ -110,8 +111,16 @@ def local_profile(source: Path | None, directory: Path | None = None) -> Path:
     path = (directory or Path(tempfile.gettempdir())) / f"acorn-fastdds-local-{sha256(text.encode()).hexdigest()[:16]}.xml"
     if not path.exists():
         partial = path.with_name(f"{path.name}.{os.getpid()}.partial")
-        partial.write_text(text, encoding="utf-8")
-        os.replace(partial, path)
+        try:
+            partial.write_text(text, encoding="utf-8")
+            os.replace(partial, path)
+        except OSError as error:
+            with contextlib.suppress(OSError):
+                partial.unlink()
+            raise ConfigError(
+                f"cannot write the composed process's Fast DDS profile {path}: {error} "
+                f"(free space there or point TMPDIR at a writable folder)"
+            ) from error
     return path
 
 
