@@ -172,8 +172,7 @@ class IntraProcess:
         self._lock = threading.Lock()
         self._thread: int | None = None
         self._wake: Any = None
-        self._compatibility: dict[tuple[int, int], bool] = {}
-        self.delivered = 0
+        self._compatibility: dict[tuple[int, int], bool] = {}  # (publisher id, subscription id) -> QoS compatible
 
     # -- registration (StackNode) --------------------------------------------------------------
 
@@ -204,7 +203,7 @@ class IntraProcess:
             self._subscriptions.setdefault(local.topic, []).append(local)
             if subscription.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL:
                 for publisher, topic, history in self._publishers.values():
-                    if topic == local.topic and history and self._compatible(publisher, subscription):
+                    if topic == local.topic and history and self._matches(publisher, subscription):
                         for message, number, stamp_ns in history:
                             self._queue(local, self._convert(publisher, subscription, message, {}), number, stamp_ns)
         self._notify()
@@ -224,7 +223,7 @@ class IntraProcess:
 
     # -- delivery ------------------------------------------------------------------------------
 
-    def publish(self, publisher: Any, topic: str, message: Any, history: deque[Any] | None, sequence: int = 0) -> None:
+    def publish(self, publisher: Any, topic: str, message: Any, history: deque[Any] | None, sequence: int) -> None:
         """Queue ``message`` (the publisher's ``sequence``-th) for every compatible local subscription of ``topic``."""
         stamp_ns = time.time_ns()
         if history is not None:
@@ -235,11 +234,7 @@ class IntraProcess:
         converted: dict[bool, Any] = {}
         with self._lock:
             for local in locals_:
-                key = (id(publisher), id(local.subscription))
-                compatible = self._compatibility.get(key)
-                if compatible is None:
-                    compatible = self._compatibility[key] = self._compatible(publisher, local.subscription)
-                if compatible:
+                if self._matches(publisher, local.subscription):
                     self._queue(local, self._convert(publisher, local.subscription, message, converted), sequence, stamp_ns)
         self._notify()
 
@@ -268,7 +263,6 @@ class IntraProcess:
                 call(local.subscription.callback, message, _message_info(sequence, stamp_ns))
             else:
                 call(local.subscription.callback, message)
-        self.delivered += ran
         return ran
 
     def _queue(self, local: _Local, message: Any, sequence: int, stamp_ns: int) -> None:
@@ -279,12 +273,16 @@ class IntraProcess:
         if self._wake is not None and threading.get_ident() != self._thread:
             self._wake()
 
-    @staticmethod
-    def _compatible(publisher: Any, subscription: Any) -> bool:
-        from rclpy.qos import QoSCompatibility, qos_check_compatible
+    def _matches(self, publisher: Any, subscription: Any) -> bool:
+        """Whether the middleware would match the two (rclpy's QoS check, once per pair)."""
+        key = (id(publisher), id(subscription))
+        compatible = self._compatibility.get(key)
+        if compatible is None:
+            from rclpy.qos import QoSCompatibility, qos_check_compatible
 
-        compatibility, _reason = qos_check_compatible(publisher.qos_profile, subscription.qos_profile)
-        return compatibility != QoSCompatibility.ERROR
+            compatibility, _reason = qos_check_compatible(publisher.qos_profile, subscription.qos_profile)
+            compatible = self._compatibility[key] = compatibility != QoSCompatibility.ERROR
+        return compatible
 
     @staticmethod
     def _convert(publisher: Any, subscription: Any, message: Any, converted: dict[bool, Any]) -> Any:

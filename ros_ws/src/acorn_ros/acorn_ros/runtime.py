@@ -131,12 +131,6 @@ class StackNode(Node):
             local.remove(subscription)
         return super().destroy_subscription(subscription)
 
-    def destroy_node(self) -> None:
-        if (local := intra_process.active()) is not None:
-            for entity in [*self.publishers, *self.subscriptions]:
-                local.remove(entity)
-        super().destroy_node()
-
 
 def stage_log(node: Any) -> Log:
     """A stage's log sink for ``node``: its logger, or stderr once the context is shut down (after
