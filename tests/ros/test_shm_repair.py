@@ -1,5 +1,5 @@
 """The shipped Fast DDS profile: a reliable sample a full shared-memory port dropped arrives again
-within the monitor's grace for an ended episode (its writer's heartbeat asks for it at once).
+within the monitor's grace for an ended episode (its writer's heartbeat, every 100 ms, asks for it again).
 
 Two child processes (``shm_repair_child.py``) under the shipped profile with a port of 4
 messages, three times: the subscriber is stopped (SIGSTOP), the publisher sends 300 messages (all
