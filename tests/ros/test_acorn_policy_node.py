@@ -107,10 +107,10 @@ class FakeSim:
         pixels, qpos = observation_inputs(step)
         self._last = (joints or joint_state_message(JOINT_NAMES, qpos, stamp, velocities=np.zeros(14)),
                       (image or image_message(pixels, stamp)) if with_image else None)
-        self._publish_last()
+        self.resend()
         return stamp
 
-    def _publish_last(self) -> None:
+    def resend(self) -> None:
         self.joint_pub.publish(self._last[0])
         if self._last[1] is not None:
             self.image_pub.publish(self._last[1])
@@ -118,6 +118,15 @@ class FakeSim:
     def publish_sim_step(self, step: int, *, done: bool = False, image: bool = True) -> None:
         values = SimStep(episode_id=0, step=step, reward=0, success=False, done=done, image=image).values()
         self.step_pub.publish(key_values_message("sim_step", values, START_NS + step * DT_NS))
+
+    def answered(self) -> list[int]:
+        """The stamps answered, in order, each once: a re-sent observation of the step last answered
+        gets its action again (the first may have been lost), which must be the same action."""
+        first: dict[int, JointState] = {}
+        for action in self.actions:
+            earlier = first.setdefault(ns_from_time(action.header.stamp), action)
+            assert list(earlier.position) == list(action.position), "a repeated answer differs from the first"
+        return list(first)
 
     def wait_action(self, stamp: int) -> JointState:
         """Wait for the action answering ``stamp``; like sim_bridge_node in lockstep, re-send the
@@ -127,7 +136,7 @@ class FakeSim:
         for _ in range(int(TIMEOUT / 0.25)):
             if self.probe.spin_until(found, 0.25):
                 return next(a for a in self.actions if ns_from_time(a.header.stamp) == stamp)
-            self._publish_last()
+            self.resend()
         raise AssertionError(f"no action for stamp {stamp} within {TIMEOUT} s")
 
 
@@ -158,7 +167,7 @@ def test_lockstep_node_answers_each_observation_with_one_action_stamped_with_it(
         stamps.append(sim.publish_observation(step))
         sim.wait_action(stamps[-1])
     probe.spin_for(0.3)  # anything extra would arrive now
-    assert [ns_from_time(a.header.stamp) for a in sim.actions] == stamps
+    assert sim.answered() == stamps
     assert all(list(a.name) == list(JOINT_NAMES) and len(a.position) == 14 for a in sim.actions)
     # chunks at steps 0 and 4 (n_action_steps 4), 8 rows each, stamped with their anchor
     assert [ns_from_time(c.header.stamp) for c in sim.chunks] == [stamps[0], stamps[4]]
@@ -194,7 +203,28 @@ def test_lockstep_node_needs_a_frame_only_where_it_replans(start_node, probe, ch
     np.testing.assert_allclose(np.stack(received), expected_actions(checkpoint, 9), rtol=0, atol=1e-6)
     probe.spin_for(0.3)  # the chunk and anything extra would arrive now
     assert [ns_from_time(c.header.stamp) for c in sim.chunks] == [START_NS, START_NS + 4 * DT_NS, START_NS + 8 * DT_NS]
-    assert len(sim.actions) == 9  # each step answered once (re-sent observations included)
+    assert len(sim.answered()) == 9  # each step answered (a repeated answer is the same action)
+
+
+def test_a_re_sent_observation_brings_the_answer_to_a_reader_that_matched_after_it(start_node, probe, checkpoint):
+    # As the noise node whose subscription matched the policy's writer only after the first
+    # action went out (volatile: lost for it): the sim's re-send must get it the action.
+    start_node("acorn_policy_node", {"policy": str(checkpoint), "image_height": SIZE, "image_width": SIZE})
+    sim = FakeSim(probe)
+    sim.start_episode()
+    for step in range(2):  # step 0 computes a chunk, step 1 is answered from the plan
+        stamp = sim.publish_observation(step)
+        first = sim.wait_action(stamp)
+        late: list[JointState] = []
+        reader = probe.node.create_subscription(JointState, topics.POLICY_ACTION, late.append, STATE_QOS)
+        assert probe.spin_until(lambda r=reader: r.get_publisher_count() >= 1, TIMEOUT)
+        probe.spin_for(0.3)
+        assert late == []  # the answer went out before this reader was there
+        sim.resend()  # as the sim does after resend_period
+        assert probe.spin_until(lambda got=late: bool(got), TIMEOUT), f"no answer to the re-sent step {step}"
+        assert ns_from_time(late[0].header.stamp) == stamp and list(late[0].position) == list(first.position)
+        probe.node.destroy_subscription(reader)
+    assert sim.answered() == [START_NS, START_NS + DT_NS]
 
 
 def test_a_step_that_needs_a_chunk_but_gets_no_frame_is_an_error_naming_image_period(start_node, probe, checkpoint):
@@ -208,7 +238,7 @@ def test_a_step_that_needs_a_chunk_but_gets_no_frame_is_an_error_naming_image_pe
     sim.publish_observation(4, with_image=False)
     assert node.wait_for_output("needs a new chunk", TIMEOUT), node.log_tail()
     assert "image_period" in node.log_text() and "every 4 steps" in node.log_text()
-    assert len(sim.actions) == 4 and "Traceback" not in node.log_text()
+    assert len(sim.answered()) == 4 and "Traceback" not in node.log_text()
 
 
 def test_wrong_image_size_and_joint_state_length_are_refused_with_a_log_line(start_node, probe, checkpoint):
@@ -231,7 +261,7 @@ def test_wrong_image_size_and_joint_state_length_are_refused_with_a_log_line(sta
     assert refused("refused joint state", lambda: sim.publish_observation(1, joints=short)), node.log_tail()
     # nothing was answered, and the node still works
     sim.wait_action(sim.publish_observation(2))
-    assert [ns_from_time(a.header.stamp) for a in sim.actions] == [stamp + 2 * DT_NS]
+    assert sim.answered() == [stamp + 2 * DT_NS]
     assert "Traceback" not in node.log_text()
 
 
@@ -246,13 +276,13 @@ def test_terminal_observation_is_not_answered_whatever_the_arrival_order(start_n
     sim.wait_action(sim.publish_observation(0))
     stamp = sim.publish_observation(1)  # SIM_STEP after the observation: held until it comes
     probe.spin_for(0.3)
-    assert len(sim.actions) == 1
+    assert len(sim.answered()) == 1
     sim_step(1, False)
     sim.wait_action(stamp)
     sim.publish_observation(2)
     sim_step(2, True)  # terminal
     probe.spin_for(0.5)
-    assert [ns_from_time(a.header.stamp) for a in sim.actions] == [START_NS, stamp]
+    assert sim.answered() == [START_NS, stamp]
 
 
 @pytest.mark.slow

@@ -16,7 +16,9 @@ Modes:
   whose action is already planned is answered from its joint state alone, without waiting for
   (or needing) its camera frame, so the sim may render only the frames a new chunk is computed
   from (its ``image_period``); a step that needs a chunk but for which the sim says no frame
-  comes (SIM_STEP ``image`` false) is logged as an error naming the fix.
+  comes (SIM_STEP ``image`` false) is logged as an error naming the fix. A re-sent observation
+  (the sim's, while it waits) of the step last answered gets the same action again, not a new
+  inference: an action published before the noise node's subscription matched is lost for good.
 - ``realtime``: chunks are computed ahead in a worker thread (:class:`acorn.deploy.RealtimeRunner`)
   from the newest paired observation, so an input never waits for an inference. Every joint
   state of the episode is answered with its step's planned action, also when its camera frame
@@ -206,6 +208,8 @@ class PolicyStage:
         self._done: dict[int, bool] = {}  # stamp -> SIM_STEP's done flag (recent steps)
         self._awaiting_step: dict[int, Pair[np.ndarray, StateHalf]] = {}  # paired, SIM_STEP not yet in
         self._last_lockstep_ns = -1  # lockstep: newest stamp answered (or claimed for an answer)
+        self._answered: tuple[int, np.ndarray] | None = None  # lockstep: the last action sent, by stamp
+        self.repeated_answers = 0  # lockstep: re-sent observations answered again from the cache
         self.counters = {"refused_images": 0, "refused_joint_states": 0, "waiting_steps": 0, "failed_inferences": 0}
         self._last_action: np.ndarray | None = None  # the episode's last action (14,)
         self._cube_seed: int | None = None
@@ -233,6 +237,7 @@ class PolicyStage:
         if change == "started" and episode is not None:
             self._runner.reset(seed=episode.seed)
             self._last_action = None
+            self._answered = None
             self._log("info", f"episode {episode.episode_id} (seed {episode.seed}) started: queue reset")
             held, self._held = self._held, None
             if held is not None and held.stamp_ns >= episode.start_ns:
@@ -251,6 +256,12 @@ class PolicyStage:
 
     def joint_state(self, stamp_ns: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
         state = StateHalf(qpos, qvel)
+        if self._answered is not None and stamp_ns == self._answered[0]:
+            # The sim re-sends an observation while it waits: the action may have been lost on
+            # the way (sent before the noise node's subscription matched), so it goes again.
+            self.repeated_answers += 1
+            self._outputs.action(stamp_ns, self._answered[1])
+            return
         if self._realtime:
             self._on_half(self._pairer.add_state(stamp_ns, state))
             self._act_realtime(stamp_ns)
@@ -370,6 +381,8 @@ class PolicyStage:
             self._last_action = action
         if action is not None:
             self._outputs.action(stamp_ns, action)
+            if not self._realtime:
+                self._answered = (stamp_ns, action)
         self._status(stamp_ns, episode, step, result, age_s)
 
     def _run(self, compute: Callable[[], Any], step: int, episode: Episode) -> Any:
