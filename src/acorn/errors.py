@@ -28,6 +28,10 @@ class BagError(AcornError):
     """A bag cannot be written or read."""
 
 
+class CdrError(AcornError):
+    """Bytes that are not the CDR of the message type they were read as."""
+
+
 class ReferencesError(AcornError):
     """A training-references file is missing, corrupt or of an unknown version."""
 

@@ -24,17 +24,19 @@ from sensor_msgs.msg import Image, JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
+from acorn.cdr import key_values_cdr, read_key_values_cdr
 from acorn.deploy.policy_stage import PARAMETERS, PolicyStage, PolicyStageConfig, warm_up
+from acorn.errors import CdrError
 from acorn.payloads import PolicyStatus
 from acorn.sim.constants import JOINT_NAMES
 from acorn_ros.messages import (
+    JOINTS,
     image_array,
     image_problem,
-    joint_names_mismatch,
-    joint_state_message,
-    key_values_message,
+    names_mismatch,
     ns_from_time,
     read_key_values,
+    read_or_warn,
     trajectory_message,
 )
 from acorn_ros.qos import CLOCK_QOS, EVENT_SUBSCRIBER_QOS, IMAGE_QOS, STATE_QOS
@@ -89,8 +91,8 @@ class AcornPolicyNode(StackNode):
         self.create_subscription(DiagnosticArray, topics.relative(topics.EPISODE_EVENTS), self._on_episode, EVENT_SUBSCRIBER_QOS)
         if config.mode == "realtime":  # in lockstep the sim waits for each command: every age is 0 without it
             self.create_subscription(Clock, topics.relative(topics.CLOCK), self._on_clock, CLOCK_QOS)
-        self.create_subscription(DiagnosticArray, topics.relative(topics.SIM_STEP), self._on_sim_step, STATE_QOS)
-        self.create_subscription(JointState, value("joint_state_topic"), self._on_joint_state, STATE_QOS)
+        self.create_subscription(DiagnosticArray, topics.relative(topics.SIM_STEP), self._on_sim_step, STATE_QOS, raw=True)
+        self.create_subscription(JointState, value("joint_state_topic"), self._on_joint_state, STATE_QOS, raw=True)
         self.create_subscription(Image, value("image_topic"), self._on_image, IMAGE_QOS)
         warm = f", warm-up inference {warmup_s * 1e3:.0f} ms" if warmup_s is not None else ""
         self.get_logger().info(
@@ -108,8 +110,10 @@ class AcornPolicyNode(StackNode):
     def _on_episode(self, message: DiagnosticArray) -> None:
         self._stage.episode_event(read_key_values(message), ns_from_time(message.header.stamp))
 
-    def _on_sim_step(self, message: DiagnosticArray) -> None:
-        self._stage.sim_step(read_key_values(message), ns_from_time(message.header.stamp))
+    def _on_sim_step(self, data: bytes) -> None:
+        read = read_or_warn(self.get_logger(), read_key_values_cdr, data, "a sim step")
+        if read is not None:
+            self._stage.sim_step(read[1], read[0])
 
     def _on_image(self, message: Image) -> None:
         stamp = ns_from_time(message.header.stamp)
@@ -119,24 +123,27 @@ class AcornPolicyNode(StackNode):
             return
         self._stage.image(stamp, image_array(message).copy())  # (H, W, 3); the message buffer is not ours to keep
 
-    def _on_joint_state(self, message: JointState) -> None:
-        stamp = ns_from_time(message.header.stamp)
-        problem = joint_names_mismatch(message, JOINT_NAMES)
-        if problem is None and len(message.position) != len(JOINT_NAMES):
-            problem = f"joint state has {len(message.position)} positions, expected {len(JOINT_NAMES)}"
-        if problem is None and len(message.velocity) not in (0, len(JOINT_NAMES)):
-            problem = f"joint state has {len(message.velocity)} velocities, expected {len(JOINT_NAMES)} or none"
-        if problem is not None:
-            self._stage.refused("joint_state", stamp, problem)
+    def _on_joint_state(self, data: bytes) -> None:
+        try:
+            state = JOINTS.decode(data)
+        except CdrError as error:
+            self._stage.refused("joint_state", -1, str(error))
             return
-        qpos = np.array(message.position, dtype=np.float64)  # (14,)
-        qvel = np.array(message.velocity, dtype=np.float64) if len(message.velocity) else np.zeros(len(JOINT_NAMES))
-        self._stage.joint_state(stamp, qpos, qvel)
+        problem = names_mismatch(state.names, JOINT_NAMES)
+        if problem is None and len(state.position) != len(JOINT_NAMES):
+            problem = f"joint state has {len(state.position)} positions, expected {len(JOINT_NAMES)}"
+        if problem is None and len(state.velocity) not in (0, len(JOINT_NAMES)):
+            problem = f"joint state has {len(state.velocity)} velocities, expected {len(JOINT_NAMES)} or none"
+        if problem is not None:
+            self._stage.refused("joint_state", state.stamp_ns, problem)
+            return
+        qvel = state.velocity if len(state.velocity) else np.zeros(len(JOINT_NAMES))
+        self._stage.joint_state(state.stamp_ns, state.position, qvel)  # (14,) each, our own copies
 
     # -- the stage's outputs out (PolicyOutputs) --------------------------------------------
 
     def action(self, stamp_ns: int, action: np.ndarray) -> None:
-        self._action_pub.publish(joint_state_message(JOINT_NAMES, action, stamp_ns))
+        self._action_pub.publish(JOINTS.encode(stamp_ns, action))
 
     def chunk(self, stamp_ns: int, actions: np.ndarray) -> None:
         self._chunk_pub.publish(trajectory_message(JOINT_NAMES, actions, stamp_ns))
@@ -145,7 +152,7 @@ class AcornPolicyNode(StackNode):
         self._trajectory_pub.publish(trajectory_message(JOINT_NAMES, actions, stamp_ns))
 
     def status(self, stamp_ns: int, status: PolicyStatus) -> None:
-        self._status_pub.publish(key_values_message(NODE_NAME, status.values(), stamp_ns, message=self._label))
+        self._status_pub.publish(key_values_cdr(NODE_NAME, status.values(), stamp_ns, message=self._label))
 
     def close(self) -> None:
         """Stop the inference worker (real-time mode)."""

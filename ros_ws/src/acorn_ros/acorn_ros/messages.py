@@ -7,7 +7,8 @@ one DiagnosticStatus; numbers are written with ``repr`` so they round-trip exact
 from __future__ import annotations
 
 import array
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, TypeVar
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
@@ -16,10 +17,29 @@ from geometry_msgs.msg import Pose, PoseArray
 from sensor_msgs.msg import Image, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from acorn.cdr import JointStateCodec
+from acorn.errors import CdrError
 from acorn.payloads import format_value
-from acorn.sim.constants import DT_NS  # one control period [ns], exact
+from acorn.sim.constants import (
+    DT_NS,  # one control period [ns], exact
+    JOINT_NAMES,
+)
 
+#: CDR of the stack's JointStates (the 14 ALOHA joints in their order): the hot topics are
+#: published as these bytes and read from them (``raw=True``), :mod:`acorn.cdr` says why.
+JOINTS = JointStateCodec(JOINT_NAMES)
 NANOSECONDS_PER_SECOND = 1_000_000_000
+T = TypeVar("T")
+
+
+def read_or_warn(logger: Any, read: Callable[[bytes], T], data: bytes, what: str) -> T | None:
+    """``read(data)`` of a raw subscription's bytes, or None with a warning (at most every 5 s)
+    naming what could not be read and why."""
+    try:
+        return read(data)
+    except CdrError as error:
+        logger.warning(f"ignoring {what} that cannot be read: {error}", throttle_duration_sec=5.0)
+        return None
 
 
 def time_from_ns(stamp_ns: int) -> Time:
@@ -91,13 +111,11 @@ def joint_positions(message: JointState) -> np.ndarray:
     return np.array(message.position, dtype=np.float64)
 
 
-def joint_names_mismatch(message: JointState, expected: Sequence[str]) -> str | None:
-    """Why a JointState's names do not fit ``expected`` (None if they do or are empty)."""
-    if not message.name:
+def names_mismatch(names: Sequence[str], expected: Sequence[str]) -> str | None:
+    """Why joint ``names`` do not fit ``expected`` (None if they do or are empty)."""
+    if not names or tuple(names) == tuple(expected):
         return None
-    if list(message.name) != list(expected):
-        return f"joint names {list(message.name)} differ from the expected order {list(expected)}"
-    return None
+    return f"joint names {list(names)} differ from the expected order {list(expected)}"
 
 
 # -- trajectories ---------------------------------------------------------------------------

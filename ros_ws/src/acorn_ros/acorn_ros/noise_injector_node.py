@@ -21,15 +21,15 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
+from acorn.cdr import joint_state_codec, key_values_cdr, read_key_values_cdr
 from acorn.deploy.noise_stage import PARAMETERS, Command, NoiseStage, Plan, noise_spec_from_parameters
 from acorn.payloads import NoiseEventMessage
 from acorn_ros.messages import (
+    JOINTS,
     float_array,
-    joint_positions,
-    joint_state_message,
-    key_values_message,
     ns_from_time,
     read_key_values,
+    read_or_warn,
     trajectory_contents,
 )
 from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, STATE_QOS
@@ -56,8 +56,8 @@ class NoiseInjectorNode(StackNode):
             self.create_subscription(JointTrajectory, topics.relative(topics.POLICY_TRAJECTORY), self._on_trajectory, STATE_QOS)
         else:
             self._command_pub = self.create_publisher(JointState, topics.relative(topics.COMMAND), STATE_QOS)
-            self.create_subscription(JointState, topics.relative(topics.POLICY_ACTION), self._on_action, STATE_QOS)
-        self.create_subscription(DiagnosticArray, topics.relative(topics.SIM_STEP), self._on_sim_step, STATE_QOS)
+            self.create_subscription(JointState, topics.relative(topics.POLICY_ACTION), self._on_action, STATE_QOS, raw=True)
+        self.create_subscription(DiagnosticArray, topics.relative(topics.SIM_STEP), self._on_sim_step, STATE_QOS, raw=True)
         self.create_subscription(DiagnosticArray, topics.relative(topics.EPISODE_EVENTS), self._on_episode_event, EVENT_SUBSCRIBER_QOS)
         self.get_logger().info(
             f"{READY_MESSAGE}: noise {spec.name} (p={spec.p}, sigma={spec.sigma}) mode={self.get_parameter('mode').value}"
@@ -66,14 +66,18 @@ class NoiseInjectorNode(StackNode):
 
     # -- messages in ------------------------------------------------------------------------
 
-    def _on_sim_step(self, message: DiagnosticArray) -> None:
-        self._stage.sim_step(read_key_values(message), ns_from_time(message.header.stamp))
+    def _on_sim_step(self, data: bytes) -> None:
+        read = read_or_warn(self.get_logger(), read_key_values_cdr, data, "a sim step")
+        if read is not None:
+            self._stage.sim_step(read[1], read[0])
 
     def _on_episode_event(self, message: DiagnosticArray) -> None:
         self._stage.episode_event(read_key_values(message))
 
-    def _on_action(self, message: JointState) -> None:
-        self._stage.action(ns_from_time(message.header.stamp), Command(list(message.name), joint_positions(message)))
+    def _on_action(self, data: bytes) -> None:
+        action = read_or_warn(self.get_logger(), JOINTS.decode, data, "an action")
+        if action is not None:
+            self._stage.action(action.stamp_ns, Command(list(action.names), action.position))
 
     def _on_trajectory(self, message: JointTrajectory) -> None:
         names, points, _times = trajectory_contents(message)
@@ -82,10 +86,10 @@ class NoiseInjectorNode(StackNode):
     # -- the stage's outputs out (NoiseOutputs) ---------------------------------------------
 
     def command(self, stamp_ns: int, names: Sequence[str], command: np.ndarray) -> None:
-        self._command_pub.publish(joint_state_message(names, command, stamp_ns))
+        self._command_pub.publish(joint_state_codec(tuple(names)).encode(stamp_ns, command))
 
     def event(self, stamp_ns: int, event: NoiseEventMessage) -> None:
-        self._event_pub.publish(key_values_message("noise", event.values(), stamp_ns))
+        self._event_pub.publish(key_values_cdr("noise", event.values(), stamp_ns))
 
     def trajectory(self, stamp_ns: int, plan: Plan, noised: np.ndarray | None) -> None:
         message = plan.original

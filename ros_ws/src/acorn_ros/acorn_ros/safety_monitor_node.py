@@ -19,16 +19,15 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray
-from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
+from acorn.cdr import JointStateValues, key_values_cdr, read_key_values_cdr, read_pose_positions
 from acorn.deploy.monitor_stage import (
     CLOSE_CHECK_S,
     PARAMETERS,
@@ -40,7 +39,7 @@ from acorn.deploy.monitor_stage import (
 from acorn.deploy.monitoring import Level
 from acorn.deploy.recording import RECORDING_READY, describe_image_recording
 from acorn.payloads import RECORDER_READY, RecorderStatus
-from acorn_ros.messages import key_values_message, ns_from_time, read_key_values
+from acorn_ros.messages import JOINTS, key_values_message, read_or_warn
 from acorn_ros.qos import DIAGNOSTICS_QOS, EVENT_SUBSCRIBER_QOS, RECORDER_IMAGE_QOS, RECORDER_STATUS_QOS, SAFETY_QOS, STATE_QOS
 from acorn_ros.qos import offered_qos_yaml as _offered_qos_yaml
 from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log
@@ -80,14 +79,14 @@ class SafetyMonitorNode(StackNode):
         self._recorder_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.RECORDER_STATUS), RECORDER_STATUS_QOS)
         self._stage = MonitorStage(config, self, stage_log(self), wire=wire, qos_of=self._offered_qos)
         stage = self._stage
-        handlers: dict[str, Callable[[Any], None]] = {
+        now = time.monotonic
+        # What the stage computes from, read from the recorded bytes (acorn.cdr).
+        handlers: dict[str, Callable[[bytes], None]] = {
             topics.EPISODE_EVENTS: self._on_episode_event,
-            topics.EE_POSES: lambda m: stage.ee_poses(
-                ns_from_time(m.header.stamp), np.array([[p.position.x, p.position.y, p.position.z] for p in m.poses]).reshape(-1, 3),
-                time.monotonic()),
-            topics.POLICY_STATUS: lambda m: stage.policy_status(read_key_values(m)),
-            topics.CHUNK_SWITCH: lambda m: stage.chunk_switch(read_key_values(m)),
-            config.action_topic: lambda m: stage.action(ns_from_time(m.header.stamp), np.array(m.position), time.monotonic()),
+            topics.EE_POSES: lambda data: stage.ee_poses(*read_pose_positions(data), now()),
+            topics.POLICY_STATUS: lambda data: stage.policy_status(read_key_values_cdr(data)[1]),
+            topics.CHUNK_SWITCH: lambda data: stage.chunk_switch(read_key_values_cdr(data)[1]),
+            config.action_topic: lambda data: self._on_action(JOINTS.decode(data)),
         }
         realtime = value("mode") == "realtime"
         # Episode events first: when an event and a step are ready together, the event is served first.
@@ -99,7 +98,7 @@ class SafetyMonitorNode(StackNode):
             message_type = CLASSES[RECORDED_TOPICS[name]]
             # rclpy passes the message info to a two-argument callback (its annotation says one).
             subscription = self.create_subscription(
-                message_type, topics.relative(name), self._raw_callback(name, message_type, handlers.get(name)),  # type: ignore[arg-type]
+                message_type, topics.relative(name), self._raw_callback(name, handlers.get(name)),  # type: ignore[arg-type]
                 qos, raw=True,
             )
             if stage.recorder is not None and (realtime or name not in REALTIME_TOPICS):
@@ -114,18 +113,20 @@ class SafetyMonitorNode(StackNode):
         halting = f"halt on: {halt.metric} > {halt.threshold:g} for {halt.steps} steps" if halt.enabled else "halt off"
         self.get_logger().info(f"{READY_MESSAGE}: a_t = {config.action_signal} ({wire[config.action_topic]}); {terms}; {where}; {halting}")
 
-    def _raw_callback(
-        self, name: str, message_type: type, handler: Callable[[Any], None] | None
-    ) -> Callable[[bytes, dict[str, Any]], None]:
+    def _raw_callback(self, name: str, handler: Callable[[bytes], None] | None) -> Callable[[bytes, dict[str, Any]], None]:
         def callback(data: bytes, info: dict[str, Any]) -> None:
-            if handler is not None:
-                handler(deserialize_message(data, message_type))
+            if handler is not None:  # unreadable: warned about, and still recorded as it was sent
+                read_or_warn(self.get_logger(), handler, data, f"a message on {name}")
             self._stage.raw(name, data, _sequence_number(info), time.monotonic())
 
         return callback
 
-    def _on_episode_event(self, message: Any) -> None:
-        self._stage.episode_event(read_key_values(message), ns_from_time(message.header.stamp), time.monotonic())
+    def _on_action(self, action: JointStateValues) -> None:
+        self._stage.action(action.stamp_ns, action.position, time.monotonic())
+
+    def _on_episode_event(self, data: bytes) -> None:
+        stamp_ns, values = read_key_values_cdr(data)
+        self._stage.episode_event(values, stamp_ns, time.monotonic())
         if self._stage.close_pending:
             self._close_timer.reset()
 
@@ -162,13 +163,10 @@ class SafetyMonitorNode(StackNode):
     # -- the stage's outputs out (MonitorOutputs) -------------------------------------------
 
     def safety(self, stamp_ns: int, values: dict[str, object], level: Level, alerts: str) -> None:
-        message = key_values_message("safety", values, stamp_ns, level=bytes([int(level)]), message=alerts or "ok")
-        if not self._stage.recording:
-            self._safety_pub.publish(message)
-            return
-        data = serialize_message(message)  # once: what goes out is what the bag holds
+        data = key_values_cdr("safety", values, stamp_ns, level=bytes([int(level)]), message=alerts or "ok")
         self._safety_pub.publish(data)
-        self._stage.record(topics.SAFETY, data)
+        if self._stage.recording:
+            self._stage.record(topics.SAFETY, data)  # what went out is what the bag holds
 
     def halt(self, reason: str) -> None:
         self._halt_pub.publish(String(data=reason))

@@ -29,18 +29,18 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
+from acorn.cdr import key_values_cdr, pose_array_cdr
 from acorn.deploy.scheduling import use_realtime_priority
 from acorn.deploy.sim_stage import OBSERVATION_TOPICS, PARAMETERS, SimStage, SimStageConfig
 from acorn.payloads import ChunkSwitchMessage, SimStep
 from acorn.sim import JOINT_NAMES, Observation, SimConfig, TransferCubeSim
 from acorn_ros.messages import (
+    JOINTS,
     image_message,
-    joint_names_mismatch,
-    joint_positions,
-    joint_state_message,
     key_values_message,
+    names_mismatch,
     ns_from_time,
-    pose_array_message,
+    read_or_warn,
     time_from_ns,
     trajectory_contents,
 )
@@ -80,7 +80,7 @@ class SimBridgeNode(StackNode):
         self._image_pub = self.create_publisher(Image, topics.relative(topics.CAMERA_IMAGE), IMAGE_QOS)
         self._event_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.EPISODE_EVENTS), EVENT_QOS)
         if mode == "lockstep":
-            self.create_subscription(JointState, topics.relative(topics.COMMAND), self._on_command, STATE_QOS)
+            self.create_subscription(JointState, topics.relative(topics.COMMAND), self._on_command, STATE_QOS, raw=True)
         else:
             self._executed_pub = self.create_publisher(JointState, topics.relative(topics.COMMAND), STATE_QOS)
             self._switch_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.CHUNK_SWITCH), STATE_QOS)
@@ -112,9 +112,10 @@ class SimBridgeNode(StackNode):
         response.success = True
         return response
 
-    def _on_command(self, message: JointState) -> None:
-        self._stage.command(ns_from_time(message.header.stamp), joint_positions(message),
-                            joint_names_mismatch(message, JOINT_NAMES))
+    def _on_command(self, data: bytes) -> None:
+        command = read_or_warn(self.get_logger(), JOINTS.decode, data, "a command")
+        if command is not None:
+            self._stage.command(command.stamp_ns, command.position, names_mismatch(command.names, JOINT_NAMES))
 
     def _on_trajectory(self, message: JointTrajectory) -> None:
         if self._stage.running:
@@ -130,9 +131,9 @@ class SimBridgeNode(StackNode):
         clock.clock = time_from_ns(stamp_ns)
         messages: list[tuple[object, object]] = [
             (self._clock_pub, clock),
-            (self._step_pub, key_values_message("sim_step", step.values(), stamp_ns)),
-            (self._ee_pub, pose_array_message(observation.ee_positions, stamp_ns, frame_id=self._frame_id)),
-            (self._joint_pub, joint_state_message(JOINT_NAMES, observation.qpos, stamp_ns, velocities=observation.qvel)),
+            (self._step_pub, key_values_cdr("sim_step", step.values(), stamp_ns)),
+            (self._ee_pub, pose_array_cdr(observation.ee_positions, stamp_ns, frame_id=self._frame_id)),
+            (self._joint_pub, JOINTS.encode(stamp_ns, observation.qpos, velocities=observation.qvel)),
         ]
         if observation.image is not None:
             messages.append((self._image_pub, image_message(observation.image, stamp_ns, frame_id=self._camera_frame_id)))
@@ -147,10 +148,10 @@ class SimBridgeNode(StackNode):
         self._event_pub.publish(key_values_message("episode", values, stamp_ns))
 
     def executed(self, stamp_ns: int, command: np.ndarray) -> None:
-        self._executed_pub.publish(joint_state_message(JOINT_NAMES, command, stamp_ns))
+        self._executed_pub.publish(JOINTS.encode(stamp_ns, command))
 
     def chunk_switch(self, stamp_ns: int, switch: ChunkSwitchMessage) -> None:
-        self._switch_pub.publish(key_values_message("chunk_switch", switch.values(), stamp_ns))
+        self._switch_pub.publish(key_values_cdr("chunk_switch", switch.values(), stamp_ns))
 
     def close(self) -> None:
         """Release the renderer's GL context before the process exits."""
