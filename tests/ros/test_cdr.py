@@ -117,3 +117,11 @@ def test_bytes_that_are_not_the_cdr_of_the_type_are_a_clear_error() -> None:
         read_key_values_cdr(key_values_cdr("a", {"k": 1}, 5)[:30])
     with pytest.raises(CdrError, match="CDR ends"):
         read_pose_positions(pose_array_cdr(np.zeros((2, 3)), 5)[:-8])
+
+
+def test_the_messages_benchmark_times_every_row(capsys: pytest.CaptureFixture[str]) -> None:
+    from acorn_ros.bench.messages import main
+
+    assert main(["--repeat", "20"]) == 0
+    rows = capsys.readouterr().out.splitlines()[1:]
+    assert len(rows) == 8 and all(float(row.split()[-1].rstrip("x")) > 0 for row in rows)
