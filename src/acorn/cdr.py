@@ -221,25 +221,33 @@ def joint_state_codec(names: tuple[str, ...]) -> JointStateCodec:
 # -- diagnostic_msgs/DiagnosticArray of one status (the stack's key/value payloads) --------------
 
 
+@lru_cache(maxsize=4096)
+def _padded_string(text: str) -> bytes:
+    """A CDR string that starts 4-aligned, padded to end 4-aligned (the next item is a uint32 or a string)."""
+    encoded = text.encode()
+    item = _U32["<"].pack(len(encoded) + 1) + encoded + b"\0"
+    return item + bytes(-len(item) % 4)
+
+
 def key_values_cdr(
     name: str, values: Mapping[str, object], stamp_ns: int, *,
     level: bytes = OK, message: str = "", hardware_id: str = "acorn",
 ) -> bytes:
     """The CDR of a DiagnosticArray with one status named ``name`` carrying ``values`` (as
-    :func:`acorn_ros.messages.key_values_message` builds it; numbers written with ``repr``)."""
-    writer = _Writer()
-    writer.stamp(stamp_ns)
-    writer.string("")  # frame_id
-    writer.u32(1)  # one status
-    writer.data += level[:1]
-    writer.string(name)
-    writer.string(message)
-    writer.string(hardware_id)
-    writer.u32(len(values))
+    :func:`acorn_ros.messages.key_values_message` builds it; numbers written with ``repr``).
+    Its keys, names and the few values that repeat (flags, small counts) are cached."""
+    seconds, nanoseconds = divmod(int(stamp_ns), _NS)
+    parts = [CDR_LE, _STAMP["<"].pack(seconds, nanoseconds), _EMPTY_FRAME_AND_ONE_STATUS, level[:1], b"\0\0\0",
+             _padded_string(name), _padded_string(message), _padded_string(hardware_id), _U32["<"].pack(len(values))]
     for key, value in values.items():
-        writer.string(key)
-        writer.string(format_value(value))
-    return bytes(writer.data)
+        parts.append(_padded_string(key))
+        text = format_value(value)
+        parts.append(_padded_string(text) if len(text) <= 8 else _padded_string.__wrapped__(text))
+    return b"".join(parts)
+
+
+#: A header's empty frame_id (padded) and a status count of 1, as every key/value payload has them.
+_EMPTY_FRAME_AND_ONE_STATUS = _U32["<"].pack(1) + b"\0\0\0\0" + _U32["<"].pack(1)
 
 
 def read_key_values_cdr(data: bytes | bytearray | memoryview) -> tuple[int, dict[str, str]]:
@@ -262,6 +270,15 @@ def read_key_values_cdr(data: bytes | bytearray | memoryview) -> tuple[int, dict
         key = reader.string()
         pairs[key] = reader.string()
     return stamp_ns, pairs
+
+
+# -- rosgraph_msgs/Clock --------------------------------------------------------------------------
+
+
+def clock_cdr(stamp_ns: int) -> bytes:
+    """The CDR of a rosgraph_msgs/Clock at ``stamp_ns``."""
+    seconds, nanoseconds = divmod(int(stamp_ns), _NS)
+    return CDR_LE + _STAMP["<"].pack(seconds, nanoseconds)
 
 
 # -- geometry_msgs/PoseArray --------------------------------------------------------------------

@@ -10,10 +10,11 @@ pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PoseArray  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from acorn.bag.schemas import jazzy_typestore  # noqa: E402
-from acorn.cdr import JointStateCodec, key_values_cdr, pose_array_cdr, read_key_values_cdr, read_pose_positions  # noqa: E402
+from acorn.cdr import JointStateCodec, clock_cdr, key_values_cdr, pose_array_cdr, read_key_values_cdr, read_pose_positions  # noqa: E402
 from acorn.errors import CdrError  # noqa: E402
 from acorn.payloads import PolicyStatus, SimStep  # noqa: E402
 from acorn.sim.constants import JOINT_NAMES  # noqa: E402
@@ -89,7 +90,17 @@ def test_key_values_bytes_decode_as_the_message_rclpy_serialises_and_read_back(s
         assert read_key_values(got) == read_key_values(expected)
         assert read_key_values_cdr(serialize_message(expected)) == (stamp, read_key_values(expected))
         assert read_key_values_cdr(ours) == (stamp, read_key_values(expected))
+        independent = jazzy_typestore().deserialize_cdr(ours, "diagnostic_msgs/msg/DiagnosticArray")
+        assert {pair.key: pair.value for pair in independent.status[0].values} == read_key_values(expected)
+        assert independent.status[0].message == text and independent.status[0].level == level[0]
     assert read_key_values_cdr(serialize_message(DiagnosticArray())) == (0, {})
+
+
+@pytest.mark.parametrize("stamp", STAMPS)
+def test_clock_bytes_decode_as_the_clock_rclpy_serialises(stamp: int) -> None:
+    got = deserialize_message(clock_cdr(stamp), Clock)
+    assert got.clock.sec * 1_000_000_000 + got.clock.nanosec == stamp
+    assert jazzy_typestore().deserialize_cdr(clock_cdr(stamp), "rosgraph_msgs/msg/Clock").clock.nanosec == stamp % 1_000_000_000
 
 
 @pytest.mark.parametrize("count", [0, 1, 2, 5])
@@ -124,4 +135,4 @@ def test_the_messages_benchmark_times_every_row(capsys: pytest.CaptureFixture[st
 
     assert main(["--repeat", "20"]) == 0
     rows = capsys.readouterr().out.splitlines()[1:]
-    assert len(rows) == 8 and all(float(row.split()[-1].rstrip("x")) > 0 for row in rows)
+    assert len(rows) == 9 and all(float(row.split()[-1].rstrip("x")) > 0 for row in rows)

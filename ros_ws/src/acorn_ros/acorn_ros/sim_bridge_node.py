@@ -29,7 +29,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from acorn import topics
-from acorn.cdr import key_values_cdr, pose_array_cdr
+from acorn.cdr import clock_cdr, key_values_cdr, pose_array_cdr
 from acorn.deploy.scheduling import use_realtime_priority
 from acorn.deploy.sim_stage import OBSERVATION_TOPICS, PARAMETERS, SimStage, SimStageConfig
 from acorn.payloads import ChunkSwitchMessage, SimStep
@@ -41,7 +41,6 @@ from acorn_ros.messages import (
     names_mismatch,
     ns_from_time,
     read_or_warn,
-    time_from_ns,
     trajectory_contents,
 )
 from acorn_ros.qos import CLOCK_QOS, EVENT_QOS, IMAGE_QOS, STATE_QOS
@@ -127,10 +126,8 @@ class SimBridgeNode(StackNode):
     # -- the stage's outputs out (SimOutputs) -----------------------------------------------
 
     def observation(self, stamp_ns: int, observation: Observation, step: SimStep) -> None:
-        clock = Clock()
-        clock.clock = time_from_ns(stamp_ns)
         messages: list[tuple[object, object]] = [
-            (self._clock_pub, clock),
+            (self._clock_pub, clock_cdr(stamp_ns)),
             (self._step_pub, key_values_cdr("sim_step", step.values(), stamp_ns)),
             (self._ee_pub, pose_array_cdr(observation.ee_positions, stamp_ns, frame_id=self._frame_id)),
             (self._joint_pub, JOINTS.encode(stamp_ns, observation.qpos, velocities=observation.qvel)),

@@ -31,12 +31,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseArray
     from rclpy.serialization import deserialize_message, serialize_message
+    from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    from acorn.cdr import key_values_cdr, pose_array_cdr, read_key_values_cdr, read_pose_positions
+    from acorn.cdr import clock_cdr, key_values_cdr, pose_array_cdr, read_key_values_cdr, read_pose_positions
     from acorn.payloads import PolicyStatus, SimStep
     from acorn.sim.constants import JOINT_NAMES
-    from acorn_ros.messages import JOINTS, joint_state_message, key_values_message, pose_array_message, pose_positions, read_key_values
+    from acorn_ros.messages import (
+        JOINTS,
+        joint_state_message,
+        key_values_message,
+        pose_array_message,
+        pose_positions,
+        read_key_values,
+        time_from_ns,
+    )
 
     rng = np.random.default_rng(0)
     qpos, qvel, ee = rng.normal(size=14), rng.normal(size=14), rng.normal(size=(2, 3))
@@ -66,6 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
          lambda: read_key_values_cdr(status_bytes)),
         ("PoseArray, write", lambda: serialize_message(pose_array_message(ee, stamp)), lambda: pose_array_cdr(ee, stamp)),
         ("PoseArray, read", lambda: pose_positions(deserialize_message(pose_bytes, PoseArray)), lambda: read_pose_positions(pose_bytes)),
+        ("Clock, write", lambda: serialize_message(Clock(clock=time_from_ns(stamp))), lambda: clock_cdr(stamp)),
     ]
     print(f"{'message':<22} {'rclpy us':>9} {'acorn.cdr us':>13} {'ratio':>6}")
     for label, typed, direct in rows:
