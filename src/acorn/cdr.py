@@ -10,7 +10,8 @@ subscription's bytes are read here into the values the core takes.
 The bytes are what rclpy's serialiser writes (``rclpy.serialization.serialize_message``),
 except that padding is zero here (Fast CDR leaves whatever the buffer held); both decode to
 equal messages everywhere (rclpy, rosbags, mcap_ros2), which the tests check. Readers take
-little- and big-endian CDR.
+little- and big-endian CDR. (:mod:`acorn.bag.messages` builds the same messages through rosbags'
+typestore, for tests and synthetic bags: an independent implementation, several times slower.)
 
 Layout (offsets count from the end of the 4-byte encapsulation header; a primitive is aligned
 to its size): ``std_msgs/Header`` = int32 sec, uint32 nanosec, string frame_id; a string =

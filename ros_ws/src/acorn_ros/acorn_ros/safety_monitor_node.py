@@ -4,7 +4,8 @@ opt-in safety stop, and the MCAP recording of every episode.
 A thin adapter around :class:`acorn.deploy.monitor_stage.MonitorStage` (its docstring is the
 behaviour: a_t, AM-J/AM-E/TDL, thresholds, the safety stop, the recording). Every recorded topic
 is subscribed with ``raw=True``; its CDR bytes go to the stage untouched and, for the topics the
-stage computes from, are deserialised for it. Publishes the live safety topic SAFETY
+stage computes from, are read for it by :mod:`acorn.cdr` (bytes it cannot read are warned about
+and still recorded). Publishes the live safety topic SAFETY
 (diagnostic_msgs/DiagnosticArray, one status named ``safety``, level OK/WARN/ERROR, ``values`` =
 :data:`acorn.deploy.monitoring.SAFETY_KEYS`), ``/diagnostics`` every ``diagnostics_period`` s,
 HALT (std_msgs/String), and RECORDER_STATUS (:class:`acorn.payloads.RecorderStatus`: ``ready``

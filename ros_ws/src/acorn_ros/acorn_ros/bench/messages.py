@@ -1,8 +1,8 @@
 """What the stack's per-step messages cost to write and read: rclpy message objects vs :mod:`acorn.cdr`.
 
 ``python -m acorn_ros.bench.messages [--repeat 5000]`` times, in one run and one process, for
-each per-step message of the stack (the sim's JointState, SIM_STEP and PoseArray, the policy's
-status): building the rclpy message and serialising it (what ``publish(message)`` does before
+each per-step message of the stack (the sim's JointState, SIM_STEP, PoseArray and Clock, the
+policy's status): building the rclpy message and serialising it (what ``publish(message)`` does before
 the middleware) against writing its CDR bytes, and deserialising it with rclpy (and reading the
 values the core takes) against reading them from the bytes; prints microseconds and ratios.
 """
