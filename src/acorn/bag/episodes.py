@@ -40,7 +40,7 @@ import numpy as np
 from acorn import payloads, topics
 from acorn.bag.messages import time_ns_of, values_of
 from acorn.bag.reader import BagReader
-from acorn.errors import AcornError, BagError
+from acorn.errors import AcornError, BagError, CdrError
 from acorn.safety.records import EpisodeRecord
 
 #: Every topic the monitor records, with its message type.
@@ -111,20 +111,46 @@ def _joint_order(names: Sequence[str], joint_names: Sequence[str], where: str) -
     return np.array([position[name] for name in joint_names], dtype=np.int64)
 
 
-def _vector(message: Any, joint_names: Sequence[str], where: str) -> np.ndarray:
-    values = np.asarray(message.position, dtype=np.float64)  # (14,)
+def _vector(names: Sequence[str], position: np.ndarray, joint_names: Sequence[str], where: str) -> np.ndarray:
+    values = np.asarray(position, dtype=np.float64)  # (14,)
     if values.shape != (len(joint_names),):
         raise BagError(f"{where}: expected {len(joint_names)} positions, got {values.shape[0]}")
-    order = _joint_order(list(message.name), joint_names, where)
+    order = _joint_order(list(names), joint_names, where)
     return values if order is None else values[order]
 
 
-def _ee(message: Any, where: str) -> np.ndarray:
-    if len(message.poses) != 2:
-        raise BagError(f"{where}: expected 2 poses [left, right], got {len(message.poses)}")
-    return np.array(
-        [[p.position.x, p.position.y, p.position.z] for p in message.poses], dtype=np.float64
-    ).reshape(6)
+def _ee(positions: np.ndarray, where: str) -> np.ndarray:
+    if len(positions) != 2:
+        raise BagError(f"{where}: expected 2 poses [left, right], got {len(positions)}")
+    return np.asarray(positions, dtype=np.float64).reshape(6)
+
+
+def _read_vector(reader: BagReader, item: Any, topic: str, joint_names: Sequence[str], path: Path) -> tuple[int, np.ndarray]:
+    """The stamp and vector of a JointState (positions in ``joint_names`` order) or PoseArray
+    (the two xyz, ``(6,)``) message: read from its CDR by :mod:`acorn.cdr` (the bags' own type),
+    else decoded through the bag's schema."""
+    from acorn.cdr import joint_state_codec, read_pose_positions
+
+    poses = topic == topics.EE_POSES
+    if item.msgtype == RECORDED_TOPICS[topic]:
+        try:
+            if poses:
+                stamp, positions = read_pose_positions(item.message)
+            else:
+                state = joint_state_codec(tuple(joint_names)).decode(item.message)
+                stamp, names, positions = state.stamp_ns, state.names, state.position
+        except CdrError as error:
+            raise BagError(f"{path}: message on {item.topic} at {item.log_time_ns} ns does not decode as "
+                           f"{item.msgtype}: {error}") from None
+    else:
+        message = reader.decode(item, path).message
+        stamp = time_ns_of(message.header.stamp)
+        if poses:
+            positions = np.array([[p.position.x, p.position.y, p.position.z] for p in message.poses]).reshape(-1, 3)
+        else:
+            names, positions = tuple(message.name), np.asarray(message.position, dtype=np.float64)
+    where = f"{path}: {item.topic} at {stamp} ns"
+    return stamp, (_ee(positions, where) if poses else _vector(names, positions, joint_names, where))
 
 
 def read_episode_records(
@@ -158,9 +184,10 @@ def check_whole_episode(path: Path | str, seed: int) -> tuple[int, dict[str, str
 
     Returns:
         (steps the bag holds, its metadata, why it is not one whole episode or ""). The vectors'
-        values are the scorer's to read (:func:`read_episode_records`); a 210-step bag of ours
-        decodes about 1 270 messages there, here about 210 (the sim steps and the two episode
-        events; the launcher checks every episode's bag).
+        values are the scorer's to read (:func:`read_episode_records`: about 1 270 messages of a
+        210-step bag of ours, the 840 joint and pose vectors read from their CDR by
+        :mod:`acorn.cdr`); here about 210 are decoded (the sim steps and the two episode events;
+        the launcher checks every episode's bag).
 
     Raises:
         BagError: the bag cannot be read or lacks a required topic.
@@ -194,17 +221,19 @@ def _read_bag(path: Path, policy_override: str | None, *, decode_vectors: bool =
     per_stamp: dict[str, dict[int, np.ndarray]] = {name: {} for name in VECTOR_TOPICS}
     presets: list[str] = []
     unassigned_events: list[tuple[int, dict[str, str]]] = []
-    if not decode_vectors:
-        from acorn.deploy.recording import cdr_stamp_ns
+    from acorn.deploy.recording import cdr_stamp_ns
 
-        placeholders = {name: np.zeros(6 if name == topics.EE_POSES else len(JOINT_NAMES)) for name in VECTOR_TOPICS}
-    for item in reader.messages(wanted, raw=not decode_vectors):
-        if not decode_vectors:
-            topic = canonical[item.topic]
-            if topic in VECTOR_TOPICS:  # one pass over the chunks: only the stamp
+    placeholders = {name: np.zeros(6 if name == topics.EE_POSES else len(JOINT_NAMES)) for name in VECTOR_TOPICS}
+    for item in reader.messages(wanted, raw=True):
+        topic = canonical[item.topic]
+        if topic in VECTOR_TOPICS:  # read from the bytes, or (checking) only their stamp
+            if decode_vectors:
+                stamp, vector = _read_vector(reader, item, topic, JOINT_NAMES, path)
+                per_stamp[topic][stamp] = vector
+            else:
                 per_stamp[topic][cdr_stamp_ns(item.message)] = placeholders[topic]
-                continue
-            item = reader.decode(item)
+            continue
+        item = reader.decode(item)
         wire_topic, log_time_ns, message = item.topic, item.log_time_ns, item.message
         topic = canonical[wire_topic]
         stamp = time_ns_of(message.header.stamp) if hasattr(message, "header") else log_time_ns
@@ -226,10 +255,6 @@ def _read_bag(path: Path, policy_override: str | None, *, decode_vectors: bool =
             preset = values_of(message).get("preset")
             if preset:
                 presets.append(preset)
-        elif topic == topics.EE_POSES:
-            per_stamp[topic][stamp] = _ee(message, where)
-        else:
-            per_stamp[topic][stamp] = _vector(message, JOINT_NAMES, where)
     for stamp, values in unassigned_events:
         episode_id = values.get("episode_id", owner.get(stamp, ""))
         episode = episodes.setdefault(episode_id, _Episode(episode_id))
