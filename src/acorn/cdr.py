@@ -1,17 +1,19 @@
 """Plain CDR (XCDR1) of the stack's per-step messages, written and read without rclpy.
 
 Every control step the nodes publish three sensor_msgs/JointState (joint states, action,
-command), three key/value diagnostic_msgs/DiagnosticArray (sim step, policy status, noise event)
-and a geometry_msgs/PoseArray. Building them as rclpy message objects and serialising them in
-rclpy cost 20-31 us each; writing the CDR bytes here costs 3-12 us, and a publisher takes the
-bytes as they are (``Publisher.publish(bytes)``). The readers are as direct: a ``raw=True``
-subscription's bytes are read here into the values the core takes.
+command), four key/value diagnostic_msgs/DiagnosticArray (sim step, policy status, noise event,
+safety), a geometry_msgs/PoseArray and a rosgraph_msgs/Clock. Building them as rclpy message
+objects and serialising them in rclpy cost 7-39 us each; writing their CDR bytes here 0.4-6 us
+(``python -m acorn_ros.bench.messages``), and a publisher takes the bytes as they are
+(``Publisher.publish(bytes)``). The readers are as direct: a ``raw=True`` subscription's bytes
+are read here into the values the core takes.
 
 The bytes are what rclpy's serialiser writes (``rclpy.serialization.serialize_message``),
-except that padding is zero here (Fast CDR leaves whatever the buffer held); both decode to
-equal messages everywhere (rclpy, rosbags, mcap_ros2), which the tests check. Readers take
-little- and big-endian CDR. (:mod:`acorn.bag.messages` builds the same messages through rosbags'
-typestore, for tests and synthetic bags: an independent implementation, several times slower.)
+except that padding is zero here (Fast CDR leaves whatever its buffer held) and a key/value
+payload ends 4-aligned (as the middleware pads every sample); both decode to equal messages in
+rclpy and rosbags, which the tests check. Readers take little- and big-endian CDR.
+(:mod:`acorn.bag.messages` builds the same messages through rosbags' typestore, for tests and
+synthetic bags: an independent implementation, several times slower.)
 
 Layout (offsets count from the end of the 4-byte encapsulation header; a primitive is aligned
 to its size): ``std_msgs/Header`` = int32 sec, uint32 nanosec, string frame_id; a string =
