@@ -235,7 +235,6 @@ def _read_bag(path: Path, policy_override: str | None, *, decode_vectors: bool =
             continue
         item = reader.decode(item)
         wire_topic, log_time_ns, message = item.topic, item.log_time_ns, item.message
-        topic = canonical[wire_topic]
         stamp = time_ns_of(message.header.stamp) if hasattr(message, "header") else log_time_ns
         where = f"{path}: {wire_topic} at {stamp} ns"
         if topic == topics.SIM_STEP:

@@ -17,7 +17,7 @@ from geometry_msgs.msg import Pose, PoseArray
 from sensor_msgs.msg import Image, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from acorn.cdr import JointStateCodec
+from acorn.cdr import joint_state_codec
 from acorn.errors import CdrError
 from acorn.payloads import format_value
 from acorn.sim.constants import (
@@ -27,7 +27,7 @@ from acorn.sim.constants import (
 
 #: CDR of the stack's JointStates (the 14 ALOHA joints in their order): the hot topics are
 #: published as these bytes and read from them (``raw=True``), :mod:`acorn.cdr` says why.
-JOINTS = JointStateCodec(JOINT_NAMES)
+JOINTS = joint_state_codec(tuple(JOINT_NAMES))  # the one codec of that order (the noise node's echo finds it too)
 NANOSECONDS_PER_SECOND = 1_000_000_000
 T = TypeVar("T")
 
