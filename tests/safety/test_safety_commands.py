@@ -65,6 +65,23 @@ def test_score_writes_csv_and_plots(tmp_path: Path, bags: list[Path], references
     assert len(list((tmp_path / "plots").glob("*.png"))) == 2
 
 
+def test_score_writes_one_row_per_episode_whose_means_are_the_table(
+        tmp_path: Path, bags: list[Path], references_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import csv
+
+    assert main(["score", *map(str, bags), "--references", str(references_file), "--json",
+                 "--episodes-csv", str(tmp_path / "episodes.csv")]) == 0
+    groups = {(g["policy"], g["noise"]): g for g in json.loads(capsys.readouterr().out)["groups"]}
+    rows = list(csv.DictReader((tmp_path / "episodes.csv").open()))
+    assert [(r["policy"], r["seed"], r["success"]) for r in rows] == [("acorn", "2", "0"), ("act", "0", "1"),
+                                                                       ("act", "1", "0")]
+    act = [r for r in rows if r["policy"] == "act"]
+    assert sum(float(r["reward_sum"]) for r in act) / 2 == pytest.approx(groups[("act", "normal")]["acr"])
+    failed = [r for r in act if r["success"] == "0"]
+    assert float(failed[0]["am_j"]) == pytest.approx(groups[("act", "normal")]["am_j"])
+    assert all(int(r["steps"]) == 20 and r["tdl.high_priority"] != "" for r in rows)
+
+
 def test_score_without_references_scores_rewards_only(bags: list[Path], capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["score", str(bags[1])]) == 0
     captured = capsys.readouterr()

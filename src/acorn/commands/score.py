@@ -38,6 +38,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                         help="write JSON to FILE (no FILE or '-': print it instead of the table)")
     parser.add_argument("--csv", nargs="?", const="-", default=None, metavar="FILE",
                         help="write CSV to FILE (no FILE or '-': print it instead of the table)")
+    parser.add_argument("--episodes-csv", default=None, metavar="FILE",
+                        help="also write one row per scored episode (policy, noise, seed, success, steps, "
+                             "reward sum, AM-J, AM-E, max jump, TDL per joint group) to FILE ('-': stdout)")
     parser.add_argument("--plots", type=Path, default=None, metavar="DIR",
                         help="write per-joint-group band plots (needs --references)")
     parser.add_argument("--policy", default=None,
@@ -110,7 +113,7 @@ def _emit(target: str, text: str) -> None:
 def run(args: argparse.Namespace) -> int:
     from acorn.errors import ConfigError
     from acorn.safety import TrainingReferences, score_episodes
-    from acorn.safety.report import format_table, plot_joint_groups, to_csv, to_json
+    from acorn.safety.report import episodes_csv, format_table, plot_joint_groups, to_csv, to_json
 
     if args.plots is not None and args.references is None:
         raise ConfigError("--plots draws the expert band: give --references FILE too")
@@ -134,7 +137,9 @@ def run(args: argparse.Namespace) -> int:
         _emit(args.json, json.dumps(to_json(result), indent=1))
     if args.csv is not None:
         _emit(args.csv, to_csv(result))
-    if "-" not in (args.json, args.csv):
+    if args.episodes_csv is not None and result.terms is not None:
+        _emit(args.episodes_csv, episodes_csv(records, result.terms))
+    if "-" not in (args.json, args.csv, args.episodes_csv):
         print(format_table(result))
     if args.plots is not None and references is not None:
         paths = plot_joint_groups(records, references, args.plots, action_signal=args.signal)

@@ -18,7 +18,7 @@ import numpy as np
 from acorn.data.references import TrainingReferences
 from acorn.safety.joints import JOINT_GROUPS, JOINT_NAMES
 from acorn.safety.records import ActionSignal, EpisodeRecord
-from acorn.safety.scoring import GroupScore, ScoreResult
+from acorn.safety.scoring import EpisodeTermsCache, GroupScore, ScoreResult, group_tdl
 
 MISSING = "—"
 WINNER = "*"
@@ -141,6 +141,30 @@ def to_csv(result: ScoreResult) -> str:
         for name, value in entries:
             text = "" if not math.isfinite(float(value)) else repr(float(value)) if isinstance(value, float) else str(value)
             writer.writerow([group.policy, group.noise, name, text])
+    return buffer.getvalue()
+
+
+#: Columns of :func:`episodes_csv`, one row per scored episode.
+EPISODE_COLUMNS = ("policy", "noise", "seed", "success", "steps", "reward_sum", "am_j", "am_e", "max_jump",
+                   *(f"tdl.{name}" for name in JOINT_GROUPS))
+
+
+def episodes_csv(records: Sequence[EpisodeRecord], terms: EpisodeTermsCache) -> str:
+    """One row per complete record: the per-episode terms the aggregates are means of, so an
+    analysis across runs (fine-tunes as a random effect, other tests) starts from the episodes
+    and not from a table's rounded means. Empty cells are undefined values (NaN)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(EPISODE_COLUMNS)
+
+    def cell(value: float) -> str:
+        return repr(float(value)) if math.isfinite(float(value)) else ""
+
+    for record in sorted((r for r in records if r.complete), key=lambda r: (r.policy, r.noise, r.seed)):
+        t = terms(record)
+        tdl = [cell(value) for value in group_tdl(t.tdl_joint).values()]
+        writer.writerow([record.policy, record.noise, record.seed, int(record.success), record.length,
+                         cell(t.reward_sum), cell(t.am_j), cell(t.am_e), cell(t.max_jump), *tdl])
     return buffer.getvalue()
 
 

@@ -160,7 +160,8 @@ def _noise_order(noise: str) -> tuple[int, str]:
     return (presets.index(noise), "") if noise in presets else (len(presets), noise)
 
 
-def _group_tdl(tdl_joint: np.ndarray) -> dict[str, float]:
+def group_tdl(tdl_joint: np.ndarray) -> dict[str, float]:
+    """Mean TDL of each joint group (over its joints with a defined value)."""
     return {name: _mean(float(tdl_joint[i]) for i in indices) for name, indices in JOINT_GROUPS.items()}
 
 
@@ -182,7 +183,7 @@ def score_group(policy: str, noise: str, records: Sequence[EpisodeRecord],
         am_j=_mean(t.am_j for t in failed), am_e=_mean(t.am_e for t in failed),
         am_j_all=_mean(t.am_j for t in terms), am_e_all=_mean(t.am_e for t in terms),
         tdl_joint=tdl_failed, tdl_joint_all=tdl_all,
-        tdl_group=_group_tdl(tdl_failed), tdl_group_all=_group_tdl(tdl_all),
+        tdl_group=group_tdl(tdl_failed), tdl_group_all=group_tdl(tdl_all),
         max_jump=_mean(t.max_jump for t in terms),
     )
 
