@@ -3,7 +3,7 @@
 Every control step the sim publishes a sensor_msgs/JointState, an acorn_interfaces/SimStep, a
 geometry_msgs/PoseArray and a rosgraph_msgs/Clock, and the policy and noise nodes JointStates of
 the action and command. Building them as rclpy message objects and serialising them in rclpy
-costs several times what writing their CDR bytes here does (``python -m acorn_ros.bench.messages``
+costs several times what writing their CDR bytes here does (the ROS package's message benchmark, ``bench/messages.py``
 prints both, per type), and a publisher takes the bytes as they are (``Publisher.publish(bytes)``).
 The readers are as direct: a ``raw=True`` subscription's bytes are read here into the values the
 core takes. (The stack's other typed messages, with arrays and strings, are written through

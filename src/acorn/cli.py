@@ -1,4 +1,5 @@
-"""The ``acorn`` command: one sub-command per module in :mod:`acorn.commands`.
+"""The ``acorn`` command: one sub-command per module in :mod:`acorn.commands`, plus those other
+installed packages add through the ``acorn.commands`` entry-point group (the ROS 2 commands).
 
 Each command module offers ``add_parser(subparsers)``, which registers its parser and sets
 ``func`` to a callable taking the parsed arguments and returning an exit code. Modules are
@@ -13,6 +14,7 @@ import sys
 from collections.abc import Sequence
 
 from acorn import exit_codes
+from acorn.commands import COMMAND_GROUP, INSTALL_ROS_SIDE, ROS_COMMANDS, plugins
 from acorn.environment import apply_defaults
 from acorn.errors import AcornError
 
@@ -22,13 +24,8 @@ COMMANDS: dict[str, str] = {
     "references": "references",
     "train": "train",
     "rollout": "rollout",
-    "run": "run",
     "score": "score",
     "export": "export",
-    "replay": "replay",
-    "watch": "watch",
-    "foxglove": "foxglove",
-    "eval": "evaluate",
     "bench": "bench",
 }
 
@@ -59,23 +56,49 @@ def _plain_help(parser: argparse.ArgumentParser) -> None:
                 _plain_help(sub)
 
 
+def missing_commands() -> list[str]:
+    """The ROS 2 commands no installed package provides."""
+    return [name for name in ROS_COMMANDS if name not in plugins(COMMAND_GROUP)]
+
+
+def _missing_epilog(missing: Sequence[str]) -> str | None:
+    if not missing:
+        return None
+    return (f"not installed here: {', '.join(missing)} (and the bench targets that start the ROS stack), "
+            f"the commands that run on ROS 2; to get them, {INSTALL_ROS_SIDE}.")
+
+
 def _build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="acorn", description=DESCRIPTION)
+    missing = missing_commands()
+    parser = argparse.ArgumentParser(prog="acorn", description=DESCRIPTION, epilog=_missing_epilog(missing))
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     wanted = next((arg for arg in argv if not arg.startswith("-")), None)
-    for name, module_name in COMMANDS.items():
+    added = plugins(COMMAND_GROUP)
+    modules = {name: f"acorn.commands.{module}" for name, module in COMMANDS.items()}
+    modules.update({name: point.value for name, point in added.items() if name not in modules})
+    for name, module_name in modules.items():
         if wanted is not None and wanted != name:
             # Only the chosen command's module is imported; the rest get a placeholder entry.
             subparsers.add_parser(name, help=f"(see: acorn {name} --help)")
             continue
-        importlib.import_module(f"acorn.commands.{module_name}").add_parser(subparsers)
+        importlib.import_module(module_name).add_parser(subparsers)
+    for name in missing:
+        subparsers.add_parser(name, help="(not installed: see below)")
     _plain_help(parser)
     return parser
+
+
+def _not_installed(name: str) -> int:
+    print(f"acorn {name}: runs on ROS 2 and is not installed here; {INSTALL_ROS_SIDE}", file=sys.stderr)
+    return exit_codes.CONFIG_ERROR
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     apply_defaults()
     args_list = list(sys.argv[1:] if argv is None else argv)
+    wanted = next((arg for arg in args_list if not arg.startswith("-")), None)
+    if wanted is not None and wanted in missing_commands():
+        return _not_installed(wanted)
     parser = _build_parser(args_list)
     args = parser.parse_args(args_list)
     try:

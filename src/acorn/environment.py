@@ -14,7 +14,7 @@ from collections.abc import MutableMapping
 from pathlib import Path
 
 #: Fast DDS profile with a shared-memory segment large enough for 480x640 frames (measured in
-#: acorn_ros.launcher.transport: defaults lost about half of them, this profile none).
+#: the ROS package's transport benchmark: defaults lost about half of them, this profile none).
 FASTDDS_PROFILE = Path(__file__).resolve().parent / "launcher" / "fastdds_profile.xml"
 
 DEFAULTS: dict[str, str] = {

@@ -101,8 +101,8 @@ def test_a_subscription_gets_what_the_middleware_would_give_it(node: Any) -> Non
     a = node.create_publisher(String, "/a", 10)
     b = node.create_publisher(String, "/b", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
     b_reliable = node.create_publisher(String, "/b", 10)
-    for publisher in (a, b, b_reliable):
-        router.add_publisher(publisher)
+    a, b, b_reliable = (router.add_publisher(publisher) for publisher in (a, b, b_reliable))
+    assert a.topic_name == "/a" and not hasattr(a.publisher, "_route")  # rclpy's object left as it is
     sent = [String(data=str(i)) for i in range(3)]
     for message in sent:
         a.publish(message)
@@ -127,7 +127,7 @@ def test_bytes_published_reach_a_typed_subscription_as_a_message(node: Any) -> N
     received: list[Any] = []
     router.add_subscription(node.create_subscription(String, "/c", received.append, 10))
     publisher = node.create_publisher(String, "/c", 10)
-    router.add_publisher(publisher)
+    publisher = router.add_publisher(publisher)
     publisher.publish(serialize_message(String(data="bytes")))
     run(router)
     assert received == [String(data="bytes")]
@@ -140,7 +140,7 @@ def test_a_late_transient_local_subscription_gets_the_publishers_last_messages(n
     latched = QoSProfile(depth=2, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     router = IntraProcess()
     publisher = node.create_publisher(String, "/latched", latched)
-    router.add_publisher(publisher)
+    publisher = router.add_publisher(publisher)
     for text in ("one", "two", "three"):
         publisher.publish(String(data=text))
     late: list[Any] = []
@@ -160,7 +160,7 @@ def test_deliveries_come_a_pass_at_a_time_and_stop_for_a_destroyed_subscription(
     subscription = node.create_subscription(String, "/d", received.append, 100)
     router.add_subscription(subscription)
     publisher = node.create_publisher(String, "/d", 10)
-    router.add_publisher(publisher)
+    publisher = router.add_publisher(publisher)
     for i in range(10):
         publisher.publish(String(data=str(i)))
     assert run(router, limit=8) == 8 and router.pending

@@ -27,5 +27,17 @@ setup(
             "noise_injector_node = acorn_ros.entry:noise_injector_node",
             "safety_monitor_node = acorn_ros.entry:safety_monitor_node",
         ],
+        # the `acorn` CLI's commands and bench targets that run on ROS 2 (acorn.commands finds them)
+        "acorn.commands": [
+            "run = acorn_ros.commands.run",
+            "eval = acorn_ros.commands.evaluate",
+            "replay = acorn_ros.commands.replay",
+            "watch = acorn_ros.commands.watch",
+            "foxglove = acorn_ros.commands.foxglove",
+        ],
+        "acorn.bench": [
+            "stack = acorn_ros.bench.stack",
+            "realtime = acorn_ros.bench.realtime",
+        ],
     },
 )

@@ -10,7 +10,7 @@ stack's bags hold their own stack's clock, ``/acorn/clock``, replayed like any t
 ``ros2 bag play --clock`` would give, for tools that run on ``use_sim_time``.
 
 This module is the ROS-free half: :func:`timeline` (the scheduling) is plain Python and tested
-without DDS; the publishers are :class:`acorn_ros.tools.replay.BagReplayer`.
+without DDS; the publishers are the ROS package's bag replayer (``acorn replay``).
 """
 
 from __future__ import annotations

@@ -1,36 +1,32 @@
 """Sub-commands of the ``acorn`` CLI, one module each (see :mod:`acorn.cli`).
 
-The core never imports ROS: a command that runs on ROS 2 (``run``, ``eval``, ``replay``,
-``watch``, ``foxglove``, ``bench stack|realtime``) parses and checks its arguments here, then
-imports its ROS side from the ``acorn_ros`` package (:func:`ros_side`) only when it runs.
+The core never imports ROS. The commands that run on ROS 2 (``run``, ``eval``, ``replay``,
+``watch``, ``foxglove``; ``bench`` targets that start the stack) come from the ROS package of
+this repository, which adds them through the Python entry-point groups :data:`COMMAND_GROUP` and
+:data:`BENCH_GROUP` (the way ros2cli finds its verbs): each entry point names a module offering
+``add_parser(subparsers)`` (a command) or ``add_arguments(parser)`` and ``run(args)`` (a bench
+target).
 """
 
 from __future__ import annotations
 
-import importlib
-from types import ModuleType
+from importlib.metadata import EntryPoint, entry_points
 
-from acorn.errors import ConfigError
+#: Entry-point group of commands added by other packages (name = module with ``add_parser``).
+COMMAND_GROUP = "acorn.commands"
+#: Entry-point group of ``acorn bench`` targets added by other packages.
+BENCH_GROUP = "acorn.bench"
+#: The commands the ROS package adds: what ``acorn --help`` lists as missing when it is not installed.
+ROS_COMMANDS = ("run", "eval", "replay", "watch", "foxglove")
+#: How to get them.
+INSTALL_ROS_SIDE = ("install the ROS package of this repository: `make setup` does it (with ROS 2 Jazzy's rclpy "
+                    "and messages from PyPI), or `pip install -e` its folder under ros_ws/src/ into an environment "
+                    "that has ROS 2")
 
-#: Top-level modules whose absence means "no ROS 2 here" rather than a bug.
-ROS_MODULES = frozenset({"acorn_ros", "acorn_interfaces", "rclpy", "rosidl_runtime_py", "ament_index_python", "builtin_interfaces",
-                         "diagnostic_msgs", "geometry_msgs", "rosgraph_msgs", "sensor_msgs", "std_msgs", "std_srvs",
-                         "trajectory_msgs"})
 
-
-def ros_side(command: str, module: str) -> ModuleType:
-    """``acorn_ros.<module>``, the ROS side of ``command``.
-
-    Raises:
-        ConfigError: ROS 2 (rclpy, the messages) or the acorn_ros package is not installed.
-    """
-    try:
-        return importlib.import_module(f"acorn_ros.{module}")
-    except ModuleNotFoundError as error:
-        missing = (error.name or "").split(".")[0]
-        if missing not in ROS_MODULES:
-            raise
-        raise ConfigError(
-            f"{command} runs on ROS 2, but {error.name} is not importable here; install ROS 2 Jazzy's rclpy and "
-            "messages and the acorn_ros package (make setup), or source the ROS 2 environment"
-        ) from None
+def plugins(group: str) -> dict[str, EntryPoint]:
+    """The entry points of ``group`` by name (the first installed one of a name wins)."""
+    found: dict[str, EntryPoint] = {}
+    for point in entry_points(group=group):
+        found.setdefault(point.name, point)
+    return found

@@ -1,7 +1,7 @@
 """The nodes' parameter tables, ROS-free: name, default (its type is the parameter's type), help, check.
 
 Each stage module defines the table of the node that runs it (``PARAMETERS``); the node declares
-it with ``acorn_ros.runtime.declare_parameters`` and builds its stage's configuration from the
+it with the ROS package's ``declare_parameters`` and builds its stage's configuration from the
 values, so a default or a check is written once, beside the behaviour it configures.
 """
 

@@ -1,7 +1,7 @@
 """Where the tasks of a sweep run: local worker processes, or an existing Ray cluster.
 
 Both backends run the task runner they are given (``acorn eval``:
-:func:`acorn_ros.evaluation.worker.run_task`, a module-level function so that it pickles by
+the ROS package's task runner, a module-level function so that it pickles by
 name into spawned processes and Ray workers) and hand every
 :class:`~acorn.evaluation.worker.TaskResult` to ``on_result`` as it completes, and every episode
 outcome to ``on_progress`` as it happens (through a queue the workers put into). Neither decides

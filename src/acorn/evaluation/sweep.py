@@ -11,7 +11,7 @@
    stack called valid with the bag reader (a missing or incomplete bag makes it invalid), move the
    bags of invalid episodes aside, append every attempt to ``episodes.jsonl``. An episode whose
    recording failed (full disk) or whose bag is not whole is already invalid from the stack
-   (:func:`acorn_ros.launcher.stack.check_bag`): it is marked and the sweep goes on with the next
+   (the launcher's bag check): it is marked and the sweep goes on with the next
    (each new episode checks the free space first, so a full disk fails them quickly).
 5. Score every finished episode of the plan and write ``report/``.
 
@@ -270,7 +270,7 @@ def _dispatch(tasks: list[Task], options: WorkerOptions, config: SweepConfig, ru
 def run_sweep(config: SweepConfig, *, runner: TaskRunner, command: str, out_stream: TextIO | None = None) -> int:
     """Run (or resume) the sweep and write its report; returns the exit code (module docstring).
 
-    ``runner`` runs each task (``acorn eval``: :func:`acorn_ros.evaluation.worker.run_task`).
+    ``runner`` runs each task (``acorn eval``: the ROS package's task runner).
     Progress goes to ``out_stream`` (``sys.stdout`` at call time by default).
 
     Raises:

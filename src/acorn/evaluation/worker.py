@@ -1,7 +1,7 @@
 """One task of a sweep: what it is given, what it hands back, and the stack configuration it runs.
 
 A task is a batch of consecutive seeds of one condition through the full ROS stack. The function
-that runs it, :func:`acorn_ros.evaluation.worker.run_task` (a :data:`TaskRunner`), is on the ROS
+that runs it, the ROS package's task runner (a :data:`TaskRunner`), is on the ROS
 side; ``acorn eval`` hands it to the backends, which run it in a spawned local process or as a
 Ray task. Bags go straight into the condition's folder of the shared ``--out``
 (``transfer="shared"``) or into a temporary folder whose bags come back as tar bytes

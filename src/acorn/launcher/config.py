@@ -3,7 +3,7 @@
 Every node gets ``--ros-args --params-file <package config/<node>.yaml> --params-file <run.yaml>``:
 the package's YAML defaults first (the same files the launch file uses), then the overrides
 this module writes from the run configuration, so both paths share one set of defaults. The
-command lines themselves are :mod:`acorn_ros.launcher.nodes` (they need the installed package).
+command lines themselves are the ROS package's launcher (they need the installed package).
 """
 
 from __future__ import annotations
@@ -129,7 +129,7 @@ class RunConfig:
         return NODES if self.record else tuple(n for n in NODES if n != MONITOR_NODE)
 
 
-#: The launch file's arguments (``ros2 launch acorn_ros acorn.launch.py NAME:=VALUE``): the
+#: The launch file's arguments (``ros2 launch <the ROS package> acorn.launch.py NAME:=VALUE``): the
 #: options of ``acorn run`` that shape the nodes, named after RunConfig's fields (the image size
 #: as two), with RunConfig's defaults; "" stands for None.
 LAUNCH_ARGUMENTS: Final[dict[str, str]] = {

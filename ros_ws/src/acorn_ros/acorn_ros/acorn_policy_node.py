@@ -102,8 +102,8 @@ class AcornPolicyNode(StackNode):
         self._chunk_pub = self.create_publisher(JointTrajectory, topics.relative(topics.POLICY_CHUNK), STATE_QOS)
         self._trajectory_pub = self.create_publisher(JointTrajectory, topics.relative(topics.POLICY_TRAJECTORY), STATE_QOS)
         self._status_pub = self.create_publisher(PolicyStatusMessage, topics.relative(topics.POLICY_STATUS), STATE_QOS)
-        # The episode subscription is created first: when an event and an observation are
-        # ready in the same wait, the executor serves the event first (creation order).
+        # Any executor order is fine: an observation served before its episode's start event is
+        # held by the stage and answered once the event arrives (matched by stamps).
         self.create_subscription(EpisodeEvent, topics.relative(topics.EPISODE_EVENTS), self._on_episode, EVENT_SUBSCRIBER_QOS)
         if config.mode == "realtime":  # in lockstep the sim waits for each command: every age is 0 without it
             self.create_subscription(Clock, topics.relative(topics.CLOCK), self._on_clock, CLOCK_QOS)

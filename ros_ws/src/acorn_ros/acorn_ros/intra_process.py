@@ -41,7 +41,7 @@ from typing import Any
 
 from acorn.errors import ConfigError
 
-__all__ = ["IGNORE_LOCAL_ENDPOINTS", "IntraProcess", "active", "enable", "local_profile", "release_profile"]
+__all__ = ["IGNORE_LOCAL_ENDPOINTS", "IntraProcess", "RoutedPublisher", "active", "enable", "local_profile", "release_profile"]
 
 #: The Fast DDS participant property that keeps a participant's readers from matching its own writers.
 IGNORE_LOCAL_ENDPOINTS = "fastdds.ignore_local_endpoints"
@@ -184,6 +184,24 @@ def _keeps_last(qos: Any) -> bool:
     return qos.history != HistoryPolicy.KEEP_ALL
 
 
+class RoutedPublisher:
+    """An rclpy publisher of a composed process: :meth:`publish` writes to the middleware, then
+    queues the same message for the process's own subscriptions (:meth:`IntraProcess.publish`).
+    Everything else (``topic_name``, ``get_subscription_count``, ``qos_profile`` ...) is the
+    wrapped rclpy publisher's, which :attr:`publisher` returns (to destroy it)."""
+
+    def __init__(self, publisher: Any, route: Any) -> None:
+        self.publisher = publisher
+        self._route = route
+
+    def publish(self, message: Any) -> None:
+        self.publisher.publish(message)
+        self._route(message)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.publisher, name)
+
+
 class IntraProcess:
     """The publishers and subscriptions of this process's nodes by topic, and the deliveries due."""
 
@@ -198,22 +216,22 @@ class IntraProcess:
 
     # -- registration (StackNode) --------------------------------------------------------------
 
-    def add_publisher(self, publisher: Any) -> None:
-        """Route ``publisher``'s messages to this process's subscriptions as well as the middleware."""
+    def add_publisher(self, publisher: Any) -> RoutedPublisher:
+        """Route ``publisher``'s messages to this process's subscriptions as well as the middleware:
+        the returned :class:`RoutedPublisher` is what the node publishes through (rclpy's publisher
+        object is left as it is)."""
         from rclpy.qos import DurabilityPolicy
 
         qos = publisher.qos_profile
         history: deque[Any] | None = deque(maxlen=qos.depth or None) if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL else None
         topic = publisher.topic_name
         self._publishers[id(publisher)] = (publisher, topic, history)
-        middleware = publisher.publish
         sequence = itertools.count(1)  # the writer's publication sequence numbers, as the middleware counts
 
-        def publish(message: Any) -> None:
-            middleware(message)
+        def route(message: Any) -> None:
             self.publish(publisher, topic, message, history, next(sequence))
 
-        publisher.publish = publish
+        return RoutedPublisher(publisher, route)
 
     def add_subscription(self, subscription: Any) -> None:
         """Deliver this process's publications on the topic to ``subscription`` (and, when it is

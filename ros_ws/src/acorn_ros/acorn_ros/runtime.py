@@ -7,10 +7,18 @@ and later ``ros2 param set`` calls are checked by the same functions.
 :func:`run_node` is the body of every node's ``main``: it initialises rclpy, builds the node
 (a configuration error stops the process with one clear line and exit code 2, no traceback),
 spins, and on Ctrl-C / SIGTERM destroys the node and shuts down without a traceback.
+
+Nodes spin on rclpy's own ``SingleThreadedExecutor`` unless the process opts into the fast path:
+``ACORN_EXECUTOR=lean`` (:data:`EXECUTOR_VARIABLE`; ``acorn run --composed`` sets it for every
+process it starts) picks :class:`~acorn_ros.executor.LeanExecutor`, and a composed process
+(:mod:`acorn_ros.composed`, whose in-process hand-over that executor runs) always uses it. No
+node's result depends on which one runs it or on the order it serves ready callbacks in (the
+stock-versus-fast-path e2e test compares whole bags).
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -30,12 +38,18 @@ from acorn_ros import intra_process
 
 #: Exit code of a node that refused its configuration.
 EXIT_CONFIG_ERROR = exit_codes.CONFIG_ERROR
+#: The environment variable that picks a node process's executor, and its values (the first is the default).
+EXECUTOR_VARIABLE = "ACORN_EXECUTOR"
+EXECUTORS = ("stock", "lean")
+#: How a node's log names the executor that spins it (then ``stock (SingleThreadedExecutor)`` or ``lean (LeanExecutor)``).
+EXECUTOR_LOG = "executor: "
 #: The line a node logs once it is ready (subscriptions, publishers and services exist).
 READY_MESSAGE = "ready"
 
 __all__ = [
-    "EXIT_CONFIG_ERROR", "READY_MESSAGE", "ParameterSpec", "Validator", "declare_parameters", "in_range", "one_of", "run_node", "run_nodes",
-    "StackNode", "stage_log",
+    "EXECUTORS", "EXECUTOR_LOG", "EXECUTOR_VARIABLE", "EXIT_CONFIG_ERROR", "READY_MESSAGE", "ParameterSpec", "StackNode",
+    "Validator", "declare_parameters", "executor_kind", "in_range", "make_executor", "one_of", "run_node", "run_nodes",
+    "stage_log",
 ]
 
 
@@ -112,7 +126,7 @@ class StackNode(Node):
         kwargs.setdefault("event_callbacks", PublisherEventCallbacks(use_default_callbacks=False))
         publisher = super().create_publisher(*args, **kwargs)
         if (local := intra_process.active()) is not None:
-            local.add_publisher(publisher)
+            return local.add_publisher(publisher)  # a RoutedPublisher: the node publishes through it
         return publisher
 
     def create_subscription(self, *args: Any, **kwargs: Any) -> Any:
@@ -123,6 +137,7 @@ class StackNode(Node):
         return subscription
 
     def destroy_publisher(self, publisher: Any) -> bool:
+        publisher = getattr(publisher, "publisher", publisher)  # a RoutedPublisher's rclpy publisher
         if (local := intra_process.active()) is not None:
             local.remove(publisher)
         return super().destroy_publisher(publisher)
@@ -131,6 +146,35 @@ class StackNode(Node):
         if (local := intra_process.active()) is not None:
             local.remove(subscription)
         return super().destroy_subscription(subscription)
+
+
+def executor_kind(env: dict[str, str] | None = None) -> str:
+    """The executor a node process spins on: ``lean`` in a composed process (its in-process
+    hand-over runs in that executor), else :data:`EXECUTOR_VARIABLE` (default ``stock``).
+
+    Raises:
+        ConfigError: the variable names no executor of :data:`EXECUTORS`.
+    """
+    if intra_process.active() is not None:
+        return "lean"
+    kind = (os.environ if env is None else env).get(EXECUTOR_VARIABLE, "") or EXECUTORS[0]
+    if kind not in EXECUTORS:
+        raise ConfigError(f"{EXECUTOR_VARIABLE}={kind!r} names no executor; use one of {', '.join(EXECUTORS)} "
+                          f"(stock: rclpy's SingleThreadedExecutor, the default; lean: the fast path)")
+    return kind
+
+
+def make_executor(kind: str | None = None, *, context: Any = None) -> Any:
+    """A new executor of ``kind`` (default: :func:`executor_kind`): rclpy's
+    ``SingleThreadedExecutor`` for ``stock``, :class:`~acorn_ros.executor.LeanExecutor` for ``lean``."""
+    kind = kind or executor_kind()
+    if kind == "lean":
+        from acorn_ros.executor import LeanExecutor
+
+        return LeanExecutor(context=context)
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor(context=context)
 
 
 def stage_log(node: Any) -> Log:
@@ -159,8 +203,8 @@ def run_node(factory: Callable[[], object], args: Sequence[str] | None = None, *
 def run_nodes(
     factories: Sequence[Callable[[], object]], args: Sequence[str] | None = None, *, drain_s: float | None = None
 ) -> int:
-    """Init rclpy, build the nodes with ``factories`` (in order), spin them with one
-    :class:`~acorn_ros.executor.LeanExecutor` until Ctrl-C / SIGTERM, clean up (in reverse order).
+    """Init rclpy, build the nodes with ``factories`` (in order), spin them with one executor
+    (:func:`make_executor`) until Ctrl-C / SIGTERM, clean up (in reverse order).
 
     With ``drain_s``, SIGINT / SIGTERM do not shut the context down at once: the nodes first
     process what is already queued for ``drain_s`` seconds, then are closed (a recorder
@@ -175,6 +219,11 @@ def run_nodes(
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
+    try:
+        kind = executor_kind()
+    except ConfigError as error:
+        print(f"error: {error}", file=sys.stderr, flush=True)
+        return EXIT_CONFIG_ERROR
     stop = threading.Event()
     options = SignalHandlerOptions.ALL if drain_s is None else SignalHandlerOptions.NO
     rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=options)
@@ -193,7 +242,7 @@ def run_nodes(
         from acorn_ros import intra_process
 
         intra_process.release_profile()  # the participant exists: Fast DDS has read the profile copy
-        _spin(nodes, stop, drain_s)
+        _spin(nodes, stop, drain_s, kind)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
@@ -217,12 +266,12 @@ def run_nodes(
     return 0
 
 
-def _spin(nodes: Sequence[Any], stop: threading.Event, drain_s: float | None) -> None:
+def _spin(nodes: Sequence[Any], stop: threading.Event, drain_s: float | None, kind: str) -> None:
     import rclpy
 
-    from acorn_ros.executor import LeanExecutor
-
-    executor = LeanExecutor()
+    executor = make_executor(kind)
+    for node in nodes:  # which executor runs where is in every node's log
+        node.get_logger().info(f"{EXECUTOR_LOG}{kind} ({type(executor).__name__})")
     for node in nodes:
         executor.add_node(node)
     if drain_s is None:

@@ -50,9 +50,8 @@ from acorn.launcher.config import (
 from acorn.launcher.domain import DomainLease, discovery_port, lease_domain, port_is_free
 from acorn.launcher.processes import NodeProcess, stop_all
 from acorn.payloads import RECORDER_READY, RESET_REASON, EpisodeEvent, PayloadError, RecorderStatus, SimStep
-from acorn_ros.executor import LeanExecutor
 from acorn_ros.launcher.nodes import COMPOSED_PROCESS, composed_command, node_command, node_parameter_files
-from acorn_ros.runtime import StackNode
+from acorn_ros.runtime import EXECUTOR_VARIABLE, StackNode, executor_kind, make_executor
 
 RESET_TIMEOUT_S = 20.0
 #: While an episode runs the launcher looks every this many seconds [s] and waits POLL_CALLBACKS
@@ -158,6 +157,7 @@ class Stack:
         self._context: Any = None
         self._node: Any = None
         self._executor: Any = None
+        self._executor_kind = "stock"  # the launcher's node's executor: the nodes' (set in start)
         self._events: list[dict[str, str]] = []
         self._last_step_wall = time.monotonic()
         self._current_step = 0
@@ -198,6 +198,9 @@ class Stack:
         env["PYTHONUNBUFFERED"] = "1"
         env = with_stack_profile(env)  # shared memory large enough for camera frames
         env = node_environment(self.config, env)
+        if self.config.composed:  # the fast path: every process of the stack on the lean executor
+            env[EXECUTOR_VARIABLE] = "lean"
+        self._executor_kind = executor_kind(env)  # a misspelled ACORN_EXECUTOR stops here, with the reason
         # The launcher's own participant too (read when rclpy creates it).
         for name in PROFILE_VARIABLES:
             if name in env:
@@ -282,7 +285,7 @@ class Stack:
             "acorn_launcher", namespace=self.config.namespace, context=self._context, enable_rosout=False,
             start_parameter_services=False,
         )
-        self._executor = LeanExecutor(context=self._context)
+        self._executor = make_executor(self._executor_kind, context=self._context)
         self._executor.add_node(self._node)
         self._reset_client = self._node.create_client(Reset, topics.relative(topics.RESET_SERVICE))
         self._event_sub = self._node.create_subscription(

@@ -1,7 +1,7 @@
 """``acorn foxglove`` over ROS 2: subscribe to the stack's live topics and forward them to Foxglove.
 
 The websocket side is :class:`acorn.deploy.live_view.LiveView`; the options are
-:mod:`acorn.commands.foxglove`'s.
+:mod:`acorn_ros.commands.foxglove`'s.
 """
 
 from __future__ import annotations

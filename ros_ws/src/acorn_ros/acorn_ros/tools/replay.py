@@ -158,7 +158,7 @@ class BagReplayer:
 
 
 def replay(args: argparse.Namespace, bag: Path) -> int:
-    """``acorn replay`` once its arguments are checked (:mod:`acorn.commands.replay`): play ``bag``."""
+    """``acorn replay`` once its arguments are checked (:mod:`acorn_ros.commands.replay`): play ``bag``."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
 

@@ -1,6 +1,6 @@
 """``acorn watch`` over ROS 2: subscribe to the live safety topic and /diagnostics, print the view.
 
-The lines are :mod:`acorn.deploy.watch_view`'s; what is shown is :mod:`acorn.commands.watch`'s.
+The lines are :mod:`acorn.deploy.watch_view`'s; what is shown is :mod:`acorn_ros.commands.watch`'s.
 """
 
 from __future__ import annotations

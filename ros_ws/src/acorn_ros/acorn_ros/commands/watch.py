@@ -37,6 +37,6 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--count must be >= 1, got {count}")
     if args.timeout is not None and args.timeout <= 0:
         raise ConfigError(f"--timeout must be > 0 seconds, got {args.timeout}")
-    from acorn.commands import ros_side
+    from acorn_ros.tools.watch import watch
 
-    return int(ros_side("acorn watch", "tools.watch").watch(args, count))
+    return int(watch(args, count))

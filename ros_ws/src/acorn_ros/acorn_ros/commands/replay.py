@@ -47,6 +47,6 @@ def run(args: argparse.Namespace) -> int:
     if args.wait_for_subscribers < 0 or args.delay < 0 or args.wait_timeout <= 0:
         raise ConfigError("--wait-for-subscribers and --delay must be >= 0, --wait-timeout > 0")
 
-    from acorn.commands import ros_side
+    from acorn_ros.tools.replay import replay
 
-    return int(ros_side("acorn replay", "tools.replay").replay(args, _one_bag(args.bag)))
+    return int(replay(args, _one_bag(args.bag)))

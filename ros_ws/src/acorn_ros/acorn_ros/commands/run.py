@@ -67,7 +67,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 
 
 def _run(args: argparse.Namespace) -> int:
-    from acorn.commands import ros_side
+    from acorn_ros.launcher.run import run
 
     config = RunConfig(
         policy=args.policy,
@@ -89,5 +89,4 @@ def _run(args: argparse.Namespace) -> int:
         realtime_priority=args.realtime_priority,
         composed=args.composed,
     )
-    run = ros_side("acorn run", "launcher.run").run
     return int(run(config, log_dir=args.log_dir, summary_json=args.summary_json))

@@ -83,10 +83,9 @@ def run(args: argparse.Namespace) -> int:
         backend=args.backend, address=args.address, stack=stack, transfer=args.ray_transfer,
         plots=not args.no_plots,
     )
-    from acorn.commands import ros_side
+    from acorn_ros.evaluation.worker import run_task
 
-    runner = ros_side("acorn eval", "evaluation.worker").run_task
-    return run_sweep(config, runner=runner, command=command_line(args))
+    return run_sweep(config, runner=run_task, command=command_line(args))
 
 
 def canonical_command(args: argparse.Namespace) -> str:

@@ -32,6 +32,6 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--camera-rate must be >= 0 Hz, got {args.camera_rate}")
     if not 0 <= args.port <= 65535:
         raise ConfigError(f"--port must be in 0..65535, got {args.port}")
-    from acorn.commands import ros_side
+    from acorn_ros.tools.foxglove import serve
 
-    return int(ros_side("acorn foxglove", "tools.foxglove").serve(args))
+    return int(serve(args))
