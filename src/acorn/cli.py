@@ -40,7 +40,8 @@ class HelpFormatter(argparse.HelpFormatter):
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
         text = action.help or ""
-        unset = action.default is None or action.default is False or action.default == argparse.SUPPRESS
+        switch = isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction))
+        unset = switch or action.default is None or action.default is False or action.default == argparse.SUPPRESS
         if "default" in text or unset or not action.option_strings:
             return action.help
         value = action.default

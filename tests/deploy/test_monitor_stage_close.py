@@ -12,7 +12,8 @@ import pytest
 from acorn import interfaces, topics
 from acorn.bag import messages
 from acorn.bag.metadata import METADATA_FILE
-from acorn.deploy.monitor_stage import MonitorStage, MonitorStageConfig, RecordingConfig
+from acorn.deploy.monitor_config import MonitorStageConfig, RecordingConfig
+from acorn.deploy.monitor_stage import MonitorStage
 from acorn.deploy.recording import parse_image_recording
 from acorn.payloads import EpisodeEvent, format_value
 
@@ -79,7 +80,7 @@ def test_without_quiet_close_the_whole_grace_is_waited(tmp_path: Path, quiet_s: 
 
 
 def test_realtime_parameters_turn_the_quiet_close_off() -> None:
-    from acorn.deploy.monitor_stage import PARAMETERS
+    from acorn.deploy.monitor_config import PARAMETERS
 
     defaults = {spec.name: spec.default for spec in PARAMETERS}
     for mode, expected in (("lockstep", defaults["close_quiet"]), ("realtime", 0.0)):

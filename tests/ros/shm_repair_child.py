@@ -13,7 +13,7 @@ import sys
 import threading
 import time
 
-from acorn.deploy.monitor_stage import MonitorStageConfig
+from acorn.deploy.monitor_config import MonitorStageConfig
 
 TOPIC = "/repair/chatter"
 COUNT = 300

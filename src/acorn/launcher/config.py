@@ -8,9 +8,9 @@ command lines themselves are the ROS package's launcher (they need the installed
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Final
+from typing import Any, Final
 
 import yaml
 
@@ -30,55 +30,56 @@ NODES: Final[tuple[str, ...]] = (SIM_NODE, POLICY_NODE, NOISE_NODE, MONITOR_NODE
 
 
 @dataclass(frozen=True)
+class Option:
+    """How a :class:`RunConfig` field is offered on the command line (``acorn run``, ``acorn eval``):
+    its help, and where the default rule does not fit, its flag and metavar. The option's type and
+    default are the field's (:mod:`acorn.launcher.options` builds the argparse options)."""
+
+    help: str
+    flag: str | None = None  # default: --<field name with dashes>, a trailing _s (seconds) dropped
+    metavar: str | tuple[str, ...] | None = None
+
+
+def _option(default: Any, help: str, **how: Any) -> Any:
+    return field(default=default, metadata={"option": Option(help, **how)})
+
+
+@dataclass(frozen=True)
 class RunConfig:
-    """One launcher run.
+    """One launcher run. Each field's meaning is its option's help (``acorn run --help`` shows them
+    all, with the defaults written here); ``__post_init__`` validates them once, for every path
+    that builds one (``acorn run``, the launch file, each sweep task)."""
 
-    Attributes:
-        policy: checkpoint folder (ours or LeRobot's) or ``"expert"``.
-        noise: noise preset (none, light, normal, heavy) or a custom level ``p=P,sigma=S``.
-        episodes: episodes to run; episode i uses seed ``seed + i``.
-        seed: seed of the first episode (>= 0).
-        mode: ``lockstep`` (deterministic) or ``realtime`` (50 Hz wall clock).
-        image_size: camera ``(height, width)`` [px].
-        max_steps: control steps per episode.
-        record: start the safety monitor (it records the bag); False runs without it.
-        bag_dir: folder the monitor writes bags into.
-        references: training-references file for the monitor's safety terms (None: the monitor's
-            own default).
-        domain_id: ROS domain to use as it is, unchecked (None: a free one is leased).
-        startup_timeout_s: how long nodes may take to come up and discover each other [s].
-        stall_timeout_s: an episode with no sim step for this long is marked invalid [s].
-        image_period: the sim renders a camera frame every this many steps; None chooses it
-            (:func:`camera_image_period`): a lockstep chunking policy's ``n_action_steps``, else 1.
-        cpu_threads: threads each node's numeric libraries (torch, OpenMP, OpenBLAS) may use;
-            None leaves their defaults (one per core). Stacks that run side by side should share
-            the cores (the sweep gives each ``cores // workers``): oversubscribed torch threads
-            doubled the policy node's CPU per step in a measurement.
-        namespace: the ROS namespace of the stack's nodes and topics (``acorn``: ``/acorn/...``);
-            stacks in different namespaces share one ROS domain.
-        realtime_priority: real time: the sim's SCHED_FIFO priority (0: normal scheduling).
-        composed: lockstep: run the sim, policy and noise nodes in one process with one executor
-            (each still its own node, as ROS 2 composition does), the monitor in its own process.
-    """
-
-    policy: str = "expert"
-    noise: str = "none"
-    episodes: int = 1
-    seed: int = 0
-    mode: Mode = "lockstep"
-    image_size: tuple[int, int] = IMAGE_SIZE
-    max_steps: int = EPISODE_STEPS
-    record: bool = True
-    bag_dir: Path = Path("bags")
-    references: Path | None = None
-    domain_id: int | None = None
-    startup_timeout_s: float = 60.0
-    stall_timeout_s: float = 60.0
-    image_period: int | None = None
-    cpu_threads: int | None = None
-    namespace: str = topics.NAMESPACE
-    realtime_priority: int = DEFAULT_PRIORITY
-    composed: bool = False
+    policy: str = _option("expert", "checkpoint folder (ours or LeRobot's) or 'expert'")
+    noise: str = _option("none", f"noise preset ({', '.join(NOISE_PRESETS)}) or a custom level p=P,sigma=S, "
+                                 "e.g. p=0.25,sigma=0.05", metavar="LEVEL")
+    episodes: int = _option(1, "number of episodes; episode i uses seed S+i")
+    seed: int = _option(0, "seed of the first episode (>= 0)")
+    mode: Mode = _option("lockstep", f"{' or '.join(MODES)}: lockstep is deterministic and as fast as the stack "
+                                     "goes, realtime runs at 50 Hz on the wall clock")
+    image_size: tuple[int, int] = _option(IMAGE_SIZE, "camera frame size [px]", metavar=("H", "W"))
+    max_steps: int = _option(EPISODE_STEPS, "control steps per episode")
+    record: bool = _option(True, "do not start the safety monitor (no bag)", flag="--no-record")
+    bag_dir: Path = _option(Path("bags"), "where the monitor writes bags")
+    references: Path | None = _option(None, "training references (acorn references) for the monitor's AM-J, AM-E "
+                                            "and TDL; without them only SR, ACR and ACR-F are scored")
+    domain_id: int | None = _option(None, "use this ROS domain as it is, without checking that it is free (to watch "
+                                          "the run with your own tools); default: a free one is leased")
+    startup_timeout_s: float = _option(60.0, "seconds the nodes may take to come up and discover each other")
+    stall_timeout_s: float = _option(60.0, "an episode with no sim step for this many seconds is invalid")
+    image_period: int | None = _option(None, "the sim renders a camera frame every N steps (default: in lockstep a "
+                                             "chunking policy's n_action_steps, the only frames it looks at; else 1)")
+    cpu_threads: int | None = _option(None, "threads of each node's torch/OpenMP/OpenBLAS (default: their own, one per "
+                                            "core); stacks side by side should share the cores")
+    namespace: str = _option(topics.NAMESPACE, "ROS namespace of the stack's nodes and topics; stacks in different "
+                                               "namespaces can share a domain (--domain-id)")
+    realtime_priority: int = _option(DEFAULT_PRIORITY, "real time: the sim's SCHED_FIFO priority, as a robot "
+                                                       "controller's (0: normal scheduling; needs CAP_SYS_NICE, else "
+                                                       "the sim warns and runs normally)", metavar="P")
+    composed: bool = _option(False, "the fast path (lockstep): the sim, policy and noise nodes in one process on the "
+                                    "lean executor with in-process hand-over (each still its own node, as ROS 2 "
+                                    "composition does), the monitor in its own; the same bags, fewer wake-ups per step "
+                                    "(default: a process per node on rclpy's executor)")
 
     @property
     def noise_spec(self) -> NoiseSpec:

@@ -134,9 +134,20 @@ def stop_all(processes: Sequence[NodeProcess], *, interrupt_timeout: float = 10.
     return {p.name: p.stop(interrupt_timeout=interrupt_timeout, interrupted=True) for p in processes}
 
 
+_interrupts = 0  # SIGINT / SIGTERM received inside sigterm_as_keyboard_interrupt blocks
+
+
+def interrupts_received() -> int:
+    """How many SIGINT / SIGTERM this process received inside :func:`sigterm_as_keyboard_interrupt`
+    blocks: a caller that sees an exception other than KeyboardInterrupt (a C++ extension can turn
+    the one its callback raised into its own error) tells an interrupt by the count changing."""
+    return _interrupts
+
+
 @contextmanager
 def sigterm_as_keyboard_interrupt() -> Iterator[None]:
-    """Within the block, SIGTERM raises KeyboardInterrupt (one clean-up path for both).
+    """Within the block, SIGINT and SIGTERM raise KeyboardInterrupt (one clean-up path for both)
+    and are counted (:func:`interrupts_received`).
 
     Off the main thread (where Python cannot install a signal handler) the block runs as is.
     """
@@ -145,10 +156,13 @@ def sigterm_as_keyboard_interrupt() -> Iterator[None]:
         return
 
     def handler(signum: int, frame: object) -> None:
+        global _interrupts
+        _interrupts += 1
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, handler)
+    previous = {signum: signal.signal(signum, handler) for signum in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler_before in previous.items():
+            signal.signal(signum, handler_before)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from acorn_interfaces.msg import EpisodeEvent
@@ -75,7 +76,9 @@ class AcornPolicyNode(StackNode):
         super().__init__(NODE_NAME, namespace=topics.NAMESPACE)
         self._step_codec = flat_codec(interfaces.SIM_STEP)
         declare_parameters(self, PARAMETERS)
-        value = lambda name: self.get_parameter(name).value  # noqa: E731
+        def value(name: str) -> Any:
+            return self.get_parameter(name).value
+
         self._height: int = value("image_height")
         self._width: int = value("image_width")
         self._label: str = value("policy")

@@ -91,7 +91,7 @@ class LeanExecutor(Executor):
                 task()
                 ran = True
                 if task.exception() is not None:
-                    raise task.exception()  # type: ignore[misc]
+                    raise task.exception()
         return ran
 
     def _call(self, callback: Any, *args: Any) -> None:

@@ -181,7 +181,7 @@ class _Local:
 def _keeps_last(qos: Any) -> bool:
     from rclpy.qos import HistoryPolicy
 
-    return qos.history != HistoryPolicy.KEEP_ALL
+    return bool(qos.history != HistoryPolicy.KEEP_ALL)
 
 
 class RoutedPublisher:

@@ -51,7 +51,7 @@ def time_from_ns(stamp_ns: int) -> Time:
 
 def ns_from_time(stamp: Time | Duration) -> int:
     """Nanoseconds of a builtin_interfaces/Time (or Duration)."""
-    return stamp.sec * NANOSECONDS_PER_SECOND + stamp.nanosec
+    return int(stamp.sec) * NANOSECONDS_PER_SECOND + int(stamp.nanosec)
 
 
 def payload_message(msgtype: str, values: Mapping[str, object], stamp_ns: int) -> Any:
@@ -83,7 +83,7 @@ def read_key_values(message: Any) -> dict[str, str]:
 # -- joint vectors --------------------------------------------------------------------------
 
 
-def float_array(values: Sequence[float] | np.ndarray) -> array.array:
+def float_array(values: Sequence[float] | np.ndarray) -> array.array[float]:
     """A float64 ``array.array`` (the fast path of rclpy's float64[] setters; no per-element checks)."""
     data = array.array("d")
     data.frombytes(np.ascontiguousarray(values, dtype=np.float64).reshape(-1).data.cast("B"))

@@ -65,7 +65,7 @@ def declare_parameters(node: object, specs: Sequence[ParameterSpec]) -> None:
 
     by_name = {spec.name: spec for spec in specs}
 
-    def on_set(parameters: list) -> SetParametersResult:
+    def on_set(parameters: list[Any]) -> SetParametersResult:
         for parameter in parameters:
             spec = by_name.get(parameter.name)
             if spec is None or spec.validate is None:
@@ -121,6 +121,9 @@ class StackNode(Node):
     Once :func:`acorn_ros.intra_process.enable` was called (nodes composed in one process), its
     publishers and subscriptions are also routes of the process's intra-process delivery.
     """
+
+    def get_logger(self) -> Any:  # rclpy's is unannotated
+        return super().get_logger()  # type: ignore[no-untyped-call]
 
     def create_publisher(self, *args: Any, **kwargs: Any) -> Any:
         kwargs.setdefault("event_callbacks", PublisherEventCallbacks(use_default_callbacks=False))

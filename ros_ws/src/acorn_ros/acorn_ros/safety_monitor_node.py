@@ -12,7 +12,7 @@ its CDR built by :func:`acorn.bag.messages.safety_terms`, the bytes that are als
 HALT (std_msgs/String), and RECORDER_STATUS (acorn_interfaces/msg/RecorderStatus: ``READY``
 once every recorded topic has a publisher, which the launcher waits for; ``failed`` with the
 episode and reason). On SIGINT/SIGTERM it drains what is queued, then finalises the open bag.
-Parameters: :data:`acorn.deploy.monitor_stage.PARAMETERS`.
+Parameters: :data:`acorn.deploy.monitor_config.PARAMETERS`.
 """
 
 from __future__ import annotations
@@ -33,16 +33,11 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from acorn import interfaces, topics
+from acorn.bag.episodes import RECORDED_TOPICS
 from acorn.bag.messages import payload_cdr, read_stamped_values, read_values, safety_terms
 from acorn.cdr import JointStateValues, read_pose_positions
-from acorn.deploy.monitor_stage import (
-    CLOSE_CHECK_S,
-    PARAMETERS,
-    REALTIME_TOPICS,
-    RECORDED_TOPICS,
-    MonitorStage,
-    MonitorStageConfig,
-)
+from acorn.deploy.monitor_config import CLOSE_CHECK_S, PARAMETERS, REALTIME_TOPICS, SUBSCRIBED_TOPICS, MonitorStageConfig
+from acorn.deploy.monitor_stage import MonitorStage
 from acorn.deploy.monitoring import Level
 from acorn.deploy.recording import RECORDING_READY, describe_image_recording
 from acorn.payloads import RECORDER_READY, RecorderStatus
@@ -77,9 +72,11 @@ class SafetyMonitorNode(StackNode):
     def __init__(self) -> None:
         super().__init__(NODE_NAME, namespace=topics.NAMESPACE)
         declare_parameters(self, PARAMETERS)
-        value = lambda name: self.get_parameter(name).value  # noqa: E731
+        def value(name: str) -> Any:
+            return self.get_parameter(name).value
+
         config = MonitorStageConfig.from_parameters(value)
-        wire = {name: self.resolve_topic_name(topics.relative(name)) for name in (*RECORDED_TOPICS, topics.SAFETY)}
+        wire = {name: self.resolve_topic_name(topics.relative(name)) for name in RECORDED_TOPICS}
         self._canonical = {name: canonical for canonical, name in wire.items()}
         self._prefix = topics.diagnostics_name(self.get_namespace())
         self._safety_pub = self.create_publisher(SafetyTerms, topics.relative(topics.SAFETY), SAFETY_QOS)
@@ -100,14 +97,14 @@ class SafetyMonitorNode(StackNode):
         realtime = value("mode") == "realtime"
         # Episode events first: when an event and a step are ready together, the event is served first.
         self._unmatched: dict[str, Any] = {}  # recorded topic -> its subscription, until it has a publisher
-        for name in sorted(RECORDED_TOPICS, key=lambda topic: topic != topics.EPISODE_EVENTS):
+        for name in sorted(SUBSCRIBED_TOPICS, key=lambda topic: topic != topics.EPISODE_EVENTS):
             if stage.recorder is None and name not in handlers:
                 continue
             qos = SUBSCRIPTION_QOS.get(name, STATE_QOS)
-            message_type = CLASSES[RECORDED_TOPICS[name]]
+            message_type = CLASSES[SUBSCRIBED_TOPICS[name]]
             # rclpy passes the message info to a two-argument callback (its annotation says one).
             subscription = self.create_subscription(
-                message_type, topics.relative(name), self._raw_callback(name, handlers.get(name)),  # type: ignore[arg-type]
+                message_type, topics.relative(name), self._raw_callback(name, handlers.get(name)),
                 qos, raw=True,
             )
             if stage.recorder is not None and (realtime or name not in REALTIME_TOPICS):
@@ -150,8 +147,8 @@ class SafetyMonitorNode(StackNode):
         if not self._unmatched and self._match_timer is not None:
             self._match_timer.cancel()
             self._match_timer = None
-            self.get_logger().info(f"{RECORDING_READY} ({len(RECORDED_TOPICS)} topics)")
-            self.recorder_status(RecorderStatus(RECORDER_READY, topics=len(RECORDED_TOPICS)), self._stage.latest_stamp_ns)
+            self.get_logger().info(f"{RECORDING_READY} ({len(SUBSCRIBED_TOPICS)} topics)")
+            self.recorder_status(RecorderStatus(RECORDER_READY, topics=len(SUBSCRIBED_TOPICS)), self._stage.latest_stamp_ns)
 
     def _offered_qos(self, topic: str) -> str:
         """What the publishers of ``topic`` (a wire name) offer, as the bag records it (rosbag2's format)."""

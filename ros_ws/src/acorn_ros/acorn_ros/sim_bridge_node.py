@@ -19,6 +19,7 @@ that is not permitted), so its tick preempts the other nodes. Parameters:
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from acorn_interfaces.msg import ChunkSwitch, EpisodeEvent
@@ -59,7 +60,9 @@ class SimBridgeNode(StackNode):
     def __init__(self) -> None:
         super().__init__(NODE_NAME, namespace=topics.NAMESPACE)
         declare_parameters(self, PARAMETERS)
-        value = lambda name: self.get_parameter(name).value  # noqa: E731
+        def value(name: str) -> Any:
+            return self.get_parameter(name).value
+
         mode: str = value("mode")
         self._frame_id: str = value("frame_id")
         self._camera_frame_id: str = value("camera_frame_id")

@@ -26,6 +26,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from acorn.task import EPISODE_STEPS, IMAGE_SIZE
 
@@ -89,9 +90,9 @@ class BareLoop:
         self.sim.close()
 
 
-def _stack_config(  # noqa: ANN202 - RunConfig, imported lazily
+def _stack_config(
     args: argparse.Namespace, *, mode: str, episodes: int, max_steps: int, bag_dir: Path, record: bool
-):
+) -> Any:  # a RunConfig, imported lazily
     from acorn.launcher.config import RunConfig
 
     return RunConfig(

@@ -9,11 +9,13 @@ import shlex
 import sys
 from pathlib import Path
 
-from acorn.deploy.modes import MODES
 from acorn.evaluation.plan import DEFAULT_BATCH_SIZE
+from acorn.launcher.config import RunConfig
+from acorn.launcher.options import add_run_options, option_words, run_values
 from acorn.noise import NOISE_PRESETS
-from acorn.task import EPISODE_STEPS, IMAGE_SIZE
 
+#: The run configuration's fields a sweep's stacks take from the command line (the rest are per task).
+STACK_OPTIONS = ("image_size", "mode", "max_steps", "references", "startup_timeout_s", "stall_timeout_s", "composed")
 DEFAULT_WORKERS = max(1, min(2, os.cpu_count() or 1))
 
 
@@ -50,19 +52,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                         help="how Ray tasks deliver bags: shared (write into --out, which every node must see), "
                              "bytes (return them through Ray), auto (shared where a task sees --out; default)")
     parser.add_argument("--out", type=Path, required=True, help="sweep folder (bags, logs, report)")
-    parser.add_argument("--image-size", type=int, nargs=2, metavar=("H", "W"), default=IMAGE_SIZE,
-                        help="camera frame size [px]")
-    parser.add_argument("--mode", choices=MODES, default="lockstep",
-                        help="lockstep (deterministic, as fast as the stack goes; default) or realtime (50 Hz)")
-    parser.add_argument("--max-steps", type=int, default=EPISODE_STEPS, help="control steps per episode")
-    parser.add_argument("--references", type=Path, default=None,
-                        help="training references (acorn references) for AM-J, AM-E and TDL; without them only "
-                             "SR, ACR and ACR-F are scored")
-    parser.add_argument("--startup-timeout", type=float, default=60.0, help="seconds a stack may take to come up")
-    parser.add_argument("--stall-timeout", type=float, default=60.0,
-                        help="an episode without a sim step for this long is invalid (default 60)")
-    parser.add_argument("--composed", action="store_true",
-                        help="lockstep: each stack's sim, policy and noise nodes in one process (acorn run --composed)")
+    add_run_options(parser, STACK_OPTIONS)  # RunConfig's fields: type, default and help
     parser.add_argument("--no-plots", action="store_true", help="skip the plots in the report")
     parser.set_defaults(func=run)
 
@@ -70,13 +60,8 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 def run(args: argparse.Namespace) -> int:
     from acorn.evaluation.plan import PolicyEntry
     from acorn.evaluation.sweep import SweepConfig, run_sweep
-    from acorn.launcher.config import RunConfig
 
-    stack = RunConfig(
-        image_size=(args.image_size[0], args.image_size[1]), mode=args.mode, max_steps=args.max_steps,
-        references=args.references, startup_timeout_s=args.startup_timeout, stall_timeout_s=args.stall_timeout,
-        composed=args.composed,
-    )
+    stack = RunConfig(**run_values(args, STACK_OPTIONS))
     config = SweepConfig(
         out=args.out, policies=tuple(PolicyEntry.parse(text) for text in args.policy), noises=tuple(args.noise),
         episodes=args.episodes, seed=args.seed, workers=args.workers, batch_size=args.batch_size,
@@ -97,13 +82,7 @@ def canonical_command(args: argparse.Namespace) -> str:
               "--workers", str(args.workers), "--batch-size", str(args.batch_size), "--backend", args.backend]
     if args.backend == "ray":
         words += ["--address", args.address, "--ray-transfer", args.ray_transfer]
-    words += ["--out", str(args.out), "--image-size", str(args.image_size[0]), str(args.image_size[1]),
-              "--mode", args.mode, "--max-steps", str(args.max_steps)]
-    if args.references is not None:
-        words += ["--references", str(args.references)]
-    words += ["--startup-timeout", f"{args.startup_timeout:g}", "--stall-timeout", f"{args.stall_timeout:g}"]
-    if args.composed:
-        words.append("--composed")
+    words += ["--out", str(args.out), *option_words(RunConfig(**run_values(args, STACK_OPTIONS)), STACK_OPTIONS)]
     if args.no_plots:
         words.append("--no-plots")
     return shlex.join(words)

@@ -117,7 +117,7 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
                     result.outcomes.append(entry)
                     report(entry)
                     remaining.remove(seed)
-                    return valid
+                    return bool(valid)
 
                 # An episode's bag is read back (check_bag) while the next episode runs, and the
                 # episode reported once that is done (looked at every 0.5 s of the next one); the

@@ -48,7 +48,7 @@ from acorn.launcher.config import (
     write_parameters_file,
 )
 from acorn.launcher.domain import DomainLease, discovery_port, lease_domain, port_is_free
-from acorn.launcher.processes import NodeProcess, stop_all
+from acorn.launcher.processes import NodeProcess, interrupts_received, stop_all
 from acorn.payloads import RECORDER_READY, RESET_REASON, EpisodeEvent, PayloadError, RecorderStatus, SimStep
 from acorn_ros.launcher.nodes import COMPOSED_PROCESS, composed_command, node_command, node_parameter_files
 from acorn_ros.runtime import EXECUTOR_VARIABLE, StackNode, executor_kind, make_executor
@@ -329,12 +329,14 @@ class Stack:
             self._current_step = step.step
 
     def _spin(self, seconds: float) -> None:
+        before = interrupts_received()
         try:
             self._executor.spin_once(timeout_sec=seconds)
         except RuntimeError as error:
-            # Ctrl-C / SIGTERM (raised as KeyboardInterrupt) landing while rclpy converts a taken
-            # message in C++ surfaces as pybind11's conversion error: it is still the interrupt.
-            if "Unable to convert call argument" in str(error):
+            # Ctrl-C / SIGTERM (raised as KeyboardInterrupt by the handler) landing while rclpy
+            # converts a taken message in C++ surfaces as pybind11's error: an interrupt that
+            # arrived meanwhile makes it the interrupt, whatever the error's text.
+            if interrupts_received() != before:
                 raise KeyboardInterrupt from error
             raise
 

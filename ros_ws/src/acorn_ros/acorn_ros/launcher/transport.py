@@ -21,6 +21,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -45,7 +46,7 @@ class TransportResult:
         return self.sent - self.received
 
 
-def _node(domain_id: int, name: str):  # noqa: ANN202 - rclpy types
+def _node(domain_id: int, name: str) -> Any:  # rclpy types
     import rclpy
     from rclpy.context import Context
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from acorn import topics
 from acorn.deploy.live_view import FORWARDED
@@ -32,7 +33,7 @@ def serve(args: argparse.Namespace) -> int:
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
 
-    def forwarder(topic: str):  # noqa: ANN202
+    def forwarder(topic: str) -> Any:
         def on_message(cdr: bytes) -> None:
             view.forward(topic, cdr, cdr_stamp_ns(cdr) if topic == topics.CAMERA_IMAGE else 0)
         return on_message
