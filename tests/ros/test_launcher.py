@@ -20,9 +20,9 @@ from acorn.deploy.recording import expected_bag_bytes
 from acorn.errors import CheckpointError, ConfigError
 from acorn.launcher.config import RunConfig, node_parameters, run_config_from_launch, write_parameters_file
 from acorn.launcher.domain import discovery_port, lease_domain
+from acorn.launcher.outcome import EpisodeOutcome
 from acorn_ros.launcher.nodes import package_config_dir
 from acorn_ros.launcher.run import run, summary_table
-from acorn_ros.launcher.stack import EpisodeOutcome
 
 SMALL = ["--image-size", "96", "128"]
 SHIPPED_ACT = Path(__file__).resolve().parents[2] / "checkpoints" / "act_compact"
@@ -585,7 +585,8 @@ def test_an_episode_cut_by_an_outside_reset_is_invalid_and_the_next_runs_its_own
 @pytest.mark.ros
 def test_a_run_refuses_a_domain_where_another_stack_already_runs_in_its_namespace(tmp_path: Path,
                                                                                    ros_domain: int) -> None:
-    from acorn_ros.launcher.stack import Stack, StackError
+    from acorn.launcher.outcome import StackError
+    from acorn_ros.launcher.stack import Stack
 
     config = RunConfig(policy="expert", image_size=(96, 128), record=False, domain_id=ros_domain)
     with Stack(config, log_dir=tmp_path / "first"):
@@ -606,8 +607,9 @@ def test_a_frozen_policy_below_the_stall_timeout_is_reported_with_its_episode(tm
     """Issue 30: a 15 s freeze of the policy in lockstep passed silently (the results are the
     same, lockstep waits; but nothing said it happened)."""
     from acorn.launcher.config import POLICY_NODE
+    from acorn.launcher.outcome import PAUSE_NOTE_S
     from acorn_ros.launcher.run import summary_table
-    from acorn_ros.launcher.stack import PAUSE_NOTE_S, Stack
+    from acorn_ros.launcher.stack import Stack
 
     config = RunConfig(policy="expert", image_size=(96, 128), record=False, stall_timeout_s=30.0)
     frozen: list[float] = []

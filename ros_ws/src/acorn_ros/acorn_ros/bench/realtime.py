@@ -89,7 +89,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0) -> ModeResult:
     """All episodes of ``mode`` through one stack (real time: with the sim at ``priority``)."""
     from acorn.launcher.config import RunConfig
-    from acorn_ros.launcher.stack import Stack, StackError
+    from acorn.launcher.outcome import StackError
+    from acorn_ros.launcher.stack import Stack
 
     label = mode if mode == "lockstep" else f"{mode} P{priority}"
     folder = label.replace(" ", "_")

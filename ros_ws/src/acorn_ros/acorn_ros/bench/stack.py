@@ -135,8 +135,9 @@ def time_lockstep(args: argparse.Namespace, work: Path) -> tuple[LoopTiming, lis
     from contextlib import ExitStack
 
     from acorn.launcher.config import camera_image_period
+    from acorn.launcher.outcome import StackError
     from acorn_ros.bench.profiling import cpu_seconds
-    from acorn_ros.launcher.stack import Stack, StackError
+    from acorn_ros.launcher.stack import Stack
 
     config = _stack_config(
         args, mode="lockstep", episodes=args.episodes, max_steps=args.max_steps, bag_dir=work / "bags",
@@ -183,7 +184,8 @@ def time_lockstep(args: argparse.Namespace, work: Path) -> tuple[LoopTiming, lis
 
 
 def time_stack_realtime(args: argparse.Namespace, work: Path) -> dict[str, str]:
-    from acorn_ros.launcher.stack import Stack, StackError
+    from acorn.launcher.outcome import StackError
+    from acorn_ros.launcher.stack import Stack
 
     # The control loop's own period: without the recorder competing for the CPU.
     config = _stack_config(

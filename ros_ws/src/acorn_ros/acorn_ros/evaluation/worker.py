@@ -63,7 +63,8 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
     from acorn.environment import apply_defaults
 
     apply_defaults()  # before rclpy / mujoco are imported by the stack
-    from acorn_ros.launcher.stack import NodeDied, Stack, StackError
+    from acorn.launcher.outcome import NodeDied, StackError
+    from acorn_ros.launcher.stack import Stack
     from acorn_ros.runtime import EXIT_CONFIG_ERROR
 
     def report(outcome: dict[str, Any]) -> None:

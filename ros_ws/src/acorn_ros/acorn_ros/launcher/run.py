@@ -22,8 +22,9 @@ from typing import TextIO
 
 from acorn import exit_codes
 from acorn.launcher.config import RunConfig, check_policy
+from acorn.launcher.outcome import EpisodeOutcome, NodeDied, StackError, check_bag
 from acorn.launcher.processes import sigterm_as_keyboard_interrupt
-from acorn_ros.launcher.stack import EpisodeOutcome, NodeDied, Stack, StackError, check_bag
+from acorn_ros.launcher.stack import Stack
 
 EXIT_OK, EXIT_INVALID, EXIT_INTERRUPTED = exit_codes.OK, exit_codes.INVALID, exit_codes.INTERRUPTED
 

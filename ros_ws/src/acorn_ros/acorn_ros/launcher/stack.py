@@ -26,21 +26,16 @@ import signal
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from acorn import topics
 from acorn.bag.metadata import METADATA_FILE
-from acorn.deploy.recording import bag_name, describe_losses, message_losses
+from acorn.deploy.recording import bag_name
 from acorn.environment import DEFAULTS
-from acorn.errors import AcornError
 from acorn.launcher.config import (
     MONITOR_NODE,
-    NOISE_NODE,
-    POLICY_NODE,
     PROFILE_VARIABLES,
-    SIM_NODE,
     RunConfig,
     check_policy,
     node_environment,
@@ -48,8 +43,10 @@ from acorn.launcher.config import (
     write_parameters_file,
 )
 from acorn.launcher.domain import DomainLease, discovery_port, lease_domain, port_is_free
+from acorn.launcher.outcome import EpisodeOutcome, NodeDied, StackError, check_bag
 from acorn.launcher.processes import NodeProcess, interrupts_received, stop_all
 from acorn.payloads import RECORDER_READY, RESET_REASON, EpisodeEvent, PayloadError, RecorderStatus, SimStep
+from acorn_ros.launcher.graph import missing_in_graph, stack_publisher
 from acorn_ros.launcher.nodes import COMPOSED_PROCESS, composed_command, node_command, node_parameter_files
 from acorn_ros.runtime import EXECUTOR_VARIABLE, StackNode, executor_kind, make_executor
 
@@ -66,83 +63,8 @@ BAG_CLOSE_TIMEOUT_S = 15.0
 #: How often [s] the launcher looks for the ended episode's finalised bag (in lockstep the monitor
 #: finalises it within milliseconds once every message of the episode is in).
 BAG_POLL_S = 0.005
-#: (topic, node that must publish it, node that must subscribe to it) for the control loop, per
-#: mode: lockstep sends one action per step, real time streams plans to the sim.
-LOOP_ENDPOINTS: dict[str, tuple[tuple[str, str, str], ...]] = {
-    "lockstep": (
-        (topics.CAMERA_IMAGE, SIM_NODE, POLICY_NODE),
-        (topics.JOINT_STATES, SIM_NODE, POLICY_NODE),
-        (topics.POLICY_ACTION, POLICY_NODE, NOISE_NODE),
-        (topics.COMMAND, NOISE_NODE, SIM_NODE),
-        (topics.SIM_STEP, SIM_NODE, NOISE_NODE),
-    ),
-    "realtime": (
-        (topics.CAMERA_IMAGE, SIM_NODE, POLICY_NODE),
-        (topics.JOINT_STATES, SIM_NODE, POLICY_NODE),
-        (topics.POLICY_TRAJECTORY, POLICY_NODE, NOISE_NODE),
-        (topics.COMMAND_TRAJECTORY, NOISE_NODE, SIM_NODE),
-        (topics.SIM_STEP, SIM_NODE, NOISE_NODE),
-    ),
-}
-
-
-class StackError(AcornError):
-    """The stack could not be brought up, or a node failed while it ran."""
-
-
-#: A wait for the next sim step this long is reported with the episode (below the stall timeout).
-PAUSE_NOTE_S = 5.0
 #: How long a launcher in a domain the user chose listens for another stack before starting its own.
 FOREIGN_STACK_WAIT_S = 5.0
-
-
-@dataclass
-class EpisodeOutcome:
-    """One episode as the launcher saw it. ``valid`` False: not to be scored (see ``reason``)."""
-
-    index: int
-    seed: int
-    episode_id: int = -1
-    valid: bool = False
-    success: bool = False
-    max_reward: int = 0
-    steps: int = 0
-    reason: str = ""
-    wall_time_s: float = 0.0
-    end_event: dict[str, str] = field(default_factory=dict)
-    bag: str = ""
-    bag_steps: int | None = None  # the steps its bag holds (None: not recorded, or unreadable)
-    lost_messages: str = ""  # "<topic> <recorded>/<sent>; ..." where the bag holds fewer than were sent
-    longest_pause_s: float = 0.0  # the longest wait for a new sim step (a frozen or starved node)
-    pause_step: int = 0  # the step it waited after
-
-    @property
-    def pause_note(self) -> str:
-        """"PAUSED 15.2 s after step 40" when the loop stood still for :data:`PAUSE_NOTE_S` or more
-        (not invalid: lockstep waits, the results are the same; but a person should know)."""
-        if self.longest_pause_s < PAUSE_NOTE_S:
-            return ""
-        return f"PAUSED {self.longest_pause_s:.1f} s after step {self.pause_step}"
-
-    def invalidate(self, reason: str) -> None:
-        """Mark the episode not to be scored, saying why."""
-        self.valid = False
-        self.reason = reason
-
-    @property
-    def steps_per_s(self) -> float:
-        return self.steps / self.wall_time_s if self.wall_time_s > 0 else 0.0
-
-
-class NodeDied(StackError):
-    """A node process exited while the stack ran."""
-
-    def __init__(self, process: NodeProcess) -> None:
-        self.process = process
-        super().__init__(
-            f"node {process.name} exited with code {process.returncode()} (log {process.log_path}):\n"
-            f"{process.log_tail(15)}"
-        )
 
 
 class Stack:
@@ -249,13 +171,10 @@ class Stack:
         machine under load)."""
         deadline = time.monotonic() + FOREIGN_STACK_WAIT_S
         namespace = self.config.namespace
-        watched = [topics.in_namespace(name, namespace) for name in (topics.SIM_STEP, topics.EPISODE_EVENTS,
-                                                                      topics.COMMAND)]
         while True:
-            found = {(info.node_namespace.rstrip("/") + "/" + info.node_name, topic)
-                     for topic in watched for info in self._node.get_publishers_info_by_topic(topic)}
-            if found:
-                node, topic = sorted(found)[0]
+            found = stack_publisher(self._node, namespace)
+            if found is not None:
+                node, topic = found
                 raise StackError(
                     f"ROS domain {self.config.domain_id} already has a stack in namespace {namespace}: {node} "
                     f"publishes {topic}; stop it, or give this run another --domain-id or --namespace"
@@ -355,19 +274,8 @@ class Stack:
 
     def missing_endpoints(self) -> list[str]:
         """What the graph still lacks for the run (empty when everything is discovered)."""
-        node = self._node
-        missing = []
         namespace = self.config.namespace
-        names = {name for name, node_namespace in node.get_node_names_and_namespaces() if node_namespace == namespace}
-        missing += [f"node {namespace.rstrip('/')}/{name}" for name in self.config.nodes if name not in names]
-        for canonical, publisher, subscriber in LOOP_ENDPOINTS[self.config.mode]:
-            topic = topics.in_namespace(canonical, namespace)
-            publishers = {info.node_name for info in node.get_publishers_info_by_topic(topic)}
-            subscribers = {info.node_name for info in node.get_subscriptions_info_by_topic(topic)}
-            if publisher not in publishers:
-                missing.append(f"{publisher} publishing {topic}")
-            if subscriber not in subscribers:
-                missing.append(f"{subscriber} subscribing to {topic}")
+        missing = missing_in_graph(self._node, namespace, self.config.nodes, self.config.mode)
         if self.config.record and not self._recorder_ready:
             # Only the monitor knows when its readers have matched every writer; a step published
             # before that would be missing from the bag.
@@ -546,33 +454,3 @@ class Stack:
         if self._lease is not None:
             self._lease.release()
             self._lease = None
-
-
-def check_bag(outcome: EpisodeOutcome, path: Path, failure: str | None) -> None:
-    """Read ``outcome``'s bag back: the steps it holds, the messages it lost, and whether it is whole
-    (:func:`acorn.bag.episodes.check_whole_episode`: the stamps of the joint and pose vectors, not
-    their values, which the scorer reads).
-
-    ``failure``: the monitor's reason when its recording failed. The episode becomes invalid when
-    the recording failed or the bag is not one whole episode of its seed (the scoring rule of
-    :func:`acorn.bag.episodes.read_finished`); lost messages on a topic scoring does not need
-    (camera frames) are reported, not invalidating.
-    """
-    from acorn.bag.episodes import check_whole_episode
-
-    outcome.bag = str(path)
-    if failure is not None:
-        outcome.invalidate(f"recording failed: {failure}")
-    if not path.exists():
-        if outcome.valid:
-            outcome.invalidate(f"no bag at {path}")
-        return
-    try:
-        outcome.bag_steps, metadata, why = check_whole_episode(path, outcome.seed)
-    except (AcornError, OSError) as error:
-        if outcome.valid:
-            outcome.invalidate(f"bag {path.name} unreadable: {error}")
-        return
-    outcome.lost_messages = describe_losses(message_losses(metadata))
-    if why and outcome.valid:
-        outcome.invalidate(f"bag {path.name} {why}")
