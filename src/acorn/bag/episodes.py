@@ -1,3 +1,5 @@
+# Over 400 lines: a bag -> EpisodeRecord in one place (the one table of recorded topics, the whole-episode
+# rule the sweep, the launcher and the scorer share); its parts are one read pass.
 """Episode records for scoring, read from bags (ours, or any rosbag2 bag with our topics).
 
 What is read, per topic of :mod:`acorn.topics` (every message of one control step carries the

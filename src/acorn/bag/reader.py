@@ -1,3 +1,5 @@
+# Over 400 lines: one MCAP reader with its recovery paths (a torn chunk, an unindexed file, undeclared
+# channels) beside the happy path they fall back from.
 """BagReader: read our bags, plain rosbag2 MCAP directories and single ``.mcap`` files.
 
 A careful reader, written against real files (``shared/fixtures/realbags``):

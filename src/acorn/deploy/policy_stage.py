@@ -1,3 +1,5 @@
+# Over 400 lines: the policy node's whole behaviour without ROS (lockstep and real time share the
+# episode and pairing state); its parameter table and runners live in their own modules.
 """The policy stage: what acorn_policy_node does, without ROS.
 
 Inputs are the camera frame and the joint state of each observation (paired by their shared

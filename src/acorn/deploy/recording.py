@@ -1,3 +1,5 @@
+# Over 400 lines: the recorder's lifecycle (bag per episode, free-space checks, failure once, loss
+# accounting in metadata): one state machine, kept together so every failure path is in view.
 """The monitor's recorder: one rosbag2 MCAP bag per episode, from raw CDR bytes, ROS-free.
 
 The ROS node subscribes with ``raw=True`` and hands every message's CDR bytes here untouched;

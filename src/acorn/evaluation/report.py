@@ -1,3 +1,5 @@
+# Over 400 lines: the sweep's whole report (Table I, intervals, paired tests with Holm's correction, the
+# page's text) in one module, as issue 27 asked Table I to be built in one place.
 """The sweep's report folder: Table I with confidence intervals, JSON, CSV, plots, command, machine.
 
 Point values are :func:`acorn.safety.score_episodes`' (so ``acorn score`` on the same bags gives

@@ -1,3 +1,5 @@
+# Over 400 lines: one model file, as LeRobot's policies/act/modeling_act.py that it follows (the
+# whole ACT network: backbone glue, VAE encoder, transformer, action head).
 """ACT (Action Chunking with Transformers) as LeRobot implements it, plus the policy wrapper.
 
 :class:`ACT` mirrors ``lerobot.policies.act.modeling_act.ACT`` module for module, so its state

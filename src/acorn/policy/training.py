@@ -1,3 +1,5 @@
+# Over 400 lines: the training loop with its validation, logging, checkpoints and resume, read top to
+# bottom as LeRobot's train script is; the objective itself is acorn_objective.py.
 """Training loop for ACT / ACT-ACORN: checkpoints, exact resume, validation, CSV log, plots.
 
 Output folder layout::

@@ -1,3 +1,5 @@
+# Over 400 lines: the paper's online terms (AM-J, AM-E, TDL, jumps) and the nearest-reference search
+# they share; splitting them would split one definition per equation from its data structure.
 """The paper's per-step safety terms, one step at a time (the online monitor).
 
 For step ``t`` with action ``a_t (14,)`` and end-effector positions ``p_t (6,)``:

@@ -1,3 +1,5 @@
+# Over 400 lines: one class, a stack's whole lifecycle (start, discovery, episodes, bag
+# read-back, ordered stop); its graph checks, outcomes and command lines are their own modules.
 """Running the stack: start the nodes, wait until they see each other, run episodes, stop.
 
 :class:`Stack` is a context manager. On entry it leases a ROS domain, writes the parameters

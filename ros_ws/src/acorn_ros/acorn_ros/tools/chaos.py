@@ -1,3 +1,5 @@
+# Over 400 lines: one soak tool (fault plan, injection per kind, the verdict against a
+# fault-free run); a tool, not part of the stack.
 """A chaos soak of the evaluation sweep: faults injected at seeded random times, then a verdict
 against a fault-free run of the same seeds.
 
