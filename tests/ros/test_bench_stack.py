@@ -21,7 +21,7 @@ def test_bench_stack_prints_every_loop_its_ratio_and_cpu_and_the_realtime_period
     out = result.stdout
     bare = re.search(r"bare in-process loop\s+1\s+(\d+)\s+[\d.]+\s+([\d.]+)\s+[\d.]+\s+1/1", out)
     assert bare, out
-    for loop in ("a process per node", "composed"):
+    for loop in ("stock: a process per node", "composed fast path"):
         ros = re.search(rf"ROS lockstep, {loop} \(3 nodes, no recording\)\s+1\s+(\d+)\s+[\d.]+\s+([\d.]+)\s+[\d.]+\s+([\d.]+)\s+1/1", out)
         assert ros, out
         assert bare.group(1) == ros.group(1)  # the same episode, step for step

@@ -8,7 +8,7 @@ command lines themselves are the ROS package's launcher (they need the installed
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Final
 
@@ -130,25 +130,36 @@ class RunConfig:
         return NODES if self.record else tuple(n for n in NODES if n != MONITOR_NODE)
 
 
-#: The launch file's arguments (``ros2 launch <the ROS package> acorn.launch.py NAME:=VALUE``): the
-#: options of ``acorn run`` that shape the nodes, named after RunConfig's fields (the image size
-#: as two), with RunConfig's defaults; "" stands for None.
-LAUNCH_ARGUMENTS: Final[dict[str, str]] = {
-    "policy": "checkpoint folder (ours or LeRobot's) or 'expert'",
-    "noise": f"noise preset ({', '.join(NOISE_PRESETS)}) or a custom level p=P,sigma=S",
-    "mode": f"{' or '.join(MODES)}",
-    "seed": "seed of the first episode (each reset uses it, then increments it)",
-    "image_height": "camera frame height [px]",
-    "image_width": "camera frame width [px]",
-    "max_steps": "control steps per episode",
-    "record": "start the safety monitor, which writes a bag per episode (true/false)",
-    "bag_dir": "folder the safety monitor writes bags into",
-    "references": "training-references file for AM-J/AM-E/TDL (acorn references); empty: unavailable",
-    "image_period": "the sim renders a frame every N steps; empty: automatic (a lockstep chunking policy's n_action_steps)",
-    "cpu_threads": "threads of each node's torch/OpenMP; empty: the libraries' default",
-    "namespace": "ROS namespace of the stack's nodes and topics (two stacks in two namespaces share a domain)",
-    "realtime_priority": "realtime: the sim's SCHED_FIFO priority, as a robot controller's (0: normal scheduling)",
-}
+#: RunConfig's fields the launch file takes as arguments (``ros2 launch <the ROS package>
+#: acorn.launch.py NAME:=VALUE``): the options of ``acorn run`` that shape the nodes.
+LAUNCH_FIELDS: Final = ("policy", "noise", "mode", "seed", "image_size", "max_steps", "record", "bag_dir", "references",
+                        "image_period", "cpu_threads", "namespace", "realtime_priority")
+
+
+def _launch_arguments() -> dict[str, str]:
+    """Each launch argument's description, from its field's option help (the image size as two
+    arguments; a field that may be None takes "" for it)."""
+    import typing
+
+    hints = typing.get_type_hints(RunConfig)
+    described: dict[str, str] = {}
+    for spec in fields(RunConfig):
+        if spec.name not in LAUNCH_FIELDS:
+            continue
+        text = spec.metadata["option"].help
+        if spec.name == "image_size":
+            described["image_height"], described["image_width"] = "camera frame height [px]", "camera frame width [px]"
+        elif spec.name == "record":
+            described["record"] = "start the safety monitor, which writes a bag per episode (true/false)"
+        else:
+            optional = type(None) in typing.get_args(hints[spec.name])
+            described[spec.name] = f"{text}; empty: none" if optional else text
+    return described
+
+
+#: The launch file's arguments and their descriptions, with RunConfig's defaults (""
+#: stands for None).
+LAUNCH_ARGUMENTS: Final[dict[str, str]] = _launch_arguments()
 
 
 def launch_defaults() -> dict[str, str]:

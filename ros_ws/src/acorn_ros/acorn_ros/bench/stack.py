@@ -147,8 +147,8 @@ def time_lockstep(args: argparse.Namespace, work: Path) -> tuple[LoopTiming, lis
     bare_loop = BareLoop(args.policy, config.image_size, args.max_steps, args.seed, camera_image_period(config))
     bare = [0, 0.0, 0]
     nodes = "4 nodes" if config.record else "3 nodes, no recording"
-    tallies = {"separate": StackTally(f"ROS lockstep, a process per node ({nodes})"),
-               "composed": StackTally(f"ROS lockstep, composed ({nodes})")}
+    tallies = {"separate": StackTally(f"ROS lockstep, stock: a process per node ({nodes})"),
+               "composed": StackTally(f"ROS lockstep, composed fast path ({nodes})")}
     ratios: list[list[float]] = [[], []]
     compute, wait = [], []
     try:
