@@ -1,3 +1,5 @@
+# Over 400 lines: the sweep driver read top to bottom (claim the folder, scan what is done, plan,
+# dispatch with progress, collect, report), each step a named function.
 """``acorn eval``'s driver: plan, skip what is finished, run the rest, verify the bags, report.
 
 1. Lock ``--out`` (one sweep writes a folder at a time), check the plan against ``sweep.json``
@@ -289,97 +291,133 @@ def run_sweep(config: SweepConfig, *, runner: TaskRunner, command: str, out_stre
 
 def _run_sweep(config: SweepConfig, *, runner: TaskRunner, command: str, out_stream: TextIO | None) -> int:
     out_stream = sys.stdout if out_stream is None else out_stream
-    from acorn.evaluation.machine import describe_machine
-    from acorn.evaluation.report import write_report
-
     out = Path(config.out)
     with locked(out):
-        manifest = check_manifest(out, config)
-        token = manifest.get("token") or uuid.uuid4().hex
-        manifest["token"] = token
-        (out / TOKEN_FILE).write_text(token + "\n")
-        (out / MANIFEST).write_text(json.dumps(manifest, indent=1))
-        labels = [p.label for p in config.policies]
-        done: dict[tuple[str, str], dict[int, EpisodeRecord]] = {}
-        pending: dict[tuple[str, str], list[int]] = {}
-        for label in labels:
-            for noise in config.noises:
-                state = scan_condition(out, label, noise, config.seeds)
-                for moved in state.moved:
-                    print(f"moved aside {moved.source} -> {moved.target}: {moved.reason}", file=out_stream, flush=True)
-                done[(label, noise)] = state.done
-                pending[(label, noise)] = state.pending(config.seeds)
+        manifest = _claim(out, config)
+        done, pending = _scan(out, config, out_stream)
         skipped = sum(len(d) for d in done.values())
         batch = effective_batch_size(sum(len(seeds) for seeds in pending.values()), config.workers, config.batch_size)
         tasks = plan_tasks(config.policies, config.noises, pending, batch)
         total = sum(len(t.seeds) for t in tasks)
         run = _Run(config, out_stream, total, done, run_id=time.strftime("%Y%m%dT%H%M%S"))
-        run.say(f"acorn eval: {len(labels)} policies x {len(config.noises)} noise levels x {config.episodes} episodes "
-                f"(seeds {config.seed}..{config.seed + config.episodes - 1}); {skipped} finished already, {total} to "
-                f"run in {len(tasks)} tasks on {config.workers} {config.backend} worker(s)")
-        stack = dataclasses.replace(
-            config.stack,
-            references=Path(config.stack.references).resolve() if config.stack.references else None,
-            # Local stacks share this machine's cores; Ray places tasks on machines it knows.
-            cpu_threads=max(1, (os.cpu_count() or 1) // config.workers) if config.backend == "local" else None,
-        )
-        options = WorkerOptions(
-            out=out.resolve(), stack=stack, token=token,
-            transfer="shared" if config.backend == "local" else config.transfer,  # type: ignore[arg-type]
-        )
+        run.say(f"acorn eval: {len(config.policies)} policies x {len(config.noises)} noise levels x {config.episodes} "
+                f"episodes (seeds {config.seed}..{config.seed + config.episodes - 1}); {skipped} finished already, "
+                f"{total} to run in {len(tasks)} tasks on {config.workers} {config.backend} worker(s)")
         started = time.monotonic()
         run.last_result_at = started
         try:
             with sigterm_as_keyboard_interrupt():
-                _dispatch(tasks, options, config, run, runner)
+                _dispatch(tasks, _worker_options(out, config, manifest["token"]), config, run, runner)
         except KeyboardInterrupt:
             run.say("acorn eval: interrupted; every stack was stopped. Run the same command again to resume "
                     "(finished episodes are kept, half-written bags are redone).")
             return EXIT_INTERRUPTED
-        wall = run.last_result_at - started
-        valid = [a for a in run.attempts if a["valid"]]
-        steps = sum(int(a["steps"]) for a in valid)
-        rates = [a["steps"] / a["wall_time_s"] for a in valid if a.get("wall_time_s")]
-        throughput = {} if not run.attempts else {
-            "steps": steps, "wall_s": wall, "steps_per_s": steps / wall if wall > 0 else 0.0,
-            "episodes": len(run.attempts), "episodes_valid": len(valid), "episodes_skipped": skipped,
-            "episode_steps_per_s": sum(rates) / len(rates) if rates else 0.0,
-            "stacks": len(run.stack_up_s),
-            "stack_up_s_mean": sum(run.stack_up_s) / len(run.stack_up_s) if run.stack_up_s else 0.0,
-        }
-        records: list[EpisodeRecord] = []
-        invalid: list[dict[str, Any]] = []
-        last_attempt = {(a["policy"], a["noise"], a["seed"]): a for a in run.attempts}
-        for label in labels:
-            for noise in config.noises:
-                finished = done[(label, noise)]
-                for seed in config.seeds:
-                    if seed in finished:
-                        records.append(finished[seed])
-                    else:
-                        attempt = last_attempt.get((label, noise, seed))
-                        reason = attempt["reason"] if attempt else "not run"
-                        invalid.append({"policy": label, "noise": noise, "seed": seed, "reason": reason})
-        sweep = {
-            "policies": manifest["fixed"]["policies"], "noises": list(config.noises), "episodes": config.episodes,
-            "seeds": f"{config.seed}..{config.seed + config.episodes - 1}", "batch_size": config.batch_size,
-            "workers": config.workers, "backend": config.backend, "address": config.address,
-            "image_size": f"{config.stack.image_size[0]}x{config.stack.image_size[1]}", "mode": config.stack.mode,
-            "max_steps": config.stack.max_steps, "references": manifest["fixed"]["references"],
-            "throughput": throughput,
-        }
-        manifest["last_run"] = {"command": command, "run": run.run_id, **sweep}
-        (out / MANIFEST).write_text(json.dumps(manifest, indent=1))
-        references = None
-        if config.stack.references is not None:
-            from acorn.data.references import TrainingReferences
+        throughput = _throughput(run, run.last_result_at - started, skipped)
+        records, invalid = _results(config, done, run)
+        return _report(out, config, manifest, run, command, throughput, records, invalid)
 
-            references = TrainingReferences.load(config.stack.references)
-        files = write_report(out / "report", records, policies=labels, noises=list(config.noises),
-                             references=references, command=command, machine=describe_machine(), sweep=sweep,
-                             invalid=invalid, plots=config.plots)
-        if throughput:
-            run.say(f"throughput: {steps} steps in {wall:.1f} s = {throughput['steps_per_s']:.1f} steps/s "
-                    f"(full stack, recording on, {config.workers} worker(s))")
-        run.say(f"{len(records)} episodes scored, {len(invalid)} invalid; report: {files['report.md']}")
-        return EXIT_OK if not invalid else EXIT_INVALID
+
+def _claim(out: Path, config: SweepConfig) -> dict[str, Any]:
+    """The sweep folder's manifest (checked against ``config``), with this sweep's token written."""
+    manifest = check_manifest(out, config)
+    manifest["token"] = manifest.get("token") or uuid.uuid4().hex
+    (out / TOKEN_FILE).write_text(manifest["token"] + "\n")
+    (out / MANIFEST).write_text(json.dumps(manifest, indent=1))
+    return manifest
+
+
+def _scan(out: Path, config: SweepConfig, out_stream: TextIO
+          ) -> tuple[dict[tuple[str, str], dict[int, EpisodeRecord]], dict[tuple[str, str], list[int]]]:
+    """Per (policy, noise): the episodes finished already (whole bags) and the seeds to run; a
+    half-written bag is moved aside (said on ``out_stream``)."""
+    done: dict[tuple[str, str], dict[int, EpisodeRecord]] = {}
+    pending: dict[tuple[str, str], list[int]] = {}
+    for policy in config.policies:
+        for noise in config.noises:
+            state = scan_condition(out, policy.label, noise, config.seeds)
+            for moved in state.moved:
+                print(f"moved aside {moved.source} -> {moved.target}: {moved.reason}", file=out_stream, flush=True)
+            done[(policy.label, noise)] = state.done
+            pending[(policy.label, noise)] = state.pending(config.seeds)
+    return done, pending
+
+
+def _worker_options(out: Path, config: SweepConfig, token: str) -> WorkerOptions:
+    """What every task gets: the stack configuration (references resolved; local stacks share this
+    machine's cores, Ray places tasks on machines it knows) and where to write."""
+    stack = dataclasses.replace(
+        config.stack,
+        references=Path(config.stack.references).resolve() if config.stack.references else None,
+        cpu_threads=max(1, (os.cpu_count() or 1) // config.workers) if config.backend == "local" else None,
+    )
+    return WorkerOptions(
+        out=out.resolve(), stack=stack, token=token,
+        transfer="shared" if config.backend == "local" else config.transfer,  # type: ignore[arg-type]
+    )
+
+
+def _throughput(run: _Run, wall: float, skipped: int) -> dict[str, Any]:
+    """Control steps per second through the full stack over this run's valid episodes."""
+    if not run.attempts:
+        return {}
+    valid = [a for a in run.attempts if a["valid"]]
+    steps = sum(int(a["steps"]) for a in valid)
+    rates = [a["steps"] / a["wall_time_s"] for a in valid if a.get("wall_time_s")]
+    return {
+        "steps": steps, "wall_s": wall, "steps_per_s": steps / wall if wall > 0 else 0.0,
+        "episodes": len(run.attempts), "episodes_valid": len(valid), "episodes_skipped": skipped,
+        "episode_steps_per_s": sum(rates) / len(rates) if rates else 0.0,
+        "stacks": len(run.stack_up_s),
+        "stack_up_s_mean": sum(run.stack_up_s) / len(run.stack_up_s) if run.stack_up_s else 0.0,
+    }
+
+
+def _results(config: SweepConfig, done: dict[tuple[str, str], dict[int, EpisodeRecord]], run: _Run
+             ) -> tuple[list[EpisodeRecord], list[dict[str, Any]]]:
+    """Every planned episode: its record when finished, else why not (the last attempt's reason)."""
+    records: list[EpisodeRecord] = []
+    invalid: list[dict[str, Any]] = []
+    last_attempt = {(a["policy"], a["noise"], a["seed"]): a for a in run.attempts}
+    for policy in config.policies:
+        for noise in config.noises:
+            finished = done[(policy.label, noise)]
+            for seed in config.seeds:
+                if seed in finished:
+                    records.append(finished[seed])
+                else:
+                    attempt = last_attempt.get((policy.label, noise, seed))
+                    reason = attempt["reason"] if attempt else "not run"
+                    invalid.append({"policy": policy.label, "noise": noise, "seed": seed, "reason": reason})
+    return records, invalid
+
+
+def _report(out: Path, config: SweepConfig, manifest: dict[str, Any], run: _Run, command: str,
+            throughput: dict[str, Any], records: list[EpisodeRecord], invalid: list[dict[str, Any]]) -> int:
+    """The manifest's last run and the report (Table I ...); the exit code."""
+    from acorn.evaluation.machine import describe_machine
+    from acorn.evaluation.report import write_report
+
+    sweep = {
+        "policies": manifest["fixed"]["policies"], "noises": list(config.noises), "episodes": config.episodes,
+        "seeds": f"{config.seed}..{config.seed + config.episodes - 1}", "batch_size": config.batch_size,
+        "workers": config.workers, "backend": config.backend, "address": config.address,
+        "image_size": f"{config.stack.image_size[0]}x{config.stack.image_size[1]}", "mode": config.stack.mode,
+        "max_steps": config.stack.max_steps, "references": manifest["fixed"]["references"],
+        "throughput": throughput,
+    }
+    manifest["last_run"] = {"command": command, "run": run.run_id, **sweep}
+    (out / MANIFEST).write_text(json.dumps(manifest, indent=1))
+    references = None
+    if config.stack.references is not None:
+        from acorn.data.references import TrainingReferences
+
+        references = TrainingReferences.load(config.stack.references)
+    labels = [p.label for p in config.policies]
+    files = write_report(out / "report", records, policies=labels, noises=list(config.noises),
+                         references=references, command=command, machine=describe_machine(), sweep=sweep,
+                         invalid=invalid, plots=config.plots)
+    if throughput:
+        run.say(f"throughput: {throughput['steps']} steps in {throughput['wall_s']:.1f} s = "
+                f"{throughput['steps_per_s']:.1f} steps/s (full stack, recording on, {config.workers} worker(s))")
+    run.say(f"{len(records)} episodes scored, {len(invalid)} invalid; report: {files['report.md']}")
+    return EXIT_OK if not invalid else EXIT_INVALID

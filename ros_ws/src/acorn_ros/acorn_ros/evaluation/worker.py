@@ -63,116 +63,140 @@ def _run_task(task: Task, options: WorkerOptions, progress: Any = None) -> TaskR
     from acorn.environment import apply_defaults
 
     apply_defaults()  # before rclpy / mujoco are imported by the stack
-    from acorn.launcher.outcome import NodeDied, StackError
-    from acorn_ros.launcher.stack import Stack
-    from acorn_ros.runtime import EXIT_CONFIG_ERROR
+    return _TaskRun(task, options, progress).run()
 
-    def report(outcome: dict[str, Any]) -> None:
-        if progress is None:
+
+class _TaskRun:
+    """One task's seeds through as many stack bring-ups as it takes (at most 1 + MAX_RESTARTS)."""
+
+    def __init__(self, task: Task, options: WorkerOptions, progress: Any) -> None:
+        self.task, self.options, self.progress = task, options, progress
+        self.result = TaskResult(task=task.name)
+        self.result.transfer = resolve_transfer(options)
+        self.staging = Path(tempfile.mkdtemp(prefix="acorn-eval-bags-")) if self.result.transfer == "bytes" else None
+        self.bag_dir = self.staging if self.staging is not None else bag_folder(options.out, task.policy.label, task.noise)
+        self.logs = log_folder(options.out, task) if self.staging is None else self.staging.parent / f"{self.staging.name}-logs"
+        self.remaining = list(task.seeds)
+
+    def run(self) -> TaskResult:
+        from acorn.launcher.outcome import NodeDied, StackError
+        from acorn_ros.runtime import EXIT_CONFIG_ERROR
+
+        started = time.monotonic()
+        bring_ups = 0
+        while self.remaining and bring_ups <= MAX_RESTARTS:
+            bring_ups += 1
+            self.move_leftovers_aside(bring_ups)
+            try:
+                self.run_on_a_stack(bring_ups)
+            except StackError as failure:
+                self.result.error = str(failure)
+                if isinstance(failure, NodeDied) and failure.process.returncode() == EXIT_CONFIG_ERROR:
+                    break  # a node refused its parameters (bad checkpoint, ...): another try would too
+            except Exception as failure:  # noqa: BLE001 - anything else ends the task; its seeds are reported
+                self.result.error = "".join(traceback.format_exception_only(failure)).strip()
+                break
+        self.report_never_run()
+        self.collect_bags()
+        self.result.wall_s = time.monotonic() - started
+        return self.result
+
+    def report(self, entry: dict[str, Any]) -> None:
+        """Keep ``entry`` in the result and hand it to ``progress`` (best effort)."""
+        self.result.outcomes.append(entry)
+        if self.progress is None:
             return
         try:
-            (progress.put if hasattr(progress, "put") else progress)(outcome)
+            (self.progress.put if hasattr(self.progress, "put") else self.progress)(entry)
         except Exception:  # noqa: BLE001 - progress is best effort; the result carries everything
             pass
 
-    started = time.monotonic()
-    result = TaskResult(task=task.name)
-    transfer = resolve_transfer(options)
-    result.transfer = transfer
-    staging = Path(tempfile.mkdtemp(prefix="acorn-eval-bags-")) if transfer == "bytes" else None
-    bag_dir = staging if staging is not None else bag_folder(options.out, task.policy.label, task.noise)
-    logs = log_folder(options.out, task) if staging is None else staging.parent / f"{staging.name}-logs"
-    remaining = list(task.seeds)
-    bring_ups = 0
-    while remaining and bring_ups <= MAX_RESTARTS:
-        bring_ups += 1
-        # A failed bring-up or reset, or a worker that died running this task's seeds before
-        # (the backend retries them on a fresh worker), may have left a partial bag of a seed to run.
-        for seed in remaining:
-            for leftover in sorted(bag_dir.glob(bag_pattern(seed))):
-                aside_root = options.out if staging is None else Path(f"{staging}-aside")
-                move_aside(leftover, aside_root, label=task.policy.label, noise=task.noise,
-                           reason=f"left by an earlier attempt at seed {seed} (bring-up {bring_ups} of task "
-                                  f"{task.name})")
-        config = task_run_config(task, options, remaining, bag_dir)
+    def move_leftovers_aside(self, bring_up: int) -> None:
+        """A failed bring-up or reset, or a worker that died running this task's seeds before (the
+        backend retries them on a fresh worker), may have left a partial bag of a seed to run."""
+        for seed in self.remaining:
+            for leftover in sorted(self.bag_dir.glob(bag_pattern(seed))):
+                aside_root = self.options.out if self.staging is None else Path(f"{self.staging}-aside")
+                move_aside(leftover, aside_root, label=self.task.policy.label, noise=self.task.noise,
+                           reason=f"left by an earlier attempt at seed {seed} (bring-up {bring_up} of task "
+                                  f"{self.task.name})")
+
+    def run_on_a_stack(self, bring_up: int) -> None:
+        """Bring a stack up and run the seeds left until one episode is invalid (a stalled loop, a
+        failed recording, a dead node: a fresh stack runs the rest). An episode's bag is read back
+        (check_bag) while the next episode runs, and the episode reported once that is done
+        (looked at every 0.5 s of the next one); the bag was finalised before the next reset."""
+        from acorn.launcher.outcome import NodeDied
+        from acorn_ros.launcher.stack import Stack
+
+        config = task_run_config(self.task, self.options, self.remaining, self.bag_dir)
         up_started = time.monotonic()
-        try:
-            with Stack(config, log_dir=logs / f"stack{bring_ups}") as stack:
-                result.stack_up_s.append(time.monotonic() - up_started)
+        with Stack(config, log_dir=self.logs / f"stack{bring_up}") as stack:
+            self.result.stack_up_s.append(time.monotonic() - up_started)
+            pending: tuple[int, Any, float] | None = None
+            broken = False  # a reported episode was invalid
 
-                def settle(seed: int, outcome: Any, wall_time_s: float) -> bool:
-                    """Report ``outcome`` once its bag's read-back is done; whether it is valid."""
-                    stack.finish_check(outcome)
-                    valid = outcome.valid and outcome.seed == seed
-                    reason = outcome.reason if outcome.seed == seed else (
-                        f"the sim ran seed {outcome.seed}, expected {seed}")
-                    entry = outcome_entry(
-                        task, seed, valid=valid, success=outcome.success, max_reward=outcome.max_reward,
-                        steps=outcome.steps, wall_time_s=wall_time_s, sim_wall_time_s=outcome.wall_time_s,
-                        reason=reason, episode_id=outcome.episode_id,
-                    )
-                    if outcome.pause_note:  # valid, but a node stood still: the ledger and the progress line say so
-                        entry["pause"] = outcome.pause_note
-                    if not valid:  # the logs may stay on a remote machine: what they said travels with the entry
-                        entry["node_logs"] = {name: p.log_tail(LOG_TAIL_LINES) for name, p in stack.processes.items()}
-                    result.outcomes.append(entry)
-                    report(entry)
-                    remaining.remove(seed)
-                    return bool(valid)
+            def settle_pending(wait: bool) -> None:
+                nonlocal pending, broken
+                if pending is not None and (wait or stack.check_done(pending[1])):
+                    broken = not self.settle(stack, *pending) or broken
+                    pending = None
 
-                # An episode's bag is read back (check_bag) while the next episode runs, and the
-                # episode reported once that is done (looked at every 0.5 s of the next one); the
-                # bag was finalised before the next reset.
-                pending: tuple[int, Any, float] | None = None
-                broken = False  # a reported episode was invalid: a fresh stack runs the rest
-
-                def settle_pending(wait: bool) -> None:
-                    nonlocal pending, broken
-                    if pending is not None and (wait or stack.check_done(pending[1])):
-                        broken = not settle(*pending) or broken
-                        pending = None
-
-                try:
-                    for index, seed in enumerate(list(remaining)):
-                        episode_started = time.monotonic()
-                        try:
-                            outcome = stack.run_episode(index, lambda _step: settle_pending(False), defer_check=True)
-                        except NodeDied as died:
-                            settle_pending(True)
-                            process = died.process
-                            reason = f"node {process.name} died (exit {process.returncode()}); log {process.log_path}"
-                            entry = outcome_entry(task, seed, reason=reason,
-                                                  wall_time_s=time.monotonic() - episode_started)
-                            result.outcomes.append(entry)
-                            report(entry)
-                            remaining.remove(seed)
-                            break
-                        current = (seed, outcome, time.monotonic() - episode_started)
+            try:
+                for index, seed in enumerate(list(self.remaining)):
+                    episode_started = time.monotonic()
+                    try:
+                        outcome = stack.run_episode(index, lambda _step: settle_pending(False), defer_check=True)
+                    except NodeDied as died:
                         settle_pending(True)
-                        if broken or not (outcome.valid and outcome.seed == seed):
-                            settle(*current)
-                            break  # a stalled loop or a failed recording: bring a fresh stack up for the rest
-                        pending = current
-                finally:
+                        self.node_died(seed, died, time.monotonic() - episode_started)
+                        break
+                    current = (seed, outcome, time.monotonic() - episode_started)
                     settle_pending(True)
-        except StackError as failure:
-            result.error = str(failure)
-            if isinstance(failure, NodeDied) and failure.process.returncode() == EXIT_CONFIG_ERROR:
-                break  # a node refused its parameters (bad checkpoint, ...): another try would too
-        except Exception as failure:  # noqa: BLE001 - anything else ends the task; its seeds are reported
-            result.error = "".join(traceback.format_exception_only(failure)).strip()
-            break
-    for seed in remaining:  # never run: the stack could not be brought up (again)
-        entry = outcome_entry(task, seed, reason=f"not run: {result.error or 'the stack could not start'}")
-        result.outcomes.append(entry)
-        report(entry)
-    for entry in result.outcomes:  # the stacks are stopped: every bag is finalised now
-        bags = sorted(bag_dir.glob(bag_pattern(entry["seed"])))
-        if bags:
-            entry["bag"] = str(bags[-1])
-            if staging is not None:
-                result.bag_tars[entry["seed"]] = _tar_bag(bags[-1])
-    if staging is not None:  # its bags travel back as bytes; logs and leftovers stay beside it
-        shutil.rmtree(staging, ignore_errors=True)
-    result.wall_s = time.monotonic() - started
-    return result
+                    if broken or not (outcome.valid and outcome.seed == seed):
+                        self.settle(stack, *current)
+                        break
+                    pending = current
+            finally:
+                settle_pending(True)
+
+    def settle(self, stack: Any, seed: int, outcome: Any, wall_time_s: float) -> bool:
+        """Report ``outcome`` once its bag's read-back is done; whether it is valid."""
+        stack.finish_check(outcome)
+        valid = outcome.valid and outcome.seed == seed
+        reason = outcome.reason if outcome.seed == seed else f"the sim ran seed {outcome.seed}, expected {seed}"
+        entry = outcome_entry(
+            self.task, seed, valid=valid, success=outcome.success, max_reward=outcome.max_reward,
+            steps=outcome.steps, wall_time_s=wall_time_s, sim_wall_time_s=outcome.wall_time_s,
+            reason=reason, episode_id=outcome.episode_id,
+        )
+        if outcome.pause_note:  # valid, but a node stood still: the ledger and the progress line say so
+            entry["pause"] = outcome.pause_note
+        if not valid:  # the logs may stay on a remote machine: what they said travels with the entry
+            entry["node_logs"] = {name: p.log_tail(LOG_TAIL_LINES) for name, p in stack.processes.items()}
+        self.report(entry)
+        self.remaining.remove(seed)
+        return bool(valid)
+
+    def node_died(self, seed: int, died: Any, wall_time_s: float) -> None:
+        process = died.process
+        reason = f"node {process.name} died (exit {process.returncode()}); log {process.log_path}"
+        self.report(outcome_entry(self.task, seed, reason=reason, wall_time_s=wall_time_s))
+        self.remaining.remove(seed)
+
+    def report_never_run(self) -> None:
+        """The seeds the stack could not be brought up (again) for."""
+        for seed in self.remaining:
+            self.report(outcome_entry(self.task, seed, reason=f"not run: {self.result.error or 'the stack could not start'}"))
+
+    def collect_bags(self) -> None:
+        """The stacks are stopped: every bag is finalised now. Each outcome names its bag; with the
+        bytes transfer the bags travel back in the result and the staging folder goes."""
+        for entry in self.result.outcomes:
+            bags = sorted(self.bag_dir.glob(bag_pattern(entry["seed"])))
+            if bags:
+                entry["bag"] = str(bags[-1])
+                if self.staging is not None:
+                    self.result.bag_tars[entry["seed"]] = _tar_bag(bags[-1])
+        if self.staging is not None:  # logs and leftovers stay beside it
+            shutil.rmtree(self.staging, ignore_errors=True)
