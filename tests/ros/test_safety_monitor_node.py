@@ -352,19 +352,6 @@ def test_acorn_watch_shows_the_live_safety_view(start_node, probe, ros_env, refe
     assert re.match(r"\[OK   \] ep 0 step \d+ AM-J \d\.\d{4} \(\d\.\d{4}\) AM-E .* TDL \d/\d/\d$", lines[0]), output
 
 
-def test_package_config_file_sets_exactly_the_declared_parameters_with_their_types():
-    import yaml
-
-    from acorn_ros.safety_monitor_node import NODE_NAME, PARAMETERS
-
-    config = Path(__file__).resolve().parents[2] / "ros_ws/src/acorn_ros/config/safety_monitor_node.yaml"
-    values = yaml.safe_load(config.read_text())[f"/**/{NODE_NAME}"]["ros__parameters"]
-    declared = {spec.name: spec.default for spec in PARAMETERS}
-    assert values.keys() == declared.keys()
-    assert {name: type(value) for name, value in values.items()} == {n: type(v) for n, v in declared.items()}
-    assert values == declared  # the file documents the defaults
-
-
 def probe_exit(node) -> int | None:  # type: ignore[no-untyped-def]
     try:
         return node.popen.wait(timeout=TIMEOUT)

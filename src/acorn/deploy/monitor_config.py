@@ -21,7 +21,7 @@ from acorn.deploy.monitoring import (
     HaltRule,
     Thresholds,
 )
-from acorn.deploy.parameters import ParameterSpec, in_range, one_of
+from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
 from acorn.deploy.recording import ImageRecording, parse_image_recording
 from acorn.errors import ConfigError
 
@@ -142,13 +142,15 @@ class MonitorStageConfig:
 
     thresholds: Thresholds = field(default_factory=Thresholds)
     halt: HaltRule = field(default_factory=HaltRule)
-    action_signal: str = "policy"
-    references: str = ""
-    policy_label: str = "unknown"
-    noise_label: str = "unknown"
-    stale_timeout_s: float = 1.0
-    close_grace_s: float = 0.5
-    close_quiet_s: float = 0.0  # 0: the whole grace (real time: the policy may still be publishing)
+    action_signal: str = default_of(PARAMETERS, "action_signal")
+    references: str = default_of(PARAMETERS, "references")
+    policy_label: str = default_of(PARAMETERS, "policy_name")
+    noise_label: str = default_of(PARAMETERS, "noise_preset")
+    stale_timeout_s: float = default_of(PARAMETERS, "stale_timeout")
+    close_grace_s: float = default_of(PARAMETERS, "close_grace")
+    # 0: the whole grace (the parameter's lockstep default is applied by from_parameters; in real
+    # time the policy may still be publishing)
+    close_quiet_s: float = 0.0
     recording: RecordingConfig | None = None
 
     @classmethod

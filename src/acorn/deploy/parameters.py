@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 #: A validator returns the reason a value is refused, or None.
 Validator = Callable[[object], "str | None"]
@@ -23,6 +24,15 @@ class ParameterSpec:
     description: str
     validate: Validator | None = None
     read_only: bool = True
+
+
+def default_of(specs: tuple[ParameterSpec, ...], name: str) -> Any:
+    """The default of parameter ``name`` in ``specs``: what a stage config's field of that
+    parameter defaults to, so the table is the one place the default is written."""
+    for spec in specs:
+        if spec.name == name:
+            return spec.default
+    raise KeyError(f"no parameter {name!r} in the table")
 
 
 def one_of(*choices: str) -> Validator:

@@ -56,7 +56,7 @@ from acorn import topics
 from acorn.deploy.episodes import Episode, EpisodeTracker
 from acorn.deploy.modes import MODES
 from acorn.deploy.pairing import ObservationPairer, Pair
-from acorn.deploy.parameters import ParameterSpec, in_range, one_of
+from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
 from acorn.deploy.runner import Chunk, LockstepRunner, RealtimeRunner, StepResult
 from acorn.deploy.stage_log import Log, Throttle
 from acorn.deploy.staleness import StalenessGate
@@ -147,11 +147,11 @@ class PolicyOutputs(Protocol):
 class PolicyStageConfig:
     """How the stage runs its policy (the node's parameters of the same names)."""
 
-    mode: str = "lockstep"
-    max_observation_age_s: float = 0.1
-    temporal_ensemble_coeff: float | None = None  # None: the checkpoint's own setting
-    initial_latency_s: float = 0.2
-    margin_steps: int = 2
+    mode: str = default_of(PARAMETERS, "mode")
+    max_observation_age_s: float = default_of(PARAMETERS, "max_observation_age")
+    temporal_ensemble_coeff: float | None = None  # None: the checkpoint's own setting (the parameter's -1)
+    initial_latency_s: float = default_of(PARAMETERS, "initial_latency")
+    margin_steps: int = default_of(PARAMETERS, "margin_steps")
     replan_threshold: int | None = None  # None: automatic
     label: str = "expert"  # the policy spec, the text of every status
 

@@ -45,7 +45,7 @@ import numpy as np
 
 from acorn import topics
 from acorn.deploy.modes import MODES
-from acorn.deploy.parameters import ParameterSpec, in_range, one_of
+from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
 from acorn.deploy.scheduling import DEFAULT_PRIORITY, current_priority
 from acorn.deploy.stage_log import Log, Throttle
 from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
@@ -127,9 +127,9 @@ class SimOutputs(Protocol):
 class SimStageConfig:
     """The stage's protocol settings (the node's parameters of the same names)."""
 
-    mode: str = "lockstep"
-    resend_period_s: float = 0.25
-    max_trajectory_points: int = 1000
+    mode: str = default_of(PARAMETERS, "mode")
+    resend_period_s: float = default_of(PARAMETERS, "resend_period")
+    max_trajectory_points: int = default_of(PARAMETERS, "max_trajectory_points")
 
 
 class SimStage:

@@ -1,30 +1,38 @@
-# Parameters of acorn_policy_node (ros2 run acorn_ros acorn_policy_node --ros-args --params-file ...).
-# Every parameter is declared and validated by the node; see acorn_ros/acorn_policy_node.py.
+# Parameters of acorn_policy_node (ros2 run acorn_ros acorn_policy_node --ros-args --params-file <this>), with their defaults.
+# Generated from acorn.deploy.policy_stage.PARAMETERS by `python -m acorn_ros.tools.parameter_files`: edit the table, not this.
+# The launcher (`acorn run`) passes this file first, then its own overrides.
 /**/acorn_policy_node:
   ros__parameters:
-    # Checkpoint folder (ours or LeRobot's) or "expert" (the privileged scripted expert).
+    # checkpoint folder (ours or LeRobot's) or 'expert'
     policy: expert
-    # lockstep: synchronous chunk inference (deterministic); realtime: next chunk computed ahead
-    # in a worker thread, observations older than max_observation_age are not acted on.
+    # lockstep (synchronous, deterministic) or realtime (worker thread)
     mode: lockstep
+    # camera image topic (sensor_msgs/Image, rgb8)
     image_topic: camera/top/image_raw
+    # joint state topic (sensor_msgs/JointState, 14 joints)
     joint_state_topic: joint_states
-    # Expected camera frame [px]; other sizes (and non-rgb8 encodings) are refused.
+    # expected camera frame height [px]
     image_height: 480
+    # expected camera frame width [px]
     image_width: 640
-    # [s] on the sim clock (realtime mode; in lockstep sim time waits for the policy).
+    # realtime: observations older than this on the sim clock are not acted on [s]
     max_observation_age: 0.1
-    # m of ACT's ensembling weights exp(-m * i); >= 0 turns ensembling on (a chunk every step),
-    # < 0 keeps the checkpoint's own setting.
+    # m of ACT's ensembling weights exp(-m i) (>= 0 turns ensembling on; < 0 keeps the
+    # checkpoint's setting)
     temporal_ensemble_coeff: -1.0
-    # torch device of the model: cpu, cuda, cuda:N or auto (cuda:0 when torch sees a GPU, else
-    # cpu); a GPU torch does not see stops the node at start-up (exit code 2).
+    # torch device of the model: cpu, cuda, cuda:N (GPU N) or auto (cuda:0 when torch sees a
+    # GPU, else cpu); a GPU torch does not see stops the node at start-up
     device: cpu
-    # realtime: latency assumed before the first measurement [s], and extra lead steps.
+    # realtime: inference latency assumed before the first measurement [s] (sets how early the
+    # next chunk is asked for)
     initial_latency: 0.2
+    # realtime: extra steps of lead when asking for the next chunk
     margin_steps: 2
-    # realtime: replan when this many planned steps are left (-1: automatic, p99 latency + margin).
+    # realtime: ask for the next chunk when this many planned steps are left (-1: automatic, the
+    # p99 of the measured inference latency in steps + margin_steps)
     replan_threshold: -1
-    # torch intra-op threads (0: torch's default); one inference on a blank frame at start-up.
+    # torch intra-op threads (0: torch's default, one per core)
     torch_threads: 0
+    # run one inference on a blank observation at start-up (the first torch call is ~10x slower)
+    # and use its latency as the realtime initial estimate
     warmup: true

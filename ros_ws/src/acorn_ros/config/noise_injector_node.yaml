@@ -1,9 +1,13 @@
-# Parameters of noise_injector_node. The paper's presets (p, sigma): light (0.1, 0.04),
-# normal (0.2, 0.06), heavy (0.3, 0.08), none. p and sigma apply only to preset "custom"
-# (-1 = unset).
+# Parameters of noise_injector_node (ros2 run acorn_ros noise_injector_node --ros-args --params-file <this>), with their defaults.
+# Generated from acorn.deploy.noise_stage.PARAMETERS by `python -m acorn_ros.tools.parameter_files`: edit the table, not this.
+# The launcher (`acorn run`) passes this file first, then its own overrides.
 /**/noise_injector_node:
   ros__parameters:
-    mode: lockstep            # lockstep: actions -> COMMAND; realtime: plans -> command/trajectory
+    # lockstep (per-step actions to COMMAND) or realtime (plans to COMMAND_TRAJECTORY)
+    mode: lockstep
+    # noise level: none, light, normal, heavy, custom
     preset: none
+    # custom: activation probability per step in [0, 1]
     p: -1.0
+    # custom: std of beta (a = (1 + beta) a_gt), >= 0
     sigma: -1.0

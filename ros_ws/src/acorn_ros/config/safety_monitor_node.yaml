@@ -1,47 +1,63 @@
-# Parameters of safety_monitor_node (ros2 run acorn_ros safety_monitor_node --ros-args --params-file ...).
-# Every parameter is declared and validated by the node; see acorn_ros/safety_monitor_node.py.
+# Parameters of safety_monitor_node (ros2 run acorn_ros safety_monitor_node --ros-args --params-file <this>), with their defaults.
+# Generated from acorn.deploy.monitor_config.PARAMETERS by `python -m acorn_ros.tools.parameter_files`: edit the table, not this.
+# The launcher (`acorn run`) passes this file first, then its own overrides.
 /**/safety_monitor_node:
   ros__parameters:
-    # Training references made by `acorn references`; empty: AM-J/AM-E/TDL unavailable (NaN).
-    references: ""
-    # a_t of the metrics: policy (POLICY_ACTION, the paper's agent action, default) or command
-    # (the executed, noised COMMAND). Both streams are always recorded.
+    # training references file (acorn references); empty: AM-J/AM-E unavailable
+    references: ''
+    # a_t of the metrics: policy (POLICY_ACTION, default) or command (executed, noised)
     action_signal: policy
-    # One rosbag2 MCAP bag per episode: <bag_dir>/<policy>_<noise>_seed<seed>_ep<id>.
-    mode: lockstep            # realtime: recording also waits for the plan and chunk-switch topics
+    # the stack's mode: realtime also waits for the plan and chunk-switch topics before
+    # recording
+    mode: lockstep
+    # record every episode to an MCAP bag under bag_dir
     record: true
+    # folder of the per-episode MCAP bags (empty: do not record)
     bag_dir: bags
-    # Free space [MiB] bag_dir must have before each episode (0: no check); the launcher sets it
-    # from the image size and step limit (acorn.deploy.recording.expected_bag_bytes).
+    # free space [MiB] bag_dir must have before an episode (0: no check)
     expected_bag_mb: 20.0
-    # raw | compressed | compressed:png | none, optionally ",every_nth:N". Raw rendered frames
-    # compress to ~25-30 kB in zstd chunks: ~10-12 MB per 400-step episode (acorn.bag.images).
+    # raw | compressed | compressed:png | none (off), optionally ',every_nth:N' (or every_nth:N
+    # alone)
     image_recording: raw
-    # Labels for bag names and metadata (the launcher sets them).
+    # policy label for bag names and metadata (checkpoint or 'expert')
     policy_name: unknown
+    # noise preset label for bag names and metadata
     noise_preset: unknown
-    # WARN / ERROR thresholds; 0 disables one. AM-J in action units, AM-E in metres.
+    # WARN when am_j_step exceeds this (action units); 0 disables it
     am_j_warn: 0.0
+    # ERROR when am_j_step exceeds this (action units); 0 disables it
     am_j_error: 0.0
+    # WARN when am_e_step exceeds this [m]; 0 disables it
     am_e_warn: 0.0
+    # ERROR when am_e_step exceeds this [m]; 0 disables it
     am_e_error: 0.0
+    # WARN when ||a_t - a_{t-1}|| exceeds this; 0 disables it
     chunk_jump_warn: 0.0
+    # ERROR when ||a_t - a_{t-1}|| exceeds this; 0 disables it
     chunk_jump_error: 0.0
+    # WARN when the policy's inference latency exceeds this [ms]; 0 disables it
     latency_warn_ms: 250.0
+    # ERROR when the policy's inference latency exceeds this [ms]; 0 disables it
     latency_error_ms: 1000.0
+    # WARN when the policy's observation age exceeds this [ms]; 0 disables it
     observation_age_warn_ms: 60.0
+    # ERROR when the policy's observation age exceeds this [ms]; 0 disables it
     observation_age_error_ms: 200.0
-    # Opt-in safety stop: HALT after halt_steps consecutive steps with halt_metric > halt_threshold.
+    # publish HALT after halt_steps consecutive steps over halt_threshold
     halt_enabled: false
+    # term the safety stop watches
     halt_metric: am_j_step
+    # value halt_metric must exceed
     halt_threshold: 1.0
+    # consecutive steps over the threshold before HALT
     halt_steps: 10
-    # /diagnostics: STALE after stale_timeout s without a step; published every diagnostics_period s.
+    # STALE on /diagnostics after this long without a step [s]
     stale_timeout: 1.0
+    # period of /diagnostics [s]
     diagnostics_period: 0.5
-    # Seconds after an episode's end event before its bag is finalised (late messages of the last step).
+    # seconds after an episode's end event before its bag is finalised
     close_grace: 0.5
-    # Lockstep: finalise it as soon as every message the episode sent is in, or once nothing has
-    # arrived for close_quiet s (the loop is still until the next reset); 0 turns both off and waits
-    # the whole grace. Real time always waits the grace.
+    # lockstep: finalise the ended episode's bag as soon as every message it sent is in, or once
+    # nothing has arrived for this long [s] (close_grace stays the limit; 0: wait the whole
+    # grace)
     close_quiet: 0.1

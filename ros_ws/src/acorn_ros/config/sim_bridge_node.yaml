@@ -1,21 +1,37 @@
-# Parameters of sim_bridge_node (ros2 run acorn_ros sim_bridge_node --ros-args --params-file <this>).
+# Parameters of sim_bridge_node (ros2 run acorn_ros sim_bridge_node --ros-args --params-file <this>), with their defaults.
+# Generated from acorn.deploy.sim_stage.PARAMETERS by `python -m acorn_ros.tools.parameter_files`: edit the table, not this.
 # The launcher (`acorn run`) passes this file first, then its own overrides.
 /**/sim_bridge_node:
   ros__parameters:
-    mode: lockstep            # lockstep | realtime
-    seed: 0                   # seed of the next episode; incremented by every reset
-    image_height: 480         # [px]
-    image_width: 640          # [px]
-    render_quality: fast      # fast | original
+    # lockstep (one step per command) or realtime (50 Hz wall clock)
+    mode: lockstep
+    # seed of the next episode; each reset uses it, then increments it (may be set while the
+    # node runs: ros2 param set)
+    seed: 0
+    # camera frame height [px]
+    image_height: 480
+    # camera frame width [px]
+    image_width: 640
+    # fast (no shadows/reflections) or original
+    render_quality: fast
+    # render and publish camera images
     publish_images: true
-    image_period: 1           # a camera frame on episode steps that are multiples of this
-    max_steps: 400            # control steps (DT = 0.02 s) per episode
+    # publish a camera frame on episode steps that are multiples of this (1: every step)
+    image_period: 1
+    # control steps after which an episode ends
+    max_steps: 400
+    # end an episode at the first step with reward 4
     end_on_success: true
-    resend_period: 0.25       # lockstep: re-send the current observation after this idle time [s]
-    control_rate: 50.0        # realtime: control steps per second [Hz]
-    # realtime: SCHED_FIFO priority of the node (a robot controller's; 0: normal scheduling). Needs
-    # CAP_SYS_NICE or an rtprio limit; without it the node warns and runs normally.
+    # lockstep: re-send the current observation after this many idle seconds
+    resend_period: 0.25
+    # realtime: control steps per wall-clock second [Hz]
+    control_rate: 50.0
+    # realtime: run the node under SCHED_FIFO at this priority, as a robot's controller runs (0:
+    # normal scheduling); without the permission it warns and runs normally
     realtime_priority: 50
-    max_trajectory_points: 1000  # realtime: a trajectory with more points is refused whole
+    # realtime: a trajectory with more points than this is refused
+    max_trajectory_points: 1000
+    # frame of the end-effector poses
     frame_id: world
+    # frame of the camera images
     camera_frame_id: top
