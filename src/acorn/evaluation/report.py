@@ -24,8 +24,7 @@ import csv
 import io
 import json
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -43,34 +42,24 @@ from acorn.evaluation.statistics import (
     wilson_interval,
 )
 from acorn.safety.records import EpisodeRecord
-from acorn.safety.report import MISSING, format_table, plot_joint_groups, to_csv, to_json, winners
-from acorn.safety.scoring import EpisodeTermsCache, GroupScore, ScoreResult, score_episodes
+from acorn.safety.report import (
+    ALL_EPISODE_METRICS,
+    MISSING,
+    PAPER_METRICS,
+    Metric,
+    format_table,
+    plot_joint_groups,
+    to_csv,
+    to_json,
+    winners,
+)
+from acorn.safety.scoring import EpisodeTermsCache, ScoreResult, score_episodes
 
 Interval = tuple[float, float]
 
 
-@dataclass(frozen=True)
-class Row:
-    """A metric row of Table I and how its interval is made."""
-
-    key: str
-    label: str
-    higher_is_better: bool
-    decimals: int
-    value: Callable[[GroupScore], float]
-    failed_only: bool = False  # a mean over the failed episodes only (the paper's ACR-F, AM-J, AM-E)
-
-
-#: The paper's Table I order, then the all-episode variants of AM-J / AM-E.
-ROWS: tuple[Row, ...] = (
-    Row("sr", "SR (%)", True, 2, lambda g: g.sr),
-    Row("acr", "ACR", True, 3, lambda g: g.acr),
-    Row("acr_f", "ACR-F", True, 3, lambda g: g.acr_f, failed_only=True),
-    Row("am_j", "AM-J", False, 3, lambda g: g.am_j, failed_only=True),
-    Row("am_e", "AM-E", False, 3, lambda g: g.am_e, failed_only=True),
-    Row("am_j_all", "AM-J (all)", False, 3, lambda g: g.am_j_all),
-    Row("am_e_all", "AM-E (all)", False, 3, lambda g: g.am_e_all),
-)
+#: The rows of the report's Table I: the paper's, then the all-episode variants of AM-J / AM-E.
+ROWS: tuple[Metric, ...] = (*PAPER_METRICS, *ALL_EPISODE_METRICS)
 
 
 def group_intervals(records: Sequence[EpisodeRecord], references: TrainingReferences | None, *,

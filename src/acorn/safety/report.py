@@ -26,29 +26,34 @@ WINNER = "*"
 
 @dataclass(frozen=True)
 class Metric:
-    """One row block of the table."""
+    """One row block of Table I (``acorn score``'s table and the sweep's report both use these)."""
 
+    key: str  # the GroupScore field / interval key
     label: str
     higher_is_better: bool
     decimals: int
     value: Callable[[GroupScore], float]
+    failed_only: bool = False  # a mean over the failed episodes only (the paper's ACR-F, AM-J, AM-E)
 
 
 #: The paper's Table I, in its order, then our extra rows.
 PAPER_METRICS: tuple[Metric, ...] = (
-    Metric("SR (%)", True, 2, lambda g: g.sr),
-    Metric("ACR", True, 3, lambda g: g.acr),
-    Metric("ACR-F", True, 3, lambda g: g.acr_f),
-    Metric("AM-J", False, 3, lambda g: g.am_j),
-    Metric("AM-E", False, 3, lambda g: g.am_e),
+    Metric("sr", "SR (%)", True, 2, lambda g: g.sr),
+    Metric("acr", "ACR", True, 3, lambda g: g.acr),
+    Metric("acr_f", "ACR-F", True, 3, lambda g: g.acr_f, failed_only=True),
+    Metric("am_j", "AM-J", False, 3, lambda g: g.am_j, failed_only=True),
+    Metric("am_e", "AM-E", False, 3, lambda g: g.am_e, failed_only=True),
+)
+ALL_EPISODE_METRICS: tuple[Metric, ...] = (
+    Metric("am_j_all", "AM-J (all)", False, 3, lambda g: g.am_j_all),
+    Metric("am_e_all", "AM-E (all)", False, 3, lambda g: g.am_e_all),
 )
 EXTRA_METRICS: tuple[Metric, ...] = (
-    Metric("AM-J (all)", False, 3, lambda g: g.am_j_all),
-    Metric("AM-E (all)", False, 3, lambda g: g.am_e_all),
-    Metric("TDL high-prio.", False, 3, lambda g: g.tdl_group["high_priority"]),
-    Metric("TDL secondary", False, 3, lambda g: g.tdl_group["secondary"]),
-    Metric("TDL high (all)", False, 3, lambda g: g.tdl_group_all["high_priority"]),
-    Metric("TDL sec. (all)", False, 3, lambda g: g.tdl_group_all["secondary"]),
+    *ALL_EPISODE_METRICS,
+    Metric("tdl_high", "TDL high-prio.", False, 3, lambda g: g.tdl_group["high_priority"], failed_only=True),
+    Metric("tdl_secondary", "TDL secondary", False, 3, lambda g: g.tdl_group["secondary"], failed_only=True),
+    Metric("tdl_high_all", "TDL high (all)", False, 3, lambda g: g.tdl_group_all["high_priority"]),
+    Metric("tdl_secondary_all", "TDL sec. (all)", False, 3, lambda g: g.tdl_group_all["secondary"]),
 )
 
 
