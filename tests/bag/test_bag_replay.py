@@ -71,7 +71,7 @@ def test_message_class_of_an_uninstalled_package_names_the_package() -> None:
 
 @pytest.fixture
 def replay_domain() -> Iterator[int]:
-    from acorn.launcher.domain import lease_domain
+    from acorn_ros.launcher.domain import lease_domain
 
     lease = lease_domain()
     try:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from acorn.errors import ConfigError
-from acorn.launcher import domain
+from acorn_ros.launcher import domain
 
 
 @pytest.fixture

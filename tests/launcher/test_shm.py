@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from acorn.launcher import shm
+from acorn_ros.launcher import shm
 
 OLD = time.time() - 3600
 
@@ -83,7 +83,7 @@ def test_unrelated_files_and_a_missing_folder_are_left_alone(shm_dir: Path, tmp_
 
 
 def test_leasing_a_domain_removes_the_dead_ports_left_in_it(shm_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from acorn.launcher import domain
+    from acorn_ros.launcher import domain
 
     monkeypatch.setattr(shm, "SHM_DIR", shm_dir)
     monkeypatch.setattr(domain, "LOCK_DIR", tmp_path / "locks")

@@ -1,6 +1,6 @@
 """Shared fixtures of the ROS tests: a free ROS domain per test, node processes, a probe node.
 
-- ``ros_domain``: a ROS_DOMAIN_ID leased for this test only (``acorn.launcher.domain``); the
+- ``ros_domain``: a ROS_DOMAIN_ID leased for this test only (``acorn_ros.launcher.domain``); the
   environment of started processes and the probe use it.
 - ``ros_env``: the environment for node processes (stack defaults + the test's domain).
 - ``start_node``: ``start_node("sim_bridge_node", params={...})`` starts a package executable as a
@@ -21,8 +21,8 @@ from typing import Any
 
 import pytest
 
-from acorn.launcher.domain import lease_domain
 from acorn.launcher.processes import NodeProcess
+from acorn_ros.launcher.domain import lease_domain
 from ros_support import READY_TIMEOUT_S, ROS_WS, Probe, node_command, node_env, use_stack_profile_in_this_process
 
 # Nodes and probes use the Fast DDS profile the launcher ships (see acorn_ros.launcher.transport).

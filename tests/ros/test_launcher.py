@@ -19,8 +19,8 @@ import yaml
 from acorn.deploy.recording import expected_bag_bytes
 from acorn.errors import CheckpointError, ConfigError
 from acorn.launcher.config import RunConfig, node_parameters, run_config_from_launch, write_parameters_file
-from acorn.launcher.domain import discovery_port, lease_domain
 from acorn.launcher.outcome import EpisodeOutcome
+from acorn_ros.launcher.domain import discovery_port, lease_domain
 from acorn_ros.launcher.nodes import package_config_dir
 from acorn_ros.launcher.run import run, summary_table
 

@@ -89,7 +89,7 @@ def test_ros2_run_sim_then_param_set_service_call_topic_echo_and_ctrl_c(cli_env:
         assert sim.wait_for_output("ready", READY_TIMEOUT_S), sim.log_tail()
         # discovery within one `node list` takes a variable time on a loaded machine: ask again
         # (a CI run once saw nothing in 5 lists of 2 s each; we guess stale shared memory of killed
-        # participants in a reused domain, which leasing a domain now removes: acorn.launcher.shm)
+        # participants in a reused domain, which leasing a domain now removes: acorn_ros.launcher.shm)
         listed: list[list[str]] = []
         while len(listed) < 5 and "/acorn/sim_bridge_node" not in (listed[-1] if listed else []):
             listed.append(ros2_ok(cli_env, "node", "list", *NO_DAEMON).split())

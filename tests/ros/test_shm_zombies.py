@@ -15,7 +15,7 @@ import textwrap
 
 import pytest
 
-from acorn.launcher import shm
+from acorn_ros.launcher import shm
 
 pytestmark = pytest.mark.ros
 

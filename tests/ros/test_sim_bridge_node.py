@@ -21,9 +21,9 @@ from sensor_msgs.msg import Image, JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from acorn import topics  # noqa: E402
-from acorn.launcher.domain import lease_domain  # noqa: E402
 from acorn.launcher.processes import NodeProcess  # noqa: E402
 from acorn.sim import JOINT_NAMES, command_limits  # noqa: E402
+from acorn_ros.launcher.domain import lease_domain  # noqa: E402
 from acorn_ros.messages import (  # noqa: E402
     DT_NS,
     image_array,

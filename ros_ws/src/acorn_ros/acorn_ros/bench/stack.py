@@ -237,7 +237,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.transport:
         from acorn.environment import FASTDDS_PROFILE
-        from acorn.launcher.domain import lease_domain
+        from acorn_ros.launcher.domain import lease_domain
         from acorn_ros.launcher.transport import measure_image_transport
 
         print(f"DDS transport of {size[0]}x{size[1]} rgb8 frames, sensor-data QoS, 50 Hz, two processes:")

@@ -44,10 +44,10 @@ from acorn.launcher.config import (
     with_stack_profile,
     write_parameters_file,
 )
-from acorn.launcher.domain import DomainLease, discovery_port, lease_domain, port_is_free
 from acorn.launcher.outcome import EpisodeOutcome, NodeDied, StackError, check_bag
 from acorn.launcher.processes import NodeProcess, interrupts_received, stop_all
 from acorn.payloads import RECORDER_READY, RESET_REASON, EpisodeEvent, PayloadError, RecorderStatus, SimStep
+from acorn_ros.launcher.domain import DomainLease, discovery_port, lease_domain, port_is_free
 from acorn_ros.launcher.graph import missing_in_graph, stack_publisher
 from acorn_ros.launcher.nodes import COMPOSED_PROCESS, composed_command, node_command, node_parameter_files
 from acorn_ros.runtime import EXECUTOR_VARIABLE, StackNode, executor_kind, make_executor

@@ -12,7 +12,7 @@ link, someone else's, or open to others) and lock files are opened with ``O_NOFO
 (Users still never share a domain: (b) covers everyone's DDS participants.)
 
 A leased domain starts clean: the shared-memory files that killed participants left in it are
-removed first (:mod:`acorn.launcher.shm`).
+removed first (:mod:`acorn_ros.launcher.shm`).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from acorn.errors import ConfigError
-from acorn.launcher.shm import remove_zombies
+from acorn_ros.launcher.shm import remove_zombies
 
 #: Domains that are tried (0 is the ROS default that casual users share; above 101 the RTPS
 #: ports run into Linux's ephemeral range).

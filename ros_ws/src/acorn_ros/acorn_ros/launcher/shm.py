@@ -14,7 +14,7 @@ left by a process killed mid-write. This module removes files whose lock nobody 
 - only lock files older than :data:`MIN_AGE_S`, so a participant that is creating its files
   and has not locked them yet is never touched.
 
-Ports are removed only for a domain the caller holds (:func:`acorn.launcher.domain.lease_domain`
+Ports are removed only for a domain the caller holds (:func:`acorn_ros.launcher.domain.lease_domain`
 cleans the domain it leases); segments belong to no domain and are removed wherever found.
 """
 
