@@ -9,7 +9,7 @@ eval "$(PYTHONPATH=src${PYTHONPATH:+:$PYTHONPATH} "$python" -m acorn.environment
 passed=0
 for i in $(seq 1 "$n"); do
   start=$(date +%s)
-  if "$python" -m pytest -q -p no:cacheprovider -m slow tests/ros/test_executor_equality.py > /tmp/stress_equality_$i.log 2>&1; then
+  if "$python" -m pytest -q -p no:cacheprovider -m slow --basetemp "/tmp/stress_equality_$i" tests/ros/test_executor_equality.py > "/tmp/stress_equality_$i.log" 2>&1; then
     passed=$((passed + 1)); verdict=passed
   else
     verdict="FAILED (log /tmp/stress_equality_$i.log)"

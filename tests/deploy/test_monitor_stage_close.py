@@ -129,3 +129,36 @@ def test_a_counted_episode_missing_a_message_waits_the_grace_not_the_quiet_time(
     assert stage.close_pending and not stage.bag_whole and not (bag / METADATA_FILE).exists()
     stage.close_due(10.53)
     assert not stage.close_pending and (bag / METADATA_FILE).is_file()
+
+
+class Recorded(Outputs):
+    def __init__(self) -> None:
+        self.stamps: list[int] = []
+
+    def safety(self, stamp_ns: int, *args: object) -> None:  # type: ignore[override]
+        self.stamps.append(stamp_ns)
+
+
+@pytest.mark.parametrize("end_first", [False, True], ids=["end-after-the-step", "end-before-the-step"])
+def test_the_last_step_is_the_episodes_whether_its_messages_or_the_end_event_arrive_first(end_first: bool) -> None:
+    """Issue 27 (found by the stock-vs-fast-path stress run): the end event comes from the sim and
+    the last step's action from the policy, on other topics; when the end was served first, the
+    last step was taken for the next episode's and never computed (119 safety records in a bag of
+    120 steps)."""
+    outputs = Recorded()
+    stage = MonitorStage(MonitorStageConfig(), outputs, lambda level, text: None)
+    stage.episode_event(event("start"), 0, now_s=1.0)
+    last = 2
+    for step in range(last + 1):
+        if step == last and end_first:
+            stage.episode_event(event("end", steps=last + 1), last * 20_000_000, now_s=1.1)
+        stamp = step * 20_000_000
+        stage.action(stamp, np.zeros(14), now_s=1.0)
+        stage.ee_poses(stamp, np.zeros((2, 3)), now_s=1.0)
+    if not end_first:
+        stage.episode_event(event("end", steps=last + 1), last * 20_000_000, now_s=1.1)
+    assert outputs.stamps == [0, 20_000_000, 40_000_000]
+    # a step after the end's stamp is still not this episode's (it waits for the next start)
+    stage.action(60_000_000, np.zeros(14), now_s=1.2)
+    stage.ee_poses(60_000_000, np.zeros((2, 3)), now_s=1.2)
+    assert outputs.stamps == [0, 20_000_000, 40_000_000]

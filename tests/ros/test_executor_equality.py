@@ -37,9 +37,12 @@ RUN_TIMEOUT = 300
 #: fast this run was, not what the stack did.
 WALL_CLOCK_FIELDS: dict[str, frozenset[str]] = {
     "acorn_interfaces/msg/PolicyStatus": frozenset({"inference_latency_ms"}),
-    # level and alerts also hold the latency alert (a slow inference raises WARN/ERROR): compared
-    # below with latency alerts taken out.
-    "acorn_interfaces/msg/SafetyTerms": frozenset({"inference_latency_ms", "level", "alerts"}),
+    # A step's safety record carries the newest PolicyStatus the monitor has when it computes the
+    # step (its latency and observation age: telemetry of how fast, not of what): which one that is
+    # depends on arrival order across topics (a stress run found NaN, no status yet, on one path and
+    # 0.0 on the other at step 1). level and alerts also hold the latency alert (a slow inference
+    # raises WARN/ERROR): compared below with latency alerts taken out.
+    "acorn_interfaces/msg/SafetyTerms": frozenset({"inference_latency_ms", "observation_age_ms", "level", "alerts"}),
     # the end event's counters of timing and re-sends, and the sent counts (which include re-sends)
     "acorn_interfaces/msg/EpisodeEvent": frozenset({"counter_values", "sent_counts"}),
 }
@@ -84,8 +87,10 @@ def read_bag(folder: Path) -> dict[str, list[tuple[str, dict[str, Any]]]]:
     return messages
 
 
-def _without_latency_alerts(alerts: str) -> list[str]:
-    return [part for part in re.split(r";\s*", alerts) if part and "latency" not in part]
+def _without_timing_alerts(alerts: str) -> list[str]:
+    """The alerts but those on the newest status's latency and observation age."""
+    return [part for part in re.split(r";\s*", alerts)
+            if part and "latency" not in part and "observation_age" not in part]
 
 
 def assert_same_bags(stock: Path, fast: Path) -> None:
@@ -102,7 +107,7 @@ def assert_same_bags(stock: Path, fast: Path) -> None:
 
             assert kept(fields_a) == kept(fields_b), f"{topic} message {index} differs"
             if type_a.endswith("/SafetyTerms"):
-                assert _without_latency_alerts(fields_a["alerts"]) == _without_latency_alerts(fields_b["alerts"])
+                assert _without_timing_alerts(fields_a["alerts"]) == _without_timing_alerts(fields_b["alerts"])
             if type_a.endswith("/EpisodeEvent") and fields_a["event"] == fields_b["event"]:
                 counters = [{name: values for name, values in _counters(fields).items() if name in EXACT_COUNTERS}
                             for fields in (fields_a, fields_b)]

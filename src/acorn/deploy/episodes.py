@@ -31,6 +31,7 @@ class Episode:
     seed: int
     start_ns: int
     active: bool = True
+    end_ns: int | None = None  # the stamp of its end event (its last observation), once ended
 
     def step_of(self, stamp_ns: int) -> int:
         """The episode step of the observation stamped ``stamp_ns`` (0 = the reset observation)."""
@@ -39,6 +40,12 @@ class Episode:
     def covers(self, stamp_ns: int) -> bool:
         """Whether an observation stamped ``stamp_ns`` belongs to this episode while it runs."""
         return self.active and stamp_ns >= self.start_ns
+
+    def holds(self, stamp_ns: int) -> bool:
+        """Whether a step stamped ``stamp_ns`` is one of this episode's, running or ended: a step
+        whose messages arrive after the end event (the end travels on another topic, from another
+        node) is still the episode's up to the end's stamp."""
+        return stamp_ns >= self.start_ns and (self.active or (self.end_ns is not None and stamp_ns <= self.end_ns))
 
 
 @dataclass
@@ -72,6 +79,7 @@ class EpisodeTracker:
         # an end (EpisodeEvent accepts only start and end)
         if current is not None and current.episode_id == episode_id:
             current.active = False
+            current.end_ns = stamp_ns
             return "ended"
         return "other"
 

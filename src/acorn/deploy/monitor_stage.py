@@ -299,9 +299,10 @@ class MonitorStage:
 
     def _step(self, stamp_ns: int, action: np.ndarray, ee_positions: np.ndarray, now_s: float) -> None:
         episode = self._episodes.episode
-        if episode is None or not episode.covers(stamp_ns):
+        if episode is None or not episode.holds(stamp_ns):
             # Before its episode's start event (events and steps travel on different topics):
-            # kept and computed when the start arrives, if it belongs to that episode.
+            # kept and computed when the start arrives, if it belongs to that episode. A step
+            # that arrives after its episode's end event is still that episode's (holds).
             self._early.append((stamp_ns, action, ee_positions))
             return
         self._watchdog.feed(now_s)
