@@ -31,6 +31,7 @@ LEVELS = ("light", "normal", "heavy")
 MIN_FINETUNES = 3  # fewer: no interval over fine-tunes (the issue asks for three; two say little of a spread)
 MIN_FAILED = 5  # fewer failed episodes in a fine-tune: its failure-conditioned means are not used
 RESAMPLES = 4000
+PLANNED = 9  # A, C, E x seeds 7, 8, 9 (run.sh)
 PAIRS = (("A", "C"), ("E", "C"), ("A", "E"))
 
 
@@ -117,6 +118,9 @@ def main() -> int:
              "through the ROS stack (`acorn eval --composed`, lockstep, recording on) at LIGHT, NORMAL and HEAVY,",
              "100 episodes per level on seeds 1000-1099 (the same seeds and noise draws for every fine-tune), and 50",
              "episodes without noise in-process (seeds 2000-2049).",
+             "",
+             f"**Evaluated so far: {len(files)} of {PLANNED} fine-tunes** (seeds 7, 8, 9 of each arm, two at a time; the",
+             "rest are run by the same command, which resumes).",
              "",
              "| arm | objective | fine-tunes here |",
              "|---|---|---|"]
