@@ -131,6 +131,18 @@ class FakeSim:
             assert list(earlier.position) == list(action.position), "a repeated answer differs from the first"
         return list(first)
 
+    def settle(self, quiet_s: float = 0.6) -> None:
+        """Spin until no action has come for ``quiet_s``: the answers to the copies wait_action
+        re-sent while the policy computed (a loaded machine takes longer than 0.25 s for a chunk)
+        are all in."""
+        deadline = time.monotonic() + TIMEOUT
+        while time.monotonic() < deadline:
+            count = len(self.actions)
+            self.probe.spin_for(quiet_s)
+            if len(self.actions) == count:
+                return
+        raise AssertionError(f"actions kept coming for {TIMEOUT} s")
+
     def wait_action(self, stamp: int) -> JointState:
         """Wait for the action answering ``stamp``; like sim_bridge_node in lockstep, re-send the
         observation every 0.25 s meanwhile (a best-effort image can be lost, notably the first
@@ -218,6 +230,7 @@ def test_a_re_sent_observation_brings_the_answer_to_a_reader_that_matched_after_
     for step in range(2):  # step 0 computes a chunk, step 1 is answered from the plan
         stamp = sim.publish_observation(step)
         first = sim.wait_action(stamp)
+        sim.settle()  # the answers to wait_action's own re-sends are out before the late reader comes
         late: list[JointState] = []
         reader = probe.node.create_subscription(JointState, topics.POLICY_ACTION, late.append, STATE_QOS)
         assert probe.spin_until(lambda r=reader: r.get_publisher_count() >= 1, TIMEOUT)
