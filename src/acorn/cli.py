@@ -11,7 +11,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from importlib.metadata import EntryPoint
 
 from acorn import exit_codes
 from acorn.commands import COMMAND_GROUP, INSTALL_ROS_SIDE, ROS_COMMANDS, plugins
@@ -57,9 +58,14 @@ def _plain_help(parser: argparse.ArgumentParser) -> None:
                 _plain_help(sub)
 
 
-def missing_commands() -> list[str]:
-    """The ROS 2 commands no installed package provides."""
-    return [name for name in ROS_COMMANDS if name not in plugins(COMMAND_GROUP)]
+def _wanted(argv: Sequence[str]) -> str | None:
+    """The command named on the line (its first word that is not an option), if any."""
+    return next((arg for arg in argv if not arg.startswith("-")), None)
+
+
+def _missing(added: Mapping[str, EntryPoint]) -> list[str]:
+    """The ROS 2 commands no installed package provides, of the entry points ``added``."""
+    return [name for name in ROS_COMMANDS if name not in added]
 
 
 def _missing_epilog(missing: Sequence[str]) -> str | None:
@@ -69,12 +75,13 @@ def _missing_epilog(missing: Sequence[str]) -> str | None:
             f"the commands that run on ROS 2; to get them, {INSTALL_ROS_SIDE}.")
 
 
-def _build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
-    missing = missing_commands()
+def _build_parser(argv: Sequence[str], added: Mapping[str, EntryPoint] | None = None) -> argparse.ArgumentParser:
+    """The parser; ``added``: the ``acorn.commands`` entry points (read when not given)."""
+    added = plugins(COMMAND_GROUP) if added is None else added
+    missing = _missing(added)
     parser = argparse.ArgumentParser(prog="acorn", description=DESCRIPTION, epilog=_missing_epilog(missing))
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    wanted = next((arg for arg in argv if not arg.startswith("-")), None)
-    added = plugins(COMMAND_GROUP)
+    wanted = _wanted(argv)
     modules = {name: f"acorn.commands.{module}" for name, module in COMMANDS.items()}
     modules.update({name: point.value for name, point in added.items() if name not in modules})
     for name, module_name in modules.items():
@@ -97,10 +104,11 @@ def _not_installed(name: str) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     apply_defaults()
     args_list = list(sys.argv[1:] if argv is None else argv)
-    wanted = next((arg for arg in args_list if not arg.startswith("-")), None)
-    if wanted is not None and wanted in missing_commands():
+    added = plugins(COMMAND_GROUP)  # read once: scanning the installed metadata is a start-up cost
+    wanted = _wanted(args_list)
+    if wanted is not None and wanted in _missing(added):
         return _not_installed(wanted)
-    parser = _build_parser(args_list)
+    parser = _build_parser(args_list, added)
     args = parser.parse_args(args_list)
     try:
         return int(args.func(args) or 0)

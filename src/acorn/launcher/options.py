@@ -53,13 +53,13 @@ def _base_type(hint: Any) -> Any:
 
 
 def add_run_options(parser: argparse.ArgumentParser, names: Sequence[str] | None = None, *,
-                    required: Sequence[str] = (), defaults: dict[str, Any] | None = None) -> None:
+                    required: Sequence[str] = ()) -> None:
     """Add the options of RunConfig's fields ``names`` (all when None), in field order; ``required``
-    ones have no default, ``defaults`` replaces a field's default for this command."""
+    ones have no default."""
     hints = get_type_hints(RunConfig)
     for f in _fields(names):
         option = _option(f)
-        default = (defaults or {}).get(f.name, f.default)
+        default = f.default
         kind = _base_type(hints[f.name])
         kwargs: dict[str, Any] = {"dest": f.name, "help": option.help}
         if kind is bool:

@@ -167,10 +167,9 @@ def executor_kind(env: dict[str, str] | None = None) -> str:
     return kind
 
 
-def make_executor(kind: str | None = None, *, context: Any = None) -> Any:
-    """A new executor of ``kind`` (default: :func:`executor_kind`): rclpy's
+def make_executor(kind: str, *, context: Any = None) -> Any:
+    """A new executor of ``kind`` (:func:`executor_kind` says which): rclpy's
     ``SingleThreadedExecutor`` for ``stock``, :class:`~acorn_ros.executor.LeanExecutor` for ``lean``."""
-    kind = kind or executor_kind()
     if kind == "lean":
         from acorn_ros.executor import LeanExecutor
 
@@ -273,9 +272,8 @@ def _spin(nodes: Sequence[Any], stop: threading.Event, drain_s: float | None, ki
     import rclpy
 
     executor = make_executor(kind)
-    for node in nodes:  # which executor runs where is in every node's log
-        node.get_logger().info(f"{EXECUTOR_LOG}{kind} ({type(executor).__name__})")
     for node in nodes:
+        node.get_logger().info(f"{EXECUTOR_LOG}{kind} ({type(executor).__name__})")  # which runs where, in every log
         executor.add_node(node)
     if drain_s is None:
         executor.spin()

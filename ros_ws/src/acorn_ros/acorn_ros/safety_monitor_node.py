@@ -95,7 +95,9 @@ class SafetyMonitorNode(StackNode):
             config.action_topic: lambda data: self._on_action(JOINTS.decode(data)),
         }
         realtime = value("mode") == "realtime"
-        # Episode events first: when an event and a step are ready together, the event is served first.
+        # Episode events subscribed first. Nothing depends on the order the executor then serves
+        # them in: the stage keeps a step that comes before its episode's start and computes one
+        # that comes after its end (Episode.holds).
         self._unmatched: dict[str, Any] = {}  # recorded topic -> its subscription, until it has a publisher
         for name in sorted(SUBSCRIBED_TOPICS, key=lambda topic: topic != topics.EPISODE_EVENTS):
             if stage.recorder is None and name not in handlers:

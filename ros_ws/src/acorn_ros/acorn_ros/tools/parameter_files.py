@@ -64,15 +64,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m acorn_ros.tools.parameter_files", description=__doc__.split("\n\n")[0])
     parser.add_argument("--check", action="store_true", help="write nothing; exit 1 naming each file that is out of date")
     args = parser.parse_args(argv)
-    stale = [path for path, text in expected_files().items() if not path.is_file() or path.read_text() != text]
+    stale = {path: text for path, text in expected_files().items() if not path.is_file() or path.read_text() != text}
     if args.check:
         for path in stale:
             print(f"{path} is out of date: run python -m acorn_ros.tools.parameter_files", file=sys.stderr)
         return 1 if stale else 0
-    for path, text in expected_files().items():
-        if path in stale:
-            path.write_text(text)
-            print(f"wrote {path}")
+    for path, text in stale.items():
+        path.write_text(text)
+        print(f"wrote {path}")
     return 0
 
 
