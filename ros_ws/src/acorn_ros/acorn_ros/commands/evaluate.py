@@ -70,11 +70,12 @@ def run(args: argparse.Namespace) -> int:
     )
     from acorn_ros.evaluation.worker import run_task
 
-    return run_sweep(config, runner=run_task, command=command_line(args))
+    return run_sweep(config, runner=run_task, command=command_line(args, stack))
 
 
-def canonical_command(args: argparse.Namespace) -> str:
-    """The sweep as one command with every option explicit (what re-runs or resumes it)."""
+def canonical_command(args: argparse.Namespace, stack: RunConfig) -> str:
+    """The sweep as one command with every option explicit (what re-runs or resumes it); ``stack``:
+    the run configuration its options made."""
     words = ["acorn", "eval"]
     for text in args.policy:
         words += ["--policy", text]
@@ -82,15 +83,15 @@ def canonical_command(args: argparse.Namespace) -> str:
               "--workers", str(args.workers), "--batch-size", str(args.batch_size), "--backend", args.backend]
     if args.backend == "ray":
         words += ["--address", args.address, "--ray-transfer", args.ray_transfer]
-    words += ["--out", str(args.out), *option_words(RunConfig(**run_values(args, STACK_OPTIONS)), STACK_OPTIONS)]
+    words += ["--out", str(args.out), *option_words(stack, STACK_OPTIONS)]
     if args.no_plots:
         words.append("--no-plots")
     return shlex.join(words)
 
 
-def command_line(args: argparse.Namespace) -> str:
+def command_line(args: argparse.Namespace, stack: RunConfig) -> str:
     """The command as typed (when run as ``acorn``) and its every-option-explicit form."""
-    canonical = canonical_command(args)
+    canonical = canonical_command(args, stack)
     if sys.argv and Path(sys.argv[0]).name == "acorn" and len(sys.argv) > 1 and sys.argv[1] == "eval":
         typed = shlex.join(["acorn", *sys.argv[1:]])
         return typed if typed == canonical else f"{typed}\n# the same with every option explicit:\n{canonical}"
