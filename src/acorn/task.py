@@ -1,4 +1,4 @@
-"""The episode every part of the stack agrees on, named once: the camera frame and the step limit.
+"""The episode every part of the stack agrees on, named once: tasks, camera frame, step limit.
 
 Light on purpose (no mujoco, no gym-aloha): CLI parsers, run configurations and node parameter
 tables import it for their defaults. The joint names are gym-aloha's, checked against it in
@@ -14,8 +14,14 @@ from typing import Final
 IMAGE_HEIGHT: Final[int] = 480
 IMAGE_WIDTH: Final[int] = 640
 IMAGE_SIZE: Final[tuple[int, int]] = (IMAGE_HEIGHT, IMAGE_WIDTH)
-#: Control steps per episode (gym-aloha's transfer-cube limit: 8 s at 50 Hz).
+#: Control steps per episode (ACT's limit for both scripted ALOHA tasks: 8 s at 50 Hz).
 EPISODE_STEPS: Final[int] = 400
+
+#: The ALOHA simulation tasks (ACT's and gym-aloha's two): the cube handed from the right arm to
+#: the left, and the bimanual peg insertion (right arm picks the peg, left the socket, they meet).
+TASK_NAMES: Final[tuple[str, ...]] = ("transfer_cube", "insertion")
+#: The task a run, a dataset or a bag is about when nothing names one.
+DEFAULT_TASK: Final[str] = "transfer_cube"
 
 #: The 14 command / observation entries in gym-aloha's order. Arm joints are absolute joint
 #: positions [rad]; the two grippers are normalised finger positions (0 closed, 1 open).

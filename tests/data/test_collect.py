@@ -37,7 +37,7 @@ def test_cli_bad_arguments_exit_with_a_message(tmp_path: Path, capsys: pytest.Ca
 
 @pytest.mark.slow  # ~10 s: plans, renders and encodes a 400-step episode
 def test_one_expert_episode_replays_to_its_recording(tmp_path: Path) -> None:
-    from acorn.sim import SimConfig, TransferCubeSim
+    from acorn.sim import AlohaSim, SimConfig
 
     report = collect(tmp_path / "ds", episodes=1, seed=3, image_size=(48, 64), workers=1)
     assert report.episodes == 1 and report.failed_seeds == []
@@ -45,7 +45,7 @@ def test_one_expert_episode_replays_to_its_recording(tmp_path: Path) -> None:
     meta, arrays = dataset.episodes[0], dataset.arrays(0)
     assert meta.seed == 3 and meta.success and meta.length == 400
     assert arrays.reward.max() == 4
-    with TransferCubeSim(SimConfig(render_images=False, end_on_success=False, max_steps=400)) as sim:
+    with AlohaSim(SimConfig(render_images=False, end_on_success=False, max_steps=400)) as sim:
         observation = sim.reset(3)
         np.testing.assert_allclose(observation.cube_pose, meta.cube_pose)
         qpos = [observation.qpos]

@@ -1,19 +1,19 @@
 import numpy as np
 import pytest
 
-from acorn.expert import MocapTransferCube, plan_episode
+from acorn.expert import MocapAloha, plan_episode
 from acorn.expert.mocap import GripperPose
 from acorn.sim import sample_cube_pose
 
 
 def test_weld_relative_pose_is_rewritten_to_a_tcp_ahead_of_each_gripper():
-    mocap = MocapTransferCube()
+    mocap = MocapAloha()
     np.testing.assert_allclose(mocap.tcp_offsets, [[0.1347, 0.0, -0.002]] * 2, atol=1e-4)
     np.testing.assert_array_equal(mocap.model.eq_data[:, 6:10], [[1.0, 0.0, 0.0, 0.0]] * 2)
 
 
 def test_mocap_starts_on_the_tcp_so_holding_still_does_not_move_the_arms():
-    mocap = MocapTransferCube()
+    mocap = MocapAloha()
     start = mocap.reset(sample_cube_pose(0))
     joints = mocap.joint_positions()
     for _ in range(5):
@@ -24,7 +24,7 @@ def test_mocap_starts_on_the_tcp_so_holding_still_does_not_move_the_arms():
 
 
 def test_unhandled_weld_offsets_leave_the_gripper_13_cm_off_its_mocap():
-    mocap = MocapTransferCube(rewrite_weld_relpose=False)
+    mocap = MocapAloha(rewrite_weld_relpose=False)
     start = mocap.reset(sample_cube_pose(0))  # gym-aloha's way: mocaps on the gripper frames
     for _ in range(25):
         mocap.step(start, (0.0, 0.0))
@@ -46,7 +46,7 @@ def test_right_forearm_roll_stays_near_zero_instead_of_flipping():
 
 
 def test_step_moves_the_tcp_towards_a_new_target():
-    mocap = MocapTransferCube()
+    mocap = MocapAloha()
     left, right = mocap.reset(sample_cube_pose(0))
     target = GripperPose(right.xyz + [0.0, 0.0, -0.01], right.quat)
     for _ in range(10):

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from acorn.errors import ConfigError
-from acorn.expert import plan_episode, plan_from_cube_pose, replay_plan
-from acorn.sim import SimConfig, TransferCubeSim, sample_cube_pose, validate_command
+from acorn.expert import plan_episode, plan_from_object_pose, replay_plan
+from acorn.sim import AlohaSim, SimConfig, sample_cube_pose, validate_command
 
 QUICK_SEEDS = [0, 1, 2, 3, 4]
 
@@ -17,7 +17,7 @@ def test_plan_has_one_valid_command_per_step():
 
 def test_planning_is_a_pure_function_of_the_seed():
     cached = plan_episode(1)
-    fresh = plan_from_cube_pose(sample_cube_pose(1))
+    fresh = plan_from_object_pose(sample_cube_pose(1))
     np.testing.assert_array_equal(cached.actions, fresh.actions)
     assert not np.array_equal(plan_episode(2).actions, cached.actions)
 
@@ -50,11 +50,11 @@ def test_replaying_a_plan_twice_gives_identical_observations():
     second = replay_plan(plan, 3, keep_observations=True)
     np.testing.assert_array_equal(first.joint_positions, second.joint_positions)
     np.testing.assert_array_equal(first.rewards, second.rewards)
-    np.testing.assert_array_equal(first.observations[-1].cube_pose, second.observations[-1].cube_pose)
+    np.testing.assert_array_equal(first.observations[-1].object_pose, second.observations[-1].object_pose)
 
 
 def test_replay_in_a_sim_that_ends_on_success_stops_at_the_first_reward_4():
-    sim = TransferCubeSim(SimConfig(render_images=False))
+    sim = AlohaSim(SimConfig(render_images=False))
     replay = replay_plan(plan_episode(0), 0, sim)
     assert replay.success and replay.rewards[-1] == 4 and (replay.rewards[:-1] < 4).all()
 

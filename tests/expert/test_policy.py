@@ -3,12 +3,12 @@ import pytest
 
 from acorn.errors import ConfigError, SimError
 from acorn.expert import ExpertPolicy, plan_episode
-from acorn.sim import SimConfig, TransferCubeSim
+from acorn.sim import AlohaSim, SimConfig
 
 
 @pytest.fixture
 def sim():
-    sim = TransferCubeSim(SimConfig(render_images=False))
+    sim = AlohaSim(SimConfig(render_images=False))
     yield sim
     sim.close()
 

@@ -12,7 +12,7 @@ from acorn.noise import NoiseSpec, perturb
 from acorn.policy.modeling_act import ACTPolicy
 from acorn.policy.rollout import run_episode
 from acorn.policy.runtime import ACTRuntime
-from acorn.sim import Observation, SimConfig, TransferCubeSim
+from acorn.sim import AlohaSim, Observation, SimConfig
 from acorn.sim.constants import START_ARM_POSE
 
 
@@ -34,6 +34,8 @@ class FakeStep:
 class FakeSim:
     """Records the commands it receives; done after ``length`` steps, success at step 3; a tiny frame."""
 
+    config = SimConfig(render_images=False)  # the task the stages read
+
     def __init__(self, length: int = 6) -> None:
         self.length = length
         self.commands: list[np.ndarray] = []
@@ -46,7 +48,7 @@ class FakeSim:
         qpos = np.concatenate([START_ARM_POSE[:7], START_ARM_POSE[8:15]])
         qpos[[6, 13]] = 0.5
         return Observation(qpos=qpos, qvel=np.zeros(14), image=np.zeros((4, 4, 3), np.uint8), ee_positions=np.zeros((2, 3)),
-                           step=len(self.commands), cube_pose=np.zeros(7))
+                           step=len(self.commands), object_pose=np.zeros(7))
 
     def reset(self, seed: int) -> FakeObservation:
         self.commands = []
@@ -124,7 +126,7 @@ def test_act_runtime_runs_a_short_episode_in_the_real_sim(make_config, stats) ->
     stats["action"]["mean"] = _action().astype(np.float32)
     stats["action"]["std"][:] = 1e-3
     runtime = ACTRuntime(ACTPolicy(config, stats))
-    with TransferCubeSim(SimConfig(max_steps=6)) as sim:
+    with AlohaSim(SimConfig(max_steps=6)) as sim:
         result = run_episode(sim, runtime, NoiseSpec.parse("light"), seed=3)
     assert result.num_steps == 6
     assert all(step.action.shape == (14,) for step in result.steps)
@@ -140,7 +142,7 @@ def test_rendering_only_the_frames_the_queue_replans_from_gives_the_same_episode
     assert runtime.image_period == 3
     results = []
     for period in (1, runtime.image_period):
-        with TransferCubeSim(SimConfig(image_height=48, image_width=64, max_steps=10, image_period=period)) as sim:
+        with AlohaSim(SimConfig(image_height=48, image_width=64, max_steps=10, image_period=period)) as sim:
             results.append(run_episode(sim, runtime, NoiseSpec.parse("normal"), seed=3))
     every, sparse = results
     np.testing.assert_array_equal(np.stack([s.action for s in sparse.steps]), np.stack([s.action for s in every.steps]))

@@ -15,7 +15,7 @@ from acorn.noise import NoiseSpec, perturb
 from acorn.policy.modeling_act import ACTPolicy
 from acorn.policy.rollout import EpisodeResult, run_episode
 from acorn.policy.runtime import ACTRuntime
-from acorn.sim import SimConfig, TransferCubeSim, validate_command
+from acorn.sim import AlohaSim, SimConfig, validate_command
 from acorn.sim.constants import START_ARM_POSE
 
 Deliveries = list[Callable[[], None]]
@@ -66,7 +66,7 @@ def act_runtime(make_config, stats) -> ACTRuntime:  # type: ignore[no-untyped-de
     return ACTRuntime(ACTPolicy(config, stats))
 
 
-def _plain_act_loop(sim: TransferCubeSim, runtime: ACTRuntime, spec: NoiseSpec, seed: int) -> EpisodeResult:
+def _plain_act_loop(sim: AlohaSim, runtime: ACTRuntime, spec: NoiseSpec, seed: int) -> EpisodeResult:
     """The loop of the paper's evaluation written out: a chunk every n_action_steps, noise, hold."""
     from acorn.policy.rollout import StepRecord
 
@@ -97,7 +97,7 @@ def _plain_act_loop(sim: TransferCubeSim, runtime: ACTRuntime, spec: NoiseSpec, 
 def test_act_episode_is_the_same_for_every_arrival_order_and_equals_the_plain_loop(act_runtime: ACTRuntime) -> None:
     spec = NoiseSpec.parse("heavy")
     config = SimConfig(image_height=48, image_width=64, max_steps=24, image_period=act_runtime.image_period)
-    with TransferCubeSim(config) as sim:
+    with AlohaSim(config) as sim:
         published = run_episode(sim, act_runtime, spec, seed=5)
         others = {name: run_episode(sim, act_runtime, spec, seed=5, order=order) for name, order in ORDERS.items()}
         plain = _plain_act_loop(sim, act_runtime, spec, seed=5)
@@ -113,7 +113,7 @@ def test_act_episode_is_the_same_for_every_arrival_order_and_equals_the_plain_lo
 def test_expert_episode_through_the_stages_equals_the_expert_in_the_sim_and_any_order() -> None:
     """The policy stage gives the expert the cube's start pose from the seed, as the node does."""
     spec = NoiseSpec.parse("normal")
-    with TransferCubeSim(SimConfig(image_height=24, image_width=32, max_steps=60)) as sim:
+    with AlohaSim(SimConfig(image_height=24, image_width=32, max_steps=60)) as sim:
         published = run_episode(sim, ExpertPolicy(), spec, seed=9)
         shuffled = run_episode(sim, ExpertPolicy(), spec, seed=9, order=_shuffled(3))
         expert, actions = ExpertPolicy(), []

@@ -163,7 +163,7 @@ def expected_actions(checkpoint: Path, steps: int) -> np.ndarray:
     for step in range(steps):
         image, qpos = observation_inputs(step)
         observation = Observation(qpos=qpos, qvel=np.zeros(14), image=image, ee_positions=np.zeros((2, 3)),
-                                  step=step, cube_pose=np.zeros(7))
+                                  step=step, object_pose=np.zeros(7))
         actions.append(runner.step(observation, step).action)
     return np.stack(actions)  # (steps, 14)
 

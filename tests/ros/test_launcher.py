@@ -116,7 +116,17 @@ def test_monitor_gets_bag_dir_and_labels_when_recording(tmp_path: Path) -> None:
     monitor = node_parameters(RunConfig(noise="light", bag_dir=tmp_path))["safety_monitor_node"]
     expected_mb = expected_bag_bytes(image_size=(480, 640), max_steps=400, image_period=1) / 2**20
     assert monitor == {"bag_dir": str(tmp_path.resolve()), "policy_name": "expert", "noise_preset": "light",
-                       "expected_bag_mb": expected_mb, "mode": "lockstep"}
+                       "expected_bag_mb": expected_mb, "mode": "lockstep", "task": "transfer_cube"}
+
+
+def test_the_task_reaches_the_sim_the_policy_and_the_monitor(tmp_path: Path) -> None:
+    parameters = node_parameters(RunConfig(task="insertion", bag_dir=tmp_path))
+    assert {node: values.get("task") for node, values in parameters.items()} == {
+        "sim_bridge_node": "insertion", "acorn_policy_node": "insertion", "noise_injector_node": None,
+        "safety_monitor_node": "insertion",
+    }
+    with pytest.raises(ConfigError, match="task must be one of transfer_cube, insertion"):
+        RunConfig(task="peg")
 
 
 def test_a_checkpoint_given_relative_or_absolute_is_one_policy_label(tmp_path: Path,
@@ -292,16 +302,16 @@ def in_process_steps(policy: str, noise: str, seeds: tuple[int, ...]) -> tuple[l
     from acorn.noise import NoiseSpec, perturb
     from acorn.policy.checkpoint import load_policy
     from acorn.policy.rollout import run_episode
-    from acorn.sim import SimConfig, TransferCubeSim
+    from acorn.sim import AlohaSim, SimConfig
 
-    sim = TransferCubeSim(SimConfig(image_height=96, image_width=128))
+    sim = AlohaSim(SimConfig(image_height=96, image_width=128))
     loaded = load_policy(policy)
     states: list[np.ndarray] = []
     commands: list[np.ndarray] = []
     spec = NoiseSpec.from_text(noise)
     for seed in seeds:
         result = run_episode(sim, loaded, spec, seed)
-        replay = TransferCubeSim(SimConfig(render_images=False))
+        replay = AlohaSim(SimConfig(render_images=False))
         states.append(replay.reset(seed).qpos)
         for record in result.steps:
             # COMMAND carries the noised action; the sim executes it (or holds, as the loop does).

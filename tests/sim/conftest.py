@@ -9,8 +9,8 @@ apply_defaults()
 @pytest.fixture
 def state_sim():
     """A sim without rendering (state-only tests)."""
-    from acorn.sim import SimConfig, TransferCubeSim
+    from acorn.sim import AlohaSim, SimConfig
 
-    sim = TransferCubeSim(SimConfig(render_images=False))
+    sim = AlohaSim(SimConfig(render_images=False))
     yield sim
     sim.close()

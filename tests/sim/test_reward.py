@@ -96,4 +96,4 @@ def test_cube_settling_on_the_table_during_steps_gives_stage_0(state_sim):
     for _ in range(25):  # the cube starts 1 cm above the table and settles
         result = state_sim.step(hold)
     assert result.reward == 0
-    assert result.observation.cube_pose[2] < 0.021
+    assert result.observation.object_pose[2] < 0.021

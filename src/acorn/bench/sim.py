@@ -56,8 +56,8 @@ def _commands(start: np.ndarray, steps: int, seed: int) -> np.ndarray:
 
 
 def time_core(commands: np.ndarray, seed: int, height: int, width: int, *, render: bool, quality: str) -> Timing:
-    """Time ``TransferCubeSim.step`` over ``commands`` (one render per step when ``render``)."""
-    from acorn.sim import SimConfig, TransferCubeSim
+    """Time ``AlohaSim.step`` over ``commands`` (one render per step when ``render``)."""
+    from acorn.sim import AlohaSim, SimConfig
 
     config = SimConfig(
         image_height=height,
@@ -67,7 +67,7 @@ def time_core(commands: np.ndarray, seed: int, height: int, width: int, *, rende
         render_quality=quality,  # type: ignore[arg-type]
         render_images=render,
     )
-    with TransferCubeSim(config) as sim:
+    with AlohaSim(config) as sim:
         sim.reset(seed)
         start = time.perf_counter()
         for command in commands:

@@ -8,7 +8,7 @@ import time
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS
 from acorn.policy.device import DEVICE_CHOICES, DEVICE_HELP, device_spec
-from acorn.task import EPISODE_STEPS
+from acorn.task import DEFAULT_TASK, EPISODE_STEPS, TASK_NAMES
 
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -16,6 +16,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "rollout", help="run a policy (checkpoint folder or 'expert') in the sim, print success and reward"
     )
     parser.add_argument("--policy", required=True, help="checkpoint folder (ours or LeRobot's) or 'expert'")
+    parser.add_argument("--task", choices=TASK_NAMES, default=DEFAULT_TASK, help=f"ALOHA task (default {DEFAULT_TASK})")
     parser.add_argument("--episodes", type=int, default=10, help="number of episodes (default 10)")
     parser.add_argument("--noise", default="none", choices=list(NOISE_PRESETS), type=str.lower,
                         help="noise preset: p and sigma of the paper's Gaussian action noise (default none)")
@@ -34,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from acorn.noise import NoiseSpec
     from acorn.policy.checkpoint import load_policy
     from acorn.policy.rollout import run_episode
-    from acorn.sim import SimConfig, TransferCubeSim
+    from acorn.sim import AlohaSim, SimConfig
 
     if args.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
@@ -44,13 +45,13 @@ def run(args: argparse.Namespace) -> int:
     overrides = {}
     if args.temporal_ensemble_coeff is not None:
         overrides = {"temporal_ensemble_coeff": args.temporal_ensemble_coeff, "n_action_steps": 1}
-    policy = load_policy(args.policy, device=args.device, **overrides)
+    policy = load_policy(args.policy, device=args.device, task=args.task, **overrides)
     successes = 0
     rewards: list[int] = []
     started = time.perf_counter()
     # Only the frames the policy looks at are rendered (same actions, a fraction of the time).
     image_period = int(getattr(policy, "image_period", 1))
-    with TransferCubeSim(SimConfig(max_steps=args.max_steps, image_period=image_period)) as sim:
+    with AlohaSim(SimConfig(task=args.task, max_steps=args.max_steps, image_period=image_period)) as sim:
         for i in range(args.episodes):
             seed = args.seed + i
             result = run_episode(sim, policy, spec, seed)
@@ -61,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"episode {i:3d} seed {seed:6d}: success={int(result.success)} max_reward={result.max_reward} "
                   f"steps={result.num_steps} noised_steps={noised} refused_commands={refused}", flush=True)
     elapsed = time.perf_counter() - started
-    print(f"summary: policy={args.policy} noise={spec.name} episodes={args.episodes} "
+    print(f"summary: policy={args.policy} task={args.task} noise={spec.name} episodes={args.episodes} "
           f"success_rate={successes / args.episodes:.3f} ({successes}/{args.episodes}) "
           f"mean_max_reward={sum(rewards) / len(rewards):.2f} wall={elapsed:.1f}s")
     return 0

@@ -1,7 +1,7 @@
 """Collect scripted-expert demonstrations into a dataset (the loop behind ``acorn collect``).
 
 Each episode: ``plan_episode(seed)`` (mocap pass -> 14-D joint commands), then the plan is
-replayed through the joint-position :class:`acorn.sim.TransferCubeSim` while every step is
+replayed through the joint-position :class:`acorn.sim.AlohaSim` while every step is
 recorded, so the stored actions are exactly what the joint sim executed. Episodes run the whole
 plan (``end_on_success=False``, as ACT's scripted datasets do: a policy also learns to hold the
 cube after the transfer). A replay that does not reach reward 4 is a failure: it is left out of
@@ -55,14 +55,14 @@ _SIM = None  # one sim per process, built on first use
 
 def _sim(image_size: tuple[int, int], max_steps: int):  # type: ignore[no-untyped-def]
     global _SIM  # noqa: PLW0603 - a per-process renderer is expensive to build
-    from acorn.sim import SimConfig, TransferCubeSim  # noqa: PLC0415
+    from acorn.sim import AlohaSim, SimConfig  # noqa: PLC0415
 
     config = SimConfig(image_height=image_size[0], image_width=image_size[1], max_steps=max_steps,
                        end_on_success=False, render_images=True)
     if _SIM is None or _SIM.config != config:
         if _SIM is not None:
             _SIM.close()
-        _SIM = TransferCubeSim(config)
+        _SIM = AlohaSim(config)
     return _SIM
 
 
@@ -77,7 +77,7 @@ def record_episode(seed: int, staging: Path, image_size: tuple[int, int]) -> Rec
     sim = _sim(image_size, len(actions))
     observation = sim.reset(seed)
     recorder = EpisodeRecorder(staging / f"seed_{seed}_{uuid.uuid4().hex[:8]}.mp4", seed=seed,
-                               cube_pose=observation.cube_pose, image_size=image_size, fps=FPS)
+                               cube_pose=observation.object_pose, image_size=image_size, fps=FPS)
     max_reward = 0
     try:
         for action in actions:

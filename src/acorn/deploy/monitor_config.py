@@ -24,6 +24,7 @@ from acorn.deploy.monitoring import (
 from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
 from acorn.deploy.recording import ImageRecording, parse_image_recording
 from acorn.errors import ConfigError
+from acorn.task import DEFAULT_TASK, TASK_NAMES
 
 #: The switch keys of the live safety topic before the episode's first chunk switch.
 NO_SWITCH: Final[dict[str, object]] = {"switch_step": -1, "switch_jump": math.nan, "switch_age_ms": math.nan}
@@ -91,6 +92,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ),
     ParameterSpec("policy_name", "unknown", "policy label for bag names and metadata (checkpoint or 'expert')"),
     ParameterSpec("noise_preset", "unknown", "noise preset label for bag names and metadata"),
+    ParameterSpec("task", DEFAULT_TASK, f"ALOHA task ({', '.join(TASK_NAMES)}) the bags' metadata names", one_of(*TASK_NAMES)),
     _threshold("am_j_warn", "WARN when am_j_step exceeds this (action units)"),
     _threshold("am_j_error", "ERROR when am_j_step exceeds this (action units)"),
     _threshold("am_e_warn", "WARN when am_e_step exceeds this [m]"),
@@ -146,6 +148,7 @@ class MonitorStageConfig:
     references: str = default_of(PARAMETERS, "references")
     policy_label: str = default_of(PARAMETERS, "policy_name")
     noise_label: str = default_of(PARAMETERS, "noise_preset")
+    task: str = default_of(PARAMETERS, "task")
     stale_timeout_s: float = default_of(PARAMETERS, "stale_timeout")
     close_grace_s: float = default_of(PARAMETERS, "close_grace")
     # 0: the whole grace (the parameter's lockstep default is applied by from_parameters; in real
@@ -167,7 +170,7 @@ class MonitorStageConfig:
             halt=HaltRule(enabled=bool(value("halt_enabled")), metric=value("halt_metric"),
                           threshold=float(value("halt_threshold")), steps=int(value("halt_steps"))),
             action_signal=value("action_signal"), references=value("references"),
-            policy_label=value("policy_name"), noise_label=value("noise_preset"),
+            policy_label=value("policy_name"), noise_label=value("noise_preset"), task=value("task"),
             stale_timeout_s=float(value("stale_timeout")), close_grace_s=float(value("close_grace")),
             close_quiet_s=float(value("close_quiet")) if value("mode") == "lockstep" else 0.0,
             recording=recording,

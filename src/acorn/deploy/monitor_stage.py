@@ -138,7 +138,7 @@ class MonitorStage:
                 recording.bag_dir,
                 topics={self.wire[name]: msgtype for name, msgtype in RECORDED_TOPICS.items()},
                 image_topic=self.wire[topics.CAMERA_IMAGE], images=recording.images,
-                metadata={"policy": config.policy_label, "noise": config.noise_label,
+                metadata={"policy": config.policy_label, "noise": config.noise_label, "task": config.task,
                           "action_signal": config.action_signal, "references": config.references, **versions()},
                 expected_bag_bytes=recording.expected_bag_bytes, qos_of=qos_of,
             )

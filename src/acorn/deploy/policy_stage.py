@@ -63,8 +63,8 @@ from acorn.deploy.staleness import StalenessGate
 from acorn.errors import InferenceError
 from acorn.payloads import PayloadError, PolicyStatus, SimStep
 from acorn.policy.device import DEVICE_HELP, device_spec_problem
-from acorn.sim.constants import DT_NS, JOINT_NAMES, sample_cube_pose
-from acorn.task import IMAGE_HEIGHT, IMAGE_WIDTH
+from acorn.sim.constants import DT_NS, JOINT_NAMES
+from acorn.task import DEFAULT_TASK, IMAGE_HEIGHT, IMAGE_WIDTH, TASK_NAMES
 
 
 def _topic_name(value: object) -> str | None:
@@ -82,6 +82,7 @@ def _policy_spec(value: object) -> str | None:
 #: acorn_policy_node's parameters (the two topic names are relative to the node's namespace).
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("policy", "expert", "checkpoint folder (ours or LeRobot's) or 'expert'", _policy_spec),
+    ParameterSpec("task", DEFAULT_TASK, f"ALOHA task ({', '.join(TASK_NAMES)}): what the expert scripts", one_of(*TASK_NAMES)),
     ParameterSpec("mode", "lockstep", "lockstep (synchronous, deterministic) or realtime (worker thread)", one_of(*MODES)),
     ParameterSpec("image_topic", topics.relative(topics.CAMERA_IMAGE), "camera image topic (sensor_msgs/Image, rgb8)", _topic_name),
     ParameterSpec(
@@ -154,6 +155,7 @@ class PolicyStageConfig:
     margin_steps: int = default_of(PARAMETERS, "margin_steps")
     replan_threshold: int | None = None  # None: automatic
     label: str = "expert"  # the policy spec, the text of every status
+    task: str = default_of(PARAMETERS, "task")  # whose object poses the privileged expert plans from
 
 
 @dataclass(frozen=True)
@@ -170,7 +172,7 @@ def blank_observation(height: int, width: int) -> Any:
 
     zeros = np.zeros(len(JOINT_NAMES))
     return Observation(qpos=zeros, qvel=zeros, image=np.zeros((height, width, 3), np.uint8),
-                       ee_positions=np.zeros((2, 3)), step=0, cube_pose=np.zeros(7))
+                       ee_positions=np.zeros((2, 3)), step=0, object_pose=np.zeros(7))
 
 
 def warm_up(policy: object, height: int, width: int) -> float | None:
@@ -228,8 +230,8 @@ class PolicyStage:
         self.repeated_answers = 0  # lockstep: re-sent observations answered again from the cache
         self.counters = {"refused_images": 0, "refused_joint_states": 0, "waiting_steps": 0, "failed_inferences": 0}
         self._last_action: np.ndarray | None = None  # the episode's last action (14,)
-        self._cube_seed: int | None = None
-        self._cube_start = np.zeros(7)
+        self._object_seed: int | None = None
+        self._object_start = np.zeros(7)
 
     def describe(self) -> str:
         """The chunking in words (the node's ready line)."""
@@ -431,15 +433,17 @@ class PolicyStage:
             qpos=pair.state.qpos, qvel=pair.state.qvel, image=pair.image,
             ee_positions=np.full((2, 3), np.nan),  # not an input of any policy here
             step=step,
-            cube_pose=self._cube_pose(episode.seed),  # the start pose: the privileged expert plans from it
+            object_pose=self._object_pose(episode.seed),  # the start poses: the privileged expert plans from them
         )
 
-    def _cube_pose(self, seed: int) -> np.ndarray:
-        """The episode's cube start pose, drawn once per seed (a RandomState per step cost the
+    def _object_pose(self, seed: int) -> np.ndarray:
+        """The episode's object start poses, drawn once per seed (a RandomState per step cost the
         policy node ~0.3 ms a step in a profile)."""
-        if self._cube_seed != seed:
-            self._cube_seed, self._cube_start = seed, sample_cube_pose(seed)
-        return self._cube_start.copy()  # the observation's own, as a fresh draw was
+        if self._object_seed != seed:
+            from acorn.sim.tasks import sample_object_pose
+
+            self._object_seed, self._object_start = seed, sample_object_pose(self.config.task, seed)
+        return self._object_start.copy()  # the observation's own, as a fresh draw was
 
     def _chunk(self, chunk: Chunk, episode: Episode) -> None:
         stamp_ns = episode.start_ns + chunk.anchor_step * DT_NS  # the observation it came from

@@ -50,13 +50,14 @@ from acorn.deploy.scheduling import DEFAULT_PRIORITY, current_priority
 from acorn.deploy.stage_log import Log, Throttle
 from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
 from acorn.payloads import RESET_REASON, ChunkSwitchMessage, EpisodeEvent, SimStep
-from acorn.sim import JOINT_NAMES, Observation, TransferCubeSim, validate_command
+from acorn.sim import JOINT_NAMES, AlohaSim, Observation, validate_command
 from acorn.sim.config import RENDER_QUALITIES
 from acorn.sim.constants import DT_NS
-from acorn.task import EPISODE_STEPS, IMAGE_HEIGHT, IMAGE_WIDTH
+from acorn.task import DEFAULT_TASK, EPISODE_STEPS, IMAGE_HEIGHT, IMAGE_WIDTH, TASK_NAMES
 
 #: sim_bridge_node's parameters.
 PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("task", DEFAULT_TASK, f"ALOHA task ({', '.join(TASK_NAMES)})", one_of(*TASK_NAMES)),
     ParameterSpec("mode", "lockstep", "lockstep (one step per command) or realtime (50 Hz wall clock)", one_of(*MODES)),
     ParameterSpec(
         "seed", 0, "seed of the next episode; each reset uses it, then increments it",
@@ -136,7 +137,7 @@ class SimStage:
     """See the module docstring."""
 
     def __init__(
-        self, sim: TransferCubeSim, config: SimStageConfig, outputs: SimOutputs, log: Log, *,
+        self, sim: AlohaSim, config: SimStageConfig, outputs: SimOutputs, log: Log, *,
         wire: Mapping[str, str] | None = None, clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.sim = sim

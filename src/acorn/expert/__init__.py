@@ -1,7 +1,7 @@
-"""Scripted bimanual transfer expert: mocap waypoints -> joint commands -> joint-sim replay."""
+"""Scripted bimanual experts (transfer, insertion): mocap waypoints -> joint commands -> joint-sim replay."""
 
-from acorn.expert.mocap import MocapTransferCube
-from acorn.expert.planner import ExpertPlan, plan_episode, plan_from_cube_pose
+from acorn.expert.mocap import MocapAloha
+from acorn.expert.planner import ExpertPlan, plan_episode, plan_from_object_pose
 from acorn.expert.policy import ExpertPolicy
 from acorn.expert.replay import Replay, replay_plan
 
@@ -11,10 +11,10 @@ ScriptedExpert = ExpertPolicy
 __all__ = [
     "ExpertPlan",
     "ExpertPolicy",
-    "MocapTransferCube",
+    "MocapAloha",
     "Replay",
     "ScriptedExpert",
     "plan_episode",
-    "plan_from_cube_pose",
+    "plan_from_object_pose",
     "replay_plan",
 ]

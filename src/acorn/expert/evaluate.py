@@ -1,6 +1,6 @@
 """Measure the scripted expert: replay success over seeds, TCP tracking error, planning time.
 
-Run: ``python -m acorn.expert.evaluate --episodes 100 [--first-seed 0]``.
+Run: ``python -m acorn.expert.evaluate --episodes 100 [--first-seed 0] [--task insertion]``.
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from acorn.errors import ConfigError
-from acorn.expert.planner import plan_from_cube_pose
+from acorn.expert.planner import plan_episode
 from acorn.expert.replay import replay_plan
-from acorn.sim.constants import sample_cube_pose
+from acorn.task import DEFAULT_TASK, TASK_NAMES
 
 
 @dataclass(frozen=True)
@@ -60,13 +60,13 @@ class ExpertReport:
         )
 
 
-def evaluate(seeds: Sequence[int]) -> ExpertReport:
-    """Plan and replay (full 400 steps, no rendering) each seed."""
+def evaluate(seeds: Sequence[int], task: str = DEFAULT_TASK) -> ExpertReport:
+    """Plan and replay (full 400 steps, no rendering) each seed of ``task``."""
     successes, rewards, plan_s, replay_s = [], [], [], []
     error_sum, error_count, error_max = 0.0, 0, 0.0
     for seed in seeds:
         start = time.perf_counter()
-        plan = plan_from_cube_pose(sample_cube_pose(seed))
+        plan = plan_episode(seed, task=task)
         plan_s.append(time.perf_counter() - start)
         start = time.perf_counter()
         replay = replay_plan(plan, seed)
@@ -84,10 +84,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m acorn.expert.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=100, help="number of seeds (default 100)")
     parser.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
+    parser.add_argument("--task", choices=TASK_NAMES, default=DEFAULT_TASK, help=f"ALOHA task (default {DEFAULT_TASK})")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         raise ConfigError(f"--episodes must be positive, got {args.episodes}")
-    report = evaluate(range(args.first_seed, args.first_seed + args.episodes))
+    report = evaluate(range(args.first_seed, args.first_seed + args.episodes), args.task)
     print(report.summary())
     return 0
 

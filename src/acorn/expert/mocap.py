@@ -1,4 +1,4 @@
-"""gym-aloha's end-effector (mocap) transfer-cube model, stepped on the plain mujoco API.
+"""gym-aloha's end-effector (mocap) models of both tasks, stepped on the plain mujoco API.
 
 Each gripper_link is welded to a mocap body; setting a mocap pose drags the arm there through
 the weld's constraint force, and the resulting joint angles are what the expert records. Only
@@ -46,15 +46,15 @@ import numpy as np
 
 from acorn.errors import SimError
 from acorn.sim.constants import (
-    CUBE_JOINT,
     DT,
     EE_BODIES,
-    MOCAP_MODEL_XML,
     PUPPET_GRIPPER_POSITION_CLOSE,
     START_ARM_POSE,
     normalize_gripper_position,
     unnormalize_gripper_position,
 )
+from acorn.sim.tasks import task_spec
+from acorn.task import DEFAULT_TASK
 
 # eq_data layout of a weld: anchor (0:3), relpos (3:6), relquat (6:10), torquescale (10).
 # relpos / relquat are body2's (the gripper's) pose in body1's (the mocap's) frame.
@@ -95,16 +95,18 @@ class GripperPose:
     quat: np.ndarray
 
 
-class MocapTransferCube:
-    """The mocap model driven at the grippers' TCPs; ``reset(cube_pose)`` then ``step(...)``."""
+class MocapAloha:
+    """A task's mocap model driven at the grippers' TCPs; ``reset(object_pose)`` then ``step(...)``."""
 
-    def __init__(self, *, rewrite_weld_relpose: bool = True) -> None:
+    def __init__(self, task: str = DEFAULT_TASK, *, rewrite_weld_relpose: bool = True) -> None:
         """``rewrite_weld_relpose=False`` keeps the shipped welds as compiled (only to show the
         pitfall; the TCP is then the gripper_link origin, as a naive caller would assume)."""
-        self.model = mujoco.MjModel.from_xml_path(str(MOCAP_MODEL_XML))
+        self.task = task_spec(task)
+        xml = self.task.mocap_model_xml
+        self.model = mujoco.MjModel.from_xml_path(str(xml))
         self.data = mujoco.MjData(self.model)
         if self.model.neq != 2 or self.model.nu != 4 or self.model.nmocap != 2:
-            raise SimError(f"unexpected mocap model {MOCAP_MODEL_XML}: neq={self.model.neq}, nu={self.model.nu}")
+            raise SimError(f"unexpected mocap model {xml}: neq={self.model.neq}, nu={self.model.nu}")
         if rewrite_weld_relpose:
             #: (2, 3) TCP position in each gripper frame [m], rows in eq order.
             self.tcp_offsets = _tool_frame_relpose(self.model.eq_data)
@@ -125,17 +127,17 @@ class MocapTransferCube:
         self._roll_qpos = self.model.jnt_qposadr[roll_joints]
         self._roll_dof = self.model.jnt_dofadr[roll_joints]
         self._roll_stiffness = ROLL_STIFFNESS if rewrite_weld_relpose else 0.0
-        cube_joint = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, CUBE_JOINT)
-        self._cube_qpos = int(self.model.jnt_qposadr[cube_joint])
+        self._object_qpos = self.task.object_qpos(self.model)
 
-    def reset(self, cube_pose: np.ndarray) -> tuple[GripperPose, GripperPose]:
-        """Start pose, cube at ``cube_pose`` (7,), grippers closed, mocaps on the grippers.
+    def reset(self, object_pose: np.ndarray) -> tuple[GripperPose, GripperPose]:
+        """Start pose, objects at ``object_pose`` (7 per object), grippers closed, mocaps on the grippers.
 
         Returns the [left, right] TCP poses the mocaps start at.
         """
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:16] = START_ARM_POSE
-        self.data.qpos[self._cube_qpos : self._cube_qpos + 7] = cube_pose
+        for index, qpos in enumerate(self._object_qpos):
+            self.data.qpos[qpos] = object_pose[7 * index : 7 * index + 7]
         close = PUPPET_GRIPPER_POSITION_CLOSE
         self.data.ctrl[:] = [close, -close, close, -close]
         mujoco.mj_kinematics(self.model, self.data)  # gripper frames for the start qpos
@@ -183,6 +185,6 @@ class MocapTransferCube:
             [qpos[0:6], [normalize_gripper_position(qpos[6])], qpos[8:14], [normalize_gripper_position(qpos[14])]]
         )
 
-    def cube_pose(self) -> np.ndarray:
-        """``(7,)`` cube position [m] and wxyz quaternion."""
-        return np.array(self.data.qpos[self._cube_qpos : self._cube_qpos + 7], dtype=np.float64)
+    def object_pose(self) -> np.ndarray:
+        """The objects' poses, 7 each: position [m] and wxyz quaternion."""
+        return np.concatenate([self.data.qpos[qpos] for qpos in self._object_qpos]).astype(np.float64)

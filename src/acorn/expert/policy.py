@@ -1,12 +1,14 @@
-"""The scripted expert as a policy (privileged: it plans from the episode's cube pose)."""
+"""The scripted expert as a policy (privileged: it plans from the episode's object poses)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from acorn.errors import ConfigError, SimError
-from acorn.expert.planner import ExpertPlan, plan_episode, plan_from_cube_pose
+from acorn.expert.planner import ExpertPlan, plan_episode, plan_from_object_pose
 from acorn.sim import Observation
+from acorn.sim.tasks import task_spec
+from acorn.task import DEFAULT_TASK
 
 #: ACT's usual chunk length [control steps].
 DEFAULT_CHUNK_SIZE = 100
@@ -17,14 +19,16 @@ class ExpertPolicy:
 
     ``reset(seed)`` plans from the seed alone (what a ROS node knowing only the episode seed
     does); ``reset()`` without a seed plans at the first observation from its privileged
-    ``cube_pose`` (identical at step 0, since the reset places the cube exactly there).
-    Past the end of the plan the last command is held.
+    ``object_pose`` (identical at step 0, since the reset places the objects exactly there).
+    Past the end of the plan the last command is held. ``task`` is the task it scripts.
     """
 
-    def __init__(self, chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
+    def __init__(self, chunk_size: int = DEFAULT_CHUNK_SIZE, *, task: str = DEFAULT_TASK) -> None:
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
             raise ConfigError(f"chunk_size must be a positive int, got {chunk_size!r}")
+        task_spec(task)  # refuses an unknown task now, not at the first episode
         self.chunk_size = chunk_size
+        self.task = task
         self._plan: ExpertPlan | None = None
 
     @property
@@ -34,7 +38,7 @@ class ExpertPolicy:
 
     def reset(self, seed: int | None = None) -> None:
         """Start an episode; plan now for ``seed``, or at the first observation if None."""
-        self._plan = None if seed is None else plan_episode(seed)
+        self._plan = None if seed is None else plan_episode(seed, task=self.task)
 
     def _plan_for(self, observation: Observation) -> ExpertPlan:
         if self._plan is None:
@@ -43,7 +47,7 @@ class ExpertPolicy:
                     "ExpertPolicy has no plan: call reset(seed), or reset() before the episode's first "
                     f"observation (got step {observation.step})"
                 )
-            self._plan = plan_from_cube_pose(observation.cube_pose)
+            self._plan = plan_from_object_pose(observation.object_pose, task=self.task)
         return self._plan
 
     def select_action(self, observation: Observation) -> np.ndarray:

@@ -8,7 +8,7 @@ import numpy as np
 
 from acorn.errors import ConfigError
 from acorn.expert.planner import ExpertPlan
-from acorn.sim import MAX_REWARD, Observation, SimConfig, TransferCubeSim
+from acorn.sim import MAX_REWARD, AlohaSim, Observation, SimConfig
 
 
 @dataclass(frozen=True)
@@ -19,7 +19,8 @@ class Replay:
         rewards: ``(n,)`` reward stage per step taken (n <= T; fewer when the episode ended on
             success).
         joint_positions: ``(n + 1, 14)`` observed joint positions from the reset on.
-        success: the reward reached 4 (the cube held by the left gripper off the table).
+        success: the reward reached 4 (transfer: the cube held by the left gripper off the
+            table; insertion: the peg touches the pin in the socket).
         observations: every observation from the reset on, when asked for (else empty).
     """
 
@@ -36,24 +37,28 @@ class Replay:
 def replay_plan(
     plan: ExpertPlan,
     seed: int,
-    sim: TransferCubeSim | None = None,
+    sim: AlohaSim | None = None,
     *,
     keep_observations: bool = False,
 ) -> Replay:
     """Reset ``sim`` to ``seed`` and step it through ``plan.actions`` until done.
 
-    ``sim`` defaults to a state-only sim that runs the whole plan (no early end on success).
-    The seed must be the plan's: its cube pose is checked against the reset's.
+    ``sim`` defaults to a state-only sim of the plan's task that runs the whole plan (no early
+    end on success). The seed must be the plan's: its object poses are checked against the reset's.
     """
     owned = sim is None
     if sim is None:
-        sim = TransferCubeSim(SimConfig(render_images=False, end_on_success=False, max_steps=len(plan.actions)))
+        sim = AlohaSim(
+            SimConfig(task=plan.task, render_images=False, end_on_success=False, max_steps=len(plan.actions))
+        )
+    elif sim.config.task != plan.task:
+        raise ConfigError(f"plan is for task {plan.task!r} but the sim runs {sim.config.task!r}")
     try:
         observation = sim.reset(seed)
-        if not np.array_equal(observation.cube_pose, plan.cube_pose):
+        if not np.array_equal(observation.object_pose, plan.object_pose):
             raise ConfigError(
-                f"plan is for cube pose {plan.cube_pose.tolist()}, but seed {seed} gives "
-                f"{observation.cube_pose.tolist()}; replay a plan with the seed it was made for"
+                f"plan is for object pose {plan.object_pose.tolist()}, but seed {seed} gives "
+                f"{observation.object_pose.tolist()}; replay a plan with the seed it was made for"
             )
         observations = [observation] if keep_observations else []
         joints = [observation.qpos]

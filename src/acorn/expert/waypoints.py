@@ -1,4 +1,5 @@
-"""End-effector waypoints of the scripted transfer (the original ACT ``PickAndTransferPolicy``).
+"""End-effector waypoints of the scripted experts (the original ACT ``PickAndTransferPolicy`` and
+``InsertionPolicy``).
 
 Times are control steps (of DT = 0.02 s); positions are the grippers' tool-centre points [m]
 in the world frame (13.47 cm ahead of gripper_link, see :mod:`acorn.expert.mocap`);
@@ -19,6 +20,14 @@ from acorn.task import EPISODE_STEPS
 
 #: Where the right gripper hands the cube over [m] (original: meet_xyz).
 MEET_XYZ = np.array([0.0, 0.5, 0.25])
+#: Where the two arms bring the socket and the peg together [m] (original insertion meet_xyz),
+#: and how much higher the right arm holds the peg [m]. The original's lift_right, 7.15 mm, left
+#: the carried peg 7-9 mm below the socket's axis here and the replay succeeded on 6 of seeds
+#: 0-9 (the peg stalls on the socket's lower wall, reward 3); 9 mm: 26/30, 12, 16 and 20 mm:
+#: 20/20, 20/20, 30/30; 14 mm: 100/100 over seeds 0-99 (``python -m acorn.expert.evaluate
+#: --task insertion``; the lift sweep was a throw-away script that set this constant).
+INSERTION_MEET_XYZ = np.array([0.0, 0.5, 0.15])
+INSERTION_LIFT_RIGHT = 0.014
 #: Gripper orientations with the gripper level, pointing at the other arm (wxyz).
 LEFT_REST_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 RIGHT_REST_QUAT = np.array([0.0, 0.0, 0.0, 1.0])  # 180 degrees about z
@@ -93,6 +102,47 @@ def transfer_waypoints(
         wp(360, MEET_XYZ + [0.1, 0.0, 0.0], pick_quat, 1.0),  # move to the right
         wp(EPISODE_STEPS, MEET_XYZ + [0.1, 0.0, 0.0], pick_quat, 1.0),  # stay
     ]
+    return left, right
+
+
+def insertion_waypoints(
+    peg_xyz: np.ndarray,
+    socket_xyz: np.ndarray,
+    left_start: tuple[np.ndarray, np.ndarray],
+    right_start: tuple[np.ndarray, np.ndarray],
+) -> tuple[list[Waypoint], list[Waypoint]]:
+    """Left and right waypoint lists for a peg at ``peg_xyz`` and a socket at ``socket_xyz`` [m].
+
+    Both arms open while approaching from above with their grippers pitched 60 degrees down,
+    go down around their object (left: the socket, right: the peg), close, lift and carry them
+    to the meeting point, then move 5 cm closer each, pushing the peg into the socket.
+    """
+    left_xyz, left_quat = left_start
+    right_xyz, right_quat = right_start
+    # The original turned each arm's mocap frame by -60 (right) / +60 (left) degrees about y;
+    # the right mocap frame carried the right gripper's 180 degree rest turn (see transfer).
+    right_pick = quat_mul(axis_angle_quat((0.0, 1.0, 0.0), -60.0), RIGHT_REST_QUAT)
+    left_pick = quat_mul(axis_angle_quat((0.0, 1.0, 0.0), 60.0), LEFT_REST_QUAT)
+    meet = INSERTION_MEET_XYZ
+    lift = INSERTION_LIFT_RIGHT
+
+    def wp(t: int, xyz: np.ndarray, quat: np.ndarray, gripper: float) -> Waypoint:
+        return Waypoint(t, np.asarray(xyz, dtype=np.float64), np.asarray(quat, dtype=np.float64), gripper)
+
+    def arm(start: tuple[np.ndarray, np.ndarray], target: np.ndarray, quat: np.ndarray,
+            approach: np.ndarray, insert: np.ndarray) -> list[Waypoint]:
+        return [
+            wp(0, start[0], start[1], 0.0),  # sleep
+            wp(120, target + [0.0, 0.0, 0.08], quat, 1.0),  # approach the object
+            wp(170, target + [0.0, 0.0, -0.03], quat, 1.0),  # go down
+            wp(220, target + [0.0, 0.0, -0.03], quat, 0.0),  # close the gripper
+            wp(285, approach, quat, 0.0),  # approach the meeting point
+            wp(340, insert, quat, 0.0),  # insertion
+            wp(EPISODE_STEPS, insert, quat, 0.0),  # stay
+        ]
+
+    left = arm((left_xyz, left_quat), socket_xyz, left_pick, meet + [-0.1, 0.0, 0.0], meet + [-0.05, 0.0, 0.0])
+    right = arm((right_xyz, right_quat), peg_xyz, right_pick, meet + [0.1, 0.0, lift], meet + [0.05, 0.0, lift])
     return left, right
 
 

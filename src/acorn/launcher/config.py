@@ -20,7 +20,7 @@ from acorn.deploy.recording import expected_bag_bytes
 from acorn.deploy.scheduling import DEFAULT_PRIORITY
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS, NoiseSpec
-from acorn.task import EPISODE_STEPS, IMAGE_SIZE
+from acorn.task import DEFAULT_TASK, EPISODE_STEPS, IMAGE_SIZE, TASK_NAMES
 
 SIM_NODE: Final = "sim_bridge_node"
 POLICY_NODE: Final = "acorn_policy_node"
@@ -51,6 +51,8 @@ class RunConfig:
     that builds one (``acorn run``, the launch file, each sweep task)."""
 
     policy: str = _option("expert", "checkpoint folder (ours or LeRobot's) or 'expert'")
+    task: str = _option(DEFAULT_TASK, f"ALOHA task: {' or '.join(TASK_NAMES)} (the sim's scene, the expert's "
+                                      "script, the bags' metadata)")
     noise: str = _option("none", f"noise preset ({', '.join(NOISE_PRESETS)}) or a custom level p=P,sigma=S, "
                                  "e.g. p=0.25,sigma=0.05", metavar="LEVEL")
     episodes: int = _option(1, "number of episodes; episode i uses seed S+i")
@@ -88,6 +90,8 @@ class RunConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "namespace", topics.normalize_namespace(self.namespace))
+        if self.task not in TASK_NAMES:
+            raise ConfigError(f"task must be one of {', '.join(TASK_NAMES)}, got {self.task!r}")
         if not self.policy.strip():
             raise ConfigError("policy must be a checkpoint folder or 'expert'")
         if self.policy != "expert" and not Path(self.policy).exists():
@@ -132,7 +136,7 @@ class RunConfig:
 
 #: RunConfig's fields the launch file takes as arguments (``ros2 launch <the ROS package>
 #: acorn.launch.py NAME:=VALUE``): the options of ``acorn run`` that shape the nodes.
-LAUNCH_FIELDS: Final = ("policy", "noise", "mode", "seed", "image_size", "max_steps", "record", "bag_dir", "references",
+LAUNCH_FIELDS: Final = ("policy", "task", "noise", "mode", "seed", "image_size", "max_steps", "record", "bag_dir", "references",
                         "image_period", "cpu_threads", "namespace", "realtime_priority")
 
 
@@ -169,7 +173,7 @@ def launch_defaults() -> dict[str, str]:
         return "" if value is None else str(value)
 
     text = {
-        "policy": config.policy, "noise": config.noise, "mode": config.mode, "seed": str(config.seed),
+        "policy": config.policy, "task": config.task, "noise": config.noise, "mode": config.mode, "seed": str(config.seed),
         "image_height": str(config.image_size[0]), "image_width": str(config.image_size[1]),
         "max_steps": str(config.max_steps), "record": str(config.record).lower(), "bag_dir": str(config.bag_dir),
         "references": optional(config.references), "image_period": optional(config.image_period),
@@ -204,7 +208,7 @@ def run_config_from_launch(values: dict[str, str]) -> RunConfig:
     if record not in ("true", "false"):
         raise ConfigError(f"launch argument record:={text['record']!r} must be true or false")
     return RunConfig(
-        policy=text["policy"], noise=text["noise"], seed=integer("seed"),
+        policy=text["policy"], task=text["task"].strip(), noise=text["noise"], seed=integer("seed"),
         mode=text["mode"],  # type: ignore[arg-type]  # RunConfig checks it
         image_size=(integer("image_height"), integer("image_width")),
         max_steps=integer("max_steps"), record=record == "true", bag_dir=Path(text["bag_dir"]),
@@ -304,6 +308,7 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
     height, width = config.image_size
     parameters: dict[str, dict[str, object]] = {
         SIM_NODE: {
+            "task": config.task,
             "mode": config.mode,
             "seed": config.seed,
             "image_height": height,
@@ -315,6 +320,7 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
         },
         POLICY_NODE: {
             "policy": config.policy,
+            "task": config.task,
             "mode": config.mode,
             "image_height": height,
             "image_width": width,
@@ -332,6 +338,7 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
             "bag_dir": str(Path(config.bag_dir).resolve()),
             "policy_name": policy_label(config.policy),
             "noise_preset": config.noise_spec.label,
+            "task": config.task,
             "mode": config.mode,
         }
         monitor["expected_bag_mb"] = expected_bag_bytes(

@@ -227,7 +227,9 @@ def load_act_policy(folder: str | Path, **config_overrides: Any) -> ACTPolicy:
     return load_checkpoint(path, **config_overrides)
 
 
-def load_policy(spec: str | Path, *, device: str | torch.device = "cpu", **config_overrides: Any) -> Any:
+def load_policy(
+    spec: str | Path, *, device: str | torch.device = "cpu", task: str | None = None, **config_overrides: Any
+) -> Any:
     """The deployable policy named by ``spec``.
 
     ``"expert"``: the scripted expert (:class:`acorn.expert.ExpertPolicy`); otherwise a
@@ -236,7 +238,8 @@ def load_policy(spec: str | Path, *, device: str | torch.device = "cpu", **confi
     ``device`` is where an ACT runs: a torch device, or a spec of
     :data:`acorn.policy.device.DEVICE_CHOICES`, resolved first (for the expert too, which runs
     on the CPU whatever it says), so that a GPU asked for on a machine without one is refused
-    alike whichever policy is named.
+    alike whichever policy is named. ``task`` is the task the expert scripts (default: the
+    default task); a checkpoint ignores it (what it learnt is in its weights).
 
     Raises:
         ConfigError: ``device`` is not a device spec, or names a GPU torch does not see.
@@ -249,7 +252,7 @@ def load_policy(spec: str | Path, *, device: str | torch.device = "cpu", **confi
             from acorn.expert import ExpertPolicy
         except ImportError as error:
             raise CheckpointError(f"the scripted expert is not available in this build ({error})") from error
-        return ExpertPolicy()
+        return ExpertPolicy() if task is None else ExpertPolicy(task=task)
     from acorn.policy.runtime import ACTRuntime
 
     return ACTRuntime(load_act_policy(spec, **config_overrides), device=resolved)

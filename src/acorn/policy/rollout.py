@@ -31,7 +31,7 @@ from acorn.deploy.stage_log import LogLevel
 from acorn.errors import SimError
 from acorn.noise import NoiseSpec
 from acorn.payloads import ChunkSwitchMessage, NoiseEventMessage, PolicyStatus, SimStep, format_value
-from acorn.sim import TransferCubeSim
+from acorn.sim import AlohaSim
 from acorn.sim.constants import JOINT_NAMES
 
 __all__ = ["EpisodeResult", "StageLoop", "StepRecord", "reset_policy", "run_episode"]
@@ -108,13 +108,13 @@ class StageLoop:
     stage's log lines.
     """
 
-    def __init__(self, sim: TransferCubeSim, policy: Any, noise_spec: NoiseSpec, *, order: Order | None = None) -> None:
+    def __init__(self, sim: AlohaSim, policy: Any, noise_spec: NoiseSpec, *, order: Order | None = None) -> None:
         self.lines: list[tuple[LogLevel, str]] = []
         sink = lambda level, text: self.lines.append((level, text))  # noqa: E731
         self._queue: deque[Delivery] = deque()
         self._order = order
         self.sim = SimStage(sim, SimStageConfig(), _SimOut(self), sink)
-        self.policy = PolicyStage(policy, PolicyStageConfig(), _PolicyOut(self), sink)
+        self.policy = PolicyStage(policy, PolicyStageConfig(task=sim.config.task), _PolicyOut(self), sink)
         self.noise = NoiseStage(noise_spec, _NoiseOut(self), sink)
         self.current = _Step()
         self.records: list[StepRecord] = []
@@ -231,7 +231,7 @@ def _execute(loop: StageLoop, stamp_ns: int, command: np.ndarray) -> None:
     ))
 
 
-def run_episode(sim: TransferCubeSim, policy: Any, noise_spec: NoiseSpec, seed: int, *, order: Order | None = None) -> EpisodeResult:
+def run_episode(sim: AlohaSim, policy: Any, noise_spec: NoiseSpec, seed: int, *, order: Order | None = None) -> EpisodeResult:
     """Run one episode of ``policy`` in ``sim`` under ``noise_spec`` from ``seed``, through the stages.
 
     The sim seed and the noise seed are both ``seed``; the noise of step ``k`` is

@@ -1,4 +1,4 @@
-"""Configuration of one simulated transfer-cube environment."""
+"""Configuration of one simulated ALOHA environment."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import Final, Literal, get_args
 
 from acorn.errors import ConfigError
-from acorn.task import EPISODE_STEPS, IMAGE_HEIGHT, IMAGE_WIDTH
+from acorn.task import DEFAULT_TASK, EPISODE_STEPS, IMAGE_HEIGHT, IMAGE_WIDTH, TASK_NAMES
 
 RenderQuality = Literal["fast", "original"]
 RENDER_QUALITIES: Final[tuple[str, ...]] = get_args(RenderQuality)
@@ -20,6 +20,7 @@ class SimConfig:
     """What an episode looks like.
 
     Attributes:
+        task: which ALOHA task (``acorn.task.TASK_NAMES``): ``"transfer_cube"`` or ``"insertion"``.
         image_height: top-camera frame height [px].
         image_width: top-camera frame width [px].
         max_steps: control steps (of ``DT`` = 0.02 s) after which an episode is done.
@@ -34,6 +35,7 @@ class SimConfig:
             those frames only (the reset observation, step 0, always has one).
     """
 
+    task: str = DEFAULT_TASK
     image_height: int = IMAGE_HEIGHT
     image_width: int = IMAGE_WIDTH
     max_steps: int = EPISODE_STEPS
@@ -43,6 +45,8 @@ class SimConfig:
     image_period: int = 1
 
     def __post_init__(self) -> None:
+        if self.task not in TASK_NAMES:
+            raise ConfigError(f"SimConfig.task must be one of {', '.join(TASK_NAMES)}; got {self.task!r}")
         for name in ("image_height", "image_width"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int):

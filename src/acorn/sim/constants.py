@@ -1,4 +1,4 @@
-"""Fixed facts of the ALOHA transfer-cube task, copied from gym-aloha (0.1.5) and its MJCF.
+"""Fixed facts of the ALOHA transfer-cube and insertion tasks, copied from gym-aloha (0.1.5) and its MJCFs.
 
 gym-aloha is used for its assets only; the numbers below are restated here so that the hot
 path never imports dm_control. ``tests/sim/test_constants.py`` checks each one against the
@@ -23,6 +23,9 @@ ASSETS_DIR: Final[Path] = Path(gym_aloha.__file__).resolve().parent / "assets"
 JOINT_MODEL_XML: Final[Path] = ASSETS_DIR / "bimanual_viperx_transfer_cube.xml"
 #: Mocap model (grippers welded to two mocap bodies; only the fingers have actuators).
 MOCAP_MODEL_XML: Final[Path] = ASSETS_DIR / "bimanual_viperx_end_effector_transfer_cube.xml"
+#: The insertion task's joint-position and mocap models (the same arms; a peg and a socket).
+INSERTION_JOINT_MODEL_XML: Final[Path] = ASSETS_DIR / "bimanual_viperx_insertion.xml"
+INSERTION_MOCAP_MODEL_XML: Final[Path] = ASSETS_DIR / "bimanual_viperx_end_effector_insertion.xml"
 
 #: Control period [s] (50 Hz). The model's own timestep (0.002 s) gives 10 substeps.
 DT: Final[float] = 0.02
@@ -79,10 +82,23 @@ CUBE_JOINT: Final[str] = "red_box_joint"
 #: frame of each arm, which is also the frame the mocap welds of the expert model hold).
 EE_BODIES: Final[tuple[str, str]] = ("vx300s_left/gripper_link", "vx300s_right/gripper_link")
 
+#: Insertion geoms: the peg, the socket's four walls, the pin inside the socket (touching it is
+#: the insertion), as gym-aloha's ``InsertionTask.get_reward`` names them.
+PEG_GEOM: Final[str] = "red_peg"
+SOCKET_GEOMS: Final[tuple[str, ...]] = ("socket-1", "socket-2", "socket-3", "socket-4")
+PIN_GEOM: Final[str] = "pin"
+#: Free joints of the insertion objects, in the order their poses are reported (peg, socket).
+PEG_JOINT: Final[str] = "red_peg_joint"
+SOCKET_JOINT: Final[str] = "blue_socket_joint"
+
 #: Cube sampling box [m] of the original task (gym_aloha.utils.sample_box_pose).
 CUBE_X_RANGE: Final[tuple[float, float]] = (0.0, 0.2)
 CUBE_Y_RANGE: Final[tuple[float, float]] = (0.4, 0.6)
 CUBE_Z: Final[float] = 0.05
+#: Peg and socket sampling boxes [m] (gym_aloha.utils.sample_insertion_pose); both at z = CUBE_Z.
+PEG_X_RANGE: Final[tuple[float, float]] = (0.1, 0.2)
+SOCKET_X_RANGE: Final[tuple[float, float]] = (-0.2, -0.1)
+OBJECT_Y_RANGE: Final[tuple[float, float]] = (0.4, 0.6)
 
 
 def normalize_gripper_position(position: np.ndarray | float) -> np.ndarray | float:
@@ -128,3 +144,21 @@ def sample_cube_pose(seed: int) -> np.ndarray:
     ranges = np.array([CUBE_X_RANGE, CUBE_Y_RANGE, (CUBE_Z, CUBE_Z)])  # (3, 2)
     position = rng.uniform(ranges[:, 0], ranges[:, 1])  # (3,)
     return np.concatenate([position, [1.0, 0.0, 0.0, 0.0]])
+
+
+def sample_insertion_pose(seed: int) -> np.ndarray:
+    """Peg and socket start poses for an episode seed, exactly as gym-aloha's ``sample_insertion_pose``.
+
+    Returns:
+        ``(14,)`` float64: the peg's position [m] (x in [0.1, 0.2], y in [0.4, 0.6], z = 0.05)
+        and identity wxyz quaternion, then the socket's (x in [-0.2, -0.1]); one RandomState
+        draws both, peg first.
+    """
+    check_seed(seed)
+    rng = np.random.RandomState(seed)
+    identity = [1.0, 0.0, 0.0, 0.0]
+    poses = []
+    for x_range in (PEG_X_RANGE, SOCKET_X_RANGE):
+        ranges = np.array([x_range, OBJECT_Y_RANGE, (CUBE_Z, CUBE_Z)])  # (3, 2)
+        poses.append(np.concatenate([rng.uniform(ranges[:, 0], ranges[:, 1]), identity]))
+    return np.concatenate(poses)

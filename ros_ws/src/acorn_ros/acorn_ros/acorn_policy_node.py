@@ -56,8 +56,8 @@ EXIT_INFERENCE_ERROR = exit_codes.INFERENCE_ERROR
 __all__ = ["EXIT_INFERENCE_ERROR", "NODE_NAME", "PARAMETERS", "AcornPolicyNode", "main"]
 
 
-def load_deployable_policy(spec: str, device: str = "cpu") -> object:
-    """``acorn.policy.load_policy(spec)``: a checkpoint's runtime on ``device``, or the expert.
+def load_deployable_policy(spec: str, device: str = "cpu", task: str | None = None) -> object:
+    """``acorn.policy.load_policy(spec)``: a checkpoint's runtime on ``device``, or the expert of ``task``.
 
     Raises:
         ConfigError: ``device`` names a GPU torch does not see (the node stops at start-up with
@@ -66,7 +66,7 @@ def load_deployable_policy(spec: str, device: str = "cpu") -> object:
     from acorn.policy.checkpoint import load_policy
     from acorn.policy.device import resolve_device
 
-    return load_policy(spec, device=resolve_device(device, remedy="set the parameter device to cpu or auto"))
+    return load_policy(spec, device=resolve_device(device, remedy="set the parameter device to cpu or auto"), task=task)
 
 
 class AcornPolicyNode(StackNode):
@@ -87,7 +87,7 @@ class AcornPolicyNode(StackNode):
 
             torch.set_num_threads(int(value("torch_threads")))
         started = time.perf_counter()
-        policy = load_deployable_policy(self._label, value("device"))
+        policy = load_deployable_policy(self._label, value("device"), value("task"))
         load_s = time.perf_counter() - started
         warmup_s = warm_up(policy, self._height, self._width) if value("warmup") else None
         coeff = float(value("temporal_ensemble_coeff"))
@@ -97,7 +97,7 @@ class AcornPolicyNode(StackNode):
             initial_latency_s=warmup_s if warmup_s is not None else float(value("initial_latency")),
             margin_steps=int(value("margin_steps")),
             replan_threshold=None if value("replan_threshold") < 0 else int(value("replan_threshold")),
-            label=self._label,
+            label=self._label, task=value("task"),
         )
         self._stage = PolicyStage(policy, config, self, stage_log(self))
 

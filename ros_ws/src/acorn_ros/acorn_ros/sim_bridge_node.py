@@ -38,7 +38,7 @@ from acorn.cdr import clock_cdr, flat_codec, pose_array_cdr
 from acorn.deploy.scheduling import use_realtime_priority
 from acorn.deploy.sim_stage import OBSERVATION_TOPICS, PARAMETERS, SimStage, SimStageConfig
 from acorn.payloads import ChunkSwitchMessage, SimStep
-from acorn.sim import JOINT_NAMES, Observation, SimConfig, TransferCubeSim
+from acorn.sim import JOINT_NAMES, AlohaSim, Observation, SimConfig
 from acorn_ros.messages import (
     JOINTS,
     image_message,
@@ -66,9 +66,9 @@ class SimBridgeNode(StackNode):
         mode: str = value("mode")
         self._frame_id: str = value("frame_id")
         self._camera_frame_id: str = value("camera_frame_id")
-        sim = TransferCubeSim(
+        sim = AlohaSim(
             SimConfig(
-                image_height=value("image_height"), image_width=value("image_width"), max_steps=value("max_steps"),
+                task=value("task"), image_height=value("image_height"), image_width=value("image_width"), max_steps=value("max_steps"),
                 end_on_success=value("end_on_success"), render_quality=value("render_quality"),
                 render_images=value("publish_images"), image_period=value("image_period"),
             )
@@ -103,7 +103,7 @@ class SimBridgeNode(StackNode):
                 if refused:
                     self.get_logger().warning(f"the control tick runs under normal scheduling: {refused}")
         self.get_logger().info(
-            f"{READY_MESSAGE}: mode={mode} image={value('image_height')}x{value('image_width')} "
+            f"{READY_MESSAGE}: task={value('task')} mode={mode} image={value('image_height')}x{value('image_width')} "
             f"every {value('image_period')} step(s) "
             f"max_steps={value('max_steps')} next seed={value('seed')}; waiting for {topics.RESET_SERVICE}"
         )

@@ -5,6 +5,8 @@
   ros__parameters:
     # checkpoint folder (ours or LeRobot's) or 'expert'
     policy: expert
+    # ALOHA task (transfer_cube, insertion): what the expert scripts
+    task: transfer_cube
     # lockstep (synchronous, deterministic) or realtime (worker thread)
     mode: lockstep
     # camera image topic (sensor_msgs/Image, rgb8)

@@ -23,6 +23,8 @@
     policy_name: unknown
     # noise preset label for bag names and metadata
     noise_preset: unknown
+    # ALOHA task (transfer_cube, insertion) the bags' metadata names
+    task: transfer_cube
     # WARN when am_j_step exceeds this (action units); 0 disables it
     am_j_warn: 0.0
     # ERROR when am_j_step exceeds this (action units); 0 disables it

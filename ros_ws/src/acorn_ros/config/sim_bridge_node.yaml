@@ -3,6 +3,8 @@
 # The launcher (`acorn run`) passes this file first, then its own overrides.
 /**/sim_bridge_node:
   ros__parameters:
+    # ALOHA task (transfer_cube, insertion)
+    task: transfer_cube
     # lockstep (one step per command) or realtime (50 Hz wall clock)
     mode: lockstep
     # seed of the next episode; each reset uses it, then increments it (may be set while the

@@ -68,9 +68,9 @@ class BareLoop:
     def __init__(self, policy_spec: str, size: tuple[int, int], max_steps: int, first_seed: int,
                  image_period: int = 1) -> None:
         from acorn.policy.checkpoint import load_policy
-        from acorn.sim import SimConfig, TransferCubeSim
+        from acorn.sim import AlohaSim, SimConfig
 
-        self.sim = TransferCubeSim(
+        self.sim = AlohaSim(
             SimConfig(image_height=size[0], image_width=size[1], max_steps=max_steps, image_period=image_period)
         )
         self.policy = load_policy(policy_spec)

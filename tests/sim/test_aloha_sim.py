@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from acorn.errors import SimError
-from acorn.sim import SimConfig, TransferCubeSim, sample_cube_pose
+from acorn.sim import AlohaSim, SimConfig, sample_cube_pose
 
 
 def wiggle_commands(start_qpos: np.ndarray, steps: int, seed: int = 0) -> np.ndarray:
@@ -11,7 +11,7 @@ def wiggle_commands(start_qpos: np.ndarray, steps: int, seed: int = 0) -> np.nda
     return start_qpos + rng.normal(0.0, 0.05, size=(steps, 14))
 
 
-def run_episode(sim: TransferCubeSim, seed: int, commands: np.ndarray) -> list:
+def run_episode(sim: AlohaSim, seed: int, commands: np.ndarray) -> list:
     observations = [sim.reset(seed)]
     for command in commands:
         observations.append(sim.step(command).observation)
@@ -43,14 +43,14 @@ def test_trajectory_is_bit_identical_to_gym_alohas_dm_control_task(state_sim):
 
 def test_same_seed_and_commands_give_bit_identical_trajectory_and_images():
     config = SimConfig(image_height=48, image_width=64)
-    with TransferCubeSim(config) as first, TransferCubeSim(config) as second:
+    with AlohaSim(config) as first, AlohaSim(config) as second:
         commands = wiggle_commands(first.reset(5).qpos, 20)
         a = run_episode(first, 5, commands)
         b = run_episode(second, 5, commands)
     for obs_a, obs_b in zip(a, b, strict=True):
         np.testing.assert_array_equal(obs_a.qpos, obs_b.qpos)
         np.testing.assert_array_equal(obs_a.qvel, obs_b.qvel)
-        np.testing.assert_array_equal(obs_a.cube_pose, obs_b.cube_pose)
+        np.testing.assert_array_equal(obs_a.object_pose, obs_b.object_pose)
         np.testing.assert_array_equal(obs_a.ee_positions, obs_b.ee_positions)
         np.testing.assert_array_equal(obs_a.image, obs_b.image)
 
@@ -60,12 +60,12 @@ def test_reset_with_the_same_seed_restarts_the_identical_episode(state_sim):
     first = run_episode(state_sim, 2, commands)
     second = run_episode(state_sim, 2, commands)
     np.testing.assert_array_equal(first[-1].qpos, second[-1].qpos)
-    np.testing.assert_array_equal(first[-1].cube_pose, second[-1].cube_pose)
+    np.testing.assert_array_equal(first[-1].object_pose, second[-1].object_pose)
 
 
 def test_reset_places_the_cube_at_the_seeds_pose_and_arms_at_start(state_sim):
     observation = state_sim.reset(11)
-    np.testing.assert_array_equal(observation.cube_pose, sample_cube_pose(11))
+    np.testing.assert_array_equal(observation.object_pose, sample_cube_pose(11))
     assert observation.step == 0 and state_sim.episode_step == 0
     np.testing.assert_array_equal(observation.qpos[[0, 1, 2, 4]], [0.0, -0.96, 1.16, -0.3])
     assert observation.qpos.shape == observation.qvel.shape == (14,)
@@ -80,7 +80,7 @@ def test_end_effector_positions_are_the_gripper_links_at_the_start_pose(state_si
 
 
 def test_default_observation_image_is_480_by_640_rgb_uint8():
-    with TransferCubeSim() as sim:
+    with AlohaSim() as sim:
         image = sim.reset(0).image
     assert image.shape == (480, 640, 3) and image.dtype == np.uint8
     assert image.std() > 10  # an actual scene, not a blank buffer
@@ -88,13 +88,13 @@ def test_default_observation_image_is_480_by_640_rgb_uint8():
 
 @pytest.mark.parametrize("quality", ["fast", "original"])
 def test_configured_resolution_and_quality_render_that_shape(quality):
-    with TransferCubeSim(SimConfig(image_height=120, image_width=160, render_quality=quality)) as sim:
+    with AlohaSim(SimConfig(image_height=120, image_width=160, render_quality=quality)) as sim:
         image = sim.reset(0).image
     assert image.shape == (120, 160, 3) and image.dtype == np.uint8
 
 
 def test_resolution_beyond_the_models_offscreen_buffer_renders():
-    with TransferCubeSim(SimConfig(image_height=720, image_width=960)) as sim:
+    with AlohaSim(SimConfig(image_height=720, image_width=960)) as sim:
         assert sim.reset(0).image.shape == (720, 960, 3)
 
 
@@ -103,8 +103,8 @@ def test_render_images_false_gives_no_image(state_sim):
 
 
 def test_image_period_renders_only_the_multiples_of_it_and_the_same_frames():
-    every = TransferCubeSim(SimConfig(image_height=48, image_width=64))
-    sparse = TransferCubeSim(SimConfig(image_height=48, image_width=64, image_period=3))
+    every = AlohaSim(SimConfig(image_height=48, image_width=64))
+    sparse = AlohaSim(SimConfig(image_height=48, image_width=64, image_period=3))
     hold = every.reset(0).qpos
     assert sparse.reset(0).image is not None  # step 0 always has its frame
     for step in range(1, 8):
@@ -119,7 +119,7 @@ def test_image_period_renders_only_the_multiples_of_it_and_the_same_frames():
 
 
 def test_episode_ends_after_max_steps():
-    sim = TransferCubeSim(SimConfig(max_steps=3, render_images=False))
+    sim = AlohaSim(SimConfig(max_steps=3, render_images=False))
     hold = sim.reset(0).qpos
     results = [sim.step(hold) for _ in range(3)]
     assert [r.done for r in results] == [False, False, True]

@@ -1,8 +1,8 @@
-"""ALOHA bimanual ViperX transfer-cube on the plain ``mujoco`` API (no dm_control).
+"""ALOHA bimanual ViperX tasks (transfer cube, insertion) on the plain ``mujoco`` API (no dm_control).
 
 The physics is stepped exactly as gym-aloha's dm_control environment steps it, so the same
 seed and commands give the same trajectory as ``gym.make("gym_aloha/AlohaTransferCube-v0")``
-(tests/sim/test_transfer_cube.py compares the two): the command is written to ``ctrl``, then
+or ``AlohaInsertion-v0`` (tests/sim/test_aloha_sim.py compares them): the command is written to ``ctrl``, then
 each of the 10 substeps runs ``mj_step2`` (actuation, constraint solve, integration) followed by
 ``mj_step1`` (positions, velocities, collision), which is dm_control's "legacy" step. After a
 control step every position-dependent quantity (contacts for the reward, body positions for
@@ -22,16 +22,14 @@ from acorn.errors import SimError
 from acorn.sim.commands import command_to_ctrl, validate_command
 from acorn.sim.config import SimConfig
 from acorn.sim.constants import (
-    CUBE_JOINT,
     DT,
     EE_BODIES,
-    JOINT_MODEL_XML,
     START_ARM_POSE,
     normalize_gripper_position,
     normalize_gripper_velocity,
-    sample_cube_pose,
 )
-from acorn.sim.reward import MAX_REWARD, ContactGeoms, contact_reward
+from acorn.sim.reward import MAX_REWARD
+from acorn.sim.tasks import task_spec
 
 #: Camera the observation image comes from.
 TOP_CAMERA = "top"
@@ -51,8 +49,9 @@ class Observation:
             bodies (the wrist_rotate joint frame that the mocap welds of the expert model hold;
             the fingertips are about 0.1 m further along the gripper's x axis).
         step: control steps taken in this episode (0 right after reset).
-        cube_pose: ``(7,)`` cube position [m] and wxyz quaternion (privileged state, for the
-            expert and tests only; a policy must not read it).
+        object_pose: the task's objects' poses, 7 each (position [m], wxyz quaternion): ``(7,)``
+            the cube, or ``(14,)`` the peg then the socket (privileged state, for the expert and
+            tests only; a policy must not read it).
     """
 
     qpos: np.ndarray
@@ -60,7 +59,7 @@ class Observation:
     image: np.ndarray | None
     ee_positions: np.ndarray
     step: int
-    cube_pose: np.ndarray
+    object_pose: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -73,14 +72,14 @@ class StepResult:
     success: bool
 
 
-def _close_at_exit(sim: weakref.ref[TransferCubeSim]) -> None:
+def _close_at_exit(sim: weakref.ref[AlohaSim]) -> None:
     alive = sim()
     if alive is not None:
         alive.close()
 
 
-class TransferCubeSim:
-    """One transfer-cube environment: ``reset(seed)``, then ``step(action)`` until ``done``.
+class AlohaSim:
+    """One ALOHA environment of ``config.task``: ``reset(seed)``, then ``step(action)`` until ``done``.
 
     Not thread-safe; one instance owns one ``MjData`` and (when rendering) one GL context.
     """
@@ -89,17 +88,19 @@ class TransferCubeSim:
 
     def __init__(self, config: SimConfig | None = None) -> None:
         self.config = config if config is not None else SimConfig()
-        self.model = mujoco.MjModel.from_xml_path(str(JOINT_MODEL_XML))
+        self.task = task_spec(self.config.task)
+        self.model = mujoco.MjModel.from_xml_path(str(self.task.joint_model_xml))
         self.data = mujoco.MjData(self.model)
         self.n_substeps = int(round(DT / self.model.opt.timestep))
         if self.model.nu != 16 or self.n_substeps < 1:
-            raise SimError(f"unexpected model {JOINT_MODEL_XML}: nu={self.model.nu}, timestep={self.model.opt.timestep}")
-        self._geoms = ContactGeoms.from_model(self.model)
+            raise SimError(
+                f"unexpected model {self.task.joint_model_xml}: nu={self.model.nu}, timestep={self.model.opt.timestep}"
+            )
+        self._reward = self.task.reward(self.model)
         self._ee_body_ids = np.array(
             [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name) for name in EE_BODIES]
         )
-        cube_joint = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, CUBE_JOINT)
-        self._cube_qpos = int(self.model.jnt_qposadr[cube_joint])
+        self._object_qpos = self.task.object_qpos(self.model)
         self._renderer: mujoco.Renderer | None = None
         self._step = 0
         self._done = True
@@ -123,12 +124,13 @@ class TransferCubeSim:
         return self._done
 
     def reset(self, seed: int) -> Observation:
-        """Start an episode: the original start pose, the cube where ``seed`` puts it."""
-        cube_pose = sample_cube_pose(seed)  # validates the seed
+        """Start an episode: the original start pose, the objects where ``seed`` puts them."""
+        object_pose = self.task.sample_object_pose(seed)  # validates the seed
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:16] = START_ARM_POSE
         self.data.ctrl[:] = START_ARM_POSE
-        self.data.qpos[self._cube_qpos : self._cube_qpos + 7] = cube_pose
+        for index, qpos in enumerate(self._object_qpos):
+            self.data.qpos[qpos] = object_pose[7 * index : 7 * index + 7]
         # mj_forward makes every derived quantity consistent with qpos (dm_control's reset does
         # the same); the first mj_step2 then continues from here.
         mujoco.mj_forward(self.model, self.data)
@@ -155,14 +157,14 @@ class TransferCubeSim:
             mujoco.mj_step2(self.model, self.data)
             mujoco.mj_step1(self.model, self.data)
         self._step += 1
-        reward = contact_reward(self.data, self._geoms)
+        reward = self._reward(self.data)
         success = reward == MAX_REWARD
         self._done = (success and self.config.end_on_success) or self._step >= self.config.max_steps
         return StepResult(self._observe(), reward, self._done, success)
 
     def reward(self) -> int:
         """Contact reward stage of the current state."""
-        return contact_reward(self.data, self._geoms)
+        return self._reward(self.data)
 
     # -- observation -----------------------------------------------------------------------
 
@@ -181,7 +183,7 @@ class TransferCubeSim:
             image=self.render() if self.renders_step(self._step) else None,
             ee_positions=self.data.xpos[self._ee_body_ids].copy(),  # (2, 3)
             step=self._step,
-            cube_pose=qpos[self._cube_qpos : self._cube_qpos + 7].copy(),
+            object_pose=np.concatenate([qpos[part] for part in self._object_qpos]),
         )
 
     def renders_step(self, step: int) -> bool:
@@ -228,7 +230,7 @@ class TransferCubeSim:
             self._renderer.close()
             self._renderer = None
 
-    def __enter__(self) -> TransferCubeSim:
+    def __enter__(self) -> AlohaSim:
         return self
 
     def __exit__(self, *exc: object) -> None:
