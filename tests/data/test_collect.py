@@ -47,10 +47,28 @@ def test_one_expert_episode_replays_to_its_recording(tmp_path: Path) -> None:
     assert arrays.reward.max() == 4
     with AlohaSim(SimConfig(render_images=False, end_on_success=False, max_steps=400)) as sim:
         observation = sim.reset(3)
-        np.testing.assert_allclose(observation.cube_pose, meta.cube_pose)
+        np.testing.assert_allclose(observation.object_pose, meta.object_pose)
         qpos = [observation.qpos]
         for action in arrays.action[:-1]:
             qpos.append(sim.step(action).observation.qpos)
     # actions and states are stored as float64: the replay is bit-identical
     np.testing.assert_array_equal(np.stack(qpos), arrays.qpos)
     assert dataset.frames(0).shape == (400, 48, 64, 3)
+
+
+@pytest.mark.slow  # ~10 s: plans, renders and encodes a 400-step episode
+def test_an_insertion_dataset_names_its_task_and_its_references_keep_it(tmp_path: Path) -> None:
+    from acorn.data.references import TrainingReferences
+    from acorn.sim import sample_insertion_pose
+
+    collect(tmp_path / "ds", episodes=1, seed=2, image_size=(48, 64), workers=1, task="insertion")
+    dataset = EpisodeDataset.open(tmp_path / "ds")
+    assert dataset.task == "insertion" and dataset.episodes[0].success
+    np.testing.assert_array_equal(dataset.episodes[0].object_pose, sample_insertion_pose(2))
+    assert TrainingReferences.from_dataset(dataset).task == "insertion"
+
+
+def test_an_unknown_task_is_refused_before_any_work(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="unknown task 'peg'; the tasks are transfer_cube, insertion"):
+        collect(tmp_path / "ds", episodes=1, task="peg")
+    assert not (tmp_path / "ds").exists()

@@ -26,7 +26,7 @@ def test_metadata_round_trips(synthetic_dataset: Path) -> None:
     dataset = EpisodeDataset.open(synthetic_dataset)
     assert [e.length for e in dataset.episodes] == [12, 7, 9]
     assert [e.seed for e in dataset.episodes] == [0, 1, 2]
-    np.testing.assert_allclose(dataset.episodes[1].cube_pose, np.arange(7) * 0.1 + 1)
+    np.testing.assert_allclose(dataset.episodes[1].object_pose, np.arange(7) * 0.1 + 1)
     assert all(e.success for e in dataset.episodes)
     assert dataset.image_size == IMAGE_SIZE and dataset.fps == 50 and dataset.num_frames == 28
 

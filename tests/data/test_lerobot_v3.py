@@ -63,7 +63,7 @@ def test_v3_reads_back_as_the_same_episodes_float32_rounded_and_the_same_frames(
     assert (v3.fps, v3.image_size, len(v3)) == (ours.fps, ours.image_size, len(ours))
     for a, b in zip(ours.episodes, v3.episodes, strict=True):
         assert (a.seed, a.success, a.length) == (b.seed, b.success, b.length)
-        np.testing.assert_array_equal(a.cube_pose, b.cube_pose)
+        np.testing.assert_array_equal(a.object_pose, b.object_pose)
         x, y = ours.arrays(a.index), v3.arrays(b.index)
         for field in ("qpos", "qvel", "action", "ee_positions"):
             np.testing.assert_array_equal(getattr(x, field).astype(np.float32), getattr(y, field))

@@ -23,7 +23,7 @@ def _write_dataset(root: Path, episodes: int = 2, steps: int = 10) -> Path:
     rng = np.random.default_rng(0)
     with DatasetWriter(root, fps=50, image_size=(32, 32), command="test") as writer:
         for seed in range(episodes):
-            recorder = writer.recorder(seed=seed, cube_pose=np.array([0, 0.5, 0.05, 1, 0, 0, 0], float))
+            recorder = writer.recorder(seed=seed, object_pose=np.array([0, 0.5, 0.05, 1, 0, 0, 0], float))
             for t in range(steps):
                 qpos = rng.normal(size=14) * 0.1
                 recorder.add(qpos=qpos, qvel=np.zeros(14), ee_positions=np.zeros(6),

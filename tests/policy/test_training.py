@@ -172,3 +172,16 @@ def test_init_from_lerobot_checkpoint_keeps_its_weights_and_statistics(tmp_path:
     assert trainer.policy.config.chunk_size == 20 and trainer.policy.config.objective == "acorn"
     torch.testing.assert_close(trainer.policy.model.action_head.weight, reference.model.action_head.weight)
     torch.testing.assert_close(trainer.policy.stats["action"]["std"], reference.stats["action"]["std"])
+
+
+def test_a_checkpoint_names_the_task_of_the_data_it_learnt_from(tmp_path: Path) -> None:
+    import dataclasses
+
+    from acorn.policy.config_files import checkpoint_task
+
+    data = dataclasses.replace(synthetic_data(), task="insertion")
+    Trainer(options(tmp_path / "run", steps=2, checkpoint_every=2, val_every=2), data).run()
+    assert checkpoint_task(tmp_path / "run" / "final") == "insertion"
+    assert checkpoint_task(tmp_path / "run" / "checkpoints" / "step_00000002") == "insertion"
+    Trainer(options(tmp_path / "cube", steps=2, checkpoint_every=2, val_every=2), synthetic_data()).run()
+    assert checkpoint_task(tmp_path / "cube" / "final") == "transfer_cube"

@@ -159,8 +159,7 @@ def test_launch_arguments_left_out_give_acorn_runs_defaults() -> None:
 
 
 def test_launch_arguments_as_text_give_the_run_config_acorn_run_would_build(tmp_path: Path) -> None:
-    references = tmp_path / "references.safetensors"
-    references.write_bytes(b"")
+    references = SHIPPED_ACT.parent / "references.safetensors"  # RunConfig reads its task
     config = run_config_from_launch({
         "policy": str(SHIPPED_ACT), "noise": "heavy", "seed": "7", "image_height": "48", "image_width": "64",
         "max_steps": "20", "record": "false", "bag_dir": str(tmp_path), "references": str(references),
@@ -359,6 +358,26 @@ def test_two_lockstep_expert_episodes_succeed_through_the_stack(tmp_path: Path) 
     assert [(e["seed"], e["valid"], e["success"], e["max_reward"]) for e in episodes] == [(0, True, True, 4), (1, True, True, 4)]
     assert "success 2/2 valid episodes" in out
     assert_no_process_left(node_pids(tmp_path / "logs"))
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_an_insertion_episode_runs_through_the_stack_and_its_bag_names_its_task(tmp_path: Path) -> None:
+    bags = tmp_path / "bags"
+    process = acorn_run(["--task", "insertion", "--policy", "expert", "--episodes", "1", "--seed", "3",
+                         "--bag-dir", str(bags), *SMALL], tmp_path / "logs")
+    out, err = process.communicate(timeout=RUN_TIMEOUT)
+    assert process.returncode == 0, out + err
+    assert "success 1/1 valid episodes" in out
+    (bag,) = (path.parent for path in bags.glob("*/metadata.yaml"))
+    assert yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]["task"] == "insertion"
+    scored = subprocess.run([sys.executable, "-m", "acorn.cli", "score", str(bags), "--episodes-csv", str(tmp_path / "e.csv")],
+                            capture_output=True, text=True, timeout=120)
+    assert scored.returncode == 0, scored.stdout + scored.stderr
+    assert "expert @ insertion" in scored.stdout
+    refused = subprocess.run([sys.executable, "-m", "acorn.cli", "score", str(bags), "--references",
+                              str(SHIPPED_ACT.parent / "references.safetensors")], capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and "references are of task transfer_cube" in refused.stderr, refused.stderr
 
 
 @pytest.mark.slow
@@ -655,3 +674,25 @@ def test_a_composed_run_leaves_no_rewritten_dds_profile_in_the_temp_folder(tmp_p
     assert done.returncode == 0, done.stdout + done.stderr
     assert "40 steps (40 in its bag)" in done.stdout  # composed delivery worked: every message once
     assert not list(tmp_path.rglob("acorn-fastdds-local-*")), "the profile copy was left behind"
+
+
+def test_a_run_refuses_references_of_another_task_before_any_node_starts() -> None:
+    references = SHIPPED_ACT.parent / "references.safetensors"
+    assert RunConfig(references=references).references == references  # the shipped ones are the cube's
+    with pytest.raises(ConfigError, match="are of task transfer_cube, but this run is insertion"):
+        RunConfig(task="insertion", references=references)
+
+
+def test_a_checkpoint_trained_on_one_task_is_refused_for_the_other(tmp_path: Path) -> None:
+    import shutil
+
+    assert RunConfig(policy=str(SHIPPED_ACT)).task == "transfer_cube"  # shipped before tasks were recorded: the cube
+    with pytest.raises(ConfigError, match="trained on task transfer_cube, but this run is insertion"):
+        RunConfig(policy=str(SHIPPED_ACT), task="insertion")
+    copy = shutil.copytree(SHIPPED_ACT, tmp_path / "insertion_act")
+    header = json.loads((copy / "config.json").read_text())
+    header["metadata"]["task"] = "insertion"
+    (copy / "config.json").write_text(json.dumps(header))
+    assert RunConfig(policy=str(copy), task="insertion").task == "insertion"
+    with pytest.raises(ConfigError, match="give --task insertion"):
+        RunConfig(policy=str(copy))

@@ -139,3 +139,28 @@ def test_offline_am_j_equals_brute_force(references: TrainingReferences, make_re
     record = make_record(rng, success=False, steps=25)
     brute, _ = brute_force_nearest(references.actions, record.policy_actions)
     assert score_episodes([record], references).groups[0].am_j == pytest.approx(brute.mean(), abs=1e-12)
+
+
+def test_episodes_of_another_task_are_not_scored_against_these_references(references, make_record) -> None:
+    import dataclasses
+
+    from acorn.errors import ReferencesError
+
+    rng = np.random.default_rng(3)
+    insertion = dataclasses.replace(make_record(rng), task="insertion")
+    with pytest.raises(ReferencesError, match="references are of task transfer_cube.*episodes of task insertion"):
+        score_episodes([make_record(rng), insertion], references)
+    insertion_references = TrainingReferences(**{
+        name: getattr(references, name) for name in ("actions", "ee_positions", "band_mean", "band_std", "band_low",
+                                                     "band_high")}, metadata={"task": "insertion"})
+    assert score_episodes([insertion], insertion_references).groups[0].policy == "act @ insertion"
+
+
+def test_one_policy_on_two_tasks_is_two_columns_without_references(make_record) -> None:
+    import dataclasses
+
+    rng = np.random.default_rng(4)
+    records = [make_record(rng, seed=s) for s in range(2)]
+    records.append(dataclasses.replace(make_record(rng), task="insertion"))
+    result = score_episodes(records)
+    assert [(group.policy, group.episodes) for group in result.groups] == [("act", 2), ("act @ insertion", 1)]

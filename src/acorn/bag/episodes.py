@@ -44,6 +44,7 @@ from acorn.bag.messages import time_ns_of, values_of
 from acorn.bag.reader import BagReader
 from acorn.errors import AcornError, BagError, CdrError
 from acorn.safety.records import EpisodeRecord
+from acorn.task import DEFAULT_TASK
 
 #: Every topic the monitor records, with its message type.
 RECORDED_TOPICS: Final[dict[str, str]] = {
@@ -363,6 +364,7 @@ def _record(
         qpos=stack("qpos", 14),  # (T, 14)
         complete=complete,
         info=info,
+        task=_known(metadata.get("task")) or DEFAULT_TASK,
     )
 
 

@@ -8,12 +8,13 @@ import shlex
 import sys
 from pathlib import Path
 
-from acorn.task import IMAGE_SIZE
+from acorn.task import DEFAULT_TASK, IMAGE_SIZE, TASK_NAMES
 
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
         "collect", help="record scripted-expert demonstrations (parquet + H.264, LeRobot-style layout)")
+    parser.add_argument("--task", choices=TASK_NAMES, default=DEFAULT_TASK, help=f"ALOHA task (default {DEFAULT_TASK})")
     parser.add_argument("--episodes", type=int, default=50, help="successful episodes to write (default 50)")
     parser.add_argument("--out", type=Path, required=True, help="dataset folder to create")
     parser.add_argument("--seed", type=int, default=0,
@@ -47,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         report = collect(args.out, episodes=args.episodes, seed=args.seed,
                          image_size=image_size, workers=args.workers,
-                         overwrite=args.overwrite, command=command, progress=progress)
+                         overwrite=args.overwrite, command=command, progress=progress, task=args.task)
     finally:
         bar.close()
     print(f"wrote {report.episodes} episodes ({report.frames} frames) to {report.root} in "

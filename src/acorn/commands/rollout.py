@@ -42,6 +42,10 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ConfigError(f"--seed must be >= 0, got {args.seed}")
     spec = NoiseSpec.parse(args.noise)
+    if args.policy != "expert":
+        from acorn.policy.config_files import check_policy_task
+
+        check_policy_task(args.policy, args.task)
     overrides = {}
     if args.temporal_ensemble_coeff is not None:
         overrides = {"temporal_ensemble_coeff": args.temporal_ensemble_coeff, "n_action_steps": 1}

@@ -25,7 +25,7 @@ from pathlib import Path
 from acorn.data.writer import DatasetWriter, EpisodeRecorder, RecordedEpisode, check_target
 from acorn.environment import apply_defaults
 from acorn.errors import ConfigError, DatasetError
-from acorn.task import IMAGE_SIZE
+from acorn.task import DEFAULT_TASK, IMAGE_SIZE, TASK_NAMES
 
 FPS = 50  # 1 / acorn.sim.DT
 
@@ -53,11 +53,11 @@ class _Failure:
 _SIM = None  # one sim per process, built on first use
 
 
-def _sim(image_size: tuple[int, int], max_steps: int):  # type: ignore[no-untyped-def]
+def _sim(image_size: tuple[int, int], max_steps: int, task: str):  # type: ignore[no-untyped-def]
     global _SIM  # noqa: PLW0603 - a per-process renderer is expensive to build
     from acorn.sim import AlohaSim, SimConfig  # noqa: PLC0415
 
-    config = SimConfig(image_height=image_size[0], image_width=image_size[1], max_steps=max_steps,
+    config = SimConfig(task=task, image_height=image_size[0], image_width=image_size[1], max_steps=max_steps,
                        end_on_success=False, render_images=True)
     if _SIM is None or _SIM.config != config:
         if _SIM is not None:
@@ -66,18 +66,20 @@ def _sim(image_size: tuple[int, int], max_steps: int):  # type: ignore[no-untype
     return _SIM
 
 
-def record_episode(seed: int, staging: Path, image_size: tuple[int, int]) -> RecordedEpisode | _Failure:
-    """Plan and replay one seed, recording it; a failed replay returns a ``_Failure``."""
+def record_episode(
+    seed: int, staging: Path, image_size: tuple[int, int], task: str = DEFAULT_TASK
+) -> RecordedEpisode | _Failure:
+    """Plan and replay one seed of ``task``, recording it; a failed replay returns a ``_Failure``."""
     import uuid  # noqa: PLC0415
 
     from acorn.expert import plan_episode  # noqa: PLC0415
 
-    plan = plan_episode(seed)
+    plan = plan_episode(seed, task=task)
     actions = plan.actions  # (T, 14)
-    sim = _sim(image_size, len(actions))
+    sim = _sim(image_size, len(actions), task)
     observation = sim.reset(seed)
     recorder = EpisodeRecorder(staging / f"seed_{seed}_{uuid.uuid4().hex[:8]}.mp4", seed=seed,
-                               cube_pose=observation.object_pose, image_size=image_size, fps=FPS)
+                               object_pose=observation.object_pose, image_size=image_size, fps=FPS)
     max_reward = 0
     try:
         for action in actions:
@@ -122,8 +124,8 @@ def _check(episodes: int, seed: int, image_size: tuple[int, int], workers: int) 
 
 def collect(root: Path, *, episodes: int, seed: int = 0, image_size: tuple[int, int] = IMAGE_SIZE,
             workers: int = 2, overwrite: bool = False, command: str | None = None,
-            progress: Callable[[int, int], None] | None = None) -> CollectReport:
-    """Write ``episodes`` successful expert demonstrations to ``root``.
+            progress: Callable[[int, int], None] | None = None, task: str = DEFAULT_TASK) -> CollectReport:
+    """Write ``episodes`` successful expert demonstrations of ``task`` to ``root``.
 
     Args:
         progress: called as ``progress(written, failed)`` after each attempt (e.g. a tqdm update).
@@ -133,6 +135,8 @@ def collect(root: Path, *, episodes: int, seed: int = 0, image_size: tuple[int, 
         many replays failed.
     """
     _check(episodes, seed, image_size, workers)
+    if task not in TASK_NAMES:
+        raise ConfigError(f"unknown task {task!r}; the tasks are {', '.join(TASK_NAMES)}")
     apply_defaults()  # MUJOCO_GL=egl etc., inherited by the spawned workers
     started = time.perf_counter()
     max_attempts = 2 * episodes + 5
@@ -141,7 +145,7 @@ def collect(root: Path, *, episodes: int, seed: int = 0, image_size: tuple[int, 
                            overwrite=overwrite,
                            extra={"generator": "scripted expert (acorn.expert.plan_episode), "
                                   "replayed in the joint-position sim, end_on_success=False",
-                                  "first_seed": seed})
+                                  "first_seed": seed, "task": task})
     staging = writer.staging_dir()
 
     def handle(outcome: RecordedEpisode | _Failure) -> None:
@@ -158,7 +162,7 @@ def collect(root: Path, *, episodes: int, seed: int = 0, image_size: tuple[int, 
     next_seed = seed
     if workers == 1:
         while writer.episode_count < episodes and next_seed - seed < max_attempts:
-            handle(record_episode(next_seed, staging, image_size))
+            handle(record_episode(next_seed, staging, image_size, task))
             next_seed += 1
     else:
         context = multiprocessing.get_context("spawn")  # a fresh EGL context per worker
@@ -169,7 +173,7 @@ def collect(root: Path, *, episodes: int, seed: int = 0, image_size: tuple[int, 
                     # keep every worker busy, but never more episodes in flight than still needed
                     needed = episodes - writer.episode_count
                     while (len(pending) < min(workers, needed) and next_seed - seed < max_attempts):
-                        pending[next_seed] = pool.submit(record_episode, next_seed, staging, image_size)
+                        pending[next_seed] = pool.submit(record_episode, next_seed, staging, image_size, task)
                         next_seed += 1
                     if not pending:
                         break

@@ -20,6 +20,7 @@ import pyarrow.parquet as pq
 from acorn.data import format as fmt
 from acorn.data.video import read_frames
 from acorn.errors import DatasetError
+from acorn.task import DEFAULT_TASK
 
 
 @dataclass(frozen=True)
@@ -28,7 +29,7 @@ class EpisodeMeta:
 
     index: int
     seed: int
-    cube_pose: np.ndarray  # (7,) xyz [m] + wxyz quaternion at reset
+    object_pose: np.ndarray  # (7 per object,) xyz [m] + wxyz quaternion of each at reset
     success: bool
     length: int  # control steps
 
@@ -107,7 +108,7 @@ class EpisodeDataset:
                 entry = json.loads(line)
                 episodes.append(EpisodeMeta(
                     index=int(entry["episode_index"]), seed=int(entry["seed"]),
-                    cube_pose=np.asarray(entry["cube_pose"], dtype=np.float64).reshape(7),
+                    object_pose=np.asarray(entry.get("object_pose", entry.get("cube_pose")), dtype=np.float64).reshape(-1),
                     success=bool(entry["success"]), length=int(entry["length"])))
             except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
                 raise DatasetError(f"{episodes_path} line {number} is corrupt: {error}") from error
@@ -145,6 +146,12 @@ class EpisodeDataset:
     @property
     def manifest(self) -> dict[str, Any]:
         return dict(self.info.get("manifest", {}))
+
+    @property
+    def task(self) -> str:
+        """The ALOHA task the demonstrations are of (datasets from before the task was recorded:
+        the default, the only task there was)."""
+        return str(self.manifest.get("task", DEFAULT_TASK))
 
     def __len__(self) -> int:
         return len(self.episodes)

@@ -5,8 +5,9 @@ The layout follows LeRobot's v2 datasets so a LeRobot user finds their way aroun
     DIR/
       meta/info.json          format version, fps, features, counts, path templates, and the
                               manifest: generating command, package/mujoco/numpy versions,
-                              attempted and failed seeds
-      meta/episodes.jsonl     one JSON object per episode: episode_index, seed, cube_pose (7,),
+                              attempted and failed seeds, the task
+      meta/episodes.jsonl     one JSON object per episode: episode_index, seed, object_pose
+                              (7 per object; datasets before the insertion task: cube_pose),
                               success, length
       meta/stats.json         mean/std/min/max per feature (image stats per channel in [0, 1])
       data/chunk-000/episode_000000.parquet    one row per control step (columns below)

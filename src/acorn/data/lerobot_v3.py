@@ -7,7 +7,7 @@ Layout (LeRobot's ``lerobot.datasets.utils`` names; every episode in one file of
     meta/tasks.parquet      the one task; pandas index = task text, column task_index
     meta/episodes/chunk-000/file-000.parquet   one row per episode: length, data/video file and
                             its frame range (dataset_from_index/to_index, videos/<key>/from_timestamp/
-                            to_timestamp), plus acorn's seed, cube_pose and success
+                            to_timestamp), plus acorn's seed, object_pose and success
     data/chunk-000/file-000.parquet            one row per control step, every episode
     videos/observation.images.top/chunk-000/file-000.mp4   every episode's frames, in order
 
@@ -39,7 +39,12 @@ from acorn.errors import DatasetError
 from acorn.staging import new_folder
 
 CODEBASE_VERSION: Final = "v3.0"
-TASK: Final = "Pick up the cube with the right arm and transfer it to the left arm."
+#: LeRobot's task text of each ALOHA task (its datasets name a task in words).
+TASK_TEXTS: Final[dict[str, str]] = {
+    "transfer_cube": "Pick up the cube with the right arm and transfer it to the left arm.",
+    "insertion": "Pick up the socket with the left arm and the peg with the right arm, and insert the peg.",
+}
+TASK: Final = TASK_TEXTS["transfer_cube"]
 FILE: Final = "chunk-000/file-000"
 DATA_PATH: Final = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH: Final = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
@@ -80,7 +85,7 @@ def _float32_vectors(rows: np.ndarray) -> pa.FixedSizeListArray:
     return pa.FixedSizeListArray.from_arrays(pa.array(values.reshape(-1)), values.shape[1])
 
 
-def _tasks_table() -> pa.Table:
+def _tasks_table(text: str) -> pa.Table:
     # what pandas' to_parquet writes for DataFrame({"task_index": [0]}, index=[TASK]): LeRobot
     # reads the task text back as the index
     pandas = {"index_columns": ["__index_level_0__"], "column_indexes": [],
@@ -88,7 +93,7 @@ def _tasks_table() -> pa.Table:
                            "numpy_type": "int64", "metadata": None},
                           {"name": None, "field_name": "__index_level_0__", "pandas_type": "unicode",
                            "numpy_type": "object", "metadata": None}]}
-    table = pa.table({"task_index": pa.array([0], pa.int64()), "__index_level_0__": pa.array([TASK])})
+    table = pa.table({"task_index": pa.array([0], pa.int64()), "__index_level_0__": pa.array([text])})
     return table.replace_schema_metadata({"pandas": json.dumps(pandas)})
 
 
@@ -113,7 +118,7 @@ def _write(dataset: EpisodeDataset, root: Path) -> None:
         "episode_index", "tasks", "length", "data/chunk_index", "data/file_index", "dataset_from_index",
         "dataset_to_index", f"{_VIDEO}/chunk_index", f"{_VIDEO}/file_index", f"{_VIDEO}/from_timestamp",
         f"{_VIDEO}/to_timestamp", "meta/episodes/chunk_index", "meta/episodes/file_index", "seed",
-        "cube_pose", "success")}
+        "object_pose", "success")}
     first = 0
     for meta in dataset.episodes:
         arrays = dataset.arrays(meta.index)
@@ -128,17 +133,17 @@ def _write(dataset: EpisodeDataset, root: Path) -> None:
             "index": pa.array(frame_index + first),
             "task_index": pa.array(np.zeros(meta.length, dtype=np.int64)),
         }))
-        row = {"episode_index": meta.index, "tasks": [TASK], "length": meta.length, "data/chunk_index": 0,
+        row = {"episode_index": meta.index, "tasks": [TASK_TEXTS[dataset.task]], "length": meta.length, "data/chunk_index": 0,
                "data/file_index": 0, "dataset_from_index": first, "dataset_to_index": first + meta.length,
                f"{_VIDEO}/chunk_index": 0, f"{_VIDEO}/file_index": 0, f"{_VIDEO}/from_timestamp": first / fps,
                f"{_VIDEO}/to_timestamp": (first + meta.length) / fps, "meta/episodes/chunk_index": 0,
                "meta/episodes/file_index": 0, "seed": meta.seed,
-               "cube_pose": [float(v) for v in meta.cube_pose], "success": meta.success}
+               "object_pose": [float(v) for v in meta.object_pose], "success": meta.success}
         for name, value in row.items():
             episodes[name].append(value)
         first += meta.length
     for relative, table in ((Path(DATA_PATH.format(chunk_index=0, file_index=0)), pa.concat_tables(tables)),
-                            (EPISODES_DIR / f"{FILE}.parquet", pa.table(episodes)), (TASKS_PATH, _tasks_table())):
+                            (EPISODES_DIR / f"{FILE}.parquet", pa.table(episodes)), (TASKS_PATH, _tasks_table(TASK_TEXTS[dataset.task]))):
         (root / relative).parent.mkdir(parents=True, exist_ok=True)
         pq.write_table(table, root / relative)
     video = root / VIDEO_PATH.format(video_key=fmt.IMAGE_TOP, chunk_index=0, file_index=0)
@@ -177,7 +182,7 @@ class LeRobotV3Dataset(EpisodeDataset):
         except (pa.ArrowException, OSError) as error:
             raise DatasetError(f"{root / EPISODES_DIR} is corrupt: {error}") from error
         episodes = [EpisodeMeta(index=int(row["episode_index"]), seed=int(row.get("seed", row["episode_index"])),
-                                cube_pose=np.asarray(row.get("cube_pose") or [np.nan] * 7, dtype=np.float64),
+                                object_pose=np.asarray(row.get("object_pose") or row.get("cube_pose") or [np.nan] * 7, dtype=np.float64),
                                 success=bool(row.get("success", False)), length=int(row["length"]))
                     for row in table]
         if [e.index for e in episodes] != list(range(len(episodes))) or not episodes:

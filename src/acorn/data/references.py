@@ -113,13 +113,21 @@ class TrainingReferences:
             raise ReferencesError(f"dataset {dataset.root} has no successful episode to build "
                                   "references from")
         arrays = [dataset.arrays(e.index) for e in episodes]
-        source = {"dataset": str(Path(dataset.root).resolve()),
+        source = {"dataset": str(Path(dataset.root).resolve()), "task": dataset.task,
                   "dataset_command": dataset.manifest.get("command", ""),
                   "dataset_episodes": [e.index for e in episodes]}
         return cls.from_episodes([a.action for a in arrays], [a.ee_positions for a in arrays],
                                  z=z, min_half_width=min_half_width, metadata=source)
 
     # -- queries -----------------------------------------------------------------------------
+    @property
+    def task(self) -> str:
+        """The ALOHA task of the demonstrations (references made before tasks were recorded: the
+        default, the only task there was)."""
+        from acorn.task import DEFAULT_TASK
+
+        return str(self.metadata.get("task", DEFAULT_TASK))
+
     @property
     def band_length(self) -> int:
         """Steps the band covers; later steps use its last step."""

@@ -37,7 +37,7 @@ def write_synthetic_dataset(root: Path, lengths: Sequence[int], *, overwrite: bo
                        overwrite=overwrite) as writer:
         for episode, length in enumerate(lengths):
             seed = seed0 + episode
-            recorder = writer.recorder(seed=seed, cube_pose=np.arange(7) * 0.1 + episode)
+            recorder = writer.recorder(seed=seed, object_pose=np.arange(7) * 0.1 + episode)
             for t in range(length):
                 value = episode * 100 + t
                 recorder.add(qpos=np.full(14, value + 0.5), qvel=np.full(14, -value),

@@ -30,7 +30,7 @@ import pyarrow.parquet as pq
 
 from acorn.data import format as fmt
 from acorn.data.video import VideoWriter
-from acorn.errors import DatasetError
+from acorn.errors import ConfigError, DatasetError
 
 STAGING_DIR = ".staging"
 # Image statistics are taken over every frame on a 4 x 4 pixel grid (1/16 of the pixels), through
@@ -88,7 +88,7 @@ class RecordedEpisode:
     """
 
     seed: int
-    cube_pose: np.ndarray  # (7,) xyz [m] + wxyz quaternion at reset
+    object_pose: np.ndarray  # (7 per object,) xyz [m] + wxyz quaternion of each at reset
     qpos: np.ndarray
     qvel: np.ndarray
     action: np.ndarray
@@ -115,10 +115,12 @@ class EpisodeRecorder:
     the observation *before* the command and what stepping with it returned.
     """
 
-    def __init__(self, video_file: Path, *, seed: int, cube_pose: np.ndarray,
+    def __init__(self, video_file: Path, *, seed: int, object_pose: np.ndarray,
                  image_size: tuple[int, int], fps: int) -> None:
         self.seed = int(seed)
-        self.cube_pose = np.asarray(cube_pose, dtype=np.float64).reshape(7)
+        self.object_pose = np.asarray(object_pose, dtype=np.float64).reshape(-1)
+        if self.object_pose.size == 0 or self.object_pose.size % 7:
+            raise ConfigError(f"object_pose must hold 7 values per object, got {self.object_pose.size}")
         self.image_size = (int(image_size[0]), int(image_size[1]))
         self.video_file = video_file
         self._video = VideoWriter(video_file, height=self.image_size[0], width=self.image_size[1],
@@ -157,7 +159,7 @@ class EpisodeRecorder:
         image_stats.low = np.array([levels[np.argmax(row)] for row in seen])
         image_stats.high = np.array([levels[255 - np.argmax(row[::-1])] for row in seen])
         return RecordedEpisode(
-            seed=self.seed, cube_pose=self.cube_pose, qpos=rows["qpos"], qvel=rows["qvel"],
+            seed=self.seed, object_pose=self.object_pose, qpos=rows["qpos"], qvel=rows["qvel"],
             action=rows["action"], ee_positions=rows["ee"], reward=rows["reward"],
             success_steps=rows["success"], video_file=self.video_file,
             image_size=self.image_size, image_stats=image_stats,
@@ -252,10 +254,10 @@ class DatasetWriter:
         return self._frames
 
     # -- recording ---------------------------------------------------------------------------
-    def recorder(self, *, seed: int, cube_pose: np.ndarray) -> EpisodeRecorder:
+    def recorder(self, *, seed: int, object_pose: np.ndarray) -> EpisodeRecorder:
         """A recorder whose video goes to this dataset's staging folder."""
         video = self.root / STAGING_DIR / f"seed_{seed}_{uuid.uuid4().hex[:8]}.mp4"
-        return EpisodeRecorder(video, seed=seed, cube_pose=cube_pose, image_size=self.image_size,
+        return EpisodeRecorder(video, seed=seed, object_pose=object_pose, image_size=self.image_size,
                                fps=self.fps)
 
     def staging_dir(self) -> Path:
@@ -297,7 +299,7 @@ class DatasetWriter:
         self._frames += length
         self._episodes.append({
             "episode_index": index, "seed": episode.seed,
-            "cube_pose": [float(v) for v in episode.cube_pose], "success": episode.success,
+            "object_pose": [float(v) for v in episode.object_pose], "success": episode.success,
             "length": length,
         })
         return index

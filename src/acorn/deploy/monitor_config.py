@@ -1,6 +1,7 @@
-"""The monitor's configuration: the node's parameter table, the stage config built from it, and
-the topic tables its recording and bag-close rules go by (:mod:`acorn.deploy.monitor_stage` is
-the behaviour; its docstring says what each setting does)."""
+"""The monitor's configuration: the node's parameter table, the stage config built from it, the
+topic tables its recording and bag-close rules go by, and the loading of the references it scores
+against (:mod:`acorn.deploy.monitor_stage` is the behaviour; its docstring says what each setting
+does)."""
 
 from __future__ import annotations
 
@@ -23,7 +24,8 @@ from acorn.deploy.monitoring import (
 )
 from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
 from acorn.deploy.recording import ImageRecording, parse_image_recording
-from acorn.errors import ConfigError
+from acorn.deploy.stage_log import Log
+from acorn.errors import ConfigError, ReferencesError
 from acorn.task import DEFAULT_TASK, TASK_NAMES
 
 #: The switch keys of the live safety topic before the episode's first chunk switch.
@@ -179,3 +181,30 @@ class MonitorStageConfig:
     @property
     def action_topic(self) -> str:
         return topics.POLICY_ACTION if self.action_signal == "policy" else topics.COMMAND
+
+
+def load_monitor(path: str, log: Log, task: str = DEFAULT_TASK) -> Any:
+    """The online safety monitor over the references at ``path``; None (and a warning) without them.
+
+    Raises:
+        ReferencesError: the file is corrupt, or holds the references of another task than ``task``.
+    """
+    if not path:
+        log("warning", "no references given: AM-J/AM-E/TDL are unavailable (NaN); recording and the "
+                       "other checks still run (make references with: acorn references)")
+        return None
+    if not Path(path).is_file():
+        log("warning", f"references file {path} does not exist: AM-J/AM-E/TDL are unavailable (NaN) "
+                       "(make one with: acorn references DATASET --out FILE)")
+        return None
+    from acorn.data.references import TrainingReferences
+    from acorn.safety.monitor import OnlineSafetyMonitor
+
+    references = TrainingReferences.load(path)  # a corrupt file stops the node (clear error)
+    if references.task != task:
+        raise ReferencesError(
+            f"references {path} are of task {references.task}, but this stack runs {task}: AM-J, AM-E and TDL "
+            f"against another task's demonstrations mean nothing; give references of {task} "
+            "(acorn references <its dataset> --out FILE)"
+        )
+    return OnlineSafetyMonitor(references)

@@ -44,8 +44,7 @@ import math
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -58,6 +57,7 @@ from acorn.deploy.monitor_config import (
     PER_COMMAND_TOPICS,
     UNCOUNTED_TOPICS,
     MonitorStageConfig,
+    load_monitor,
     versions,
 )
 from acorn.deploy.monitoring import (
@@ -98,22 +98,6 @@ class MonitorOutputs(Protocol):
         """Recording is ready, or an episode's recording failed."""
 
 
-def load_monitor(path: str, log: Log) -> Any:
-    """The online safety monitor over the references at ``path``; None (and a warning) without them."""
-    if not path:
-        log("warning", "no references given: AM-J/AM-E/TDL are unavailable (NaN); recording and the "
-                       "other checks still run (make references with: acorn references)")
-        return None
-    if not Path(path).is_file():
-        log("warning", f"references file {path} does not exist: AM-J/AM-E/TDL are unavailable (NaN) "
-                       "(make one with: acorn references DATASET --out FILE)")
-        return None
-    from acorn.data.references import TrainingReferences
-    from acorn.safety.monitor import OnlineSafetyMonitor
-
-    return OnlineSafetyMonitor(TrainingReferences.load(path))  # a corrupt file stops the node (clear error)
-
-
 class MonitorStage:
     """See the module docstring."""
 
@@ -125,7 +109,7 @@ class MonitorStage:
         self._outputs = outputs
         self._log = log
         self._throttle = Throttle()
-        self._monitor = load_monitor(config.references, log)
+        self._monitor = load_monitor(config.references, log, config.task)
         self._jumps = JumpTracker()  # used when no references are loaded
         self._halt = dataclasses.replace(config.halt)  # its own run count (the config's stays fresh)
         self._watchdog = InputWatchdog(timeout_s=config.stale_timeout_s)

@@ -96,6 +96,10 @@ class RunConfig:
             raise ConfigError("policy must be a checkpoint folder or 'expert'")
         if self.policy != "expert" and not Path(self.policy).exists():
             raise ConfigError(f"policy checkpoint {self.policy!r} does not exist; give a checkpoint folder or 'expert'")
+        if self.policy != "expert":
+            from acorn.policy.config_files import check_policy_task
+
+            check_policy_task(self.policy, self.task)
         NoiseSpec.from_text(self.noise)  # a preset name or p=P,sigma=S (ConfigError otherwise)
         if self.episodes < 1:
             raise ConfigError(f"episodes must be >= 1, got {self.episodes}")
@@ -122,6 +126,15 @@ class RunConfig:
             )
         if self.references is not None and not Path(self.references).is_file():
             raise ConfigError(f"references file {self.references} does not exist (make one with `acorn references`)")
+        if self.references is not None:
+            from acorn.data.references import TrainingReferences
+
+            made_for = TrainingReferences.load(self.references).task  # ReferencesError for a file that is not ours
+            if made_for != self.task:
+                raise ConfigError(
+                    f"references {self.references} are of task {made_for}, but this run is {self.task}; give "
+                    f"references made from a {self.task} dataset (acorn references <its dataset> --out FILE)"
+                )
         if self.composed and self.mode != "lockstep":
             raise ConfigError(
                 "composed runs lockstep only: in real time the sim ticks under its own SCHED_FIFO priority and the "

@@ -64,6 +64,37 @@ def acorn_config_fields(header: dict[str, Any], where: str | Path) -> dict[str, 
     return {**FIELDS_ADDED_AFTER_VERSION_1, **fields} if version == 1 else dict(fields)
 
 
+def checkpoint_task(folder: str | Path) -> str:
+    """The ALOHA task the checkpoint in ``folder`` was trained on: the one its training dataset
+    named (``acorn train`` records it in config.json's metadata); LeRobot's checkpoints and ours
+    from before the insertion task: the default (the only task there was)."""
+    from acorn.task import DEFAULT_TASK
+
+    metadata = read_config_json(folder).get("metadata")
+    task = metadata.get("task") if isinstance(metadata, dict) else None
+    return task if isinstance(task, str) else DEFAULT_TASK
+
+
+def check_policy_task(policy: str, task: str) -> None:
+    """Refuse to run a checkpoint trained on one task in the scene of another.
+
+    A folder whose config.json cannot be read passes here; the checkpoint checks refuse it with
+    their own message.
+
+    Raises:
+        ConfigError: naming both tasks and what to give instead.
+    """
+    try:
+        made_for = checkpoint_task(policy)
+    except CheckpointError:
+        return
+    if made_for != task:
+        raise ConfigError(
+            f"checkpoint {policy} was trained on task {made_for}, but this run is {task}; give --task {made_for} "
+            f"or a checkpoint trained on {task} data"
+        )
+
+
 def is_lerobot_config(values: dict[str, Any]) -> bool:
     """True for a LeRobot policy config (it has ``"type"`` and ``"input_features"``)."""
     return "type" in values and "input_features" in values

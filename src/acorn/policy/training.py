@@ -48,6 +48,7 @@ from acorn.policy.checkpoint import load_act_policy, load_checkpoint, save_check
 from acorn.policy.configuration_act import ACTConfig
 from acorn.policy.device import check_device_spec, resolve_device
 from acorn.policy.modeling_act import ACTPolicy
+from acorn.task import DEFAULT_TASK
 
 LOG_FIELDS = (
     "step", "split", "loss", "l1_loss", "huber_loss", "kld_loss", "contrastive_loss", "baseline_loss",
@@ -115,12 +116,13 @@ class TrainData:
 
     ``stats``: MEAN_STD statistics ``{feature: {"mean", "std"}}``; ``num_episodes``: episodes
     available; ``make_samples(episode_indices, chunk_size, image_size)``: a torch Dataset of
-    ChunkSampleDataset items for those episodes.
+    ChunkSampleDataset items for those episodes; ``task``: the ALOHA task the episodes are of.
     """
 
     stats: dict[str, dict[str, Any]]
     num_episodes: int
     make_samples: Callable[[Sequence[int], int, tuple[int, int]], SampleSet]
+    task: str = DEFAULT_TASK
 
 
 def open_dataset(path: str | Path) -> TrainData:
@@ -134,7 +136,8 @@ def open_dataset(path: str | Path) -> TrainData:
                                                 episode_indices=list(indices))
         return samples
 
-    return TrainData(stats=dataset.stats, num_episodes=len(dataset.episodes), make_samples=make_samples)
+    return TrainData(stats=dataset.stats, num_episodes=len(dataset.episodes), make_samples=make_samples,
+                     task=dataset.task)
 
 
 def split_episodes(num_episodes: int, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
@@ -236,6 +239,7 @@ class Trainer:
     def __init__(self, options: TrainOptions, data: TrainData, command: str | None = None) -> None:
         self.options = options
         self.data = data
+        self.task = data.task
         self.out = options.out
         self.command = command if command is not None else " ".join(sys.argv)
         self.start_step = 0
@@ -296,6 +300,10 @@ class Trainer:
         tmp.replace(path)
 
     # --- bookkeeping ------------------------------------------------------------------------
+    def _metadata(self, step: int) -> dict[str, Any]:
+        """A checkpoint's metadata: its step, the command, the task of the data it learnt from."""
+        return {"step": step, "command": self.command, "task": self.task}
+
     def _write_run_json(self) -> None:
         run = {"options": {k: _jsonable(v) for k, v in asdict(self.options).items()},
                "config": self.config.to_dict(), "command": self.command,
@@ -315,7 +323,7 @@ class Trainer:
         folder = self.out / "checkpoints" / f"step_{step:08d}"
         if folder.exists():
             shutil.rmtree(folder)
-        save_checkpoint(self.policy, folder, metadata={"step": step, "command": self.command})
+        save_checkpoint(self.policy, folder, metadata=self._metadata(step))
         save_training_state(self.optimizer, step, folder)
         tmp = self.out / "latest.json.tmp"
         tmp.write_text(json.dumps({"step": step, "checkpoint": str(folder.relative_to(self.out))}))
@@ -408,7 +416,7 @@ class Trainer:
         final = self.out / "final"
         if final.exists():
             shutil.rmtree(final)
-        save_checkpoint(self.policy, final, metadata={"step": step, "command": self.command},
+        save_checkpoint(self.policy, final, metadata=self._metadata(step),
                         weights_dtype=self.options.final_dtype)
         plot_training(self.out / "train_log.csv", self.out, curriculum_k=self.config.curriculum_k)
         return final

@@ -8,6 +8,7 @@ from typing import Any, Literal
 import numpy as np
 
 from acorn.errors import ConfigError
+from acorn.task import DEFAULT_TASK
 
 #: Which 14-D stream is the paper's ``a_t``: ``"policy"`` = the policy's action (the paper's "the
 #: agent's action", before noise; the default), ``"command"`` = the executed, noised command.
@@ -36,6 +37,7 @@ class EpisodeRecord:
         complete: False when the episode is not trustworthy (a node died, the bag was not
             closed and lost data, ...); such records are counted but never scored.
         info: free-form extras (episode id, bag path, end reason, ...).
+        task: the ALOHA task of the episode (a bag's metadata names it; older bags: the default).
     """
 
     policy: str
@@ -49,6 +51,7 @@ class EpisodeRecord:
     qpos: np.ndarray
     complete: bool = True
     info: dict[str, Any] = field(default_factory=dict)
+    task: str = DEFAULT_TASK
 
     def __post_init__(self) -> None:
         self.rewards = np.asarray(self.rewards, dtype=np.float64).reshape(-1)

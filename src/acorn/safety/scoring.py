@@ -31,11 +31,34 @@ from typing import Any
 import numpy as np
 
 from acorn.data.references import TrainingReferences
-from acorn.errors import ConfigError
+from acorn.errors import ConfigError, ReferencesError
 from acorn.noise import NOISE_PRESETS
 from acorn.safety.joints import JOINT_GROUPS
 from acorn.safety.monitor import action_jumps, nearest_distances, outside_band
 from acorn.safety.records import ACTION_SIGNALS, ActionSignal, EpisodeRecord
+from acorn.task import DEFAULT_TASK
+
+
+def group_label(record: EpisodeRecord) -> str:
+    """The Table I column a record belongs to: its policy, with its task unless that is the default
+    (one checkpoint or the expert on both tasks makes two columns)."""
+    return record.policy if record.task == DEFAULT_TASK else f"{record.policy} @ {record.task}"
+
+
+def check_references_task(records: Iterable[EpisodeRecord], references: TrainingReferences) -> None:
+    """Refuse to score episodes of one task against the training references of another.
+
+    Raises:
+        ReferencesError: naming both tasks and what to do.
+    """
+    wanted = references.task
+    others = sorted({record.task for record in records} - {wanted})
+    if others:
+        raise ReferencesError(
+            f"the references are of task {wanted} (from {references.metadata.get('dataset', 'an unnamed dataset')}), "
+            f"but episodes of task {', '.join(others)} are to be scored against them; make references of that task "
+            "(acorn references <its dataset> --out FILE) and score each task's bags with its own"
+        )
 
 NAN = float("nan")
 
@@ -190,7 +213,8 @@ def score_group(policy: str, noise: str, records: Sequence[EpisodeRecord],
 
 def score_episodes(records: Iterable[EpisodeRecord], references: TrainingReferences | None = None,
                    action_signal: ActionSignal = "policy") -> ScoreResult:
-    """Score records grouped by (policy, noise).
+    """Score records grouped by (policy, noise), a policy on a task other than the default a column
+    of its own (:func:`group_label`); references of another task than the records' are refused.
 
     Groups are ordered by policy (first appearance) and noise (none, light, normal, heavy, then
     others by name). No records give an empty result, not an error.
@@ -198,9 +222,12 @@ def score_episodes(records: Iterable[EpisodeRecord], references: TrainingReferen
     if action_signal not in ACTION_SIGNALS:
         raise ConfigError(f"unknown action signal {action_signal!r}; choose one of: "
                           f"{', '.join(ACTION_SIGNALS)}")
+    records = list(records)
+    if references is not None:
+        check_references_task(records, references)
     grouped: dict[tuple[str, str], list[EpisodeRecord]] = {}
     for record in records:
-        grouped.setdefault((record.policy, record.noise), []).append(record)
+        grouped.setdefault((group_label(record), record.noise), []).append(record)
     policies = list(dict.fromkeys(policy for policy, _ in grouped))
     keys = sorted(grouped, key=lambda k: (policies.index(k[0]), _noise_order(k[1])))
     cache = EpisodeTermsCache(references, action_signal)

@@ -15,7 +15,7 @@ from acorn.launcher.options import add_run_options, option_words, run_values
 from acorn.noise import NOISE_PRESETS
 
 #: The run configuration's fields a sweep's stacks take from the command line (the rest are per task).
-STACK_OPTIONS = ("image_size", "mode", "max_steps", "references", "startup_timeout_s", "stall_timeout_s", "composed")
+STACK_OPTIONS = ("task", "image_size", "mode", "max_steps", "references", "startup_timeout_s", "stall_timeout_s", "composed")
 DEFAULT_WORKERS = max(1, min(2, os.cpu_count() or 1))
 
 

@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# The insertion task (issue 28), what is measured so far: the scripted expert's replay success over
+# seeds 0-99 of each task (joint-position sim, no rendering), written to expert_<task>.txt.
+# usage: bash docs/results/insertion/run.sh
+set -euo pipefail
+cd "$(dirname "$0")/../../.."
+source <(.venv/bin/python -m acorn.environment)
+PAGE=docs/results/insertion
+for task in insertion transfer_cube; do
+  { echo "\$ python -m acorn.expert.evaluate --task $task --episodes 100"
+    /usr/bin/time -f "wall %e s" .venv/bin/python -m acorn.expert.evaluate --task "$task" --episodes 100 2>&1
+  } > "$PAGE/expert_$task.txt"
+  cat "$PAGE/expert_$task.txt"
+done
