@@ -2,8 +2,19 @@
 
 :mod:`acorn.robot.joint_map` maps a robot's joint names and gripper units to the policy's 14-D
 order and back; the shipped maps are in ``acorn/robot/joint_maps/`` (:func:`shipped_joint_maps`).
+:mod:`acorn.robot.follower` follows JointTrajectory messages as ros2_control's
+joint_trajectory_controller does (what the sim does as a ros2_control robot).
 """
 
+from acorn.robot.follower import TrajectoryFollower, TrajectoryRefused
 from acorn.robot.joint_map import GripperMap, JointMap, JointMapError, load_joint_map, shipped_joint_maps
 
-__all__ = ["GripperMap", "JointMap", "JointMapError", "load_joint_map", "shipped_joint_maps"]
+__all__ = [
+    "GripperMap",
+    "JointMap",
+    "JointMapError",
+    "TrajectoryFollower",
+    "TrajectoryRefused",
+    "load_joint_map",
+    "shipped_joint_maps",
+]
