@@ -118,7 +118,7 @@ class TrajectoryFollower:
         t = now_ns - plan.start_ns
         times, points = plan.times_ns, plan.points
         if t >= times[-1]:
-            return points[-1].copy()
+            return np.array(points[-1], dtype=np.float64)
         after = int(np.searchsorted(times, t, side="right"))  # first point later than t
         before_t, before = (0, self._from) if after == 0 else (int(times[after - 1]), points[after - 1])
         fraction = (t - before_t) / (int(times[after]) - before_t)
