@@ -77,3 +77,10 @@ def test_a_bad_trajectory_is_refused_whole_and_the_current_one_goes_on(names, ti
         follower.offer(0, names, times, points, now_ns=MS)
     np.testing.assert_allclose(follower.command(2 * MS), HOLD + 0.05)
     assert (follower.accepted, follower.refused) == (1, 1)
+
+
+def test_a_clock_that_goes_back_gets_where_the_plan_started_not_an_extrapolation() -> None:
+    follower = TrajectoryFollower(HOLD)
+    follower.offer(100 * MS, JOINT_NAMES, [20 * MS], _points(0.1), now_ns=100 * MS)
+    np.testing.assert_allclose(follower.command(110 * MS), HOLD + 0.05)
+    np.testing.assert_allclose(follower.command(50 * MS), HOLD)  # before its start: its start, held

@@ -3,7 +3,8 @@
 :mod:`acorn.robot.joint_map` maps a robot's joint names and gripper units to the policy's 14-D
 order and back; the shipped maps are in ``acorn/robot/joint_maps/`` (:func:`shipped_joint_maps`).
 :mod:`acorn.robot.follower` follows JointTrajectory messages as ros2_control's
-joint_trajectory_controller does (what the sim does as a ros2_control robot).
+joint_trajectory_controller does; :mod:`acorn.robot.sim_robot` is the sim as such a robot
+(free-running ticks, joint states and camera out, trajectories in, a reset).
 """
 
 from acorn.robot.follower import TrajectoryFollower, TrajectoryRefused

@@ -117,6 +117,8 @@ class TrajectoryFollower:
             return self._held.copy()
         t = now_ns - plan.start_ns
         times, points = plan.times_ns, plan.points
+        if t < 0:
+            return self._from.copy()  # before its start (a clock that went back): where it starts from
         if t >= times[-1]:
             return np.array(points[-1], dtype=np.float64)
         after = int(np.searchsorted(times, t, side="right"))  # first point later than t

@@ -1,0 +1,105 @@
+"""The sim as a ros2_control robot, ROS-free: what sim_bridge_node does in its robot face.
+
+A robot shows only standard interfaces: joint states and a camera at its own rate, and a joint
+trajectory controller that takes ``JointTrajectory`` messages. So here there are no step or
+episode messages and no lockstep: each ``control_tick(now_ns)`` (50 Hz, free-running) commands
+what the :class:`acorn.robot.follower.TrajectoryFollower` says for ``now_ns``, steps the physics
+once, and hands out the new joint state (stamped ``now_ns``) and, on every ``image_period``-th
+tick, the camera frame. ``reset(seed)`` (a service on the node, for tests and the operator)
+starts the scene of ``seed`` again with the arm holding its start pose. The episode's step limit
+and success do not stop a robot: after ``sim.config.max_steps`` ticks the physics holds (the
+last state goes out again) until the next reset, and ``reward`` / ``success`` stay readable for a
+test (a real robot has none).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from acorn.deploy.stage_log import Log
+from acorn.robot.follower import TrajectoryFollower, TrajectoryRefused
+from acorn.sim import AlohaSim, Observation
+from acorn.task import JOINT_NAMES
+
+
+class RobotOutputs(Protocol):
+    """Where the robot face's results go (the node publishes them)."""
+
+    def joint_state(self, stamp_ns: int, names: Sequence[str], position: np.ndarray, velocity: np.ndarray) -> None:
+        """``sensor_msgs/JointState`` as joint_state_broadcaster publishes it."""
+
+    def image(self, stamp_ns: int, frame: np.ndarray) -> None:
+        """A camera frame ``(H, W, 3)`` uint8 RGB."""
+
+
+@dataclass
+class RobotCounters:
+    """What the robot face counts (the node reports them on request)."""
+
+    ticks: int = 0
+    accepted_trajectories: int = 0
+    refused_trajectories: int = 0
+    held_ticks: int = 0  # ticks after the step limit: the physics held
+
+
+class SimRobot:
+    """See the module docstring. ``sim`` should not end on success (``SimConfig.end_on_success=False``)."""
+
+    def __init__(self, sim: AlohaSim, outputs: RobotOutputs, log: Log) -> None:
+        self.sim = sim
+        self._outputs = outputs
+        self._log = log
+        self.counters = RobotCounters()
+        self._observation: Observation | None = None
+        self.follower: TrajectoryFollower | None = None
+        self.reward = 0
+        self.success = False
+        self.seed: int | None = None
+
+    def reset(self, seed: int) -> Observation:
+        """Start the scene of ``seed``; the arms hold the start pose until a trajectory comes."""
+        observation = self.sim.reset(seed)
+        self._observation = observation
+        self.follower = TrajectoryFollower(observation.qpos)
+        self.reward, self.success, self.seed = 0, False, int(seed)
+        self.counters = RobotCounters()
+        self._log("info", f"robot reset to seed {seed}")
+        return observation
+
+    def trajectory(self, stamp_ns: int, names: Sequence[str], times_ns: Sequence[int],
+                   points: Sequence[Sequence[float]], now_ns: int) -> str | None:
+        """Offer a JointTrajectory to the controller; the reason it was refused, or None."""
+        if self.follower is None:
+            self.counters.refused_trajectories += 1
+            reason = "the robot has not been reset yet (call the reset service first)"
+            self._log("warning", f"trajectory refused: {reason}")
+            return reason
+        try:
+            self.follower.offer(stamp_ns, names, times_ns, points, now_ns)
+        except TrajectoryRefused as error:
+            self.counters.refused_trajectories += 1
+            self._log("warning", f"trajectory refused: {error}")
+            return str(error)
+        self.counters.accepted_trajectories += 1
+        return None
+
+    def control_tick(self, now_ns: int) -> None:
+        """One 50 Hz tick: command, physics step, joint state (and frame) out, stamped ``now_ns``."""
+        if self.follower is None or self._observation is None:
+            return  # nothing to show before the first reset
+        self.counters.ticks += 1
+        if self.sim.done:
+            self.counters.held_ticks += 1
+            observation = self._observation
+        else:
+            result = self.sim.step(self.follower.command(now_ns))
+            observation = result.observation
+            self.reward, self.success = int(result.reward), self.success or bool(result.success)
+            self._observation = observation
+        self._outputs.joint_state(now_ns, JOINT_NAMES, observation.qpos, observation.qvel)
+        if observation.image is not None and observation.step == self.sim.episode_step and not self.sim.done:
+            self._outputs.image(now_ns, observation.image)

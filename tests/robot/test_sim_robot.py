@@ -1,0 +1,72 @@
+"""The sim's robot face: free-running ticks, joint states, trajectories followed, reset."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from acorn.expert import plan_episode
+from acorn.robot.sim_robot import SimRobot
+from acorn.sim import AlohaSim, SimConfig
+from acorn.sim.constants import DT_NS
+from acorn.task import JOINT_NAMES
+
+
+class Collected:
+    def __init__(self) -> None:
+        self.states: list[tuple[int, np.ndarray]] = []
+        self.images: list[int] = []
+
+    def joint_state(self, stamp_ns, names, position, velocity) -> None:  # type: ignore[no-untyped-def]
+        assert tuple(names) == JOINT_NAMES
+        self.states.append((stamp_ns, np.array(position)))
+
+    def image(self, stamp_ns, frame) -> None:  # type: ignore[no-untyped-def]
+        self.images.append(stamp_ns)
+
+
+@pytest.fixture
+def robot():  # type: ignore[no-untyped-def]
+    sim = AlohaSim(SimConfig(render_images=False, end_on_success=False, max_steps=400))
+    out = Collected()
+    lines: list[str] = []
+    yield SimRobot(sim, out, lambda level, text: lines.append(text)), out, lines
+    sim.close()
+
+
+def test_the_expert_plan_sent_as_one_trajectory_is_followed_tick_by_tick_as_the_sims_own_replay(robot) -> None:  # type: ignore[no-untyped-def]
+    sim_robot, out, _ = robot
+    seed = 1
+    start = sim_robot.reset(seed)
+    plan = plan_episode(seed).actions  # (400, 14)
+    t0 = 10 * DT_NS
+    # point k is the command of the tick at t0 + (k + 1) * DT: the robot clock's own times
+    assert sim_robot.trajectory(t0, JOINT_NAMES, [(k + 1) * DT_NS for k in range(len(plan))], plan, now_ns=t0) is None
+    for k in range(len(plan)):
+        sim_robot.control_tick(t0 + (k + 1) * DT_NS)
+    assert sim_robot.success and sim_robot.reward == 4  # the transfer done by the robot face
+    with AlohaSim(SimConfig(render_images=False, end_on_success=False)) as replay:
+        replay.reset(seed)
+        for action in plan:
+            last = replay.step(action)
+    np.testing.assert_array_equal(out.states[-1][1], last.observation.qpos)
+    assert [stamp for stamp, _ in out.states] == [t0 + (k + 1) * DT_NS for k in range(len(plan))]
+    np.testing.assert_array_equal(sim_robot.follower.command(t0), start.qpos)  # where the plan started from
+
+
+def test_without_a_trajectory_the_arms_hold_the_start_pose_and_after_the_limit_the_physics_holds(robot) -> None:  # type: ignore[no-untyped-def]
+    sim_robot, out, _ = robot
+    start = sim_robot.reset(0)
+    for tick in range(1, 403):
+        sim_robot.control_tick(tick * DT_NS)
+    assert sim_robot.counters.held_ticks == 2 and len(out.states) == 402
+    np.testing.assert_allclose(out.states[0][1], start.qpos, atol=2e-3)  # the position servos hold it
+    np.testing.assert_array_equal(out.states[-1][1], out.states[-2][1])
+
+
+def test_a_bad_trajectory_is_refused_with_its_reason_and_a_trajectory_before_reset_too(robot) -> None:  # type: ignore[no-untyped-def]
+    sim_robot, _, lines = robot
+    assert "reset service" in (sim_robot.trajectory(0, JOINT_NAMES, [0], [np.zeros(14)], now_ns=0) or "")
+    sim_robot.reset(0)
+    assert "missing right_arm_gripper" in (sim_robot.trajectory(0, JOINT_NAMES[:-1], [0], [np.zeros(13)], now_ns=0) or "")
+    assert sim_robot.counters.refused_trajectories == 1 and "trajectory refused" in lines[-1]
