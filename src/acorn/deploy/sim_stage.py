@@ -88,6 +88,16 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "max_trajectory_points", 1000, "realtime: a trajectory with more points than this is refused",
         in_range(1, 10**6, integer=True),
     ),
+    ParameterSpec(
+        "interface", "stack",
+        "stack: the stack's own topics (mode lockstep or realtime); ros2_control: only what a ros2_control robot "
+        "shows (joint states, a camera, a joint trajectory controller, a reset service; acorn.robot.sim_robot)",
+        one_of("stack", "ros2_control"),
+    ),
+    ParameterSpec("controller_topic", "/arm_controller/joint_trajectory",
+                  "ros2_control: the JointTrajectory topic of the controller the sim follows"),
+    ParameterSpec("robot_joint_state_topic", "/joint_states", "ros2_control: where the joint states go"),
+    ParameterSpec("robot_image_topic", "/camera/top/image_raw", "ros2_control: where the camera frames go"),
     ParameterSpec("frame_id", "world", "frame of the end-effector poses"),
     ParameterSpec("camera_frame_id", "top", "frame of the camera images"),
 )

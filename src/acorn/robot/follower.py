@@ -27,6 +27,9 @@ import numpy as np
 from acorn.sim.commands import validate_command
 from acorn.task import JOINT_NAMES
 
+#: A trajectory's points: positions per point (lists, or the float64 arrays the ROS side converts to).
+Points = Sequence[Sequence[float]] | Sequence[np.ndarray]
+
 
 class TrajectoryRefused(ValueError):
     """A trajectory that cannot be followed; the message says why."""
@@ -61,8 +64,7 @@ class TrajectoryFollower:
         self.accepted = 0
         self.refused = 0
 
-    def offer(self, stamp_ns: int, names: Sequence[str], times_ns: Sequence[int], points: Sequence[Sequence[float]],
-              now_ns: int) -> None:
+    def offer(self, stamp_ns: int, names: Sequence[str], times_ns: Sequence[int], points: Points, now_ns: int) -> None:
         """Accept a trajectory (``stamp_ns`` 0: start at ``now_ns``), or raise TrajectoryRefused."""
         try:
             plan = self._checked(now_ns if stamp_ns == 0 else stamp_ns, names, times_ns, points)
@@ -73,8 +75,7 @@ class TrajectoryFollower:
         # A newer trajectory replaces every one that would start after it, and the current one from its start.
         self._pending = [p for p in self._pending if p.start_ns < plan.start_ns] + [plan]
 
-    def _checked(self, start_ns: int, names: Sequence[str], times_ns: Sequence[int],
-                 points: Sequence[Sequence[float]]) -> _Plan:
+    def _checked(self, start_ns: int, names: Sequence[str], times_ns: Sequence[int], points: Points) -> _Plan:
         names = [str(name) for name in names]
         missing = [name for name in self.joint_names if name not in names]
         unknown = sorted(set(names) - set(self.joint_names))

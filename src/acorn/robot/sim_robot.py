@@ -21,7 +21,7 @@ from typing import Protocol
 import numpy as np
 
 from acorn.deploy.stage_log import Log
-from acorn.robot.follower import TrajectoryFollower, TrajectoryRefused
+from acorn.robot.follower import Points, TrajectoryFollower, TrajectoryRefused
 from acorn.sim import AlohaSim, Observation
 from acorn.task import JOINT_NAMES
 
@@ -71,7 +71,7 @@ class SimRobot:
         return observation
 
     def trajectory(self, stamp_ns: int, names: Sequence[str], times_ns: Sequence[int],
-                   points: Sequence[Sequence[float]], now_ns: int) -> str | None:
+                   points: Points, now_ns: int) -> str | None:
         """Offer a JointTrajectory to the controller; the reason it was refused, or None."""
         if self.follower is None:
             self.counters.refused_trajectories += 1

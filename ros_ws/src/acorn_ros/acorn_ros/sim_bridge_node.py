@@ -12,7 +12,8 @@ request with ``seed = NEXT_SEED`` (-1, the default: a bare call) takes the ``see
 way the parameter becomes the seed used + 1, so N bare resets after ``seed = S`` use seeds
 S..S+N-1 (``ros2 param set`` picks the next seed). In real time the node runs under
 SCHED_FIFO ``realtime_priority`` (a robot controller's priority; it warns and runs normally where
-that is not permitted), so its tick preempts the other nodes. Parameters:
+that is not permitted), so its tick preempts the other nodes. With ``interface:=ros2_control`` it
+shows only a ros2_control robot's interfaces instead (:mod:`acorn_ros.robot_face`). Parameters:
 :data:`acorn.deploy.sim_stage.PARAMETERS`.
 """
 
@@ -48,6 +49,7 @@ from acorn_ros.messages import (
     trajectory_contents,
 )
 from acorn_ros.qos import CLOCK_QOS, EVENT_QOS, IMAGE_QOS, STATE_QOS
+from acorn_ros.robot_face import RobotFace
 from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log
 
 NODE_NAME = "sim_bridge_node"
@@ -63,6 +65,15 @@ class SimBridgeNode(StackNode):
         def value(name: str) -> Any:
             return self.get_parameter(name).value
 
+        self._robot_face: RobotFace | None = None
+        if value("interface") == "ros2_control":
+            self._robot_face = RobotFace(self, value)
+            self.get_logger().info(
+                f"{READY_MESSAGE}: interface=ros2_control task={value('task')}: joint states on "
+                f"{value('robot_joint_state_topic')}, camera on {value('robot_image_topic')}, trajectories from "
+                f"{value('controller_topic')} at {value('control_rate')} Hz; waiting for {self.get_name()}/reset"
+            )
+            return
         mode: str = value("mode")
         self._frame_id: str = value("frame_id")
         self._camera_frame_id: str = value("camera_frame_id")
@@ -165,7 +176,10 @@ class SimBridgeNode(StackNode):
 
     def close(self) -> None:
         """Release the renderer's GL context before the process exits."""
-        self._stage.sim.close()
+        if self._robot_face is not None:
+            self._robot_face.close()
+        else:
+            self._stage.sim.close()
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -33,6 +33,16 @@
     realtime_priority: 50
     # realtime: a trajectory with more points than this is refused
     max_trajectory_points: 1000
+    # stack: the stack's own topics (mode lockstep or realtime); ros2_control: only what a
+    # ros2_control robot shows (joint states, a camera, a joint trajectory controller, a reset
+    # service; acorn.robot.sim_robot)
+    interface: stack
+    # ros2_control: the JointTrajectory topic of the controller the sim follows
+    controller_topic: /arm_controller/joint_trajectory
+    # ros2_control: where the joint states go
+    robot_joint_state_topic: /joint_states
+    # ros2_control: where the camera frames go
+    robot_image_topic: /camera/top/image_raw
     # frame of the end-effector poses
     frame_id: world
     # frame of the camera images
