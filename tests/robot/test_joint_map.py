@@ -84,3 +84,10 @@ def test_a_bad_joint_map_file_is_refused_saying_what_is_wrong(tmp_path: Path, ed
 def test_an_unknown_map_name_lists_the_shipped_ones() -> None:
     with pytest.raises(JointMapError, match="give a shipped one \\(interbotix_aloha, sim\\)"):
         load_joint_map("ur5")
+
+
+def test_gripper_velocities_scale_without_the_offset() -> None:
+    joint_map = load_joint_map("interbotix_aloha")
+    names = list(joint_map.robot_names)
+    velocity = joint_map.to_policy(names, np.ones(14), velocity=True)
+    assert velocity[0] == 1.0 and velocity[6] == pytest.approx(1.0 / (1.4910 + 0.6213))

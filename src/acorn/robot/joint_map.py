@@ -55,6 +55,10 @@ class GripperMap:
         """Robot units -> normalised (0 closed, 1 open)."""
         return (value - self.closed) / (self.open - self.closed)
 
+    def velocity_to_policy(self, value: np.ndarray | float) -> np.ndarray | float:
+        """Robot units per second -> normalised per second (the scale, no offset)."""
+        return value / (self.open - self.closed)
+
     def to_robot(self, value: np.ndarray | float) -> np.ndarray | float:
         """Normalised -> robot units."""
         return self.closed + value * (self.open - self.closed)
@@ -131,15 +135,16 @@ class JointMap:
             )
         return np.array([position[name] for name in self.robot_names], dtype=np.int64)
 
-    def to_policy(self, robot_names: Sequence[str], positions: Sequence[float]) -> np.ndarray:
-        """A JointState's ``(name, position)`` -> the policy's ``(14,)`` vector (grippers normalised)."""
+    def to_policy(self, robot_names: Sequence[str], positions: Sequence[float], *, velocity: bool = False) -> np.ndarray:
+        """A JointState's ``(name, position)`` -> the policy's ``(14,)`` vector (grippers normalised;
+        ``velocity``: the values are velocities, scaled without the offset)."""
         values = np.asarray(positions, dtype=np.float64)
         if values.shape != (len(robot_names),):
-            raise JointMapError(f"joint states hold {len(robot_names)} names but {values.shape} positions")
+            raise JointMapError(f"joint states hold {len(robot_names)} names but {values.shape} values")
         vector: np.ndarray = values[self.indices(robot_names)]  # (14,)
         for joint, gripper in self.grippers.items():
             index = JOINT_NAMES.index(joint)
-            vector[index] = gripper.to_policy(vector[index])
+            vector[index] = gripper.velocity_to_policy(vector[index]) if velocity else gripper.to_policy(vector[index])
         return vector
 
     def to_robot(self, action: np.ndarray) -> tuple[tuple[str, ...], np.ndarray]:

@@ -1,0 +1,180 @@
+"""A policy driving a robot through standard interfaces, ROS-free: the policy node's robot mode.
+
+The robot shows joint states (its names, its units: :class:`acorn.robot.joint_map.JointMap`
+converts) and a camera, and takes JointTrajectory messages. An operator starts a *run* (the
+robot's equivalent of an episode) and stops it; the run also stops itself at its time limit.
+
+- ``start(now_ns, seed)`` refuses (returning why) when there is no fresh joint state or frame, or
+  the arms are not at the policy's start pose (the largest deviation is named); else the policy is
+  reset (the scripted expert plans from ``seed``) and the run's clock starts at ``now_ns``.
+- ``tick(now_ns)`` (the node's 50 Hz timer): stops the run at ``max_steps * DT``; checks that the
+  newest joint state and frame are at most ``max_observation_age_s`` old on the robot clock (a
+  stale stream stops the run, reason ``stale``, and sends a trajectory holding the arms where they
+  are); and when the plan sent runs low (``replan_steps`` after the last chunk's observation) it
+  infers a chunk from the newest observation and sends it as one trajectory, stamped with that
+  observation's stamp, point ``i`` at ``(i + 1) * DT``: action ``i`` is the target of the interval
+  from the observation's step + i to the next, so it is due one period later (a
+  joint_trajectory_controller point is where the joint should be at its time).
+
+Inference runs in ``tick`` here; how late a chunk is relative to its observation is the
+trajectory's business (joint_trajectory_controller follows it from now on).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from acorn.deploy.stage_log import Log
+from acorn.robot.joint_map import JointMap, JointMapError
+from acorn.sim.constants import DT_NS, START_ARM_POSE, normalize_gripper_position
+from acorn.task import EPISODE_STEPS, JOINT_NAMES
+
+#: The policy's start pose (14,): gym-aloha's START_ARM_POSE, grippers as their normalised value.
+START_POSE = np.concatenate([
+    START_ARM_POSE[:6], [normalize_gripper_position(START_ARM_POSE[6])],
+    START_ARM_POSE[8:14], [normalize_gripper_position(START_ARM_POSE[14])],
+])
+START_POSE.flags.writeable = False
+
+
+class RunOutputs(Protocol):
+    """Where a run's messages go (the node publishes them)."""
+
+    def trajectory(self, stamp_ns: int, names: Sequence[str], times_ns: Sequence[int], points: np.ndarray) -> None:
+        """A JointTrajectory for the robot's controller (robot joint names and units)."""
+
+    def run_ended(self, reason: str, steps: int) -> None:
+        """The run stopped: ``stopped`` (the operator), ``time_limit``, ``stale``."""
+
+
+@dataclass(frozen=True)
+class RobotRunConfig:
+    """Attributes:
+    max_steps: the run's time limit in control steps of DT.
+    start_tolerance: largest |joint - start pose| accepted at start [rad; grippers normalised].
+    max_observation_age_s: a joint state or frame older than this (robot clock) is stale [s].
+    replan_steps: steps after a chunk's observation when the next chunk is inferred.
+    """
+
+    max_steps: int = EPISODE_STEPS
+    start_tolerance: float = 0.15
+    max_observation_age_s: float = 0.2
+    replan_steps: int = 25
+
+
+@dataclass
+class _Latest:
+    stamp_ns: int = -1
+    value: Any = None
+
+
+class RobotRun:
+    """See the module docstring."""
+
+    def __init__(self, policy: Any, joint_map: JointMap, config: RobotRunConfig, outputs: RunOutputs, log: Log) -> None:
+        self.policy = policy
+        self.joint_map = joint_map
+        self.config = config
+        self._outputs = outputs
+        self._log = log
+        self._state = _Latest()  # (qpos (14,), qvel (14,)) in the policy's order and units
+        self._image = _Latest()
+        self.running = False
+        self._start_ns = 0
+        self._last_chunk_ns: int | None = None
+        self.chunks = 0
+
+    # -- the robot's streams ----------------------------------------------------------------
+    def joint_state(self, stamp_ns: int, names: Sequence[str], positions: Sequence[float],
+                    velocities: Sequence[float]) -> None:
+        """A JointState; raises JointMapError when the robot lacks a policy joint."""
+        qpos = self.joint_map.to_policy(names, positions)
+        # ros2_control may leave velocity empty; the policies here do not read it
+        qvel = self.joint_map.to_policy(names, velocities, velocity=True) if len(velocities) == len(names) else np.zeros(14)
+        self._state = _Latest(stamp_ns, (qpos, qvel))
+
+    def image(self, stamp_ns: int, frame: np.ndarray) -> None:
+        self._image = _Latest(stamp_ns, frame)
+
+    # -- the operator -----------------------------------------------------------------------
+    def start(self, now_ns: int, seed: int | None = None) -> str | None:
+        """Start a run; the reason it cannot start, or None."""
+        if self.running:
+            return "a run is going on; stop it first"
+        stale = self._stale(now_ns)
+        if stale:
+            return stale
+        qpos = self._state.value[0]
+        deviation = np.abs(qpos - START_POSE)
+        worst = int(np.argmax(deviation))
+        if deviation[worst] > self.config.start_tolerance:
+            return (f"not at the start pose: {JOINT_NAMES[worst]} is {qpos[worst]:.3f}, the start pose has "
+                    f"{START_POSE[worst]:.3f} (tolerance {self.config.start_tolerance}); move the arms there first")
+        if seed is not None and hasattr(self.policy, "task"):
+            self.policy.reset(seed)  # the scripted expert plans from the seed
+        else:
+            self.policy.reset()
+        self.running, self._start_ns, self._last_chunk_ns, self.chunks = True, now_ns, None, 0
+        self._log("info", f"run started at {now_ns / 1e9:.3f} s")
+        return None
+
+    def stop(self, reason: str = "stopped", now_ns: int | None = None) -> None:
+        if not self.running:
+            return
+        self.running = False
+        steps = 0 if now_ns is None else (now_ns - self._start_ns) // DT_NS
+        self._log("info", f"run ended ({reason}) after {steps} steps")
+        self._outputs.run_ended(reason, int(steps))
+
+    # -- the clock --------------------------------------------------------------------------
+    def tick(self, now_ns: int) -> None:
+        if not self.running:
+            return
+        if now_ns - self._start_ns >= self.config.max_steps * DT_NS:
+            self.stop("time_limit", now_ns)
+            return
+        stale = self._stale(now_ns)
+        if stale:
+            self._log("error", f"stopping the arms: {stale}")
+            if self._state.value is not None:
+                self._send(now_ns, self._state.value[0][None, :], first_ns=0)  # hold where they are, now
+            self.stop("stale", now_ns)
+            return
+        due = self._last_chunk_ns is None or now_ns >= self._last_chunk_ns + self.config.replan_steps * DT_NS
+        if due:
+            self._infer()
+
+    def _stale(self, now_ns: int) -> str | None:
+        limit_ns = self.config.max_observation_age_s * 1e9
+        for what, latest in (("joint states", self._state), ("camera frames", self._image)):
+            if latest.stamp_ns < 0:
+                return f"no {what} received yet"
+            if now_ns - latest.stamp_ns > limit_ns:
+                return f"{what} are stale: the newest is {(now_ns - latest.stamp_ns) / 1e6:.0f} ms old"
+        return None
+
+    def _infer(self) -> None:
+        from acorn.sim import Observation
+
+        stamp_ns = self._state.stamp_ns
+        qpos, qvel = self._state.value
+        step = max(0, round((stamp_ns - self._start_ns) / DT_NS))
+        observation = Observation(qpos=qpos, qvel=qvel, image=self._image.value, ee_positions=np.full((2, 3), np.nan),
+                                  step=step, object_pose=np.zeros(7))
+        chunk = np.asarray(self.policy.predict_action_chunk(observation), dtype=np.float64)  # (k, 14)
+        self._last_chunk_ns = stamp_ns
+        self.chunks += 1
+        self._send(stamp_ns, chunk)
+
+    def _send(self, stamp_ns: int, points: np.ndarray, first_ns: int = DT_NS) -> None:
+        try:
+            names, robot_points = self.joint_map.to_robot(points)
+        except JointMapError as error:  # a chunk of the wrong width: the policy's fault, say so
+            self._log("error", f"not sent: {error}")
+            return
+        times = [first_ns + i * DT_NS for i in range(len(robot_points))]
+        self._outputs.trajectory(stamp_ns, names, times, robot_points)

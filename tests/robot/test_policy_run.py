@@ -1,0 +1,104 @@
+"""A policy driving the sim's robot face through standard interfaces only, in-process."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from acorn.expert import ExpertPolicy
+from acorn.robot import load_joint_map
+from acorn.robot.policy_run import START_POSE, RobotRun, RobotRunConfig
+from acorn.robot.sim_robot import SimRobot
+from acorn.sim import AlohaSim, SimConfig
+from acorn.sim.constants import DT_NS
+
+
+class Loop:
+    """SimRobot -> (a robot naming) -> RobotRun -> trajectories -> SimRobot, tick by tick."""
+
+    def __init__(self, joint_map: str = "sim", config: RobotRunConfig | None = None) -> None:
+        self.map = load_joint_map(joint_map)
+        self.sim = AlohaSim(SimConfig(image_height=48, image_width=64, end_on_success=False, image_period=1))
+        self.lines: list[str] = []
+        self.ended: list[tuple[str, int]] = []
+        self.robot = SimRobot(self.sim, self, lambda level, text: self.lines.append(text))
+        self.run = RobotRun(ExpertPolicy(), self.map, config or RobotRunConfig(), self,
+                            lambda level, text: self.lines.append(text))
+        self.now_ns = 0
+        self.drop_images = False
+
+    # SimRobot's outputs, renamed and converted as a robot would publish them
+    def joint_state(self, stamp_ns, names, position, velocity) -> None:  # type: ignore[no-untyped-def]
+        robot_names, robot_position = self.map.to_robot(position)
+        self.run.joint_state(stamp_ns, list(robot_names)[::-1], robot_position[::-1], [])  # velocity left empty
+
+    def image(self, stamp_ns, frame) -> None:  # type: ignore[no-untyped-def]
+        if not self.drop_images:
+            self.run.image(stamp_ns, frame)
+
+    # RobotRun's outputs, back into the robot through the map
+    def trajectory(self, stamp_ns, names, times_ns, points) -> None:  # type: ignore[no-untyped-def]
+        policy_points = np.stack([self.map.to_policy(names, point) for point in points])
+        from acorn.task import JOINT_NAMES
+
+        assert self.robot.trajectory(stamp_ns, JOINT_NAMES, times_ns, policy_points, self.now_ns) is None
+
+    def run_ended(self, reason: str, steps: int) -> None:
+        self.ended.append((reason, steps))
+
+    def ticks(self, count: int) -> None:
+        for _ in range(count):
+            self.now_ns += DT_NS
+            self.robot.control_tick(self.now_ns)
+            self.run.tick(self.now_ns)
+
+
+def test_the_scripted_expert_through_joint_names_and_gripper_units_of_a_real_aloha_transfers_the_cube() -> None:
+    loop = Loop("interbotix_aloha")
+    loop.robot.reset(2)
+    loop.ticks(3)
+    assert loop.run.start(loop.now_ns, seed=2) is None
+    loop.ticks(420)
+    assert loop.robot.success, loop.lines[-5:]
+    assert loop.ended == [("time_limit", 400)] and loop.run.chunks == 16  # 400 steps, a chunk every 25
+    loop.sim.close()
+
+
+def test_a_run_does_not_start_away_from_the_start_pose_or_without_streams() -> None:
+    loop = Loop()
+    assert loop.run.start(0) == "no joint states received yet"
+    loop.robot.reset(0)
+    loop.ticks(2)
+    assert loop.run.start(loop.now_ns) is None
+    loop.run.stop(now_ns=loop.now_ns)
+    assert loop.ended[-1][0] == "stopped"
+    bent = START_POSE.copy()
+    bent[2] += 0.5
+    loop.run.joint_state(loop.now_ns, list(loop.map.robot_names), bent, np.zeros(14))
+    assert "not at the start pose: left_arm_elbow is 1.660" in (loop.run.start(loop.now_ns) or "")
+    loop.sim.close()
+
+
+def test_a_camera_that_stops_stops_the_run_and_holds_the_arms() -> None:
+    loop = Loop(config=RobotRunConfig(max_observation_age_s=0.1))
+    loop.robot.reset(1)
+    loop.ticks(2)
+    assert loop.run.start(loop.now_ns, seed=1) is None
+    loop.ticks(50)
+    loop.drop_images = True
+    loop.ticks(10)
+    assert loop.ended and loop.ended[0][0] == "stale"
+    assert any("camera frames are stale" in line for line in loop.lines)
+    held = loop.robot.follower.command(loop.now_ns + 10 * DT_NS)
+    loop.ticks(20)
+    np.testing.assert_allclose(loop.robot.follower.command(loop.now_ns), held)  # no new plan, the hold stays
+    loop.sim.close()
+
+
+def test_a_robot_lacking_a_joint_is_refused_by_name() -> None:
+    from acorn.robot import JointMapError
+
+    loop = Loop("interbotix_aloha")
+    with pytest.raises(JointMapError, match="follower_right/gripper"):
+        loop.run.joint_state(0, list(loop.map.robot_names)[:-1], np.zeros(13), np.zeros(13))
+    loop.sim.close()
