@@ -14,34 +14,31 @@ from acorn.sim.constants import DT_NS
 
 
 class Loop:
-    """SimRobot -> (a robot naming) -> RobotRun -> trajectories -> SimRobot, tick by tick."""
+    """SimRobot (showing a robot's naming) -> RobotRun -> trajectories -> SimRobot, tick by tick."""
 
     def __init__(self, joint_map: str = "sim", config: RobotRunConfig | None = None) -> None:
         self.map = load_joint_map(joint_map)
         self.sim = AlohaSim(SimConfig(image_height=48, image_width=64, end_on_success=False, image_period=1))
         self.lines: list[str] = []
         self.ended: list[tuple[str, int]] = []
-        self.robot = SimRobot(self.sim, self, lambda level, text: self.lines.append(text))
+        self.robot = SimRobot(self.sim, self, lambda level, text: self.lines.append(text), self.map)
         self.run = RobotRun(ExpertPolicy(), self.map, config or RobotRunConfig(), self,
                             lambda level, text: self.lines.append(text))
         self.now_ns = 0
         self.drop_images = False
 
-    # SimRobot's outputs, renamed and converted as a robot would publish them
+    # SimRobot's outputs (in the robot's names and units), in another order as a robot may send them
     def joint_state(self, stamp_ns, names, position, velocity) -> None:  # type: ignore[no-untyped-def]
-        robot_names, robot_position = self.map.to_robot(position)
-        self.run.joint_state(stamp_ns, list(robot_names)[::-1], robot_position[::-1], [])  # velocity left empty
+        assert names[6] == self.map.robot_names[6]
+        self.run.joint_state(stamp_ns, list(names)[::-1], position[::-1], [])  # velocity left empty
 
     def image(self, stamp_ns, frame) -> None:  # type: ignore[no-untyped-def]
         if not self.drop_images:
             self.run.image(stamp_ns, frame)
 
-    # RobotRun's outputs, back into the robot through the map
+    # RobotRun's outputs (the robot's names and units) straight into the robot
     def trajectory(self, stamp_ns, names, times_ns, points) -> None:  # type: ignore[no-untyped-def]
-        policy_points = np.stack([self.map.to_policy(names, point) for point in points])
-        from acorn.task import JOINT_NAMES
-
-        assert self.robot.trajectory(stamp_ns, JOINT_NAMES, times_ns, policy_points, self.now_ns) is None
+        assert self.robot.trajectory(stamp_ns, names, times_ns, points, self.now_ns) is None
 
     def run_ended(self, reason: str, steps: int) -> None:
         self.ended.append((reason, steps))

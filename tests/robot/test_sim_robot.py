@@ -70,3 +70,24 @@ def test_a_bad_trajectory_is_refused_with_its_reason_and_a_trajectory_before_res
     sim_robot.reset(0)
     assert "missing right_arm_gripper" in (sim_robot.trajectory(0, JOINT_NAMES[:-1], [0], [np.zeros(13)], now_ns=0) or "")
     assert sim_robot.counters.refused_trajectories == 1 and "trajectory refused" in lines[-1]
+
+
+def test_with_a_joint_map_the_sim_shows_that_robots_names_and_units_and_takes_its_trajectories() -> None:
+    from acorn.robot import load_joint_map
+
+    out = Collected.__new__(Collected)
+    out.states, out.images = [], []
+    received: list[tuple[list[str], np.ndarray]] = []
+    out.joint_state = lambda stamp, names, position, velocity: received.append((list(names), position))  # type: ignore[method-assign]
+    joint_map = load_joint_map("interbotix_aloha")
+    with AlohaSim(SimConfig(render_images=False, end_on_success=False)) as sim:
+        sim_robot = SimRobot(sim, out, lambda level, text: None, joint_map)
+        start = sim_robot.reset(0)
+        names, target = joint_map.to_robot(start.qpos + 0.05)
+        assert sim_robot.trajectory(0, list(names)[::-1], [DT_NS], [target[::-1]], now_ns=0) is None
+        sim_robot.control_tick(DT_NS)
+        np.testing.assert_allclose(sim_robot.follower.command(DT_NS), start.qpos + 0.05)  # reordered, units back
+        assert "unknown base" in (sim_robot.trajectory(0, [*names, "base"], [0], [np.append(target, 0)], 0) or "")
+        assert "missing follower_left/waist" in (sim_robot.trajectory(0, names[1:], [0], [target[1:]], 0) or "")
+    assert received[0][0] == list(joint_map.robot_names)
+    assert received[0][1][6] == pytest.approx(joint_map.grippers["left_arm_gripper"].to_robot(start.qpos[6] + 0.0), abs=0.05)

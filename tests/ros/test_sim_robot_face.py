@@ -18,7 +18,7 @@ from acorn_ros.qos import IMAGE_QOS, STATE_QOS  # noqa: E402
 
 pytestmark = pytest.mark.ros
 TIMEOUT = 15.0
-FACE = {"interface": "ros2_control", "image_height": 48, "image_width": 64, "image_period": 5}
+FACE = {"interface": "ros2_control", "image_height": 48, "image_width": 64, "image_period": 5}  # the sim's naming
 CONTROLLER = "/arm_controller/joint_trajectory"
 
 

@@ -98,6 +98,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "ros2_control: the JointTrajectory topic of the controller the sim follows"),
     ParameterSpec("robot_joint_state_topic", "/joint_states", "ros2_control: where the joint states go"),
     ParameterSpec("robot_image_topic", "/camera/top/image_raw", "ros2_control: where the camera frames go"),
+    ParameterSpec("joint_map", "sim", "ros2_control: the joint names and gripper units the sim shows (a shipped map: "
+                                      "sim, interbotix_aloha; or a YAML file, acorn.robot.joint_map)"),
     ParameterSpec("frame_id", "world", "frame of the end-effector poses"),
     ParameterSpec("camera_frame_id", "top", "frame of the camera images"),
 )

@@ -135,7 +135,9 @@ class JointMap:
             )
         return np.array([position[name] for name in self.robot_names], dtype=np.int64)
 
-    def to_policy(self, robot_names: Sequence[str], positions: Sequence[float], *, velocity: bool = False) -> np.ndarray:
+    def to_policy(
+        self, robot_names: Sequence[str], positions: Sequence[float] | np.ndarray, *, velocity: bool = False
+    ) -> np.ndarray:
         """A JointState's ``(name, position)`` -> the policy's ``(14,)`` vector (grippers normalised;
         ``velocity``: the values are velocities, scaled without the offset)."""
         values = np.asarray(positions, dtype=np.float64)
@@ -147,14 +149,16 @@ class JointMap:
             vector[index] = gripper.velocity_to_policy(vector[index]) if velocity else gripper.to_policy(vector[index])
         return vector
 
-    def to_robot(self, action: np.ndarray) -> tuple[tuple[str, ...], np.ndarray]:
-        """The policy's ``(..., 14)`` actions -> (robot joint names, ``(..., 14)`` robot positions)."""
+    def to_robot(self, action: np.ndarray, *, velocity: bool = False) -> tuple[tuple[str, ...], np.ndarray]:
+        """The policy's ``(..., 14)`` actions -> (robot joint names, ``(..., 14)`` robot positions;
+        ``velocity``: velocities, scaled without the offset)."""
         values = np.array(action, dtype=np.float64)
         if values.shape[-1:] != (len(JOINT_NAMES),):
             raise JointMapError(f"actions must end in {len(JOINT_NAMES)} joints, got shape {values.shape}")
         for joint, gripper in self.grippers.items():
             index = JOINT_NAMES.index(joint)
-            values[..., index] = gripper.to_robot(values[..., index])
+            scale = gripper.open - gripper.closed
+            values[..., index] = values[..., index] * scale if velocity else gripper.to_robot(values[..., index])
         return self.robot_names, values
 
 

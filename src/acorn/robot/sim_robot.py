@@ -9,7 +9,9 @@ tick, the camera frame. ``reset(seed)`` (a service on the node, for tests and th
 starts the scene of ``seed`` again with the arm holding its start pose. The episode's step limit
 and success do not stop a robot: after ``sim.config.max_steps`` ticks the physics holds (the
 last state goes out again) until the next reset, and ``reward`` / ``success`` stay readable for a
-test (a real robot has none).
+test (a real robot has none). With a :class:`acorn.robot.joint_map.JointMap` the sim shows that
+robot's joint names and gripper units, in joint states and in the trajectories it takes (the
+shipped ``interbotix_aloha`` map makes it a simulated Interbotix ALOHA).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import numpy as np
 
 from acorn.deploy.stage_log import Log
 from acorn.robot.follower import Points, TrajectoryFollower, TrajectoryRefused
+from acorn.robot.joint_map import JointMap, JointMapError, load_joint_map
 from acorn.sim import AlohaSim, Observation
 from acorn.task import JOINT_NAMES
 
@@ -49,8 +52,9 @@ class RobotCounters:
 class SimRobot:
     """See the module docstring. ``sim`` should not end on success (``SimConfig.end_on_success=False``)."""
 
-    def __init__(self, sim: AlohaSim, outputs: RobotOutputs, log: Log) -> None:
+    def __init__(self, sim: AlohaSim, outputs: RobotOutputs, log: Log, joint_map: JointMap | None = None) -> None:
         self.sim = sim
+        self.joint_map = joint_map if joint_map is not None else load_joint_map("sim")
         self._outputs = outputs
         self._log = log
         self.counters = RobotCounters()
@@ -79,13 +83,30 @@ class SimRobot:
             self._log("warning", f"trajectory refused: {reason}")
             return reason
         try:
-            self.follower.offer(stamp_ns, names, times_ns, points, now_ns)
+            self.follower.offer(stamp_ns, JOINT_NAMES, times_ns, self._policy_points(names, points), now_ns)
         except TrajectoryRefused as error:
             self.counters.refused_trajectories += 1
             self._log("warning", f"trajectory refused: {error}")
             return str(error)
         self.counters.accepted_trajectories += 1
         return None
+
+    def _policy_points(self, names: Sequence[str], points: Points) -> list[np.ndarray]:
+        """A trajectory's points in the robot's names and units -> the policy's order and units."""
+        robot_names = self.joint_map.robot_names
+        missing = [name for name in robot_names if name not in names]
+        unknown = sorted(set(names) - set(robot_names))
+        if missing or unknown or len(set(names)) != len(names):
+            parts = [f"missing {', '.join(missing)}" if missing else "", f"unknown {', '.join(unknown)}" if unknown else "",
+                     "a name repeated" if len(set(names)) != len(names) else ""]
+            raise TrajectoryRefused("joint names must be the robot's joints, each once: " + "; ".join(p for p in parts if p))
+        converted = []
+        for index, point in enumerate(points):
+            try:
+                converted.append(self.joint_map.to_policy(names, np.asarray(point, dtype=np.float64)))
+            except (JointMapError, TypeError, ValueError) as error:
+                raise TrajectoryRefused(f"point {index}: {error}") from None
+        return converted
 
     def control_tick(self, now_ns: int) -> None:
         """One 50 Hz tick: command, physics step, joint state (and frame) out, stamped ``now_ns``."""
@@ -100,6 +121,8 @@ class SimRobot:
             observation = result.observation
             self.reward, self.success = int(result.reward), self.success or bool(result.success)
             self._observation = observation
-        self._outputs.joint_state(now_ns, JOINT_NAMES, observation.qpos, observation.qvel)
+        names, position = self.joint_map.to_robot(observation.qpos)
+        _, velocity = self.joint_map.to_robot(observation.qvel, velocity=True)
+        self._outputs.joint_state(now_ns, names, position, velocity)
         if observation.image is not None and observation.step == self.sim.episode_step and not self.sim.done:
             self._outputs.image(now_ns, observation.image)

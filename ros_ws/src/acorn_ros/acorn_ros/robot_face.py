@@ -3,7 +3,7 @@
 A thin adapter around :class:`acorn.robot.sim_robot.SimRobot` (its docstring is the behaviour):
 a free-running ``control_rate`` timer; ``sensor_msgs/JointState`` on ``robot_joint_state_topic``
 (``/joint_states``, as joint_state_broadcaster publishes it) and ``sensor_msgs/Image`` on
-``robot_image_topic`` stamped with the node's clock; ``trajectory_msgs/JointTrajectory`` taken on
+``robot_image_topic`` stamped with the node's clock, in the names and units of ``joint_map``; ``trajectory_msgs/JointTrajectory`` taken on
 ``controller_topic`` with joint_trajectory_controller's semantics; the reset a service,
 ``~/reset`` (acorn_interfaces/srv/Reset, the seed in the request; ``NEXT_SEED`` takes the ``seed``
 parameter). None of the stack's ``/acorn/sim/*`` topics, no sim clock.
@@ -21,6 +21,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from acorn.robot.joint_map import load_joint_map
 from acorn.robot.sim_robot import SimRobot
 from acorn.sim import AlohaSim, SimConfig
 from acorn_ros.messages import image_message, ns_from_time, time_from_ns, trajectory_contents
@@ -42,7 +43,7 @@ class RobotFace:
             max_steps=value("max_steps"), end_on_success=False, render_quality=value("render_quality"),
             render_images=value("publish_images"), image_period=value("image_period"),
         ))
-        self.robot = SimRobot(sim, self, stage_log(node))
+        self.robot = SimRobot(sim, self, stage_log(node), load_joint_map(value("joint_map")))
         self._joint_pub = node.create_publisher(JointState, value("robot_joint_state_topic"), STATE_QOS)
         self._image_pub = node.create_publisher(Image, value("robot_image_topic"), IMAGE_QOS)
         node.create_subscription(JointTrajectory, value("controller_topic"), self._on_trajectory, STATE_QOS)

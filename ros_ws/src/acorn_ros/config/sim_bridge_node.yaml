@@ -43,6 +43,9 @@
     robot_joint_state_topic: /joint_states
     # ros2_control: where the camera frames go
     robot_image_topic: /camera/top/image_raw
+    # ros2_control: the joint names and gripper units the sim shows (a shipped map: sim,
+    # interbotix_aloha; or a YAML file, acorn.robot.joint_map)
+    joint_map: sim
     # frame of the end-effector poses
     frame_id: world
     # frame of the camera images
