@@ -58,6 +58,9 @@ def test_the_scripted_expert_through_joint_names_and_gripper_units_of_a_real_alo
     loop.ticks(420)
     assert loop.robot.success, loop.lines[-5:]
     assert loop.ended == [("time_limit", 400)] and loop.run.chunks == 16  # 400 steps, a chunk every 25
+    held = loop.robot.follower.command(loop.now_ns)
+    loop.ticks(30)
+    np.testing.assert_array_equal(loop.robot.follower.command(loop.now_ns), held)  # stopped: held, not the old chunk
     loop.sim.close()
 
 

@@ -121,6 +121,23 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "torch_threads", 0, "torch intra-op threads (0: torch's default, one per core)", in_range(0, 256, integer=True)
     ),
     ParameterSpec(
+        "interface", "stack",
+        "stack: the stack's own topics; robot: only a robot's standard interfaces (joint states, a camera, a "
+        "JointTrajectory controller; runs started and stopped by the ~/start_run and ~/stop_run services; "
+        "acorn.robot.policy_run)",
+        one_of("stack", "robot"),
+    ),
+    ParameterSpec("controller_topic", "/arm_controller/joint_trajectory", "robot: where the trajectories go"),
+    ParameterSpec("robot_joint_state_topic", "/joint_states", "robot: the robot's joint states"),
+    ParameterSpec("robot_image_topic", "/camera/top/image_raw", "robot: the camera (sensor_msgs/Image, rgb8)"),
+    ParameterSpec("joint_map", "sim", "robot: the robot's joint names and gripper units (a shipped map: sim, "
+                                      "interbotix_aloha; or a YAML file, acorn.robot.joint_map)"),
+    ParameterSpec("run_max_steps", 400, "robot: a run's time limit [control steps of 20 ms]", in_range(1, 10**7, integer=True)),
+    ParameterSpec("start_tolerance", 0.15, "robot: largest joint deviation from the start pose a run starts at",
+                  in_range(0.0, 10.0)),
+    ParameterSpec("replan_steps", 25, "robot: steps after a chunk's observation when the next chunk is inferred",
+                  in_range(1, 10**6, integer=True)),
+    ParameterSpec(
         "warmup", True,
         "run one inference on a blank observation at start-up (the first torch call is ~10x slower) and use its "
         "latency as the realtime initial estimate",

@@ -9,20 +9,20 @@ robot's equivalent of an episode) and stops it; the run also stops itself at its
   reset (the scripted expert plans from ``seed``) and the run's clock starts at ``now_ns``.
 - ``tick(now_ns)`` (the node's 50 Hz timer): stops the run at ``max_steps * DT``; checks that the
   newest joint state and frame are at most ``max_observation_age_s`` old on the robot clock (a
-  stale stream stops the run, reason ``stale``, and sends a trajectory holding the arms where they
-  are); and when the plan sent runs low (``replan_steps`` after the last chunk's observation) it
+  stale stream stops the run, reason ``stale``); and when the plan sent runs low (``replan_steps`` after the last chunk's observation) it
   infers a chunk from the newest observation and sends it as one trajectory, stamped with that
   observation's stamp, point ``i`` at ``(i + 1) * DT``: action ``i`` is the target of the interval
   from the observation's step + i to the next, so it is due one period later (a
   joint_trajectory_controller point is where the joint should be at its time).
 
-Inference runs in ``tick`` here; how late a chunk is relative to its observation is the
+Every stop (the operator's, the time limit, a stale stream) sends a trajectory that holds the arms
+where they are. Inference runs in ``tick`` here; how late a chunk is relative to its observation is the
 trajectory's business (joint_trajectory_controller follows it from now on).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -75,8 +75,12 @@ class _Latest:
 class RobotRun:
     """See the module docstring."""
 
-    def __init__(self, policy: Any, joint_map: JointMap, config: RobotRunConfig, outputs: RunOutputs, log: Log) -> None:
+    def __init__(self, policy: Any, joint_map: JointMap, config: RobotRunConfig, outputs: RunOutputs, log: Log,
+                 clock: Callable[[], int] | None = None) -> None:
+        """``clock``: the robot clock's now [ns], read again after the policy's reset at a start (the
+        scripted expert plans there for half a second, during which a node hears nothing)."""
         self.policy = policy
+        self._clock = clock
         self.joint_map = joint_map
         self.config = config
         self._outputs = outputs
@@ -118,14 +122,19 @@ class RobotRun:
             self.policy.reset(seed)  # the scripted expert plans from the seed
         else:
             self.policy.reset()
-        self.running, self._start_ns, self._last_chunk_ns, self.chunks = True, now_ns, None, 0
-        self._log("info", f"run started at {now_ns / 1e9:.3f} s")
+        ready_ns = self._clock() if self._clock is not None else now_ns
+        self.running, self._start_ns, self._last_chunk_ns, self.chunks = True, ready_ns, None, 0
+        self._log("info", f"run started at {ready_ns / 1e9:.3f} s")
         return None
 
     def stop(self, reason: str = "stopped", now_ns: int | None = None) -> None:
+        """End the run: the arms are sent a trajectory holding them where they are (the last chunk
+        would otherwise play on), and the outputs hear why."""
         if not self.running:
             return
         self.running = False
+        if self._state.value is not None:
+            self._send(self._state.stamp_ns if now_ns is None else now_ns, self._state.value[0][None, :], first_ns=0)
         steps = 0 if now_ns is None else (now_ns - self._start_ns) // DT_NS
         self._log("info", f"run ended ({reason}) after {steps} steps")
         self._outputs.run_ended(reason, int(steps))
@@ -140,20 +149,21 @@ class RobotRun:
         stale = self._stale(now_ns)
         if stale:
             self._log("error", f"stopping the arms: {stale}")
-            if self._state.value is not None:
-                self._send(now_ns, self._state.value[0][None, :], first_ns=0)  # hold where they are, now
-            self.stop("stale", now_ns)
+            self.stop("stale", now_ns)  # holds them where they are
             return
         due = self._last_chunk_ns is None or now_ns >= self._last_chunk_ns + self.config.replan_steps * DT_NS
         if due:
             self._infer()
 
     def _stale(self, now_ns: int) -> str | None:
+        """Why the streams are stale at ``now_ns``, or None. In a run, ages count from its start at
+        the earliest (what queued while the policy was being reset arrives after the start)."""
         limit_ns = self.config.max_observation_age_s * 1e9
+        since = self._start_ns if self.running else -1
         for what, latest in (("joint states", self._state), ("camera frames", self._image)):
             if latest.stamp_ns < 0:
                 return f"no {what} received yet"
-            if now_ns - latest.stamp_ns > limit_ns:
+            if now_ns - max(latest.stamp_ns, since) > limit_ns:
                 return f"{what} are stale: the newest is {(now_ns - latest.stamp_ns) / 1e6:.0f} ms old"
         return None
 

@@ -47,6 +47,7 @@ from acorn_ros.messages import (
     read_or_warn,
     trajectory_message,
 )
+from acorn_ros.policy_robot_face import PolicyRobotFace
 from acorn_ros.qos import CLOCK_QOS, EVENT_SUBSCRIBER_QOS, IMAGE_QOS, STATE_QOS
 from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log
 
@@ -90,6 +91,15 @@ class AcornPolicyNode(StackNode):
         policy = load_deployable_policy(self._label, value("device"), value("task"))
         load_s = time.perf_counter() - started
         warmup_s = warm_up(policy, self._height, self._width) if value("warmup") else None
+        self._robot_face: PolicyRobotFace | None = None
+        if value("interface") == "robot":
+            self._robot_face = PolicyRobotFace(self, value, policy)
+            self.get_logger().info(
+                f"{READY_MESSAGE}: policy={self._label} interface=robot joint_map={value('joint_map')}: joint states from "
+                f"{value('robot_joint_state_topic')}, camera from {value('robot_image_topic')}, trajectories to "
+                f"{value('controller_topic')}; start a run with {self.get_name()}/start_run"
+            )
+            return
         coeff = float(value("temporal_ensemble_coeff"))
         config = PolicyStageConfig(
             mode=value("mode"), max_observation_age_s=float(value("max_observation_age")),
@@ -176,7 +186,8 @@ class AcornPolicyNode(StackNode):
 
     def close(self) -> None:
         """Stop the inference worker (real-time mode)."""
-        self._stage.close()
+        if self._robot_face is None:
+            self._stage.close()
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -35,6 +35,25 @@
     replan_threshold: -1
     # torch intra-op threads (0: torch's default, one per core)
     torch_threads: 0
+    # stack: the stack's own topics; robot: only a robot's standard interfaces (joint states, a
+    # camera, a JointTrajectory controller; runs started and stopped by the ~/start_run and
+    # ~/stop_run services; acorn.robot.policy_run)
+    interface: stack
+    # robot: where the trajectories go
+    controller_topic: /arm_controller/joint_trajectory
+    # robot: the robot's joint states
+    robot_joint_state_topic: /joint_states
+    # robot: the camera (sensor_msgs/Image, rgb8)
+    robot_image_topic: /camera/top/image_raw
+    # robot: the robot's joint names and gripper units (a shipped map: sim, interbotix_aloha; or
+    # a YAML file, acorn.robot.joint_map)
+    joint_map: sim
+    # robot: a run's time limit [control steps of 20 ms]
+    run_max_steps: 400
+    # robot: largest joint deviation from the start pose a run starts at
+    start_tolerance: 0.15
+    # robot: steps after a chunk's observation when the next chunk is inferred
+    replan_steps: 25
     # run one inference on a blank observation at start-up (the first torch call is ~10x slower)
     # and use its latency as the realtime initial estimate
     warmup: true
