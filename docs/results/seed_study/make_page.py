@@ -167,7 +167,8 @@ def main() -> int:
                 low, high = bootstrap(arms_at[level], seeds, "sr", (arm,), rng)
                 interval = f" [{low:.1f}, {high:.1f}]"
             else:
-                interval = " (one fine-tune)"
+                count = "one fine-tune" if len(group) == 1 else f"{len(group)} fine-tunes"
+                interval = f" ({count}; no interval below {MIN_FINETUNES})"
             each = [finetune_value(f, seeds, "sr") for f in group]
             cells = []
             for metric, decimals in (("reward_sum", 1), ("am_j", 4), ("am_e", 4)):
