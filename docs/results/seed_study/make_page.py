@@ -24,6 +24,10 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+#: Fine-tunes whose process was ended between sessions and resumed from their last checkpoint (the
+#: loop's randomness is a function of (seed, step), so the result is the uninterrupted run's); their
+#: /usr/bin/time covers the resumed part only.
+RESUMED = {"E_s7": 750, "A_s8": 750}
 ARMS = {"A": "ACORN, the paper's literal reading (hinge averaged over steps)",
         "C": "ACT's own objective, L1 + 10 KL (the baseline of the same budget)",
         "E": "ACORN, hinge averaged over steps x joints (the reading shipped as acorn_compact)"}
@@ -199,7 +203,9 @@ def main() -> int:
     lines += ["", "## Training", "", "Wall and CPU time of each fine-tune (`/usr/bin/time`; two at a time, other work beside",
               "them): `train/<fine-tune>/*.time`; the training logs: `train/<fine-tune>/train_log.csv`.", ""]
     for path in sorted((HERE / "train").glob("*/*.time")):
-        lines.append(f"- {path.read_text().strip()}")
+        name = path.parent.name
+        resumed = f" (resumed at step {RESUMED[name]}: the time of the part after the resume only)" if name in RESUMED else ""
+        lines.append(f"- {path.read_text().strip()}{resumed}")
     (HERE / "README.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {HERE / 'README.md'}")
     return 0
