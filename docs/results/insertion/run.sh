@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The insertion task (issue 28), what is measured so far: the scripted expert's replay success over
-# seeds 0-99 of each task (joint-position sim, no rendering), written to expert_<task>.txt.
+# seeds 0-99 of each task (joint-position sim, no rendering), written to expert_<task>.txt, and three
+# expert insertion episodes through the four ROS nodes, scored from their bags (stack_expert.txt).
 # usage: bash docs/results/insertion/run.sh
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
@@ -12,3 +13,11 @@ for task in insertion transfer_cube; do
   } > "$PAGE/expert_$task.txt"
   cat "$PAGE/expert_$task.txt"
 done
+BAGS=$(mktemp -d)
+{ echo "\$ acorn run --task insertion --policy expert --episodes 3 --bag-dir BAGS  (then: acorn score BAGS)"
+  /usr/bin/time -f "wall %e s" .venv/bin/acorn run --task insertion --policy expert --episodes 3 --bag-dir "$BAGS" 2>&1 \
+    | grep -v "^starting\|logs:"
+  .venv/bin/acorn score "$BAGS" 2>&1 | grep -E "^(Metric|SR|ACR |Episodes)"
+} > "$PAGE/stack_expert.txt"
+rm -rf "$BAGS"
+cat "$PAGE/stack_expert.txt"
