@@ -50,7 +50,7 @@ from acorn.sim.constants import (
     EE_BODIES,
     PUPPET_GRIPPER_POSITION_CLOSE,
     START_ARM_POSE,
-    normalize_gripper_position,
+    joint_vector,
     unnormalize_gripper_position,
 )
 from acorn.sim.tasks import task_spec
@@ -180,10 +180,7 @@ class MocapAloha:
 
     def joint_positions(self) -> np.ndarray:
         """``(14,)`` arm joints [rad] and normalised measured gripper positions, JOINT_NAMES order."""
-        qpos = self.data.qpos
-        return np.concatenate(
-            [qpos[0:6], [normalize_gripper_position(qpos[6])], qpos[8:14], [normalize_gripper_position(qpos[14])]]
-        )
+        return joint_vector(self.data.qpos)
 
     def object_pose(self) -> np.ndarray:
         """The objects' poses, 7 each: position [m] and wxyz quaternion."""

@@ -30,14 +30,11 @@ import numpy as np
 
 from acorn.deploy.stage_log import Log
 from acorn.robot.joint_map import JointMap, JointMapError
-from acorn.sim.constants import DT_NS, START_ARM_POSE, normalize_gripper_position
+from acorn.sim.constants import DT_NS, START_ARM_POSE, joint_vector
 from acorn.task import EPISODE_STEPS, JOINT_NAMES
 
 #: The policy's start pose (14,): gym-aloha's START_ARM_POSE, grippers as their normalised value.
-START_POSE = np.concatenate([
-    START_ARM_POSE[:6], [normalize_gripper_position(START_ARM_POSE[6])],
-    START_ARM_POSE[8:14], [normalize_gripper_position(START_ARM_POSE[14])],
-])
+START_POSE = joint_vector(START_ARM_POSE)
 START_POSE.flags.writeable = False
 
 

@@ -25,7 +25,7 @@ from acorn.sim.constants import (
     DT,
     EE_BODIES,
     START_ARM_POSE,
-    normalize_gripper_position,
+    joint_vector,
     normalize_gripper_velocity,
 )
 from acorn.sim.reward import MAX_REWARD
@@ -171,9 +171,7 @@ class AlohaSim:
     def _observe(self) -> Observation:
         qpos = self.data.qpos
         qvel = self.data.qvel
-        joint_qpos = np.concatenate(
-            [qpos[0:6], [normalize_gripper_position(qpos[6])], qpos[8:14], [normalize_gripper_position(qpos[14])]]
-        )  # (14,)
+        joint_qpos = joint_vector(qpos)  # (14,)
         joint_qvel = np.concatenate(
             [qvel[0:6], [normalize_gripper_velocity(qvel[6])], qvel[8:14], [normalize_gripper_velocity(qvel[14])]]
         )  # (14,)

@@ -115,6 +115,14 @@ def unnormalize_gripper_position(value: np.ndarray | float) -> np.ndarray | floa
     )
 
 
+def joint_vector(qpos: np.ndarray) -> np.ndarray:
+    """The two arms' 16 raw qpos (6 joints + 2 finger slides each) -> the 14-D vector in
+    JOINT_NAMES order, each gripper its left finger's normalised position."""
+    return np.concatenate(
+        [qpos[0:6], [normalize_gripper_position(qpos[6])], qpos[8:14], [normalize_gripper_position(qpos[14])]]
+    )
+
+
 def normalize_gripper_velocity(velocity: np.ndarray | float) -> np.ndarray | float:
     """Finger slide velocity [m/s] -> normalised gripper velocity [1/s]."""
     return velocity / (PUPPET_GRIPPER_POSITION_OPEN - PUPPET_GRIPPER_POSITION_CLOSE)
