@@ -171,6 +171,27 @@ class TrainingReferences:
         save_file(tensors, str(target), metadata={"acorn": json.dumps(header)})
         return target
 
+    @staticmethod
+    def task_of(path: str | Path) -> str:
+        """The task of the references file at ``path``, from its header alone (no tensor read).
+
+        Raises:
+            ReferencesError: missing, not a safetensors file, or not ours.
+        """
+        from safetensors import SafetensorError, safe_open  # noqa: PLC0415
+
+        from acorn.task import DEFAULT_TASK
+
+        try:
+            with safe_open(str(path), framework="numpy") as handle:
+                raw = (handle.metadata() or {}).get("acorn")
+            header = json.loads(raw) if raw else None
+        except (SafetensorError, OSError, json.JSONDecodeError, ValueError) as error:
+            raise ReferencesError(f"references file {path} is corrupt: {error}") from error
+        if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
+            raise ReferencesError(f"{path} is not an acorn references file; make one with: acorn references DATASET --out FILE")
+        return str(header.get("task", DEFAULT_TASK))
+
     @classmethod
     def load(cls, path: str | Path) -> TrainingReferences:
         """Read a file written by :meth:`save`.

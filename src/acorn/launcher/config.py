@@ -129,7 +129,7 @@ class RunConfig:
         if self.references is not None:
             from acorn.data.references import TrainingReferences
 
-            made_for = TrainingReferences.load(self.references).task  # ReferencesError for a file that is not ours
+            made_for = TrainingReferences.task_of(self.references)  # ReferencesError for a file that is not ours
             if made_for != self.task:
                 raise ConfigError(
                     f"references {self.references} are of task {made_for}, but this run is {self.task}; give "
