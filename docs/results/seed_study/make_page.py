@@ -27,7 +27,7 @@ HERE = Path(__file__).resolve().parent
 #: Fine-tunes whose process was ended between sessions and resumed from their last checkpoint (the
 #: loop's randomness is a function of (seed, step); tests/policy/test_training.py checks that a resumed
 #: run continues as the uninterrupted one); their /usr/bin/time covers the resumed part only.
-RESUMED = {"E_s7": 750, "A_s8": 750}
+RESUMED = {"E_s7": 750, "A_s8": 750, "C_s8": 750, "E_s8": 750}
 ARMS = {"A": "ACORN, the paper's literal reading (hinge averaged over steps)",
         "C": "ACT's own objective, L1 + 10 KL (the baseline of the same budget)",
         "E": "ACORN, hinge averaged over steps x joints (the reading shipped as acorn_compact)"}
