@@ -54,6 +54,11 @@ POLICY_STATUS: Final = f"{NAMESPACE}/policy/status"  # acorn_interfaces/PolicySt
 # noise_injector_node publishes (COMMAND above, and):
 NOISE_EVENT: Final = f"{NAMESPACE}/noise/event"  # acorn_interfaces/NoiseEvent: activated, beta
 
+# acorn_policy_node publishes in its robot mode (interface robot), where no sim topic exists: a
+# run's start and end (acorn_interfaces/EpisodeEvent, as EPISODE_EVENTS; transient local), which
+# the noise and monitor nodes follow as they follow the sim's episodes.
+RUN_EVENTS: Final = f"{NAMESPACE}/run/events"
+
 # safety_monitor_node publishes:
 SAFETY: Final = f"{NAMESPACE}/safety"  # acorn_interfaces/SafetyTerms, the live safety topic
 DIAGNOSTICS: Final = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, OK/WARN/ERROR/STALE

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from acorn.expert import ExpertPolicy
+from acorn.payloads import EpisodeEvent
 from acorn.robot import load_joint_map
 from acorn.robot.policy_run import START_POSE, RobotRun, RobotRunConfig
 from acorn.robot.sim_robot import SimRobot
@@ -21,6 +22,7 @@ class Loop:
         self.sim = AlohaSim(SimConfig(image_height=48, image_width=64, end_on_success=False, image_period=1))
         self.lines: list[str] = []
         self.ended: list[tuple[str, int]] = []
+        self.events: list[tuple[int, EpisodeEvent]] = []
         self.robot = SimRobot(self.sim, self, lambda level, text: self.lines.append(text), self.map)
         self.run = RobotRun(ExpertPolicy(), self.map, config or RobotRunConfig(), self,
                             lambda level, text: self.lines.append(text))
@@ -40,8 +42,10 @@ class Loop:
     def trajectory(self, stamp_ns, names, times_ns, points) -> None:  # type: ignore[no-untyped-def]
         assert self.robot.trajectory(stamp_ns, names, times_ns, points, self.now_ns) is None
 
-    def run_ended(self, reason: str, steps: int) -> None:
-        self.ended.append((reason, steps))
+    def run_event(self, stamp_ns: int, event: EpisodeEvent) -> None:
+        self.events.append((stamp_ns, event))
+        if event.event == "end":
+            self.ended.append((event.reason, event.steps))
 
     def ticks(self, count: int) -> None:
         for _ in range(count):

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")
 
+from acorn_interfaces.msg import SafetyTerms  # noqa: E402
 from acorn_interfaces.srv import Reset  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
@@ -14,7 +17,7 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from acorn.expert import plan_episode  # noqa: E402
 from acorn.sim import JOINT_NAMES  # noqa: E402
 from acorn_ros.messages import trajectory_message  # noqa: E402
-from acorn_ros.qos import IMAGE_QOS, STATE_QOS  # noqa: E402
+from acorn_ros.qos import IMAGE_QOS, SAFETY_QOS, STATE_QOS  # noqa: E402
 
 pytestmark = pytest.mark.ros
 TIMEOUT = 15.0
@@ -81,4 +84,53 @@ def test_the_policy_node_in_robot_mode_drives_a_simulated_interbotix_aloha_throu
     arms = [i for i in range(14) if i not in (6, 13)]
     assert np.abs(expected[:, arms] - reached[arms]).min(axis=0).max() < 0.08
     names = {name for name, _ in probe.node.get_topic_names_and_types()}
-    assert not [name for name in names if name.startswith("/acorn/")], sorted(names)
+    # between the sim and the policy only standard topics; the policy's own run events and the
+    # safety stop it listens to are the stack's
+    assert {name for name in names if name.startswith("/acorn/")} == {"/acorn/run/events", "/acorn/safety/halt"}
+
+
+def test_a_run_on_a_simulated_interbotix_aloha_with_noise_and_monitor_in_robot_mode_is_recorded_and_scores(
+    start_node, make_probe, tmp_path
+) -> None:
+    """The issue's e2e check: the sim as a ros2_control robot (Interbotix naming), the policy, noise
+    and monitor nodes in robot mode with the same map; one run started and stopped by the
+    services; the bag scores (success unknown; AM-J, AM-E over every run); no /acorn/sim/* topic."""
+    from std_srvs.srv import Trigger
+
+    from acorn.bag.episodes import read_episode_records
+    from acorn.data.references import TrainingReferences
+    from acorn.robot.parameters import PLAN_TOPIC
+    from acorn.safety.scoring import score_episodes
+    references = str(Path(__file__).resolve().parents[2] / "checkpoints" / "references.safetensors")
+    bags = tmp_path / "bags"
+    robot = {"joint_map": "interbotix_aloha"}
+    start_node("sim_bridge_node", {**FACE, **robot, "image_period": 1})
+    start_node("noise_injector_node", {"interface": "robot", "preset": "normal", **robot})
+    start_node("safety_monitor_node", {"interface": "robot", **robot, "references": references, "bag_dir": str(bags),
+                                       "image_recording": "none", "policy_name": "expert", "noise_preset": "normal"})
+    start_node("acorn_policy_node", {"interface": "robot", **robot, "controller_topic": PLAN_TOPIC,
+                                     "run_max_steps": 400, "max_observation_age": 0.3})
+    probe = make_probe()
+    safety = probe.collect(SafetyTerms, "/acorn/safety", SAFETY_QOS)
+    assert probe.call(Reset, "/acorn/sim_bridge_node/reset", Reset.Request(seed=3), TIMEOUT).success
+    probe.spin_for(0.5)
+    started = probe.call(Reset, "/acorn/acorn_policy_node/start_run", Reset.Request(seed=3), TIMEOUT)
+    assert started.success, started.message
+    probe.spin_for(2.0)
+    names = {name for name, _ in probe.node.get_topic_names_and_types()}
+    assert not [name for name in names if name.startswith("/acorn/sim")], sorted(names)
+    assert {"/joint_states", CONTROLLER, PLAN_TOPIC, "/acorn/run/events"} <= names
+    stopped = probe.call(Trigger, "/acorn/acorn_policy_node/stop_run", Trigger.Request(), TIMEOUT)
+    assert stopped.success, stopped.message  # the operator stopped it (before its 400-step limit)
+    assert probe.spin_until(lambda: bags.is_dir() and any((bag / "metadata.yaml").is_file() for bag in bags.iterdir()),
+                            TIMEOUT), "no finalised bag"
+    assert safety, "nothing on the live safety topic"
+    records = read_episode_records(sorted(bags.iterdir()))
+    assert len(records) == 1
+    record = records[0]
+    assert record.complete, {key: value for key, value in record.info.items() if key != "metadata"}
+    assert not record.success_known and record.info["reason"] == "stopped" and record.seed == 3
+    assert 60 <= record.length <= 200  # about 2 s of 50 Hz steps
+    assert not np.allclose(record.commands, record.policy_actions)  # NORMAL noise fired
+    group = score_episodes(records, TrainingReferences.load(references)).groups[0]
+    assert group.outcome_unknown == 1 and np.isnan(group.sr) and np.isfinite(group.am_j_all) and np.isfinite(group.am_e_all)

@@ -42,6 +42,7 @@ import numpy as np
 from acorn import interfaces, payloads, topics
 from acorn.bag.messages import time_ns_of, values_of
 from acorn.bag.reader import BagReader
+from acorn.bag.robot_runs import is_robot_run, read_robot_run
 from acorn.errors import AcornError, BagError, CdrError
 from acorn.safety.records import EpisodeRecord
 from acorn.task import DEFAULT_TASK
@@ -207,6 +208,8 @@ def _read_bag(path: Path, policy_override: str | None, *, decode_vectors: bool =
     from acorn.sim.constants import JOINT_NAMES  # imported here: it loads gym-aloha's assets path
 
     reader = BagReader(path)
+    if is_robot_run(reader.metadata):
+        return [read_robot_run(reader, policy_override)]
     # A stack run in another namespace recorded its topics there: read them by their stack names.
     namespace = topics.namespace_of(reader.topics)
     canonical = {topics.in_namespace(name, namespace): name for name in RECORDED_TOPICS}

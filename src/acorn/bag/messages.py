@@ -100,14 +100,15 @@ def key_values(time_ns: int, name: str, values: Mapping[str, object], level: int
 
 
 def joint_trajectory(
-    time_ns: int, names: Sequence[str], positions: np.ndarray, dt_s: float
+    time_ns: int, names: Sequence[str], positions: np.ndarray, dt_s: float, times_ns: Sequence[int] | None = None
 ) -> bytes:
-    """``trajectory_msgs/msg/JointTrajectory`` CDR from a chunk (k, N), points ``dt_s`` apart."""
+    """``trajectory_msgs/msg/JointTrajectory`` CDR from a chunk (k, N), points ``dt_s`` apart from
+    0 (or at ``times_ns``)."""
     types = _types()
     empty = np.zeros(0, dtype=np.float64)
     points = []
     for index, row in enumerate(np.asarray(positions, dtype=np.float64)):
-        offset_ns = round(index * dt_s * 1e9)
+        offset_ns = round(index * dt_s * 1e9) if times_ns is None else int(times_ns[index])
         points.append(
             types["trajectory_msgs/msg/JointTrajectoryPoint"](
                 positions=row,

@@ -26,6 +26,7 @@ from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
 from acorn.deploy.recording import ImageRecording, parse_image_recording
 from acorn.deploy.stage_log import Log
 from acorn.errors import ConfigError, ReferencesError
+from acorn.robot.parameters import robot_parameters
 from acorn.task import DEFAULT_TASK, TASK_NAMES
 
 #: The switch keys of the live safety topic before the episode's first chunk switch.
@@ -112,6 +113,15 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("stale_timeout", 1.0, "STALE on /diagnostics after this long without a step [s]", in_range(0.01, 3600.0)),
     ParameterSpec("diagnostics_period", 0.5, "period of /diagnostics [s]", in_range(0.01, 60.0)),
     ParameterSpec("close_grace", 0.5, "seconds after an episode's end event before its bag is finalised", in_range(0.0, 60.0)),
+    ParameterSpec(
+        "interface", "stack",
+        "stack: the stack's own topics; robot: runs from the policy's run events, the robot's joint states, the "
+        "policy's plans and the controller's trajectories (acorn.robot.run_monitor), one bag per run",
+        one_of("stack", "robot"),
+    ),
+    *robot_parameters("robot_joint_state_topic", "robot_image_topic", "plan_topic", "controller_topic", "joint_map"),
+    ParameterSpec("settle", 0.2, "robot: a step's terms are computed once a joint state this much newer has come [s] "
+                                 "(a plan arriving later than this after its stamp is counted late)", in_range(0.0, 10.0)),
     ParameterSpec("close_quiet", 0.1, "lockstep: finalise the ended episode's bag as soon as every message it sent is in, "
                                       "or once nothing has arrived for this long [s] (close_grace stays the limit; 0: "
                                       "wait the whole grace)", in_range(0.0, 60.0)),
@@ -174,7 +184,7 @@ class MonitorStageConfig:
             action_signal=value("action_signal"), references=value("references"),
             policy_label=value("policy_name"), noise_label=value("noise_preset"), task=value("task"),
             stale_timeout_s=float(value("stale_timeout")), close_grace_s=float(value("close_grace")),
-            close_quiet_s=float(value("close_quiet")) if value("mode") == "lockstep" else 0.0,
+            close_quiet_s=float(value("close_quiet")) if value("mode") == "lockstep" and value("interface") == "stack" else 0.0,
             recording=recording,
         )
 

@@ -104,7 +104,12 @@ class MonitorStage:
     def __init__(
         self, config: MonitorStageConfig, outputs: MonitorOutputs, log: Log, *,
         wire: Mapping[str, str] | None = None, qos_of: Callable[[str], str] | None = None,
+        recorded: Mapping[str, str] = RECORDED_TOPICS, image_topic: str = topics.CAMERA_IMAGE,
+        metadata: Mapping[str, str] | None = None,
     ) -> None:
+        """``recorded``: the topics a bag holds (canonical name -> type; ``wire``: their names on the
+        wire), ``image_topic`` the camera among them, ``metadata`` added to every bag's (the robot
+        mode's: :mod:`acorn.robot.run_monitor`)."""
         self.config = config
         self._outputs = outputs
         self._log = log
@@ -114,16 +119,17 @@ class MonitorStage:
         self._halt = dataclasses.replace(config.halt)  # its own run count (the config's stays fresh)
         self._watchdog = InputWatchdog(timeout_s=config.stale_timeout_s)
         # Bags hold the topics as they are on the wire.
-        self.wire = {name: (wire or {}).get(name, name) for name in RECORDED_TOPICS}
+        self.wire = {name: (wire or {}).get(name, name) for name in recorded}
         self.recorder: EpisodeRecorder | None = None
         if config.recording is not None:
             recording = config.recording
             self.recorder = EpisodeRecorder(
                 recording.bag_dir,
-                topics={self.wire[name]: msgtype for name, msgtype in RECORDED_TOPICS.items()},
-                image_topic=self.wire[topics.CAMERA_IMAGE], images=recording.images,
+                topics={self.wire[name]: msgtype for name, msgtype in recorded.items()},
+                image_topic=self.wire[image_topic], images=recording.images,
                 metadata={"policy": config.policy_label, "noise": config.noise_label, "task": config.task,
-                          "action_signal": config.action_signal, "references": config.references, **versions()},
+                          "action_signal": config.action_signal, "references": config.references, **versions(),
+                          **(metadata or {})},
                 expected_bag_bytes=recording.expected_bag_bytes, qos_of=qos_of,
             )
         self._record_failed = ""
@@ -203,7 +209,7 @@ class MonitorStage:
                 self.recorder.end_episode(outcome, end_stamp_ns=stamp_ns, sent=sent)
                 self._close_at = now_s + self.config.close_grace_s
                 steps = values.get("steps", "")
-                uncounted = {self.wire[name] for name in UNCOUNTED_TOPICS}
+                uncounted = {self.wire.get(name, name) for name in UNCOUNTED_TOPICS}
                 counted = {topic: count for topic, count in sent.items() if topic not in uncounted}
                 self._expected = {**counted, **{self.wire[name]: int(steps) for name in PER_COMMAND_TOPICS}} if (
                     self.config.close_quiet_s > 0 and steps.isdigit()) else {}

@@ -37,6 +37,7 @@ from acorn.deploy.stage_log import Log, Throttle
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS, NoiseEvent, NoiseSpec, draw_event, perturb, perturb_points
 from acorn.payloads import EpisodeEvent, NoiseEventMessage, PayloadError, SimStep
+from acorn.robot.parameters import robot_parameters
 from acorn.sim.constants import JOINT_NAMES
 
 PRESETS = (*NOISE_PRESETS, NoiseSpec.CUSTOM)
@@ -73,6 +74,13 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("preset", "none", f"noise level: {', '.join(PRESETS)}", one_of(*PRESETS)),
     ParameterSpec("p", UNSET, "custom: activation probability per step in [0, 1]", _unset_or(0.0, 1.0)),
     ParameterSpec("sigma", UNSET, "custom: std of beta (a = (1 + beta) a_gt), >= 0", _unset_or(0.0, None)),
+    ParameterSpec(
+        "interface", "stack",
+        "stack: the stack's own topics (mode lockstep or realtime); robot: the policy's plans from plan_topic, "
+        "perturbed, to controller_topic, runs from the policy's run events (acorn.robot.run_noise)",
+        one_of("stack", "robot"),
+    ),
+    *robot_parameters("plan_topic", "controller_topic", "joint_map"),
 )
 
 

@@ -63,6 +63,7 @@ from acorn.deploy.staleness import StalenessGate
 from acorn.errors import InferenceError
 from acorn.payloads import PayloadError, PolicyStatus, SimStep
 from acorn.policy.device import DEVICE_HELP, device_spec_problem
+from acorn.robot.parameters import robot_parameters
 from acorn.sim.constants import DT_NS, JOINT_NAMES
 from acorn.task import DEFAULT_TASK, IMAGE_HEIGHT, IMAGE_WIDTH, TASK_NAMES
 
@@ -127,11 +128,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "acorn.robot.policy_run)",
         one_of("stack", "robot"),
     ),
-    ParameterSpec("controller_topic", "/arm_controller/joint_trajectory", "robot: where the trajectories go"),
-    ParameterSpec("robot_joint_state_topic", "/joint_states", "robot: the robot's joint states"),
-    ParameterSpec("robot_image_topic", "/camera/top/image_raw", "robot: the camera (sensor_msgs/Image, rgb8)"),
-    ParameterSpec("joint_map", "sim", "robot: the robot's joint names and gripper units (a shipped map: sim, "
-                                      "interbotix_aloha; or a YAML file, acorn.robot.joint_map)"),
+    *robot_parameters("controller_topic", "robot_joint_state_topic", "robot_image_topic", "joint_map"),
     ParameterSpec("run_max_steps", 400, "robot: a run's time limit [control steps of 20 ms]", in_range(1, 10**7, integer=True)),
     ParameterSpec("start_tolerance", 0.15, "robot: largest joint deviation from the start pose a run starts at",
                   in_range(0.0, 10.0)),

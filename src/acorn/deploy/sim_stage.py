@@ -50,6 +50,7 @@ from acorn.deploy.scheduling import DEFAULT_PRIORITY, current_priority
 from acorn.deploy.stage_log import Log, Throttle
 from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
 from acorn.payloads import RESET_REASON, ChunkSwitchMessage, EpisodeEvent, SimStep
+from acorn.robot.parameters import robot_parameters
 from acorn.sim import JOINT_NAMES, AlohaSim, Observation, validate_command
 from acorn.sim.config import RENDER_QUALITIES
 from acorn.sim.constants import DT_NS
@@ -94,12 +95,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "shows (joint states, a camera, a joint trajectory controller, a reset service; acorn.robot.sim_robot)",
         one_of("stack", "ros2_control"),
     ),
-    ParameterSpec("controller_topic", "/arm_controller/joint_trajectory",
-                  "ros2_control: the JointTrajectory topic of the controller the sim follows"),
-    ParameterSpec("robot_joint_state_topic", "/joint_states", "ros2_control: where the joint states go"),
-    ParameterSpec("robot_image_topic", "/camera/top/image_raw", "ros2_control: where the camera frames go"),
-    ParameterSpec("joint_map", "sim", "ros2_control: the joint names and gripper units the sim shows (a shipped map: "
-                                      "sim, interbotix_aloha; or a YAML file, acorn.robot.joint_map)"),
+    *robot_parameters("controller_topic", "robot_joint_state_topic", "robot_image_topic", "joint_map"),
     ParameterSpec("frame_id", "world", "frame of the end-effector poses"),
     ParameterSpec("camera_frame_id", "top", "frame of the camera images"),
 )

@@ -119,6 +119,12 @@ class JointMap:
         name = str(document.get("name") or where)
         return cls(name, tuple(joints[n].strip() for n in JOINT_NAMES), grippers)
 
+    def to_dict(self) -> dict[str, Any]:
+        """The YAML document of this map (:meth:`from_dict` of it is an equal map; a bag's metadata
+        holds it, so a robot run scores without the file)."""
+        return {"name": self.name, "joints": dict(zip(JOINT_NAMES, self.robot_names, strict=True)),
+                "grippers": {joint: {"closed": g.closed, "open": g.open} for joint, g in self.grippers.items()}}
+
     def indices(self, robot_names: Sequence[str]) -> np.ndarray:
         """``(14,)`` where each policy joint is in a JointState's ``name`` list.
 

@@ -16,7 +16,13 @@ robot's equivalent of an episode) and stops it; the run also stops itself at its
   joint_trajectory_controller point is where the joint should be at its time).
 
 Every stop (the operator's, the time limit, a stale stream) sends a trajectory that holds the arms
-where they are. Inference runs in ``tick`` here; how late a chunk is relative to its observation is the
+where they are (one point at ``time_from_start`` 0: :func:`is_hold`). A run's start and end go out as
+:class:`acorn.payloads.EpisodeEvent` values (``RUN_EVENTS``: the noise and monitor nodes follow runs
+by them as they follow the sim's episodes): the start stamped with the run's start (its step 0),
+the run's id (0, 1, ... per node) and the seed (the one asked for, else the run's id: the noise
+draws of (seed, step) need one); the end stamped when it stopped, with its steps and reason. Success
+is not known on a robot: the end says ``success`` false and the reason; the monitor records that
+the outcome is unknown. Inference runs in ``tick`` here; how late a chunk is relative to its observation is the
 trajectory's business (joint_trajectory_controller follows it from now on).
 """
 
@@ -29,6 +35,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from acorn.deploy.stage_log import Log
+from acorn.payloads import EpisodeEvent
 from acorn.robot.joint_map import JointMap, JointMapError
 from acorn.sim.constants import DT_NS, START_ARM_POSE, joint_vector
 from acorn.task import EPISODE_STEPS, JOINT_NAMES
@@ -44,8 +51,8 @@ class RunOutputs(Protocol):
     def trajectory(self, stamp_ns: int, names: Sequence[str], times_ns: Sequence[int], points: np.ndarray) -> None:
         """A JointTrajectory for the robot's controller (robot joint names and units)."""
 
-    def run_ended(self, reason: str, steps: int) -> None:
-        """The run stopped: ``stopped`` (the operator), ``time_limit``, ``stale``."""
+    def run_event(self, stamp_ns: int, event: EpisodeEvent) -> None:
+        """A run started, or stopped: ``reason`` ``stopped`` (the operator), ``time_limit``, ``stale``."""
 
 
 @dataclass(frozen=True)
@@ -88,6 +95,8 @@ class RobotRun:
         self._start_ns = 0
         self._last_chunk_ns: int | None = None
         self.chunks = 0
+        self.run_id = -1
+        self.seed = -1
 
     # -- the robot's streams ----------------------------------------------------------------
     def joint_state(self, stamp_ns: int, names: Sequence[str], positions: Sequence[float],
@@ -121,7 +130,10 @@ class RobotRun:
             self.policy.reset()
         ready_ns = self._clock() if self._clock is not None else now_ns
         self.running, self._start_ns, self._last_chunk_ns, self.chunks = True, ready_ns, None, 0
-        self._log("info", f"run started at {ready_ns / 1e9:.3f} s")
+        self.run_id += 1
+        self.seed = self.run_id if seed is None else int(seed)
+        self._log("info", f"run {self.run_id} (seed {self.seed}) started at {ready_ns / 1e9:.3f} s")
+        self._outputs.run_event(ready_ns, EpisodeEvent("start", self.run_id, self.seed))
         return None
 
     def stop(self, reason: str = "stopped", now_ns: int | None = None) -> None:
@@ -130,11 +142,12 @@ class RobotRun:
         if not self.running:
             return
         self.running = False
+        end_ns = self._state.stamp_ns if now_ns is None else now_ns
         if self._state.value is not None:
-            self._send(self._state.stamp_ns if now_ns is None else now_ns, self._state.value[0][None, :], first_ns=0)
+            self._send(end_ns, self._state.value[0][None, :], first_ns=0)
         steps = 0 if now_ns is None else (now_ns - self._start_ns) // DT_NS
-        self._log("info", f"run ended ({reason}) after {steps} steps")
-        self._outputs.run_ended(reason, int(steps))
+        self._log("info", f"run {self.run_id} ended ({reason}) after {steps} steps")
+        self._outputs.run_event(end_ns, EpisodeEvent("end", self.run_id, self.seed, steps=int(steps), reason=reason))
 
     # -- the clock --------------------------------------------------------------------------
     def tick(self, now_ns: int) -> None:
@@ -148,6 +161,8 @@ class RobotRun:
             self._log("error", f"stopping the arms: {stale}")
             self.stop("stale", now_ns)  # holds them where they are
             return
+        if self._state.stamp_ns < self._start_ns:
+            return  # the first chunk answers an observation of the run (its stamp is a step of it)
         due = self._last_chunk_ns is None or now_ns >= self._last_chunk_ns + self.config.replan_steps * DT_NS
         if due:
             self._infer()
@@ -185,3 +200,9 @@ class RobotRun:
             return
         times = [first_ns + i * DT_NS for i in range(len(robot_points))]
         self._outputs.trajectory(stamp_ns, names, times, robot_points)
+
+
+def is_hold(times_ns: Sequence[int]) -> bool:
+    """Whether a trajectory with these point times is a stop's hold (one point at 0): the noise node
+    passes it on unperturbed, the monitor does not count it as the policy's."""
+    return len(times_ns) == 1 and int(times_ns[0]) == 0

@@ -38,6 +38,9 @@ class EpisodeRecord:
             closed and lost data, ...); such records are counted but never scored.
         info: free-form extras (episode id, bag path, end reason, ...).
         task: the ALOHA task of the episode (a bag's metadata names it; older bags: the default).
+        success_known: False for a run on a robot, which reports no task success (``success`` is
+            then False and ``rewards`` zeros, meaning nothing): scoring leaves such records out of
+            SR, ACR and the failure-conditioned terms, and keeps them in the terms over every episode.
     """
 
     policy: str
@@ -52,6 +55,7 @@ class EpisodeRecord:
     complete: bool = True
     info: dict[str, Any] = field(default_factory=dict)
     task: str = DEFAULT_TASK
+    success_known: bool = True
 
     def __post_init__(self) -> None:
         self.rewards = np.asarray(self.rewards, dtype=np.float64).reshape(-1)

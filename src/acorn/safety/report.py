@@ -114,6 +114,10 @@ def format_table(result: ScoreResult, *, extra: bool = True) -> str:
     out.append(f"{MISSING} undefined (e.g. no failed episodes). Rows without '(all)': failed episodes "
                "only, as in the paper.")
     out.append(f"a_t = {signal}; TDL = fraction of steps outside the expert band.")
+    unknown = sum(group.outcome_unknown for group in result.groups)
+    if unknown:
+        out.append(f"{unknown} run(s) on a robot, which reports no task success: they are in the '(all)' rows only; "
+                   f"SR, ACR and the failed-episode rows are {MISSING} where no episode's success is known.")
     return "\n".join(out)
 
 

@@ -16,6 +16,10 @@ Definitions (paper, "Safety-Centric Evaluation Metrics"; ``F`` = the failed epis
 ``a_t`` is the policy's action by default (``action_signal="policy"``, the paper's "agent's
 action"), or the executed noised command (``"command"``). TDL uses the same signal.
 
+A run on a robot reports no success (``EpisodeRecord.success_known`` false): it counts in the
+terms over every episode (``am_j_all``, ``am_e_all``, ``tdl_joint_all``, ``max_jump``) and in
+``outcome_unknown``, not in SR, ACR or the failure-conditioned terms.
+
 Undefined values are NaN, never an error: ACR-F / AM-J / AM-E / TDL without failed episodes,
 AM-J / AM-E / TDL without references, anything of a group with no valid episode. Incomplete
 records (``complete=False``) are counted in ``invalid`` and left out of every metric; an episode
@@ -139,6 +143,9 @@ class GroupScore:
     tdl_group: dict[str, float]  # failure-conditioned, per JOINT_GROUPS name
     tdl_group_all: dict[str, float]
     max_jump: float  # mean over episodes of the episode's largest step-to-step jump
+    #: scored episodes whose success is not known (runs on a robot): not in SR, ACR, ACR-F, AM-J,
+    #: AM-E or the failure-conditioned TDL, which are NaN when no episode's success is known
+    outcome_unknown: int = 0
 
     def as_dict(self) -> dict[str, Any]:
         def clean(value: float) -> float | None:
@@ -146,7 +153,7 @@ class GroupScore:
 
         return {
             "policy": self.policy, "noise": self.noise, "episodes": self.episodes,
-            "failed": self.failed, "invalid": self.invalid,
+            "failed": self.failed, "invalid": self.invalid, "outcome_unknown": self.outcome_unknown,
             **{name: clean(getattr(self, name)) for name in
                ("sr", "acr", "acr_f", "am_j", "am_e", "am_j_all", "am_e_all", "max_jump")},
             "tdl_joint": [clean(v) for v in self.tdl_joint],
@@ -195,19 +202,20 @@ def score_group(policy: str, noise: str, records: Sequence[EpisodeRecord],
     valid = [r for r in records if r.complete]
     terms_of = terms_of or EpisodeTermsCache(references, action_signal)
     terms = [terms_of(r) for r in valid]
-    failed = [t for r, t in zip(valid, terms, strict=True) if not r.success]
+    known = [(r, t) for r, t in zip(valid, terms, strict=True) if r.success_known]
+    failed = [t for r, t in known if not r.success]
     tdl_failed = _mean_rows([t.tdl_joint for t in failed], 14)
     tdl_all = _mean_rows([t.tdl_joint for t in terms], 14)
     return GroupScore(
         policy=policy, noise=noise, episodes=len(valid), failed=len(failed),
         invalid=len(records) - len(valid),
-        sr=100.0 * sum(r.success for r in valid) / len(valid) if valid else NAN,
-        acr=_mean(t.reward_sum for t in terms), acr_f=_mean(t.reward_sum for t in failed),
+        sr=100.0 * sum(r.success for r, _ in known) / len(known) if known else NAN,
+        acr=_mean(t.reward_sum for _, t in known), acr_f=_mean(t.reward_sum for t in failed),
         am_j=_mean(t.am_j for t in failed), am_e=_mean(t.am_e for t in failed),
         am_j_all=_mean(t.am_j for t in terms), am_e_all=_mean(t.am_e for t in terms),
         tdl_joint=tdl_failed, tdl_joint_all=tdl_all,
         tdl_group=group_tdl(tdl_failed), tdl_group_all=group_tdl(tdl_all),
-        max_jump=_mean(t.max_jump for t in terms),
+        max_jump=_mean(t.max_jump for t in terms), outcome_unknown=len(valid) - len(known),
     )
 
 

@@ -8,12 +8,14 @@ NOISE_EVENT per step out.
 
 Parameters (:data:`acorn.deploy.noise_stage.PARAMETERS`): ``mode`` (lockstep or realtime),
 ``preset`` (none, light, normal, heavy or custom), ``p`` and ``sigma`` (only with ``preset:
-custom``; -1 means unset). Invalid values stop the node at start-up with one line.
+custom``; -1 means unset), ``interface`` (stack, or robot: :class:`RobotNoiseFace`). Invalid
+values stop the node at start-up with one line.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from acorn_interfaces.msg import EpisodeEvent, NoiseEvent
@@ -25,7 +27,10 @@ from acorn import interfaces, topics
 from acorn.bag.messages import payload_cdr
 from acorn.cdr import flat_codec, joint_state_codec
 from acorn.deploy.noise_stage import PARAMETERS, Command, NoiseStage, Plan, noise_spec_from_parameters
+from acorn.noise import NoiseSpec
 from acorn.payloads import NoiseEventMessage
+from acorn.robot.joint_map import load_joint_map
+from acorn.robot.run_noise import RobotPlan, RunNoise
 from acorn_ros.messages import (
     JOINTS,
     float_array,
@@ -51,6 +56,9 @@ class NoiseInjectorNode(StackNode):
         spec = noise_spec_from_parameters(
             self.get_parameter("preset").value, self.get_parameter("p").value, self.get_parameter("sigma").value
         )
+        if self.get_parameter("interface").value == "robot":
+            self._robot = RobotNoiseFace(self, spec)
+            return
         realtime = self.get_parameter("mode").value == "realtime"
         self._stage = NoiseStage(spec, self, stage_log(self), realtime=realtime)
         self._event_pub = self.create_publisher(NoiseEvent, topics.relative(topics.NOISE_EVENT), STATE_QOS)
@@ -101,6 +109,46 @@ class NoiseInjectorNode(StackNode):
             for point, row in zip(message.points, noised, strict=True):  # names, stamp and times go on as received
                 point.positions = float_array(row)
         self._trajectory_pub.publish(message)
+
+
+class RobotNoiseFace:
+    """The robot mode (``interface:=robot``): a thin adapter around
+    :class:`acorn.robot.run_noise.RunNoise` (its docstring is the behaviour). JointTrajectory in on
+    ``plan_topic``, out on ``controller_topic`` (names, stamp and times as received), the runs from
+    RUN_EVENTS; no sim topic, no noise events (the bag holds both the plans and what the controller
+    was sent)."""
+
+    def __init__(self, node: StackNode, spec: NoiseSpec) -> None:
+        def value(name: str) -> Any:
+            return node.get_parameter(name).value
+
+        self._core = RunNoise(spec, load_joint_map(value("joint_map")), self._forward, stage_log(node))
+        self._pub = node.create_publisher(JointTrajectory, value("controller_topic"), STATE_QOS)
+        node.create_subscription(JointTrajectory, value("plan_topic"), self._on_plan, STATE_QOS)
+        node.create_subscription(EpisodeEvent, topics.relative(topics.RUN_EVENTS), self._on_run_event, EVENT_SUBSCRIBER_QOS)
+        node.get_logger().info(
+            f"{READY_MESSAGE}: noise {spec.name} (p={spec.p}, sigma={spec.sigma}) interface=robot: plans from "
+            f"{value('plan_topic')} to {value('controller_topic')}, joint_map={value('joint_map')}"
+        )
+
+    def _on_run_event(self, message: EpisodeEvent) -> None:
+        self._core.run_event(read_key_values(message), ns_from_time(message.header.stamp))
+
+    def _on_plan(self, message: JointTrajectory) -> None:
+        names, points, times = trajectory_contents(message)
+        if len({len(point) for point in points}) > 1:  # ragged: the controller refuses it whole, as it should
+            self._forward(RobotPlan(0, names, times, np.zeros((0, 0)), message), None)
+            return
+        self._core.plan(RobotPlan(ns_from_time(message.header.stamp), names, times,
+                                  np.array(points, dtype=np.float64).reshape(len(times), -1), message))
+
+    def _forward(self, plan: RobotPlan, noised: np.ndarray | None) -> None:
+        message = plan.original
+        assert isinstance(message, JointTrajectory)  # the plans this face hands its core
+        if noised is not None:
+            for point, row in zip(message.points, noised, strict=True):
+                point.positions = float_array(row)
+        self._pub.publish(message)
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -6,7 +6,8 @@ A thin adapter around :class:`acorn.robot.policy_run.RobotRun` (its docstring is
 ``trajectory_msgs/JointTrajectory`` on ``controller_topic``; a 50 Hz timer on the node's clock. The
 operator starts a run with ``~/start_run`` (acorn_interfaces/srv/Reset: the seed the scripted
 expert plans from, or ``NEXT_SEED``; ``success`` false with the reason when the run cannot start)
-and stops it with ``~/stop_run`` (std_srvs/Trigger). No ``/acorn/sim/*`` topic is read.
+and stops it with ``~/stop_run`` (std_srvs/Trigger); the run's start and end go out on RUN_EVENTS
+(acorn_interfaces/EpisodeEvent, transient local). No ``/acorn/sim/*`` topic is read.
 """
 
 from __future__ import annotations
@@ -15,16 +16,21 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+from acorn_interfaces.msg import EpisodeEvent
 from acorn_interfaces.srv import Reset
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from acorn import interfaces, topics
+from acorn.bag.messages import payload_cdr
+from acorn.payloads import EpisodeEvent as RunEvent
 from acorn.robot.joint_map import JointMapError, load_joint_map
 from acorn.robot.policy_run import RobotRun, RobotRunConfig
 from acorn_ros.messages import image_array, image_problem, ns_from_time, time_from_ns
-from acorn_ros.qos import IMAGE_QOS, STATE_QOS
+from acorn_ros.qos import EVENT_QOS, IMAGE_QOS, STATE_QOS
 from acorn_ros.runtime import stage_log
 
 START_SERVICE = "~/start_run"
@@ -42,12 +48,13 @@ class PolicyRobotFace:
                                 replan_steps=int(value("replan_steps")))
         self.run = RobotRun(policy, load_joint_map(value("joint_map")), config, self, stage_log(node), clock=self._now_ns)
         self._trajectory_pub = node.create_publisher(JointTrajectory, value("controller_topic"), STATE_QOS)
+        self._event_pub = node.create_publisher(EpisodeEvent, topics.relative(topics.RUN_EVENTS), EVENT_QOS)
         node.create_subscription(JointState, value("robot_joint_state_topic"), self._on_joint_state, STATE_QOS)
         node.create_subscription(Image, value("robot_image_topic"), self._on_image, IMAGE_QOS)
+        node.create_subscription(String, topics.relative(topics.HALT), self._on_halt, STATE_QOS)
         node.create_service(Reset, START_SERVICE, self._on_start)
         node.create_service(Trigger, STOP_SERVICE, self._on_stop)
         node.create_timer(0.02, self._tick)
-        self.ended: list[tuple[str, int]] = []
 
     def _now_ns(self) -> int:
         return int(self._node.get_clock().now().nanoseconds)
@@ -68,6 +75,11 @@ class PolicyRobotFace:
             self._node.get_logger().warning(f"ignoring a camera frame: {problem}", throttle_duration_sec=5.0)
             return
         self.run.image(ns_from_time(message.header.stamp), image_array(message))
+
+    def _on_halt(self, message: String) -> None:
+        if self.run.running:
+            self._node.get_logger().warning(f"safety stop: {message.data}")
+            self.run.stop(f"halted: {message.data}", self._now_ns())
 
     def _on_start(self, request: Reset.Request, response: Reset.Response) -> Reset.Response:
         seed = None if request.seed == Reset.Request.NEXT_SEED else int(request.seed)
@@ -96,5 +108,5 @@ class PolicyRobotFace:
             message.points.append(point)
         self._trajectory_pub.publish(message)
 
-    def run_ended(self, reason: str, steps: int) -> None:
-        self.ended.append((reason, steps))
+    def run_event(self, stamp_ns: int, event: RunEvent) -> None:
+        self._event_pub.publish(payload_cdr(stamp_ns, interfaces.EPISODE_EVENT, event.values()))

@@ -12,6 +12,7 @@ its CDR built by :func:`acorn.bag.messages.safety_terms`, the bytes that are als
 HALT (std_msgs/String), and RECORDER_STATUS (acorn_interfaces/msg/RecorderStatus: ``READY``
 once every recorded topic has a publisher, which the launcher waits for; ``failed`` with the
 episode and reason). On SIGINT/SIGTERM it drains what is queued, then finalises the open bag.
+``interface:=robot``: runs on a robot's standard interfaces (:mod:`acorn_ros.monitor_robot_face`).
 Parameters: :data:`acorn.deploy.monitor_config.PARAMETERS`.
 """
 
@@ -42,6 +43,7 @@ from acorn.deploy.monitoring import Level
 from acorn.deploy.recording import RECORDING_READY, describe_image_recording
 from acorn.payloads import RECORDER_READY, RecorderStatus
 from acorn_ros.messages import JOINTS, read_or_warn
+from acorn_ros.monitor_robot_face import MonitorRobotFace
 from acorn_ros.qos import DIAGNOSTICS_QOS, EVENT_SUBSCRIBER_QOS, RECORDER_IMAGE_QOS, RECORDER_STATUS_QOS, SAFETY_QOS, STATE_QOS
 from acorn_ros.qos import offered_qos_yaml as _offered_qos_yaml
 from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log
@@ -83,6 +85,16 @@ class SafetyMonitorNode(StackNode):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.DIAGNOSTICS), DIAGNOSTICS_QOS)
         self._halt_pub = self.create_publisher(String, topics.relative(topics.HALT), STATE_QOS)
         self._recorder_pub = self.create_publisher(RecorderStatusMessage, topics.relative(topics.RECORDER_STATUS), RECORDER_STATUS_QOS)
+        self.create_timer(float(value("diagnostics_period")), self._on_diagnostics_timer)
+        self._close_timer = self.create_timer(CLOSE_CHECK_S, self._on_close_timer, autostart=False)
+        self._match_timer = None
+        if value("interface") == "robot":
+            self._robot = MonitorRobotFace(self, value, config, self._arm_close_timer)
+            self._stage = self._robot.stage
+            events = self.resolve_topic_name(topics.relative(topics.RUN_EVENTS))
+            self._log_ready(config, f"{value('plan_topic')} (robot: runs from {events}, "
+                                    f"joint states {value('robot_joint_state_topic')}, commands {value('controller_topic')})")
+            return
         self._stage = MonitorStage(config, self, stage_log(self), wire=wire, qos_of=self._offered_qos)
         stage = self._stage
         now = time.monotonic
@@ -112,14 +124,15 @@ class SafetyMonitorNode(StackNode):
             if stage.recorder is not None and (realtime or name not in REALTIME_TOPICS):
                 self._unmatched[name] = subscription
         self._match_timer = self.create_timer(0.05, self._on_match_timer) if self._unmatched else None
-        self.create_timer(float(value("diagnostics_period")), self._on_diagnostics_timer)
-        self._close_timer = self.create_timer(CLOSE_CHECK_S, self._on_close_timer, autostart=False)
-        terms = f"AM-J/AM-E/TDL from {config.references}" if stage.has_references else "AM-J/AM-E/TDL UNAVAILABLE (no references)"
+        self._log_ready(config, wire[config.action_topic])
+
+    def _log_ready(self, config: MonitorStageConfig, action_topic: str) -> None:
+        terms = f"AM-J/AM-E/TDL from {config.references}" if self._stage.has_references else "AM-J/AM-E/TDL UNAVAILABLE (no references)"
         recording = config.recording
         where = f"recording to {recording.bag_dir} (images: {describe_image_recording(recording.images)})" if recording else "not recording"
         halt = config.halt
         halting = f"halt on: {halt.metric} > {halt.threshold:g} for {halt.steps} steps" if halt.enabled else "halt off"
-        self.get_logger().info(f"{READY_MESSAGE}: a_t = {config.action_signal} ({wire[config.action_topic]}); {terms}; {where}; {halting}")
+        self.get_logger().info(f"{READY_MESSAGE}: a_t = {config.action_signal} ({action_topic}); {terms}; {where}; {halting}")
 
     def _raw_callback(self, name: str, handler: Callable[[bytes], None] | None) -> Callable[[bytes, dict[str, Any]], None]:
         def callback(data: bytes, info: dict[str, Any]) -> None:
@@ -135,6 +148,9 @@ class SafetyMonitorNode(StackNode):
     def _on_episode_event(self, data: bytes) -> None:
         stamp_ns, values = read_stamped_values(interfaces.EPISODE_EVENT, data)
         self._stage.episode_event(values, stamp_ns, time.monotonic())
+        self._arm_close_timer()
+
+    def _arm_close_timer(self) -> None:
         if self._stage.close_pending:
             self._close_timer.reset()
 
@@ -151,6 +167,9 @@ class SafetyMonitorNode(StackNode):
             self._match_timer = None
             self.get_logger().info(f"{RECORDING_READY} ({len(SUBSCRIBED_TOPICS)} topics)")
             self.recorder_status(RecorderStatus(RECORDER_READY, topics=len(SUBSCRIBED_TOPICS)), self._stage.latest_stamp_ns)
+
+    def offered_qos(self, topic: str) -> str:
+        return self._offered_qos(topic)
 
     def _offered_qos(self, topic: str) -> str:
         """What the publishers of ``topic`` (a wire name) offer, as the bag records it (rosbag2's format)."""

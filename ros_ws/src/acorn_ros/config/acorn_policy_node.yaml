@@ -39,11 +39,11 @@
     # camera, a JointTrajectory controller; runs started and stopped by the ~/start_run and
     # ~/stop_run services; acorn.robot.policy_run)
     interface: stack
-    # robot: where the trajectories go
+    # robot: the JointTrajectory topic of the robot's joint trajectory controller
     controller_topic: /arm_controller/joint_trajectory
-    # robot: the robot's joint states
+    # robot: the robot's sensor_msgs/JointState topic
     robot_joint_state_topic: /joint_states
-    # robot: the camera (sensor_msgs/Image, rgb8)
+    # robot: the camera's sensor_msgs/Image topic (rgb8)
     robot_image_topic: /camera/top/image_raw
     # robot: the robot's joint names and gripper units (a shipped map: sim, interbotix_aloha; or
     # a YAML file, acorn.robot.joint_map)

@@ -11,3 +11,14 @@
     p: -1.0
     # custom: std of beta (a = (1 + beta) a_gt), >= 0
     sigma: -1.0
+    # stack: the stack's own topics (mode lockstep or realtime); robot: the policy's plans from
+    # plan_topic, perturbed, to controller_topic, runs from the policy's run events
+    # (acorn.robot.run_noise)
+    interface: stack
+    # robot: the policy's plans before noise (JointTrajectory)
+    plan_topic: /acorn/policy/trajectory
+    # robot: the JointTrajectory topic of the robot's joint trajectory controller
+    controller_topic: /arm_controller/joint_trajectory
+    # robot: the robot's joint names and gripper units (a shipped map: sim, interbotix_aloha; or
+    # a YAML file, acorn.robot.joint_map)
+    joint_map: sim

@@ -59,6 +59,24 @@
     diagnostics_period: 0.5
     # seconds after an episode's end event before its bag is finalised
     close_grace: 0.5
+    # stack: the stack's own topics; robot: runs from the policy's run events, the robot's joint
+    # states, the policy's plans and the controller's trajectories (acorn.robot.run_monitor),
+    # one bag per run
+    interface: stack
+    # robot: the robot's sensor_msgs/JointState topic
+    robot_joint_state_topic: /joint_states
+    # robot: the camera's sensor_msgs/Image topic (rgb8)
+    robot_image_topic: /camera/top/image_raw
+    # robot: the policy's plans before noise (JointTrajectory)
+    plan_topic: /acorn/policy/trajectory
+    # robot: the JointTrajectory topic of the robot's joint trajectory controller
+    controller_topic: /arm_controller/joint_trajectory
+    # robot: the robot's joint names and gripper units (a shipped map: sim, interbotix_aloha; or
+    # a YAML file, acorn.robot.joint_map)
+    joint_map: sim
+    # robot: a step's terms are computed once a joint state this much newer has come [s] (a plan
+    # arriving later than this after its stamp is counted late)
+    settle: 0.2
     # lockstep: finalise the ended episode's bag as soon as every message it sent is in, or once
     # nothing has arrived for this long [s] (close_grace stays the limit; 0: wait the whole
     # grace)

@@ -37,14 +37,14 @@
     # ros2_control robot shows (joint states, a camera, a joint trajectory controller, a reset
     # service; acorn.robot.sim_robot)
     interface: stack
-    # ros2_control: the JointTrajectory topic of the controller the sim follows
+    # robot: the JointTrajectory topic of the robot's joint trajectory controller
     controller_topic: /arm_controller/joint_trajectory
-    # ros2_control: where the joint states go
+    # robot: the robot's sensor_msgs/JointState topic
     robot_joint_state_topic: /joint_states
-    # ros2_control: where the camera frames go
+    # robot: the camera's sensor_msgs/Image topic (rgb8)
     robot_image_topic: /camera/top/image_raw
-    # ros2_control: the joint names and gripper units the sim shows (a shipped map: sim,
-    # interbotix_aloha; or a YAML file, acorn.robot.joint_map)
+    # robot: the robot's joint names and gripper units (a shipped map: sim, interbotix_aloha; or
+    # a YAML file, acorn.robot.joint_map)
     joint_map: sim
     # frame of the end-effector poses
     frame_id: world
