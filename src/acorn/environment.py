@@ -17,6 +17,10 @@ from pathlib import Path
 #: the ROS package's transport benchmark: defaults lost about half of them, this profile none).
 FASTDDS_PROFILE = Path(__file__).resolve().parent / "launcher" / "fastdds_profile.xml"
 
+#: Fast DDS profile for a stack split over hosts: UDPv4 on every interface, no shared memory
+#: (:func:`across_hosts` sets it; docs/USING_ROS.md says what a user sets).
+HOSTS_FASTDDS_PROFILE = Path(__file__).resolve().parent / "launcher" / "fastdds_hosts.xml"
+
 DEFAULTS: dict[str, str] = {
     # Headless MuJoCo rendering through EGL (Mesa llvmpipe on CPU machines).
     "MUJOCO_GL": "egl",
@@ -31,6 +35,20 @@ DEFAULTS: dict[str, str] = {
     # finds packages through it without anything sourced.
     "AMENT_PREFIX_PATH": sys.prefix,
 }
+
+
+def across_hosts(environ: MutableMapping[str, str], peers: tuple[str, ...] = ()) -> MutableMapping[str, str]:
+    """``environ`` made to discover nodes on other hosts: the hosts profile, and discovery by
+    multicast on the local network (``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``), or with ``peers``
+    (the other hosts' addresses) unicast to them (``ROS_STATIC_PEERS``). Overrides what is set."""
+    environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(HOSTS_FASTDDS_PROFILE)
+    if peers:
+        environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        environ["ROS_STATIC_PEERS"] = ";".join(peers)
+    else:
+        environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+        environ.pop("ROS_STATIC_PEERS", None)
+    return environ
 
 
 def apply_defaults(environ: MutableMapping[str, str] | None = None) -> None:

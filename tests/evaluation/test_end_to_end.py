@@ -68,7 +68,14 @@ def test_an_interrupted_sweep_stops_cleanly_and_resumes_the_cut_episodes(tmp_pat
         for line in child.stdout:  # interrupt during the second episode
             lines.append(line)
             if line.startswith("[1/2]"):
-                time.sleep(1.5)  # [1/2] comes up to 0.5 s into the second episode (its bag check)
+                # [1/2] comes up to 0.5 s into the second episode (its bag check). A fixed wait of
+                # 1.5 s here failed once in a fresh clone's CI with no bag cut (our guess, not
+                # measured: the episode had already finished on the quiet machine): interrupt as
+                # soon as its bag is being written instead.
+                deadline = time.monotonic() + 30.0
+                while not list(out.rglob("expert_normal_seed1_*/*.mcap")) and time.monotonic() < deadline:
+                    time.sleep(0.02)
+                time.sleep(0.2)  # a few steps into it
                 os.killpg(child.pid, signal.SIGINT)  # what Ctrl-C does: the whole foreground group
                 break
         rest, _ = child.communicate(timeout=60)
