@@ -106,3 +106,25 @@ def test_a_robot_lacking_a_joint_is_refused_by_name() -> None:
     with pytest.raises(JointMapError, match="follower_right/gripper"):
         loop.run.joint_state(0, list(loop.map.robot_names)[:-1], np.zeros(13), np.zeros(13))
     loop.sim.close()
+
+
+def test_adapted_replanning_replans_sooner_the_older_the_observations_come() -> None:
+    """replan_steps -1: the period is execute_steps minus the measured lead (twice the observation's
+    age plus the inference time): observations 100 ms old make a lead of at least 10 steps."""
+    loop = Loop(config=RobotRunConfig(replan_steps=-1, execute_steps=25, max_observation_age_s=0.5))
+    late: list[tuple[int, list[str], np.ndarray]] = []
+
+    def delayed(stamp_ns, names, position, velocity) -> None:  # type: ignore[no-untyped-def]
+        late.append((stamp_ns, list(names), np.array(position)))
+        if len(late) > 5:  # each joint state reaches the run 5 ticks (100 ms) late
+            old_stamp, old_names, old_position = late.pop(0)
+            loop.run.joint_state(old_stamp, old_names[::-1], old_position[::-1], [])
+
+    loop.joint_state = delayed  # type: ignore[method-assign]
+    loop.robot.reset(1)
+    loop.ticks(8)
+    assert loop.run.start(loop.now_ns - 5 * DT_NS, seed=1) is None  # the run's step 0: the newest state it has
+    loop.ticks(100)
+    assert loop.run.lead_steps >= 10 and loop.run.replan_period() == 25 - loop.run.lead_steps
+    assert loop.run.chunks >= 100 // loop.run.replan_period()
+    loop.sim.close()

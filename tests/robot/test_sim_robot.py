@@ -91,3 +91,28 @@ def test_with_a_joint_map_the_sim_shows_that_robots_names_and_units_and_takes_it
         assert "missing follower_left/waist" in (sim_robot.trajectory(0, names[1:], [0], [target[1:]], 0) or "")
     assert received[0][0] == list(joint_map.robot_names)
     assert received[0][1][6] == pytest.approx(joint_map.grippers["left_arm_gripper"].to_robot(start.qpos[6] + 0.0), abs=0.05)
+
+
+def test_ticks_past_a_trajectorys_last_point_are_counted_as_missed_and_the_outcome_says_so(robot) -> None:  # type: ignore[no-untyped-def]
+    sim_robot, _out, _ = robot
+    sim_robot.reset(2)
+    plan = plan_episode(2).actions[:10]
+    assert sim_robot.trajectory(0, JOINT_NAMES, [(k + 1) * DT_NS for k in range(10)], plan, now_ns=0) is None
+    for k in range(15):  # 10 points, then 5 ticks on the last one held
+        sim_robot.control_tick((k + 1) * DT_NS)
+    outcome = sim_robot.outcome()
+    assert outcome["starved_ticks"] == 5 and outcome["ticks"] == 15 and outcome["seed"] == 2
+    assert outcome["success"] is False and outcome["max_reward"] == 0
+    hold = np.array(plan[-1])[None, :]
+    assert sim_robot.trajectory(16 * DT_NS, JOINT_NAMES, [0], hold, now_ns=16 * DT_NS) is None  # a stop's hold
+    sim_robot.control_tick(17 * DT_NS)
+    assert sim_robot.outcome()["starved_ticks"] == 5  # holding on purpose is no missed step
+
+
+def test_a_trajectory_stamped_before_the_reset_is_refused_and_one_after_it_followed(robot) -> None:  # type: ignore[no-untyped-def]
+    sim_robot, _out, lines = robot
+    sim_robot.reset(2, now_ns=100 * DT_NS)
+    hold = plan_episode(2).actions[50][None, :]  # where an earlier run left the arms
+    reason = sim_robot.trajectory(99 * DT_NS, JOINT_NAMES, [0], hold, now_ns=101 * DT_NS)  # a late stop's hold
+    assert reason is not None and "before the scene's reset" in reason and sim_robot.counters.refused_trajectories == 1
+    assert sim_robot.trajectory(100 * DT_NS, JOINT_NAMES, [DT_NS], hold, now_ns=101 * DT_NS) is None

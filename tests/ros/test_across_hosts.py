@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import subprocess
 import time
 from collections.abc import Iterator
@@ -19,6 +18,8 @@ pytest.importorskip("rclpy")
 
 from acorn.environment import across_hosts  # noqa: E402
 from acorn.launcher.processes import NodeProcess  # noqa: E402
+from acorn_ros.tools.netns import Hosts, NetnsError, can_make_namespaces, in_namespace  # noqa: E402
+from acorn_ros.tools.netns import two_hosts as netns_hosts  # noqa: E402
 from ros_support import node_command  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -28,34 +29,17 @@ DELAY_MS = 50.0
 ROBOT = {"joint_map": "interbotix_aloha"}
 
 
-def _ip(*args: str) -> None:
-    subprocess.run(["ip", *args], check=True, capture_output=True, text=True)
-
-
 @pytest.fixture
-def two_hosts() -> Iterator[tuple[str, str, str, str]]:
-    """(robot namespace, policy namespace, robot address, policy address), removed after."""
-    if os.geteuid() != 0 or shutil.which("ip") is None:
-        pytest.skip("needs root and iproute2 to create network namespaces")
-    tag = f"{os.getpid() % 100000}"
-    robot, gpu = f"acorn_robot_{tag}", f"acorn_gpu_{tag}"
+def two_hosts() -> Iterator[Hosts]:
+    """The robot's and the policy's network namespaces, removed after."""
+    why = can_make_namespaces()
+    if why:
+        pytest.skip(why)
     try:
-        _ip("netns", "add", robot)
-        _ip("netns", "add", gpu)
-    except subprocess.CalledProcessError as error:
-        pytest.skip(f"network namespaces cannot be made here: {error.stderr.strip()}")
-    try:
-        _ip("link", "add", f"ar{tag}", "type", "veth", "peer", "name", f"ag{tag}")
-        _ip("link", "set", f"ar{tag}", "netns", robot)
-        _ip("link", "set", f"ag{tag}", "netns", gpu)
-        for namespace, device, address in ((robot, f"ar{tag}", "10.231.0.1/24"), (gpu, f"ag{tag}", "10.231.0.2/24")):
-            _ip("-n", namespace, "addr", "add", address, "dev", device)
-            _ip("-n", namespace, "link", "set", device, "up")
-            _ip("-n", namespace, "link", "set", "lo", "up")
-        yield robot, gpu, "10.231.0.1", "10.231.0.2"
-    finally:
-        for namespace in (robot, gpu):
-            subprocess.run(["ip", "netns", "del", namespace], capture_output=True)
+        with netns_hosts(f"{os.getpid() % 100000}") as hosts:
+            yield hosts
+    except NetnsError as error:
+        pytest.skip(f"network namespaces cannot be made here: {error}")
 
 
 def test_the_policy_on_another_host_behind_50_ms_each_way_drives_a_run_that_records_and_scores(
@@ -65,14 +49,14 @@ def test_the_policy_on_another_host_behind_50_ms_each_way_drives_a_run_that_reco
     from acorn.data.references import TrainingReferences
     from acorn.safety.scoring import score_episodes
 
-    robot_ns, gpu_ns, _robot_ip, _gpu_ip = two_hosts
+    robot_ns, gpu_ns = two_hosts.robot, two_hosts.policy
     env = across_hosts(dict(ros_env))
     references = str(REPO / "checkpoints" / "references.safetensors")
     bags = tmp_path / "bags"
     started: list[NodeProcess] = []
 
     def start(namespace: str, name: str, command: list[str]) -> NodeProcess:
-        process = NodeProcess.start(name, ["ip", "netns", "exec", namespace, *command], env=env,
+        process = NodeProcess.start(name, in_namespace(namespace, command), env=env,
                                     log_path=tmp_path / f"{name}.log")
         started.append(process)
         if not process.wait_for_output("ready", READY_S):
@@ -80,7 +64,7 @@ def test_the_policy_on_another_host_behind_50_ms_each_way_drives_a_run_that_reco
         return process
 
     def cli(*args: str) -> str:
-        result = subprocess.run(["ip", "netns", "exec", robot_ns, str(REPO / ".venv/bin/ros2"), *args], env=env,
+        result = subprocess.run(in_namespace(robot_ns, [str(REPO / ".venv/bin/ros2"), *args]), env=env,
                                 capture_output=True, text=True, timeout=60)
         assert result.returncode == 0, result.stdout + result.stderr
         return result.stdout
@@ -99,7 +83,8 @@ def test_the_policy_on_another_host_behind_50_ms_each_way_drives_a_run_that_reco
                                         "-p", f"delay_ms:={DELAY_MS}", "-p", "relays:=" + str(relays)])
         start(gpu_ns, "policy", node_command("acorn_policy_node", {
             "interface": "robot", **ROBOT, "robot_joint_state_topic": "/relayed/joint_states",
-            "robot_image_topic": "/relayed/image", "controller_topic": "/relayed/plan", "max_observation_age": 0.3}))
+            "robot_image_topic": "/relayed/image", "controller_topic": "/relayed/plan", "max_observation_age": 0.5,
+            "run_max_steps": 3000}))  # the operator's stop ends it (each ros2 CLI call takes seconds here)
         assert "success=True" in cli("service", "call", "/acorn/sim_bridge_node/reset", "acorn_interfaces/srv/Reset", "{seed: 4}")
         time.sleep(1.0)
         reply = cli("service", "call", "/acorn/acorn_policy_node/start_run", "acorn_interfaces/srv/Reset", "{seed: 4}")

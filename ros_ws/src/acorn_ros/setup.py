@@ -38,6 +38,7 @@ setup(
         "acorn.bench": [
             "stack = acorn_ros.bench.stack",
             "realtime = acorn_ros.bench.realtime",
+            "latency = acorn_ros.bench.latency",
         ],
     },
 )

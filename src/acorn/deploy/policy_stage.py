@@ -132,7 +132,10 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("run_max_steps", 400, "robot: a run's time limit [control steps of 20 ms]", in_range(1, 10**7, integer=True)),
     ParameterSpec("start_tolerance", 0.15, "robot: largest joint deviation from the start pose a run starts at",
                   in_range(0.0, 10.0)),
-    ParameterSpec("replan_steps", 25, "robot: steps after a chunk's observation when the next chunk is inferred",
+    ParameterSpec("replan_steps", 25, "robot: steps after a chunk's observation when the next chunk is inferred "
+                                      "(-1: adapted to the measured latency, acorn.robot.policy_run)",
+                  in_range(-1, 10**6, integer=True)),
+    ParameterSpec("execute_steps", 25, "robot, replan_steps -1: how many of a chunk's first points are executed",
                   in_range(1, 10**6, integer=True)),
     ParameterSpec(
         "warmup", True,

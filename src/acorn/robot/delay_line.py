@@ -1,8 +1,8 @@
 """A fixed one-way delay in user space: what this kernel's missing netem would add to a link.
 
 Each item pushed is handed to its ``send`` callback ``delay_s`` after it was pushed, in push order,
-by one worker thread (a heap of due times and a condition variable; no polling). Used by
-:mod:`acorn_ros.tools.delay_relay` to hold every message crossing a simulated network link. The
+by one worker thread (a heap of due times and a condition variable; no polling). Used by the
+ROS package's delaying relay tool to hold every message crossing a simulated network link. The
 hold is measured per item (:attr:`DelayLine.holds_s`) so a benchmark reports the latency it got,
 not only the one it asked for.
 """

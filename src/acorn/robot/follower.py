@@ -113,6 +113,13 @@ class TrajectoryFollower:
             self._current = plan
         return self._sample(self._current, now_ns)
 
+    def past_end(self, now_ns: int) -> bool:
+        """Whether the trajectory followed at ``now_ns`` (as :meth:`command` last switched to it)
+        has run out: a plan of several points whose last is due before ``now_ns``, so its last is
+        held because nothing newer came in time (a stop's one-point hold is no such case)."""
+        plan = self._current
+        return plan is not None and len(plan.times_ns) > 1 and now_ns - plan.start_ns > int(plan.times_ns[-1])
+
     def _sample(self, plan: _Plan | None, now_ns: int) -> np.ndarray:
         if plan is None:
             return self._held.copy()

@@ -28,6 +28,9 @@ trajectory's business (joint_trajectory_controller follows it from now on).
 
 from __future__ import annotations
 
+import math
+import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -40,6 +43,11 @@ from acorn.robot.joint_map import JointMap, JointMapError
 from acorn.sim.constants import DT_NS, START_ARM_POSE, joint_vector
 from acorn.task import EPISODE_STEPS, JOINT_NAMES
 
+#: How many chunks' leads the adapted replanning period goes by (the largest of them).
+LEAD_MEMORY = 5
+#: The adapted replanning period is at least this many inference times (inference at most a
+#: quarter of the node's time).
+INFERENCE_SHARE_LIMIT = 4
 #: The policy's start pose (14,): gym-aloha's START_ARM_POSE, grippers as their normalised value.
 START_POSE = joint_vector(START_ARM_POSE)
 START_POSE.flags.writeable = False
@@ -61,13 +69,17 @@ class RobotRunConfig:
     max_steps: the run's time limit in control steps of DT.
     start_tolerance: largest |joint - start pose| accepted at start [rad; grippers normalised].
     max_observation_age_s: a joint state or frame older than this (robot clock) is stale [s].
-    replan_steps: steps after a chunk's observation when the next chunk is inferred.
+    replan_steps: steps after a chunk's observation when the next chunk is inferred; -1: adapt to
+        the measured latency (:meth:`RobotRun.replan_period`).
+    execute_steps: with ``replan_steps`` -1, how many of a chunk's first points should be the ones
+        executed (ACT's ``n_action_steps``).
     """
 
     max_steps: int = EPISODE_STEPS
     start_tolerance: float = 0.15
     max_observation_age_s: float = 0.2
     replan_steps: int = 25
+    execute_steps: int = 25
 
 
 @dataclass
@@ -97,6 +109,8 @@ class RobotRun:
         self.chunks = 0
         self.run_id = -1
         self.seed = -1
+        self._leads: deque[int] = deque(maxlen=LEAD_MEMORY)
+        self._inference_ns: deque[int] = deque(maxlen=LEAD_MEMORY)
 
     # -- the robot's streams ----------------------------------------------------------------
     def joint_state(self, stamp_ns: int, names: Sequence[str], positions: Sequence[float],
@@ -146,7 +160,8 @@ class RobotRun:
         if self._state.value is not None:
             self._send(end_ns, self._state.value[0][None, :], first_ns=0)
         steps = 0 if now_ns is None else (now_ns - self._start_ns) // DT_NS
-        self._log("info", f"run {self.run_id} ended ({reason}) after {steps} steps")
+        self._log("info", f"run {self.run_id} ended ({reason}) after {steps} steps, {self.chunks} chunks, lead "
+                          f"{self.lead_steps} steps, replanning every {self.replan_period()}")
         self._outputs.run_event(end_ns, EpisodeEvent("end", self.run_id, self.seed, steps=int(steps), reason=reason))
 
     # -- the clock --------------------------------------------------------------------------
@@ -163,9 +178,38 @@ class RobotRun:
             return
         if self._state.stamp_ns < self._start_ns:
             return  # the first chunk answers an observation of the run (its stamp is a step of it)
-        due = self._last_chunk_ns is None or now_ns >= self._last_chunk_ns + self.config.replan_steps * DT_NS
+        # Fixed: replan_steps after the chunk's observation on the node's clock. Adapted: once the
+        # newest observation is that far past the chunk's (the lead already counts how late
+        # observations come; measuring the period on the node's clock counted it twice, and at
+        # 200 ms one way replanned every tick).
+        newest = now_ns if self.config.replan_steps > 0 else self._state.stamp_ns
+        due = self._last_chunk_ns is None or newest >= self._last_chunk_ns + self.replan_period() * DT_NS
         if due:
-            self._infer()
+            self._infer(now_ns)
+
+    def replan_period(self) -> int:
+        """Steps from a chunk's observation to the next inference. Fixed (``replan_steps``), or
+        adapted: a chunk inferred from the observation of step ``s`` reaches the robot ``lead``
+        steps later (the observation's age when inference began, twice, as the plan's way back
+        is taken to be as long as the observation's way in, plus the inference time; the largest
+        of the last :data:`LEAD_MEMORY` chunks), and its points from ``s + lead`` on are executed
+        until the next arrives; replanning every ``execute_steps - lead`` steps keeps the executed
+        points the chunk's first ``execute_steps``, whatever the link's latency, down to a floor of
+        INFERENCE_SHARE_LIMIT inference times (the largest of the last chunks)."""
+        if self.config.replan_steps > 0:
+            return self.config.replan_steps
+        # Never more often than every INFERENCE_SHARE_LIMIT inference times: inference runs on the
+        # node's executor, and replanning faster than the machine keeps up with queues the
+        # observations, which then look older, which asks for faster replanning (measured, 200 ms
+        # one way, compact ACT, this 2-core machine: a floor of 1 and of 2 inference times both
+        # ran into joint states 0.75 s old within about a second).
+        floor = max(1, math.ceil(INFERENCE_SHARE_LIMIT * max(self._inference_ns, default=0) / DT_NS))
+        return max(floor, self.config.execute_steps - self.lead_steps)
+
+    @property
+    def lead_steps(self) -> int:
+        """The measured lead (see :meth:`replan_period`) in steps; 0 before the first chunk."""
+        return max(self._leads, default=0)
 
     def _stale(self, now_ns: int) -> str | None:
         """Why the streams are stale at ``now_ns``, or None. In a run, ages count from its start at
@@ -179,15 +223,19 @@ class RobotRun:
                 return f"{what} are stale: the newest is {(now_ns - latest.stamp_ns) / 1e6:.0f} ms old"
         return None
 
-    def _infer(self) -> None:
+    def _infer(self, now_ns: int) -> None:
         from acorn.sim import Observation
 
         stamp_ns = self._state.stamp_ns
+        began = time.perf_counter_ns()
         qpos, qvel = self._state.value
         step = max(0, round((stamp_ns - self._start_ns) / DT_NS))
         observation = Observation(qpos=qpos, qvel=qvel, image=self._image.value, ee_positions=np.full((2, 3), np.nan),
                                   step=step, object_pose=np.zeros(7))
         chunk = np.asarray(self.policy.predict_action_chunk(observation), dtype=np.float64)  # (k, 14)
+        inference_ns = time.perf_counter_ns() - began
+        self._leads.append(int(math.ceil((2 * max(0, now_ns - stamp_ns) + inference_ns) / DT_NS)))
+        self._inference_ns.append(inference_ns)
         self._last_chunk_ns = stamp_ns
         self.chunks += 1
         self._send(stamp_ns, chunk)

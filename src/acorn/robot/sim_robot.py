@@ -16,6 +16,7 @@ shipped ``interbotix_aloha`` map makes it a simulated Interbotix ALOHA).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -47,6 +48,10 @@ class RobotCounters:
     accepted_trajectories: int = 0
     refused_trajectories: int = 0
     held_ticks: int = 0  # ticks after the step limit: the physics held
+    #: ticks at which the trajectory followed had run out (its last point held: the next one came
+    #: too late): a robot's missed steps
+    starved_ticks: int = 0
+    max_reward: int = 0
 
 
 class SimRobot:
@@ -63,10 +68,15 @@ class SimRobot:
         self.reward = 0
         self.success = False
         self.seed: int | None = None
+        self._reset_ns: int | None = None
 
-    def reset(self, seed: int) -> Observation:
-        """Start the scene of ``seed``; the arms hold the start pose until a trajectory comes."""
+    def reset(self, seed: int, now_ns: int | None = None) -> Observation:
+        """Start the scene of ``seed``; the arms hold the start pose until a trajectory comes. With
+        ``now_ns`` (the node's clock), a trajectory stamped before it is refused: it was planned
+        for the scene before the reset (a stop's hold still on its way over a slow link would
+        otherwise put the arms back where the last run left them)."""
         observation = self.sim.reset(seed)
+        self._reset_ns = now_ns
         self._observation = observation
         self.follower = TrajectoryFollower(observation.qpos)
         self.reward, self.success, self.seed = 0, False, int(seed)
@@ -80,6 +90,12 @@ class SimRobot:
         if self.follower is None:
             self.counters.refused_trajectories += 1
             reason = "the robot has not been reset yet (call the reset service first)"
+            self._log("warning", f"trajectory refused: {reason}")
+            return reason
+        if stamp_ns and self._reset_ns is not None and stamp_ns < self._reset_ns:
+            self.counters.refused_trajectories += 1
+            reason = (f"stamped {(self._reset_ns - stamp_ns) / 1e6:.0f} ms before the scene's reset: planned for the "
+                      "scene before it")
             self._log("warning", f"trajectory refused: {reason}")
             return reason
         try:
@@ -108,6 +124,11 @@ class SimRobot:
                 raise TrajectoryRefused(f"point {index}: {error}") from None
         return converted
 
+    def outcome(self) -> dict[str, object]:
+        """The sim's judgement of the scene since its reset (a simulator's, for benchmarks and
+        tests: a real robot has none): seed, success, max_reward and the counters."""
+        return {"seed": self.seed, "success": self.success, **dataclasses.asdict(self.counters)}
+
     def control_tick(self, now_ns: int) -> None:
         """One 50 Hz tick: command, physics step, joint state (and frame) out, stamped ``now_ns``."""
         if self.follower is None or self._observation is None:
@@ -117,9 +138,12 @@ class SimRobot:
             self.counters.held_ticks += 1
             observation = self._observation
         else:
-            result = self.sim.step(self.follower.command(now_ns))
+            command = self.follower.command(now_ns)
+            self.counters.starved_ticks += self.follower.past_end(now_ns)
+            result = self.sim.step(command)
             observation = result.observation
             self.reward, self.success = int(result.reward), self.success or bool(result.success)
+            self.counters.max_reward = max(self.counters.max_reward, self.reward)
             self._observation = observation
         names, position = self.joint_map.to_robot(observation.qpos)
         _, velocity = self.joint_map.to_robot(observation.qvel, velocity=True)

@@ -45,7 +45,7 @@ class PolicyRobotFace:
         self._node = node
         config = RobotRunConfig(max_steps=int(value("run_max_steps")), start_tolerance=float(value("start_tolerance")),
                                 max_observation_age_s=float(value("max_observation_age")),
-                                replan_steps=int(value("replan_steps")))
+                                replan_steps=int(value("replan_steps")), execute_steps=int(value("execute_steps")))
         self.run = RobotRun(policy, load_joint_map(value("joint_map")), config, self, stage_log(node), clock=self._now_ns)
         self._trajectory_pub = node.create_publisher(JointTrajectory, value("controller_topic"), STATE_QOS)
         self._event_pub = node.create_publisher(EpisodeEvent, topics.relative(topics.RUN_EVENTS), EVENT_QOS)

@@ -6,11 +6,14 @@ a free-running ``control_rate`` timer; ``sensor_msgs/JointState`` on ``robot_joi
 ``robot_image_topic`` stamped with the node's clock, in the names and units of ``joint_map``; ``trajectory_msgs/JointTrajectory`` taken on
 ``controller_topic`` with joint_trajectory_controller's semantics; the reset a service,
 ``~/reset`` (acorn_interfaces/srv/Reset, the seed in the request; ``NEXT_SEED`` takes the ``seed``
-parameter). None of the stack's ``/acorn/sim/*`` topics, no sim clock.
+parameter); ``~/task_outcome`` (std_srvs/Trigger) tells the sim's judgement since the reset (success,
+max reward, missed steps: for benchmarks, a robot has none). None of the stack's ``/acorn/sim/*``
+topics, no sim clock.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -19,6 +22,7 @@ from acorn_interfaces.srv import Reset
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, JointState
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from acorn.robot.joint_map import load_joint_map
@@ -30,6 +34,9 @@ from acorn_ros.runtime import stage_log
 
 #: The reset service's name, relative to the node (``/<namespace>/sim_bridge_node/reset``).
 RESET_SERVICE = "~/reset"
+#: The sim's judgement since the reset (std_srvs/Trigger; its message a JSON object of
+#: :meth:`acorn.robot.sim_robot.SimRobot.outcome`): for benchmarks and tests, a robot has none.
+OUTCOME_SERVICE = "~/task_outcome"
 
 
 class RobotFace:
@@ -48,6 +55,7 @@ class RobotFace:
         self._image_pub = node.create_publisher(Image, value("robot_image_topic"), IMAGE_QOS)
         node.create_subscription(JointTrajectory, value("controller_topic"), self._on_trajectory, STATE_QOS)
         node.create_service(Reset, RESET_SERVICE, self._on_reset)
+        node.create_service(Trigger, OUTCOME_SERVICE, self._on_outcome)
         node.create_timer(1.0 / value("control_rate"), self._tick)
 
     def _now_ns(self) -> int:
@@ -68,9 +76,14 @@ class RobotFace:
             response.success = False
             response.message = f"seed {request.seed} refused: give a seed >= 0, or {Reset.Request.NEXT_SEED} for the `seed` parameter"
             return response
-        self.robot.reset(seed)
+        self.robot.reset(seed, self._now_ns())
         node.set_parameters([Parameter("seed", Parameter.Type.INTEGER, seed + 1)])
         response.success = True
+        return response
+
+    def _on_outcome(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success = self.robot.seed is not None
+        response.message = json.dumps(self.robot.outcome()) if response.success else "not reset yet"
         return response
 
     # -- SimRobot's outputs (RobotOutputs) --------------------------------------------------

@@ -52,8 +52,11 @@
     run_max_steps: 400
     # robot: largest joint deviation from the start pose a run starts at
     start_tolerance: 0.15
-    # robot: steps after a chunk's observation when the next chunk is inferred
+    # robot: steps after a chunk's observation when the next chunk is inferred (-1: adapted to
+    # the measured latency, acorn.robot.policy_run)
     replan_steps: 25
+    # robot, replan_steps -1: how many of a chunk's first points are executed
+    execute_steps: 25
     # run one inference on a blank observation at start-up (the first torch call is ~10x slower)
     # and use its latency as the realtime initial estimate
     warmup: true
