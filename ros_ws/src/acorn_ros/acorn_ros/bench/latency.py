@@ -41,17 +41,21 @@ CAMERA_RATES: dict[int, int] = {50: 1, 25: 2, 10: 5}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--policy", default="checkpoints/act_compact", help="checkpoint folder or 'expert'")
+    parser.add_argument("--policy", default="checkpoints/act_compact",
+                        help="checkpoint folder or 'expert' (default checkpoints/act_compact)")
     parser.add_argument("--episodes", type=int, default=20, help="runs per latency (default 20)")
     parser.add_argument("--seed", type=int, default=1000, help="seed of the first run (default 1000)")
     parser.add_argument("--noise", default="normal", help="noise preset (default normal)")
     parser.add_argument("--latencies", type=float, nargs="+", default=[0, 25, 50, 100, 200],
                         help="one-way latencies to add [ms] (default 0 25 50 100 200)")
-    parser.add_argument("--max-steps", type=int, default=EPISODE_STEPS, help="a run's time limit [steps]")
-    parser.add_argument("--image-size", type=int, nargs=2, default=IMAGE_SIZE, metavar=("H", "W"))
+    parser.add_argument("--max-steps", type=int, default=EPISODE_STEPS,
+                        help=f"a run's time limit [steps] (default {EPISODE_STEPS})")
+    parser.add_argument("--image-size", type=int, nargs=2, default=IMAGE_SIZE, metavar=("H", "W"),
+                        help=f"camera frame size (default {IMAGE_SIZE[0]} {IMAGE_SIZE[1]})")
     parser.add_argument("--camera-rate", type=int, choices=sorted(CAMERA_RATES), default=10,
                         help="camera frames per second (default 10)")
-    parser.add_argument("--replan-steps", type=int, default=-1, help="the policy's replan_steps (-1: adapted)")
+    parser.add_argument("--replan-steps", type=int, default=-1,
+                        help="the policy's replan_steps (default -1: adapted to the measured latency)")
     parser.add_argument("--out", type=Path, default=None, help="folder for the results (default: a temporary one)")
     parser.add_argument("--logs", type=Path, default=None, help="folder for the nodes' logs (default: a temporary one)")
 
@@ -156,7 +160,9 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
     left.set_xlabel("added one-way latency [ms]")
     left.set_ylabel("success (95 % Wilson)")
     left.set_ylim(0, 1.05)
-    right.bar([str(int(x)) for x in latencies], missed)
+    bars = right.bar([str(int(x)) for x in latencies], missed)
+    right.bar_label(bars, labels=[str(m) for m in missed])
+    right.set_ylim(0, max(1, max(missed)) * 1.2)
     right.set_xlabel("added one-way latency [ms]")
     right.set_ylabel("missed steps (all runs)")
     figure.tight_layout()
