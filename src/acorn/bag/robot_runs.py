@@ -129,7 +129,7 @@ def read_robot_run(reader: BagReader, policy_override: str | None = None) -> Epi
 
 def _trajectory(message: Any) -> tuple[list[str], list[int], np.ndarray]:
     names = [str(name) for name in message.joint_names]
-    times = [int(p.time_from_start.sec) * 1_000_000_000 + int(p.time_from_start.nanosec) for p in message.points]
+    times = [time_ns_of(p.time_from_start) for p in message.points]  # a Duration has a Time's sec / nanosec
     points = np.array([np.asarray(p.positions, dtype=np.float64) for p in message.points], dtype=np.float64)
     return names, times, points.reshape(len(times), len(names)) if len(times) else np.zeros((0, len(names)))
 
