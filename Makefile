@@ -87,7 +87,7 @@ test: setup
 # clean shutdown, killed node, outside resets and foreign stacks, `ros2 run`-style start, the real
 # ROS 2 CLI, a real sweep with resume and a killed worker, a short chaos soak, a Ray sweep against
 # a loopback head.
-E2E_TESTS := tests/ros/test_launcher.py tests/ros/test_executor_equality.py tests/ros/test_chaos.py tests/ros/test_colcon_and_ros2_run.py tests/ros/test_ros2_cli.py tests/ros/test_realtime_episode.py \
+E2E_TESTS := tests/ros/test_launcher.py tests/ros/test_executor_equality.py tests/ros/test_chaos.py tests/ros/test_colcon_and_ros2_run.py tests/ros/test_ros2_cli.py tests/ros/test_realtime_episode.py tests/ros/test_across_hosts.py \
 	tests/evaluation/test_end_to_end.py tests/evaluation/test_ray_backend.py
 test-e2e: setup ros2-cli
 	$(ENV) $(PY) -m pytest -q -m slow $(E2E_TESTS)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from acorn.deploy.episodes import DT_NS, EpisodeEventError, EpisodeTracker
+from acorn.deploy.episodes import EpisodeEventError, EpisodeTracker
+from acorn.sim.constants import DT_NS
 
 
 def event(kind: str, episode_id: int, seed: int = 7) -> dict[str, str]:

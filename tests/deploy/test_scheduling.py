@@ -59,3 +59,64 @@ def test_without_the_permission_nothing_changes_and_the_reason_says_what_to_gran
 def test_a_priority_outside_1_to_99_is_refused(priority: int) -> None:
     with pytest.raises(ConfigError, match="SCHED_FIFO priority is 1..99"):
         use_realtime_priority(priority)
+
+
+NICE_CHILD = """
+import threading
+from acorn.deploy.scheduling import current_niceness, use_niceness
+
+seen = {}
+go = threading.Event()
+def report(name):
+    go.wait()
+    seen[name] = current_niceness()
+earlier = threading.Thread(target=report, args=("earlier",))
+earlier.start()
+refused = use_niceness(%d, this_thread_only=%s)
+later = threading.Thread(target=report, args=("later",))
+later.start()
+go.set()
+earlier.join(); later.join()
+print(repr(refused)); print(current_niceness(), seen["earlier"], seen["later"])
+"""
+
+
+@pytest.mark.parametrize(("only", "expected"), [(False, [7, 7, 7]), (True, [7, 0, 7])])
+def test_niceness_without_privilege_reaches_every_thread_or_only_the_calling_one_and_threads_it_starts(
+    only: bool, expected: list[int]
+) -> None:
+    """Run without CAP_SYS_NICE where setpriv exists (raising one's own nice value needs no privilege)."""
+    prefix = ["setpriv", "--bounding-set=-sys_nice", "--inh-caps=-sys_nice"] if shutil.which("setpriv") else []
+    result = subprocess.run([*prefix, sys.executable, "-c", NICE_CHILD % (7, only)],
+                            capture_output=True, text=True, timeout=60, check=True)
+    refused, niceness = result.stdout.strip().splitlines()
+    assert refused == "''"
+    assert [int(value) for value in niceness.split()] == expected
+
+
+@pytest.mark.parametrize("niceness", [-1, 20, True])
+def test_a_nice_value_outside_0_to_19_is_refused(niceness: int) -> None:
+    from acorn.deploy.scheduling import use_niceness
+
+    with pytest.raises(ConfigError, match="nice value here is 0..19"):
+        use_niceness(niceness)
+
+
+def test_a_process_leading_its_session_also_makes_its_autogroup_nicer_without_privilege() -> None:
+    """With autogroup, the fair scheduler shares between sessions first: a node in a session of
+    its own (the launcher starts each so) must set its session's nice for its own to count."""
+    from pathlib import Path
+
+    if not Path("/proc/self/autogroup").exists() or Path("/proc/sys/kernel/sched_autogroup_enabled").read_text().strip() != "1":
+        pytest.skip("this kernel does not group the scheduler by session")
+    if shutil.which("setsid") is None:
+        pytest.skip("setsid (util-linux) is needed to start a session")
+    prefix = ["setpriv", "--bounding-set=-sys_nice", "--inh-caps=-sys_nice"] if shutil.which("setpriv") else []
+    code = ("from acorn.deploy.scheduling import use_niceness; print(repr(use_niceness(6))); "
+            "print(open('/proc/self/autogroup').read().split()[-1])")
+    led = subprocess.run([*prefix, "setsid", "-w", sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert led.stdout.split() == ["''", "6"]
+    # not leading its session (this test's): the session's nice, shared with the rest of it, is left alone
+    before = Path("/proc/self/autogroup").read_text().split()[-1]
+    follower = subprocess.run([*prefix, sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert follower.stdout.split() == ["''", before]

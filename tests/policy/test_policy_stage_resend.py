@@ -143,3 +143,31 @@ def test_a_new_episode_forgets_the_last_answer(make_policy: Any) -> None:
     stage.episode_event(as_text(EpisodeEvent(event="start", episode_id=1, seed=4).values()), START_NS + 100 * DT_NS)
     stage.joint_state(START_NS, np.zeros(14), np.zeros(14))  # the old episode's step, re-sent late
     assert len(outputs.actions) == 1 and stage.repeated_answers == 0
+
+
+class RealtimeOutputs(Outputs):
+    def trajectory(self, stamp_ns: int, actions: np.ndarray) -> None:
+        pass
+
+
+def test_in_real_time_a_late_observation_still_records_the_planned_action_of_its_step(make_policy: Any) -> None:
+    """The sim executes its plan whatever an observation's age; the step's record (the action
+    topic the monitor records as a_t) holds the planned action, not nothing: without it one late
+    observation made the whole episode's bag incomplete (seen in acorn bench realtime under load)."""
+    policy = make_policy("act")
+    outputs = RealtimeOutputs()
+    stage = PolicyStage(policy, PolicyStageConfig(mode="realtime", max_observation_age_s=0.05), outputs,
+                        lambda level, text: None)
+    try:
+        stage.episode_event(as_text(EpisodeEvent(event="start", episode_id=0, seed=3).values()), START_NS)
+        observe(stage, 0)
+        assert stage._runner.wait_idle(10.0)  # type: ignore[union-attr]  # the first chunk landed
+        observe(stage, 1)
+        answered = len(outputs.actions)
+        stage.clock(START_NS + 10 * DT_NS)  # the sim is 0.2 s ahead: step 2's observation comes 160 ms late
+        late = observe(stage, 2)
+        assert stage.gate.stale_count == 1 and policy.inferences == 1
+        assert len(outputs.actions) == answered + 1 and outputs.actions[-1][0] == late
+        assert not np.array_equal(outputs.actions[-1][1], outputs.actions[-2][1])  # row 2 of the chunk, not a hold
+    finally:
+        stage.close()

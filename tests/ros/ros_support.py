@@ -13,20 +13,12 @@ from typing import Any
 import pytest
 
 from acorn.launcher.config import with_stack_profile
-from acorn_ros.launcher.nodes import node_executable
+from acorn_ros.launcher.nodes import command_with_parameters as node_command  # noqa: F401  (the tests import it from here)
 
 #: How long a started node may take to log ``ready`` [s].
 READY_TIMEOUT_S = 20.0
-
-
-def node_command(executable: str, params: dict[str, Any] | None = None, extra: list[str] | None = None) -> list[str]:
-    """Command line of a package executable (the venv's console script) with ``-p`` overrides."""
-    command = node_executable(executable)
-    ros_args = ["--ros-args"]
-    for name, value in (params or {}).items():
-        text = ("true" if value else "false") if isinstance(value, bool) else str(value)
-        ros_args += ["-p", f"{name}:={text}"]
-    return command + (ros_args if len(ros_args) > 1 else []) + list(extra or [])
+#: How long a new service client waits after ``service_is_ready`` before its first request [s].
+NEW_CLIENT_SETTLE_S = 0.5
 
 
 class Probe:
@@ -44,6 +36,7 @@ class Probe:
         self.executor = (executor_type or SingleThreadedExecutor)(context=self.context)
         self.executor.add_node(self.node)
         self._lock = threading.Lock()
+        self._clients: dict[str, Any] = {}
 
     def collect(self, message_type: type, topic: str, qos: Any) -> list[Any]:
         """Subscribe to ``topic``; received messages are appended to the returned list."""
@@ -66,15 +59,38 @@ class Probe:
         self.spin_until(lambda: False, seconds)
 
     def call(self, service_type: type, name: str, request: Any, timeout: float) -> Any:
-        """Call a service and return its response (fails the test on timeout)."""
-        client = self.node.create_client(service_type, name)
-        if not self.spin_until(client.service_is_ready, timeout):
+        """Call a service and return its response (fails the test on timeout).
+
+        One client per service, kept for the probe's life, and a new client's first request waits
+        :data:`NEW_CLIENT_SETTLE_S` after the service is ready: ``service_is_ready`` says the
+        client has matched the server, not that the server has matched the client's response
+        reader, and a response sent before that is lost (ros2/rmw_fastrtps#418, #467; a reset here
+        went unanswered for 15 s in a loaded CI run once each test made a fresh client per call)."""
+        client = self._clients.get(name)
+        if client is None:
+            client = self._clients[name] = self.node.create_client(service_type, name)
+            if not self.spin_until(client.service_is_ready, timeout):
+                pytest.fail(f"service {name} not available within {timeout} s")
+            self.spin_for(NEW_CLIENT_SETTLE_S)
+        elif not self.spin_until(client.service_is_ready, timeout):
             pytest.fail(f"service {name} not available within {timeout} s")
         future = client.call_async(request)
         if not self.spin_until(future.done, timeout):
             pytest.fail(f"service {name} did not answer within {timeout} s")
-        self.node.destroy_client(client)
         return future.result()
+
+    def start_run(self, service: str, request: Any, timeout: float) -> Any:
+        """``service`` (a policy node's ``~/start_run``) called until it stops refusing for want of a
+        first joint state or camera frame: the node's subscription may match the robot's publisher
+        later than the probe's does (seen in a loaded CI run); any other refusal is returned at once."""
+        from acorn_interfaces.srv import Reset
+
+        deadline = time.monotonic() + timeout
+        while True:
+            response = self.call(Reset, service, request, timeout)
+            if response.success or not response.message.endswith("received yet") or time.monotonic() > deadline:
+                return response
+            self.spin_for(0.2)
 
     def wait_for_subscribers(self, publisher: Any, count: int, timeout: float) -> None:
         if not self.spin_until(lambda: publisher.get_subscription_count() >= count, timeout):

@@ -105,3 +105,19 @@ def test_the_type_hash_bags_record_is_rosidls(name: str) -> None:
     generated = json.loads((INSTALLED / "msg" / f"{name}.json").read_text())
     (expected,) = [entry["hash_string"] for entry in generated["type_hashes"] if entry["type_name"] == full]
     assert message_definition(full)[1] == expected
+
+
+def test_message_class_finds_standard_and_stack_types_by_their_bag_names_and_says_what_is_wrong() -> None:
+    from acorn_interfaces.msg import EpisodeEvent
+    from sensor_msgs.msg import JointState
+
+    from acorn_ros.messages import message_class
+
+    assert message_class("sensor_msgs/msg/JointState") is JointState
+    assert message_class("acorn_interfaces/msg/EpisodeEvent") is EpisodeEvent
+    with pytest.raises(ValueError, match="package/msg/Name"):
+        message_class("sensor_msgs/JointState")
+    with pytest.raises(ValueError, match="not installed here.*install its package"):
+        message_class("no_such_pkg/msg/Thing")
+    with pytest.raises(ValueError, match="not installed here"):
+        message_class("sensor_msgs/msg/NoSuchMessage")

@@ -145,6 +145,21 @@ def test_the_sim_gets_the_runs_realtime_priority_and_a_bad_one_is_refused() -> N
         RunConfig(realtime_priority=100)
 
 
+def test_in_real_time_the_policy_noise_and_monitor_run_nicer_than_the_sim_and_a_bad_nice_is_refused(
+    tmp_path: Path,
+) -> None:
+    realtime = node_parameters(RunConfig(mode="realtime", background_nice=12, bag_dir=tmp_path))
+    assert [realtime[node].get("nice") for node in ("acorn_policy_node", "noise_injector_node", "safety_monitor_node")] == [12] * 3
+    assert "nice" not in realtime["sim_bridge_node"]
+    default = node_parameters(RunConfig(mode="realtime", bag_dir=tmp_path))  # background_nice 0: as before it existed
+    assert not [node for node, values in default.items() if "nice" in values]
+    lockstep = node_parameters(RunConfig(bag_dir=tmp_path))  # every node waits on the others: no one to favour
+    assert not [node for node, values in lockstep.items() if "nice" in values]
+    assert run_config_from_launch({"background_nice": "0"}).background_nice == 0
+    with pytest.raises(ConfigError, match="background_nice must be a nice value 0..19"):
+        RunConfig(background_nice=20)
+
+
 def test_a_node_can_be_started_through_its_entry_point_as_a_module_and_a_wrong_name_is_refused() -> None:
     from acorn_ros.launcher.nodes import node_executable
 

@@ -80,7 +80,7 @@ def run_episode(rig: FakeSimAndPolicy, episode_id: int, seed: int, first_tick: i
         ({"preset": "custom", "p": 1.5, "sigma": 0.1}, "parameter 'p': 1.5 must be [0.0, 1.0]"),
         ({"presett": "heavy"},
          "noise_injector_node has no parameter 'presett' (misspelled?); its parameters: controller_topic, interface, "
-         "joint_map, mode, p, plan_topic, preset, sigma, start_type_description_service, use_sim_time"),
+         "joint_map, mode, nice, p, plan_topic, preset, sigma, start_type_description_service, use_sim_time"),
     ],
     ids=["unknown_preset", "p_above_one", "misspelled_name"],
 )

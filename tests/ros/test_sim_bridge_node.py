@@ -70,8 +70,12 @@ class Rig:
     def send(self, positions: Any, stamp_ns: int, names: tuple[str, ...] = JOINT_NAMES) -> None:
         self.command_pub.publish(joint_state_message(names, positions, stamp_ns))
 
-    def end_event(self) -> dict[str, str]:
-        ends = lambda: [read_key_values(e) for e in self.events if read_key_values(e).get("event") == "end"]  # noqa: E731
+    def end_event(self, episode_id: int | None = None) -> dict[str, str]:
+        """The newest end event (of ``episode_id`` if given: a reset's end of the one before may
+        come after the events were cleared)."""
+        def ends() -> list[dict[str, str]]:
+            values = [read_key_values(e) for e in self.events if e.event == EpisodeEventMessage.END]
+            return [v for v in values if episode_id is None or v["episode_id"] == str(episode_id)]
         assert self.probe.spin_until(lambda: bool(ends()), TIMEOUT), "no episode end event"
         return ends()[-1]
 
@@ -252,7 +256,7 @@ def test_bad_command_is_rejected_counted_and_the_last_valid_command_held(bad_com
     rig.events.clear()
     rig.steps.clear()
     rig.joint_states.clear()
-    rig.reset()
+    episode_id, _seed = rig.reset()
     assert rig.probe.spin_until(lambda: bool(rig.joint_states) and bool(rig.steps), TIMEOUT)
     start_pose = joint_positions(rig.joint_states[-1])
     positions, names = BAD_COMMANDS[kind]
@@ -262,7 +266,7 @@ def test_bad_command_is_rejected_counted_and_the_last_valid_command_held(bad_com
     assert rig.probe.spin_until(lambda: len(rig.joint_states) >= 2, TIMEOUT)
     np.testing.assert_allclose(joint_positions(rig.joint_states[-1])[:6], start_pose[:6], atol=0.05)
     rig.halt_pub.publish(String(data="test over"))
-    end = rig.end_event()
+    end = rig.end_event(episode_id)
     assert end["rejected_commands"] == "1"
     assert process.returncode() is None, "node crashed on a bad command"
     assert "rejected command" in process.log_text()

@@ -69,7 +69,7 @@ def test_the_policy_node_in_robot_mode_drives_a_simulated_interbotix_aloha_throu
     plans: list[JointTrajectory] = probe.collect(JointTrajectory, CONTROLLER, STATE_QOS)
     assert probe.call(Reset, "/acorn/sim_bridge_node/reset", Reset.Request(seed=2), TIMEOUT).success
     assert probe.spin_until(lambda: len(states) >= 10, TIMEOUT)
-    started = probe.call(Reset, "/acorn/acorn_policy_node/start_run", Reset.Request(seed=2), TIMEOUT)
+    started = probe.start_run("/acorn/acorn_policy_node/start_run", Reset.Request(seed=2), TIMEOUT)
     assert started.success, started.message
     probe.spin_for(3.6)  # 150 steps of 20 ms, and a margin
     stopped = probe.call(Trigger, "/acorn/acorn_policy_node/stop_run", Trigger.Request(), TIMEOUT)
@@ -114,7 +114,7 @@ def test_a_run_on_a_simulated_interbotix_aloha_with_noise_and_monitor_in_robot_m
     safety = probe.collect(SafetyTerms, "/acorn/safety", SAFETY_QOS)
     assert probe.call(Reset, "/acorn/sim_bridge_node/reset", Reset.Request(seed=3), TIMEOUT).success
     probe.spin_for(0.5)
-    started = probe.call(Reset, "/acorn/acorn_policy_node/start_run", Reset.Request(seed=3), TIMEOUT)
+    started = probe.start_run("/acorn/acorn_policy_node/start_run", Reset.Request(seed=3), TIMEOUT)
     assert started.success, started.message
     probe.spin_for(2.0)
     names = {name for name, _ in probe.node.get_topic_names_and_types()}

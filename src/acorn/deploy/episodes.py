@@ -14,7 +14,7 @@ from typing import Literal
 from acorn.deploy.stage_log import Log
 from acorn.errors import AcornError
 from acorn.payloads import EpisodeEvent, PayloadError
-from acorn.sim.constants import DT_NS
+from acorn.sim.constants import step_of
 
 Change = Literal["started", "repeated", "ended", "other"]
 
@@ -35,7 +35,7 @@ class Episode:
 
     def step_of(self, stamp_ns: int) -> int:
         """The episode step of the observation stamped ``stamp_ns`` (0 = the reset observation)."""
-        return int(round((stamp_ns - self.start_ns) / DT_NS))
+        return step_of(stamp_ns, self.start_ns)
 
     def covers(self, stamp_ns: int) -> bool:
         """Whether an observation stamped ``stamp_ns`` belongs to this episode while it runs."""

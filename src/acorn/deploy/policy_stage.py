@@ -58,6 +58,7 @@ from acorn.deploy.modes import MODES
 from acorn.deploy.pairing import ObservationPairer, Pair
 from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
 from acorn.deploy.runner import Chunk, LockstepRunner, RealtimeRunner, StepResult
+from acorn.deploy.scheduling import NICE_PARAMETER
 from acorn.deploy.stage_log import Log, Throttle
 from acorn.deploy.staleness import StalenessGate
 from acorn.errors import InferenceError
@@ -118,6 +119,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "(-1: automatic, the p99 of the measured inference latency in steps + margin_steps)",
         in_range(-1, 10**6, integer=True),
     ),
+    NICE_PARAMETER,
     ParameterSpec(
         "torch_threads", 0, "torch intra-op threads (0: torch's default, one per core)", in_range(0, 256, integer=True)
     ),
@@ -401,6 +403,14 @@ class PolicyStage:
         if not accepted:
             self._warn("stale", f"not acting on the observation of step {step}: it is {age_s * 1e3:.0f} ms old "
                                 f"(max_observation_age {self.gate.max_age_s * 1e3:.0f} ms; {self.gate.stale_count} stale so far)")
+            if isinstance(self._runner, RealtimeRunner):
+                # The sim executes its plan whatever this observation's age: the step's record
+                # holds the planned action (or the held last one), as for a step no plan covers;
+                # without it a late observation made the whole episode's bag incomplete.
+                planned = self._run(lambda: self._runner.act(step), step, episode)  # type: ignore[union-attr]
+                action = planned.action if planned is not None and planned.action is not None else self._last_action
+                if action is not None:
+                    self._outputs.action(stamp_ns, action)
             self._status(stamp_ns, episode, step, StepResult(None), age_s)
             return
         result = self._run(compute, step, episode)

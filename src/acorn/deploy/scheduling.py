@@ -7,6 +7,13 @@ the same for a whole process: every thread it has (rclpy's executor, the middlew
 and, by inheritance, every thread it starts later. It needs CAP_SYS_NICE (root, or
 ``docker run --cap-add SYS_NICE``) or an rtprio limit (``ulimit -r``); without one it changes
 nothing and says so.
+
+Without privileges a process may still make itself *nicer* (:func:`use_niceness`): the work
+that can wait (the policy's chunk inference, the noise node, the monitor's recording) at a nice
+value of 10 weighs about a tenth of the sim's tick under Linux's fair scheduler, so the tick is
+served first when both cores are busy. That is what a robot PC that grants no real-time priority
+allows. Where the kernel groups processes by session (autogroup), a nice value counts only
+inside the session, so a process leading its own session also sets the session's.
 """
 
 from __future__ import annotations
@@ -14,10 +21,24 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from acorn.deploy.parameters import ParameterSpec, in_range
 from acorn.errors import ConfigError
 
 #: The priority ros2_control's controller manager uses for its update loop.
 DEFAULT_PRIORITY = 50
+#: The nicest (lowest-priority) nice value Linux has.
+MAX_NICENESS = 19
+#: The launcher's default nice value in real time for the work that can wait
+#: (RunConfig.background_nice): 0, every node equal as before it existed; 10 lowered the sim's
+#: worst-episode tick p99 by 4-5 ms but did not reach 22 ms (docs/results/realtime/README.md).
+BACKGROUND_NICENESS = 0
+#: The ``nice`` parameter of the nodes whose work can wait in real time (policy, noise, monitor):
+#: the sim executes the plan it holds at every tick; they need only keep a plan ahead of it.
+NICE_PARAMETER = ParameterSpec(
+    "nice", 0, f"nice value of the node's process (0..{MAX_NICENESS}; any process may lower its own priority: "
+               "in real time the sim's control tick is then served first when the cores are busy)",
+    in_range(0, MAX_NICENESS, integer=True),
+)
 
 
 def use_realtime_priority(priority: int = DEFAULT_PRIORITY) -> str:
@@ -61,3 +82,60 @@ def current_priority() -> int:
     if os.sched_getscheduler(0) not in (os.SCHED_FIFO, os.SCHED_RR):
         return 0
     return int(os.sched_getparam(0).sched_priority)
+
+
+def use_niceness(niceness: int, *, this_thread_only: bool = False) -> str:
+    """Lower this process's CPU priority to nice ``niceness`` (0..19): every thread it has and,
+    by inheritance, every thread it starts later; or only the calling thread. Needs no
+    privilege (a thread already nicer is left as it is).
+
+    Returns:
+        "" when done, else why not (the scheduling unchanged).
+
+    Raises:
+        ConfigError: ``niceness`` outside 0..19.
+    """
+    if isinstance(niceness, bool) or not 0 <= niceness <= MAX_NICENESS:
+        raise ConfigError(f"a nice value here is 0..{MAX_NICENESS} (higher: lower priority), got {niceness!r}")
+    if not hasattr(os, "setpriority"):
+        return "this platform has no nice values"
+    import threading
+
+    # Linux keeps a nice value per thread: PRIO_PROCESS with a thread id sets that thread's.
+    threads = ([threading.get_native_id()] if this_thread_only
+               else [int(task.name) for task in Path("/proc/self/task").iterdir()])
+    for thread in threads:
+        try:
+            if os.getpriority(os.PRIO_PROCESS, thread) < niceness:
+                os.setpriority(os.PRIO_PROCESS, thread, niceness)
+        except ProcessLookupError:  # the thread ended meanwhile
+            continue
+        except PermissionError as error:
+            return f"not permitted to set nice {niceness}: {error}"
+    return "" if this_thread_only else _autogroup_niceness(niceness)
+
+
+def _autogroup_niceness(niceness: int) -> str:
+    """With the kernel's autogroup on, the fair scheduler shares the CPU between sessions first
+    and a thread's nice counts only inside its session: a node started in a session of its own
+    (the launcher starts each so) weighs as much as the sim's whatever its nice. The session's
+    own nice is then set, but only where this process leads its session (what else is in it is
+    this process's own children, not, say, the sim started from the same shell)."""
+    group = Path("/proc/self/autogroup")
+    enabled = Path("/proc/sys/kernel/sched_autogroup_enabled")
+    try:
+        if not group.exists() or enabled.read_text().strip() != "1" or os.getsid(0) != os.getpid():
+            return ""
+        current = int(group.read_text().split("nice")[-1])
+        if current < niceness:
+            group.write_text(f"{niceness}\n")
+    except (OSError, ValueError) as error:
+        return f"not permitted to set the nice value of this session's autogroup ({group}): {error}"
+    return ""
+
+
+def current_niceness() -> int:
+    """The calling thread's nice value."""
+    import threading
+
+    return os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) if hasattr(os, "getpriority") else 0

@@ -17,7 +17,7 @@ import yaml
 from acorn import topics
 from acorn.deploy.modes import MODES, Mode
 from acorn.deploy.recording import expected_bag_bytes
-from acorn.deploy.scheduling import DEFAULT_PRIORITY
+from acorn.deploy.scheduling import BACKGROUND_NICENESS, DEFAULT_PRIORITY, MAX_NICENESS
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS, NoiseSpec
 from acorn.task import DEFAULT_TASK, EPISODE_STEPS, IMAGE_SIZE, TASK_NAMES
@@ -78,6 +78,10 @@ class RunConfig:
     realtime_priority: int = _option(DEFAULT_PRIORITY, "real time: the sim's SCHED_FIFO priority, as a robot "
                                                        "controller's (0: normal scheduling; needs CAP_SYS_NICE, else "
                                                        "the sim warns and runs normally)", metavar="P")
+    background_nice: int = _option(BACKGROUND_NICENESS, "real time: nice value of the policy, noise and monitor "
+                                                        "nodes (0..19, needs no privilege; the sim stays at 0, so "
+                                                        "its control tick is served first when the cores are "
+                                                        "busy; 0: all equal)", metavar="N")
     composed: bool = _option(False, "the fast path (lockstep): the sim, policy and noise nodes in one process on the "
                                     "lean executor with in-process hand-over (each still its own node, as ROS 2 "
                                     "composition does), the monitor in its own; the same bags, fewer wake-ups per step "
@@ -120,6 +124,8 @@ class RunConfig:
             raise ConfigError(
                 f"realtime_priority must be a SCHED_FIFO priority 1..99 or 0 (normal scheduling), got {self.realtime_priority!r}"
             )
+        if isinstance(self.background_nice, bool) or not 0 <= self.background_nice <= MAX_NICENESS:
+            raise ConfigError(f"background_nice must be a nice value 0..{MAX_NICENESS}, got {self.background_nice!r}")
         if self.domain_id is not None and not 0 <= self.domain_id <= 232:
             raise ConfigError(
                 f"ROS domain id must be in 0..232, got {self.domain_id}; leave --domain-id out to lease a free one"
@@ -150,7 +156,7 @@ class RunConfig:
 #: RunConfig's fields the launch file takes as arguments (``ros2 launch <the ROS package>
 #: acorn.launch.py NAME:=VALUE``): the options of ``acorn run`` that shape the nodes.
 LAUNCH_FIELDS: Final = ("policy", "task", "noise", "mode", "seed", "image_size", "max_steps", "record", "bag_dir", "references",
-                        "image_period", "cpu_threads", "namespace", "realtime_priority")
+                        "image_period", "cpu_threads", "namespace", "realtime_priority", "background_nice")
 
 
 def _launch_arguments() -> dict[str, str]:
@@ -191,7 +197,7 @@ def launch_defaults() -> dict[str, str]:
         "max_steps": str(config.max_steps), "record": str(config.record).lower(), "bag_dir": str(config.bag_dir),
         "references": optional(config.references), "image_period": optional(config.image_period),
         "cpu_threads": optional(config.cpu_threads), "namespace": config.namespace,
-        "realtime_priority": str(config.realtime_priority),
+        "realtime_priority": str(config.realtime_priority), "background_nice": str(config.background_nice),
     }
     assert set(text) == set(LAUNCH_ARGUMENTS)
     return text
@@ -228,6 +234,7 @@ def run_config_from_launch(values: dict[str, str]) -> RunConfig:
         references=Path(text["references"]) if text["references"].strip() else None,
         image_period=optional_integer("image_period"), cpu_threads=optional_integer("cpu_threads"),
         namespace=text["namespace"], realtime_priority=integer("realtime_priority"),
+        background_nice=integer("background_nice"),
     )
 
 
@@ -340,6 +347,8 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
         },
         NOISE_NODE: noise_parameters(config.noise_spec) | {"mode": config.mode},
     }
+    if config.mode == "realtime" and config.background_nice:  # the sim runs its plan: the others need only keep one ahead
+        parameters[POLICY_NODE]["nice"] = parameters[NOISE_NODE]["nice"] = config.background_nice
     if config.cpu_threads is not None:
         parameters[POLICY_NODE]["torch_threads"] = config.cpu_threads
     elif config.mode == "realtime":
@@ -359,6 +368,8 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
         ) / 2**20
         if config.references is not None:
             monitor["references"] = str(Path(config.references).resolve())
+        if config.mode == "realtime" and config.background_nice:
+            monitor["nice"] = config.background_nice
         parameters[MONITOR_NODE] = monitor
     return parameters
 

@@ -40,7 +40,7 @@ import numpy as np
 from acorn.deploy.stage_log import Log
 from acorn.payloads import EpisodeEvent
 from acorn.robot.joint_map import JointMap, JointMapError
-from acorn.sim.constants import DT_NS, START_ARM_POSE, joint_vector
+from acorn.sim.constants import DT_NS, START_ARM_POSE, joint_vector, step_of
 from acorn.task import EPISODE_STEPS, JOINT_NAMES
 
 #: How many chunks' leads the adapted replanning period goes by (the largest of them).
@@ -229,7 +229,7 @@ class RobotRun:
         stamp_ns = self._state.stamp_ns
         began = time.perf_counter_ns()
         qpos, qvel = self._state.value
-        step = max(0, round((stamp_ns - self._start_ns) / DT_NS))
+        step = max(0, step_of(stamp_ns, self._start_ns))
         observation = Observation(qpos=qpos, qvel=qvel, image=self._image.value, ee_positions=np.full((2, 3), np.nan),
                                   step=step, object_pose=np.zeros(7))
         chunk = np.asarray(self.policy.predict_action_chunk(observation), dtype=np.float64)  # (k, 14)

@@ -29,7 +29,7 @@ import numpy as np
 
 from acorn.robot.joint_map import JointMap
 from acorn.robot.policy_run import is_hold
-from acorn.sim.constants import DT_NS
+from acorn.sim.constants import DT_NS, step_of
 from acorn.sim.kinematics import EndEffectors
 
 
@@ -88,7 +88,7 @@ class RunSteps:
         self.late_plans = 0
 
     def step_of(self, stamp_ns: int) -> int:
-        return int(round((stamp_ns - self.start_ns) / DT_NS))
+        return step_of(stamp_ns, self.start_ns)
 
     def joint_state(self, stamp_ns: int, names: Sequence[str], positions: Sequence[float] | np.ndarray) -> None:
         """A JointState (the robot's names and units); raises JointMapError for a robot that lacks a joint."""

@@ -170,3 +170,9 @@ def sample_insertion_pose(seed: int) -> np.ndarray:
         ranges = np.array([x_range, OBJECT_Y_RANGE, (CUBE_Z, CUBE_Z)])  # (3, 2)
         poses.append(np.concatenate([rng.uniform(ranges[:, 0], ranges[:, 1]), identity]))
     return np.concatenate(poses)
+
+
+def step_of(stamp_ns: int, start_ns: int) -> int:
+    """The control step of a message stamped ``stamp_ns`` in an episode or run whose step 0 is
+    stamped ``start_ns``: the nearest multiple of DT_NS (robot clocks do not stamp exactly)."""
+    return int(round((stamp_ns - start_ns) / DT_NS))

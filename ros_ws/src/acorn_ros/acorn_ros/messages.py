@@ -9,6 +9,7 @@ package hold the same key/values in a diagnostic_msgs/DiagnosticArray of one sta
 from __future__ import annotations
 
 import array
+import importlib
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
@@ -31,6 +32,22 @@ from acorn.sim.constants import (
 JOINTS = joint_state_codec(tuple(JOINT_NAMES))  # the one codec of that order (the noise node's echo finds it too)
 NANOSECONDS_PER_SECOND = 1_000_000_000
 T = TypeVar("T")
+
+
+def message_class(msgtype: str) -> type:
+    """The Python class of a ROS message type named as in bags and ``ros2 topic``
+    (``package/msg/Name``), imported from its package; a clear error if it is not installed."""
+    package, kind, name = (msgtype.split("/") + ["", ""])[:3]
+    if kind != "msg" or not package or not name:
+        raise ValueError(f"{msgtype!r} is not a message type name: expected package/msg/Name")
+    try:
+        found = getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError) as error:
+        raise ValueError(f"message type {msgtype} is not installed here ({error}): install its package "
+                         "or source the workspace that builds it") from None
+    if not isinstance(found, type):
+        raise ValueError(f"{msgtype} names {found!r}, not a message class")
+    return found
 
 
 def read_or_warn(logger: Any, read: Callable[[bytes], T], data: bytes, what: str) -> T | None:

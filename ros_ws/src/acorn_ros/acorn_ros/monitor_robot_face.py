@@ -16,10 +16,8 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from acorn_interfaces.msg import EpisodeEvent
 from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import String
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from acorn import interfaces, topics
@@ -30,15 +28,12 @@ from acorn.robot.joint_map import load_joint_map
 from acorn.robot.run_monitor import TOPIC_KEYS, RunMonitor, recorded_topics, run_metadata
 from acorn.robot.run_steps import RunSteps
 from acorn.sim.kinematics import EndEffectors
-from acorn_ros.messages import ns_from_time, trajectory_contents
+from acorn_ros.messages import message_class, ns_from_time, trajectory_contents
 from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, RECORDER_IMAGE_QOS, STATE_QOS
 from acorn_ros.runtime import stage_log
 
 #: The stack's own topics among a run's (namespace-relative; the robot's are absolute).
 _OURS = (topics.RUN_EVENTS, topics.SAFETY, topics.HALT)
-_CLASSES: dict[str, type] = {"sensor_msgs/msg/JointState": JointState, "sensor_msgs/msg/Image": Image,
-                             "trajectory_msgs/msg/JointTrajectory": JointTrajectory, "std_msgs/msg/String": String,
-                             interfaces.EPISODE_EVENT: EpisodeEvent}
 
 
 class MonitorRobotFace:
@@ -69,7 +64,7 @@ class MonitorRobotFace:
                 continue
             qos = {topics.RUN_EVENTS: EVENT_SUBSCRIBER_QOS, robot_topics["robot_image_topic"]: RECORDER_IMAGE_QOS}.get(
                 name, STATE_QOS)
-            node.create_subscription(_CLASSES[msgtype], topics.relative(name) if name in _OURS else name,
+            node.create_subscription(message_class(msgtype), topics.relative(name) if name in _OURS else name,
                                      self._callback(name), qos, raw=True)
 
     def _callback(self, name: str) -> Callable[[bytes], None]:

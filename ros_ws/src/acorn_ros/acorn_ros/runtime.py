@@ -108,6 +108,20 @@ def refuse_undeclared_overrides(node: object) -> None:
         )
 
 
+def use_node_niceness(node: Any, niceness: int) -> None:
+    """Apply a node's ``nice`` parameter (:data:`acorn.deploy.scheduling.NICE_PARAMETER`) to its
+    whole process, logging it; a refusal is warned about and the node runs at the normal priority."""
+    from acorn.deploy.scheduling import use_niceness
+
+    if not niceness:
+        return
+    refused = use_niceness(int(niceness))
+    if refused:
+        node.get_logger().warning(f"nice {niceness} refused ({refused}); running at the normal priority")
+    else:
+        node.get_logger().info(f"running at nice {niceness}")
+
+
 class StackNode(Node):
     """A node of the stack: an rclpy Node whose publishers and subscriptions get no default QoS
     event handler unless the call passes its own ``event_callbacks``.

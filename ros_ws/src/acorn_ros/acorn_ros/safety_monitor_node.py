@@ -22,16 +22,10 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from acorn_interfaces.msg import ChunkSwitch, EpisodeEvent, NoiseEvent, SafetyTerms
-from acorn_interfaces.msg import PolicyStatus as PolicyStatusMessage
 from acorn_interfaces.msg import RecorderStatus as RecorderStatusMessage
-from acorn_interfaces.msg import SimStep as SimStepMessage
+from acorn_interfaces.msg import SafetyTerms
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseArray
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
-from trajectory_msgs.msg import JointTrajectory
 
 from acorn import interfaces, topics
 from acorn.bag.episodes import RECORDED_TOPICS
@@ -42,21 +36,15 @@ from acorn.deploy.monitor_stage import MonitorStage
 from acorn.deploy.monitoring import Level
 from acorn.deploy.recording import RECORDING_READY, describe_image_recording
 from acorn.payloads import RECORDER_READY, RecorderStatus
-from acorn_ros.messages import JOINTS, read_or_warn
+from acorn_ros.messages import JOINTS, message_class, read_or_warn
 from acorn_ros.monitor_robot_face import MonitorRobotFace
 from acorn_ros.qos import DIAGNOSTICS_QOS, EVENT_SUBSCRIBER_QOS, RECORDER_IMAGE_QOS, RECORDER_STATUS_QOS, SAFETY_QOS, STATE_QOS
 from acorn_ros.qos import offered_qos_yaml as _offered_qos_yaml
-from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log
+from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log, use_node_niceness
 
 NODE_NAME = "safety_monitor_node"
 __all__ = ["NODE_NAME", "PARAMETERS", "SafetyMonitorNode", "main"]
 #: The message class of each recorded bag type.
-CLASSES: dict[str, type] = {"sensor_msgs/msg/Image": Image, "sensor_msgs/msg/JointState": JointState,
-                            "geometry_msgs/msg/PoseArray": PoseArray, "diagnostic_msgs/msg/DiagnosticArray": DiagnosticArray,
-                            "rosgraph_msgs/msg/Clock": Clock, "trajectory_msgs/msg/JointTrajectory": JointTrajectory,
-                            "std_msgs/msg/String": String, interfaces.POLICY_STATUS: PolicyStatusMessage,
-                            interfaces.NOISE_EVENT: NoiseEvent, interfaces.CHUNK_SWITCH: ChunkSwitch,
-                            interfaces.SIM_STEP: SimStepMessage, interfaces.EPISODE_EVENT: EpisodeEvent}
 #: The recorded topics not subscribed with STATE_QOS.
 SUBSCRIPTION_QOS = {topics.CAMERA_IMAGE: RECORDER_IMAGE_QOS, topics.EPISODE_EVENTS: EVENT_SUBSCRIBER_QOS}
 #: What rmw reports when it has no publication sequence number (rmw's UNSUPPORTED is UINT64_MAX).
@@ -77,6 +65,7 @@ class SafetyMonitorNode(StackNode):
         def value(name: str) -> Any:
             return self.get_parameter(name).value
 
+        use_node_niceness(self, value("nice"))
         config = MonitorStageConfig.from_parameters(value)
         wire = {name: self.resolve_topic_name(topics.relative(name)) for name in RECORDED_TOPICS}
         self._canonical = {name: canonical for canonical, name in wire.items()}
@@ -115,7 +104,7 @@ class SafetyMonitorNode(StackNode):
             if stage.recorder is None and name not in handlers:
                 continue
             qos = SUBSCRIPTION_QOS.get(name, STATE_QOS)
-            message_type = CLASSES[SUBSCRIBED_TOPICS[name]]
+            message_type = message_class(SUBSCRIBED_TOPICS[name])
             # rclpy passes the message info to a two-argument callback (its annotation says one).
             subscription = self.create_subscription(
                 message_type, topics.relative(name), self._raw_callback(name, handlers.get(name)),

@@ -33,6 +33,9 @@
     # realtime: ask for the next chunk when this many planned steps are left (-1: automatic, the
     # p99 of the measured inference latency in steps + margin_steps)
     replan_threshold: -1
+    # nice value of the node's process (0..19; any process may lower its own priority: in real
+    # time the sim's control tick is then served first when the cores are busy)
+    nice: 0
     # torch intra-op threads (0: torch's default, one per core)
     torch_threads: 0
     # stack: the stack's own topics; robot: only a robot's standard interfaces (joint states, a

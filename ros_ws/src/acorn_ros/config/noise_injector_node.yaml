@@ -22,3 +22,6 @@
     # robot: the robot's joint names and gripper units (a shipped map: sim, interbotix_aloha; or
     # a YAML file, acorn.robot.joint_map)
     joint_map: sim
+    # nice value of the node's process (0..19; any process may lower its own priority: in real
+    # time the sim's control tick is then served first when the cores are busy)
+    nice: 0

@@ -77,6 +77,9 @@
     # robot: a step's terms are computed once a joint state this much newer has come [s] (a plan
     # arriving later than this after its stamp is counted late)
     settle: 0.2
+    # nice value of the node's process (0..19; any process may lower its own priority: in real
+    # time the sim's control tick is then served first when the cores are busy)
+    nice: 0
     # lockstep: finalise the ended episode's bag as soon as every message it sent is in, or once
     # nothing has arrived for this long [s] (close_grace stays the limit; 0: wait the whole
     # grace)

@@ -60,19 +60,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--logs", type=Path, default=None, help="folder for the nodes' logs (default: a temporary one)")
 
 
-def _command(node: str, params: dict[str, Any]) -> list[str]:
-    from acorn_ros.launcher.nodes import node_executable
-
-    arguments = ["--ros-args"]
-    for name, value in params.items():
-        text = ("true" if value else "false") if isinstance(value, bool) else str(value)
-        arguments += ["-p", f"{name}:={text}"]
-    return node_executable(node) + arguments
-
-
 def run_latency(args: argparse.Namespace, latency_ms: float, work: Path, env: dict[str, str]) -> dict[str, Any]:
     """The runs at one latency; their rows and the measured holds and leads."""
     from acorn.launcher.processes import NodeProcess
+    from acorn_ros.launcher.nodes import command_with_parameters as node_command
     from acorn_ros.tools.netns import in_namespace, two_hosts
 
     work.mkdir(parents=True, exist_ok=True)
@@ -90,13 +81,13 @@ def run_latency(args: argparse.Namespace, latency_ms: float, work: Path, env: di
             return process
 
         try:
-            start(hosts.robot, "sim", _command("sim_bridge_node", {
+            start(hosts.robot, "sim", node_command("sim_bridge_node", {
                 "interface": "ros2_control", "image_height": height, "image_width": width,
                 "image_period": CAMERA_RATES[args.camera_rate], "max_steps": args.max_steps + 200}))
-            start(hosts.robot, "noise", _command("noise_injector_node", {"interface": "robot", "preset": args.noise}))
+            start(hosts.robot, "noise", node_command("noise_injector_node", {"interface": "robot", "preset": args.noise}))
             relay = start(hosts.policy, "relay", [sys.executable, "-m", "acorn_ros.tools.delay_relay", "--ros-args",
                                                    "-p", f"delay_ms:={float(latency_ms)}", "-p", f"relays:={relays}"])
-            policy = start(hosts.policy, "policy", _command("acorn_policy_node", {
+            policy = start(hosts.policy, "policy", node_command("acorn_policy_node", {
                 "policy": args.policy, "interface": "robot", "robot_joint_state_topic": "/relayed/joint_states",
                 "robot_image_topic": "/relayed/image", "controller_topic": "/relayed/plan",
                 "image_height": height, "image_width": width, "run_max_steps": args.max_steps,

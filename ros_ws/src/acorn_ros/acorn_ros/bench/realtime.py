@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from acorn import exit_codes
-from acorn.deploy.scheduling import DEFAULT_PRIORITY
+from acorn.deploy.scheduling import BACKGROUND_NICENESS, DEFAULT_PRIORITY
 from acorn.payloads import EpisodeEvent
 from acorn.task import EPISODE_STEPS, IMAGE_SIZE
 
@@ -83,23 +83,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"real time: one run per sim SCHED_FIFO priority (0: normal scheduling); e.g. 0 {DEFAULT_PRIORITY} "
         f"compares them in one run (default {DEFAULT_PRIORITY})",
     )
+    parser.add_argument(
+        "--background-nice", type=int, nargs="+", default=[BACKGROUND_NICENESS], metavar="N",
+        help="real time: one run per nice value of the policy, noise and monitor nodes (0: all equal to the "
+        f"sim); e.g. 0 10 compares them in one run (default {BACKGROUND_NICENESS})",
+    )
     parser.add_argument("--out", type=Path, default=None, help="folder for logs and bags (default: a temporary one)")
 
 
-def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0) -> ModeResult:
-    """All episodes of ``mode`` through one stack (real time: with the sim at ``priority``)."""
+def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0,
+             nice: int = BACKGROUND_NICENESS, label: str | None = None) -> ModeResult:
+    """All episodes of ``mode`` through one stack (real time: with the sim at ``priority``, the
+    policy, noise and monitor nodes at ``nice``)."""
     from acorn.launcher.config import RunConfig
     from acorn.launcher.outcome import StackError
     from acorn_ros.launcher.stack import Stack
 
-    label = mode if mode == "lockstep" else f"{mode} P{priority}"
+    label = label or (mode if mode == "lockstep" else f"{mode} P{priority}")
     folder = label.replace(" ", "_")
     config = RunConfig(
         policy=args.policy, noise=args.noise, episodes=args.episodes, seed=args.seed, mode=mode,  # type: ignore[arg-type]
         image_size=(args.image_size[0], args.image_size[1]), max_steps=args.max_steps, record=not args.no_record,
         bag_dir=work / "bags" / folder, cpu_threads=args.cpu_threads,
         image_period=CAMERA_RATES[args.camera_rate] if mode == "realtime" else None,
-        realtime_priority=priority,
+        realtime_priority=priority, background_nice=nice,
     )
     result = ModeResult(label)
     with Stack(config, log_dir=work / folder) as stack:
@@ -112,7 +119,8 @@ def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0)
             if not outcome.valid:  # ended, but its bag is not whole: counted, and said
                 result.invalid.append(f"seed {outcome.seed}: {outcome.reason}")
             print(f"  {label} seed {outcome.seed}: {'success' if outcome.success else 'fail'}, {outcome.steps} steps, "
-                  f"missed {result.missed[-1]}" + ("" if outcome.valid else f" (INVALID: {outcome.reason})"), flush=True)
+                  f"missed {result.missed[-1]}, tick p99 {result.period_p99_ms[-1]:.1f} ms"
+                  + ("" if outcome.valid else f" (INVALID: {outcome.reason})"), flush=True)
     return result
 
 
@@ -130,7 +138,7 @@ def table(results: list[ModeResult]) -> str:
     """One row per mode (the same seeds)."""
     from acorn.evaluation.statistics import wilson_interval
 
-    header = (f"{'mode':<13} {'success':>8} {'95% interval':>14} {'missed steps':>16} {'tick p50':>9} "
+    header = (f"{'mode':<17} {'success':>8} {'95% interval':>14} {'missed steps':>16} {'tick p50':>9} "
               f"{'p99 (worst ep)':>15} {'max':>7} {'chunk age p50':>14} {'age max':>8} {'refused':>8}")
     rows = [header]
     for r in results:
@@ -138,7 +146,7 @@ def table(results: list[ModeResult]) -> str:
         low, high = wilson_interval(k, n)
         steps, missed = sum(r.steps), sum(r.missed)
         rows.append(
-            f"{r.mode:<13} {f'{k}/{n}':>8} {f'{low:.2f}-{high:.2f}':>14} "
+            f"{r.mode:<17} {f'{k}/{n}':>8} {f'{low:.2f}-{high:.2f}':>14} "
             f"{f'{missed}/{steps} ({100 * missed / max(steps, 1):.1f}%)':>16} "
             f"{_median(r.period_p50_ms):>7.1f}ms {_max(r.period_p99_ms):>13.1f}ms {_max(r.period_max_ms):>5.1f}ms "
             f"{_median(r.switch_age_p50_ms):>12.1f}ms {_max(r.switch_age_max_ms):>6.1f}ms {sum(r.rejected):>8}"
@@ -169,12 +177,15 @@ def run(args: argparse.Namespace) -> int:
     print(f"policy {args.policy}, noise {args.noise}, seeds {seeds}, {args.image_size[0]}x{args.image_size[1]}, "
           f"camera {args.camera_rate} Hz in real time, recording {'off' if args.no_record else 'on'}", flush=True)
     lockstep = run_mode(args, "lockstep", work)
-    realtimes = [run_mode(args, "realtime", work, priority) for priority in args.priorities]
+    runs = [(priority, nice) for priority in args.priorities for nice in args.background_nice]
+    realtimes = [run_mode(args, "realtime", work, priority, nice,
+                          f"realtime P{priority}" + (f" n{nice}" if len(args.background_nice) > 1 else ""))
+                 for priority, nice in runs]
     print(table([lockstep, *realtimes]))
     for result in (lockstep, *realtimes):
         for line in result.invalid:
             print(f"INVALID {result.mode} {line}")
-    for result, priority in zip(realtimes, args.priorities, strict=True):
+    for result, (priority, _nice) in zip(realtimes, runs, strict=True):
         if priority and not all(p == priority for p in result.priorities):
             print(f"warning: {result.mode}: the sim ran under normal scheduling (not permitted to use SCHED_FIFO; "
                   "see the sim's log)")

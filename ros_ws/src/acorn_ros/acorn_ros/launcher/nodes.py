@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 from acorn import topics
 
@@ -31,6 +32,16 @@ def node_executable(node: str) -> list[str]:
         if script.exists():
             return [str(script)]
     return [sys.executable, "-m", "acorn_ros.entry", node]
+
+
+def command_with_parameters(node: str, params: dict[str, Any] | None = None, extra: list[str] | None = None) -> list[str]:
+    """``node``'s command line (:func:`node_executable`) with ``-p name:=value`` overrides (booleans
+    as ROS spells them) and ``extra`` arguments after."""
+    arguments = ["--ros-args"]
+    for name, value in (params or {}).items():
+        text = ("true" if value else "false") if isinstance(value, bool) else str(value)
+        arguments += ["-p", f"{name}:={text}"]
+    return node_executable(node) + (arguments if len(arguments) > 1 else []) + list(extra or [])
 
 
 def ros_arguments(parameter_files: list[Path], namespace: str) -> list[str]:
