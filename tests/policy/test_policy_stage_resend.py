@@ -163,10 +163,12 @@ def test_in_real_time_a_late_observation_still_records_the_planned_action_of_its
         observe(stage, 0)
         assert stage._runner.wait_idle(10.0)  # type: ignore[union-attr]  # the first chunk landed
         observe(stage, 1)
-        answered = len(outputs.actions)
+        assert stage._runner.wait_idle(10.0)  # type: ignore[union-attr]  # (a chunk step 1 asked for, landed)
+        answered, inferences = len(outputs.actions), policy.inferences
         stage.clock(START_NS + 10 * DT_NS)  # the sim is 0.2 s ahead: step 2's observation comes 160 ms late
         late = observe(stage, 2)
-        assert stage.gate.stale_count == 1 and policy.inferences == 1
+        assert stage._runner.wait_idle(10.0)  # type: ignore[union-attr]
+        assert stage.gate.stale_count == 1 and policy.inferences == inferences  # the late frame started nothing
         assert len(outputs.actions) == answered + 1 and outputs.actions[-1][0] == late
         assert not np.array_equal(outputs.actions[-1][1], outputs.actions[-2][1])  # row 2 of the chunk, not a hold
     finally:
