@@ -34,6 +34,7 @@ setup(
             "replay = acorn_ros.commands.replay",
             "watch = acorn_ros.commands.watch",
             "foxglove = acorn_ros.commands.foxglove",
+            "robot = acorn_ros.commands.robot",
         ],
         "acorn.bench": [
             "stack = acorn_ros.bench.stack",
