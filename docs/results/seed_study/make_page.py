@@ -27,7 +27,7 @@ HERE = Path(__file__).resolve().parent
 #: Fine-tunes whose process was ended between sessions and resumed from their last checkpoint (the
 #: loop's randomness is a function of (seed, step); tests/policy/test_training.py checks that a resumed
 #: run continues as the uninterrupted one); their /usr/bin/time covers the resumed part only.
-RESUMED = {"E_s7": 750, "A_s8": 750, "C_s8": 750, "E_s8": 750}
+RESUMED = {"E_s7": 750, "A_s8": 750, "C_s8": 750, "E_s8": 750, "A_s9": 250, "C_s9": 250}
 ARMS = {"A": "ACORN, the paper's literal reading (hinge averaged over steps)",
         "C": "ACT's own objective, L1 + 10 KL (the baseline of the same budget)",
         "E": "ACORN, hinge averaged over steps x joints (the reading shipped as acorn_compact)"}
@@ -201,7 +201,8 @@ def main() -> int:
                              if math.isfinite(diff) and math.isfinite(low) else "—")
             lines.append(f"| {first} − {second} | {level} | " + " | ".join(cells) + " |")
     lines += ["", "## Training", "", "Wall and CPU time of each fine-tune (`/usr/bin/time`; two at a time, other work beside",
-              "them): `train/<fine-tune>/*.time`; the training logs: `train/<fine-tune>/train_log.csv`.", ""]
+              "them, and some stopped with SIGSTOP while benchmarks and CI ran, so wall overstates the training's own time:",
+              "CPU is the measure): `train/<fine-tune>/*.time`; the training logs: `train/<fine-tune>/train_log.csv`.", ""]
     for path in sorted((HERE / "train").glob("*/*.time")):
         name = path.parent.name
         resumed = f" (resumed at step {RESUMED[name]}: the time of the part after the resume only)" if name in RESUMED else ""
