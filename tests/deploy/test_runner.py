@@ -232,4 +232,3 @@ def test_realtime_runner_keeps_an_observation_offered_while_the_policy_resets():
         assert runner.act(0).action is not None
     finally:
         runner.close()
-

@@ -68,6 +68,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 
 def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
     """The command line of each node this run starts, in start order."""
+    from acorn.launcher.config import policy_label
     from acorn_ros.launcher.nodes import command_with_parameters
 
     robot = {"interface": "robot", "joint_map": args.joint_map}
@@ -82,12 +83,12 @@ def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
     if not args.no_record:
         monitor: dict[str, Any] = {**robot, **topics_in, "plan_topic": PLAN_TOPIC, "controller_topic": args.controller_topic,
                                    "bag_dir": str(args.bag_dir.resolve()), "noise_preset": args.noise,
-                                   "policy_name": Path(args.policy).name if args.policy != "expert" else "expert"}
+                                   "policy_name": policy_label(args.policy)}
         if args.references is not None:
             monitor["references"] = str(args.references.resolve())
         commands["safety_monitor_node"] = command_with_parameters("safety_monitor_node", monitor)
     commands["acorn_policy_node"] = command_with_parameters("acorn_policy_node", {
-        **robot, **topics_in, "policy": str(Path(args.policy).resolve()) if args.policy != "expert" else "expert",
+        **robot, **topics_in, "policy": policy_label(args.policy),
         "controller_topic": PLAN_TOPIC, "run_max_steps": args.run_max_steps,
         "max_observation_age": args.max_observation_age})
     return commands
