@@ -113,10 +113,11 @@ def test_a_process_leading_its_session_also_makes_its_autogroup_nicer_without_pr
         pytest.skip("setsid (util-linux) is needed to start a session")
     prefix = ["setpriv", "--bounding-set=-sys_nice", "--inh-caps=-sys_nice"] if shutil.which("setpriv") else []
     code = ("from acorn.deploy.scheduling import use_niceness; print(repr(use_niceness(6))); "
-            "print(open('/proc/self/autogroup').read().split()[-1])")
+            "print(open('/proc/self/autogroup').read().split()[-1:])")
     led = subprocess.run([*prefix, "setsid", "-w", sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
-    assert led.stdout.split() == ["''", "6"]
-    # not leading its session (this test's): the session's nice, shared with the rest of it, is left alone
-    before = Path("/proc/self/autogroup").read_text().split()[-1]
+    assert led.stdout.splitlines() == ["''", "['6']"]
+    # not leading its session (this test's): the session's nice, shared with the rest of it, is left
+    # alone. A process in init's session (a CI runner's may be) is in no autogroup and reads none.
+    before = Path("/proc/self/autogroup").read_text().split()[-1:]
     follower = subprocess.run([*prefix, sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
-    assert follower.stdout.split() == ["''", before]
+    assert follower.stdout.splitlines() == ["''", repr(before)]
