@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from acorn.launcher.config import with_stack_profile
+from acorn.launcher.config import node_process_env, with_stack_profile
 from acorn_ros.launcher.nodes import command_with_parameters as node_command  # noqa: F401  (the tests import it from here)
 
 #: How long a started node may take to log ``ready`` [s].
@@ -106,14 +106,7 @@ class Probe:
 
 def node_env(domain_id: int) -> dict[str, str]:
     """Environment of node processes: this process's, the stack defaults, the given ROS domain."""
-    from acorn.environment import DEFAULTS
-
-    env = dict(os.environ)
-    for name, value in DEFAULTS.items():
-        env.setdefault(name, value)
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["PYTHONUNBUFFERED"] = "1"
-    return with_stack_profile(env)
+    return node_process_env(dict(os.environ), domain_id)
 
 
 def use_stack_profile_in_this_process() -> None:

@@ -292,6 +292,19 @@ def with_stack_profile(env: dict[str, str]) -> dict[str, str]:
     return profile_env(env, FASTDDS_PROFILE)
 
 
+def node_process_env(base: dict[str, str], domain_id: int | None = None) -> dict[str, str]:
+    """The environment of a node process: ``base``, the stack's defaults where ``base`` lacks them,
+    unbuffered output (the launcher reads it for "ready"), the shipped Fast DDS profile unless one
+    is chosen, and ``domain_id`` as ROS_DOMAIN_ID where given (else ``base``'s stands)."""
+    from acorn.environment import DEFAULTS
+
+    chosen = any(base.get(name) for name in PROFILE_VARIABLES)  # the user's profile, under either name
+    env = {**{k: v for k, v in DEFAULTS.items() if not (chosen and k in PROFILE_VARIABLES)}, **base, "PYTHONUNBUFFERED": "1"}
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    return with_stack_profile(env)
+
+
 def profile_env(env: dict[str, str], profile: Path | None) -> dict[str, str]:
     """``env`` with the Fast DDS profile variables set to ``profile`` (or removed for None)."""
     result = dict(env)

@@ -115,15 +115,13 @@ def _check(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from acorn.environment import DEFAULTS
-    from acorn.launcher.config import with_stack_profile
+    from acorn.launcher.config import node_process_env
     from acorn.launcher.processes import NodeProcess
 
     _check(args)
     logs = args.logs or Path(tempfile.mkdtemp(prefix="acorn-robot-"))
     logs.mkdir(parents=True, exist_ok=True)
-    env = with_stack_profile({**{k: v for k, v in DEFAULTS.items() if k not in os.environ}, **os.environ,
-                              "PYTHONUNBUFFERED": "1"})
+    env = node_process_env(dict(os.environ))  # the robot's domain: the environment's ROS_DOMAIN_ID
     started: list[NodeProcess] = []
     try:
         for name, command in node_commands(args).items():

@@ -34,14 +34,13 @@ from typing import Any
 from acorn import topics
 from acorn.bag.metadata import METADATA_FILE
 from acorn.deploy.recording import bag_name
-from acorn.environment import DEFAULTS
 from acorn.launcher.config import (
     MONITOR_NODE,
     PROFILE_VARIABLES,
     RunConfig,
     check_policy,
     node_environment,
-    with_stack_profile,
+    node_process_env,
     write_parameters_file,
 )
 from acorn.launcher.outcome import EpisodeOutcome, NodeDied, StackError, check_bag
@@ -115,13 +114,8 @@ class Stack:
     def _start(self) -> None:
         check_policy(self.config)  # a bad checkpoint is refused before any node starts
         self._lease = lease_domain(self.config.domain_id, check=False)
-        env = dict(self._base_env)
-        for name, value in DEFAULTS.items():
-            env.setdefault(name, value)
-        env["ROS_DOMAIN_ID"] = str(self._lease.domain_id)
-        env["PYTHONUNBUFFERED"] = "1"
-        env = with_stack_profile(env)  # shared memory large enough for camera frames
-        env = node_environment(self.config, env)
+        # the shipped profile: shared memory large enough for camera frames
+        env = node_environment(self.config, node_process_env(self._base_env, self._lease.domain_id))
         if self.config.composed:  # the fast path: every process of the stack on the lean executor
             env[EXECUTOR_VARIABLE] = "lean"
         self._executor_kind = executor_kind(env)  # a misspelled ACORN_EXECUTOR stops here, with the reason
