@@ -6,7 +6,8 @@ import pytest
 
 from acorn import topics
 from acorn.errors import ConfigError
-from acorn.launcher.config import RunConfig, run_config_from_launch
+from acorn.launcher.config import RunConfig
+from acorn.launcher.launch_arguments import run_config_from_launch
 
 
 def test_the_stacks_topics_are_created_relative_to_the_nodes_namespace() -> None:

@@ -18,7 +18,8 @@ import yaml
 
 from acorn.deploy.recording import expected_bag_bytes
 from acorn.errors import CheckpointError, ConfigError
-from acorn.launcher.config import RunConfig, node_parameters, run_config_from_launch, write_parameters_file
+from acorn.launcher.config import RunConfig, node_parameters, write_parameters_file
+from acorn.launcher.launch_arguments import run_config_from_launch
 from acorn.launcher.outcome import EpisodeOutcome
 from acorn_ros.launcher.domain import discovery_port, lease_domain
 from acorn_ros.launcher.nodes import package_config_dir
@@ -158,6 +159,16 @@ def test_in_real_time_the_policy_noise_and_monitor_run_nicer_than_the_sim_and_a_
     assert run_config_from_launch({"background_nice": "0"}).background_nice == 0
     with pytest.raises(ConfigError, match="background_nice must be a nice value 0..19"):
         RunConfig(background_nice=20)
+
+
+def test_the_render_thread_reaches_the_sim_in_real_time_and_is_refused_in_lockstep(tmp_path: Path) -> None:
+    config = run_config_from_launch({"mode": "realtime", "render_thread": "true", "bag_dir": str(tmp_path)})
+    assert node_parameters(config)["sim_bridge_node"]["render_thread"] is True
+    assert node_parameters(RunConfig(mode="realtime", bag_dir=tmp_path))["sim_bridge_node"]["render_thread"] is False
+    with pytest.raises(ConfigError, match="render_thread is for mode realtime"):
+        RunConfig(render_thread=True)
+    with pytest.raises(ConfigError, match="render_thread:='yes' must be true or false"):
+        run_config_from_launch({"mode": "realtime", "render_thread": "yes"})
 
 
 def test_a_node_can_be_started_through_its_entry_point_as_a_module_and_a_wrong_name_is_refused() -> None:

@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 import pytest
 
@@ -61,13 +62,21 @@ def test_a_killed_participants_files_go_and_a_live_one_keeps_talking(
         assert files() >= left, "Fast DDS removed a killed participant's files itself"
         assert any(name.startswith("fastrtps_port") for name in left) and any(name.endswith("_el") for name in left), left
 
-        removed = {path.name for path in shm.remove_zombies(ros_domain, min_age_s=0.0)}
-        assert removed, f"nothing removed of {sorted(left)}"
-        assert removed <= left | before, "removed a file made since by the live participant"
-        assert not removed & (with_live - before), "removed a file of the live participant"
         ports = range(7400 + 250 * ros_domain, 7400 + 250 * (ros_domain + 1))  # the domain's RTPS ports
         locked = {name[:-3] for name in left if name.endswith(("_el", "_sl"))
                   and (not name.startswith("fastrtps_port") or int(name[len("fastrtps_port"):-3]) in ports)}
+        # The live participant may still hold the dead one's port open (it sent to it) until the
+        # dead one's lease runs out: that port is in use, and goes at a later cleaning.
+        removed: set[str] = set()
+        deadline = time.monotonic() + 40.0
+        while True:
+            removed |= {path.name for path in shm.remove_zombies(ros_domain, min_age_s=0.0)}
+            if locked <= removed or time.monotonic() > deadline:
+                break
+            time.sleep(0.5)
+        assert removed, f"nothing removed of {sorted(left)}"
+        assert removed <= left | before, "removed a file made since by the live participant"
+        assert not removed & (with_live - before), "removed a file of the live participant"
         assert locked <= removed, f"dead files left: {sorted(locked - removed)}"
 
         finder = subprocess.run([sys.executable, "-c", NODE, "zombie_test_finder", "zombie_test_live"], env=ros_env,

@@ -28,6 +28,11 @@ Commands (14 positions, stamp = the observation answered):
   observation is re-sent every ``resend_period`` s, as in lockstep, and no step is taken or
   missed.
 
+With ``render_thread`` (real time only) a step's frame is rendered on a
+:class:`acorn.sim.frames.FrameThread` and goes out after the step's other topics, with the same
+stamp, through :meth:`SimOutputs.frame`; a frame still waiting when the next is due is dropped
+(``dropped_frames`` in the episode's end counters). The episode's end waits for its last frame.
+
 A refused command (wrong length or names, NaN/Inf, outside the joint limits) is logged with its
 reason and counted; the last valid command is executed instead (lockstep: the step still
 happens, so the loop cannot stall). A halt holds the position and ends the episode as failed with
@@ -36,9 +41,10 @@ the reason. :meth:`SimStage.reset` starts an episode from a seed.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -49,11 +55,13 @@ from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
 from acorn.deploy.scheduling import DEFAULT_PRIORITY, current_priority
 from acorn.deploy.stage_log import Log, Throttle
 from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
+from acorn.errors import ConfigError
 from acorn.payloads import RESET_REASON, ChunkSwitchMessage, EpisodeEvent, SimStep
 from acorn.robot.parameters import robot_parameters
 from acorn.sim import JOINT_NAMES, AlohaSim, Observation, validate_command
 from acorn.sim.config import RENDER_QUALITIES
 from acorn.sim.constants import DT_NS
+from acorn.sim.frames import FrameThread
 from acorn.task import DEFAULT_TASK, EPISODE_STEPS, IMAGE_HEIGHT, IMAGE_WIDTH, TASK_NAMES
 
 #: sim_bridge_node's parameters.
@@ -84,6 +92,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "realtime: run the node under SCHED_FIFO at this priority, as a robot's controller runs (0: normal "
         "scheduling); without the permission it warns and runs normally",
         in_range(0, 99, integer=True),
+    ),
+    ParameterSpec(
+        "render_thread", False,
+        "realtime: render camera frames on a thread of their own, off the control tick's path (a step's "
+        "joint states go out at its tick, its frame, the same picture, when rendered)",
     ),
     ParameterSpec(
         "max_trajectory_points", 1000, "realtime: a trajectory with more points than this is refused",
@@ -131,6 +144,10 @@ class SimOutputs(Protocol):
     def chunk_switch(self, stamp_ns: int, switch: ChunkSwitchMessage) -> None:
         """Real time: the executed plan changed."""
 
+    def frame(self, stamp_ns: int, image: np.ndarray) -> None:
+        """Real time with ``render_thread``: the frame of the observation stamped ``stamp_ns``
+        (called on the frame thread)."""
+
 
 @dataclass(frozen=True)
 class SimStageConfig:
@@ -139,6 +156,12 @@ class SimStageConfig:
     mode: str = default_of(PARAMETERS, "mode")
     resend_period_s: float = default_of(PARAMETERS, "resend_period")
     max_trajectory_points: int = default_of(PARAMETERS, "max_trajectory_points")
+    render_thread: bool = default_of(PARAMETERS, "render_thread")
+
+    def __post_init__(self) -> None:
+        if self.render_thread and self.mode != "realtime":
+            raise ConfigError(f"render_thread is for mode realtime (mode is {self.mode}): in lockstep the "
+                              "policy waits for every frame anyway; set render_thread false")
 
 
 class SimStage:
@@ -176,6 +199,8 @@ class SimStage:
         self._episode_start_wall = 0.0
         self._awaiting_plan = False  # realtime: the episode's clock waits for its first plan
         self.last_refusal: str | None = None  # why the newest lockstep command was refused (None: taken)
+        self._sent_lock = threading.Lock()  # the frame thread counts what it sends too
+        self._frames = FrameThread(sim.model, sim.config, self._frame) if config.render_thread else None
 
     # -- episodes ---------------------------------------------------------------------------
 
@@ -183,14 +208,23 @@ class SimStage:
         """End a running episode (reason ``reset``), start one from ``seed``; the new episode's id."""
         if self.running:
             self._end_episode(success=False, reason=RESET_REASON)
-        observation = self.sim.reset(seed)
+        if self._frames is None:
+            observation = self.sim.reset(seed)
+        else:
+            observation = self.sim.reset(seed, render=False)
+            if self.sim.renders_step(0):  # this frame is re-sent until the first plan: it goes with the rest
+                observation = replace(observation, image=self._frames.render(self.sim.frame_state()))
         self.episode_id += 1
         self._episode_seed = seed
         self.running = True
         self._max_reward = 0
         self._held = observation.qpos.copy()  # holding the start pose until a command arrives
         self.counters = dict.fromkeys(self.counters, 0)
-        self._sent = {}
+        if self._frames is not None:
+            self._frames.take_dropped()  # each episode counts its own
+            self.counters["dropped_frames"] = 0
+        with self._sent_lock:
+            self._sent = {}
         now = self._clock()
         self._step_times = [] if self._realtime else [now]
         self._waits, self._computes = [], []
@@ -206,6 +240,9 @@ class SimStage:
 
     def _end_episode(self, *, success: bool, reason: str) -> None:
         self.running = False
+        if self._frames is not None:  # the last frame out and counted before the end's counts
+            self._frames.drain()
+            self.counters["dropped_frames"] = self._frames.take_dropped()
         missed = (self.plans.counters if self._realtime else self.counters)["missed_commands"]
         self._event("end", reason=reason, success=success)
         self._log("info", f"episode {self.episode_id} ended after {self.sim.episode_step} steps: {reason} "
@@ -220,7 +257,8 @@ class SimStage:
         if event == "end":
             periods = np.diff(self._step_times).tolist() if len(self._step_times) > 1 else []
             values.update(self.counters)
-            values.update({f"{topics.SENT_KEY_PREFIX}{topic}": count for topic, count in self._sent.items()})
+            with self._sent_lock:
+                values.update({f"{topics.SENT_KEY_PREFIX}{topic}": count for topic, count in self._sent.items()})
             if self._realtime:
                 values.update(self.plans.counters)  # missed_commands: steps no trajectory covered
                 values.update(self.plans.switch_age_summary())
@@ -238,29 +276,43 @@ class SimStage:
     def _advance(self, command: np.ndarray) -> None:
         started = self._clock()
         self._step_times.append(started)
-        result = self.sim.step(command)
+        result = self.sim.step(command) if self._frames is None else self.sim.step(command, render=False)
         self._tick += 1
         self.stamp_ns = stamp_ns_of_tick(self._tick)
         self._max_reward = max(self._max_reward, result.reward)
-        self._observation(result.observation, reward=result.reward, success=result.success, done=result.done)
+        frame_follows = self._frames is not None and self.sim.renders_step(result.observation.step)
+        self._observation(result.observation, reward=result.reward, success=result.success, done=result.done,
+                          frame_follows=frame_follows)
+        if frame_follows:
+            assert self._frames is not None
+            self._frames.submit(self.stamp_ns, self.sim.frame_state())
         self._computes.append(self._clock() - started)
         if result.done:
             self._end_episode(success=result.success, reason="success" if result.success else "step_limit")
 
-    def _observation(self, observation: Observation, *, reward: int, success: bool, done: bool) -> None:
+    def _observation(
+        self, observation: Observation, *, reward: int, success: bool, done: bool, frame_follows: bool = False,
+    ) -> None:
         step = SimStep(
             episode_id=self.episode_id, step=observation.step, reward=reward, success=success, done=done,
-            image=observation.image is not None,
+            image=observation.image is not None or frame_follows,
         )
         self._outputs.observation(self.stamp_ns, observation, step)
-        self._last_topics = [*OBSERVATION_TOPICS, *([topics.CAMERA_IMAGE] if step.image else [])]
+        self._last_topics = [*OBSERVATION_TOPICS, *([topics.CAMERA_IMAGE] if observation.image is not None else [])]
         self._count_sent()
         self._last_publish = self._clock()
 
-    def _count_sent(self) -> None:
-        for name in self._last_topics:
-            wire = self._wire.get(name, name)
-            self._sent[wire] = self._sent.get(wire, 0) + 1
+    def _frame(self, stamp_ns: object, image: np.ndarray) -> None:
+        """The frame thread's delivery: out, and counted."""
+        assert isinstance(stamp_ns, int)
+        self._outputs.frame(stamp_ns, image)
+        self._count_sent([topics.CAMERA_IMAGE])
+
+    def _count_sent(self, names: Sequence[str] | None = None) -> None:
+        with self._sent_lock:
+            for name in self._last_topics if names is None else names:
+                wire = self._wire.get(name, name)
+                self._sent[wire] = self._sent.get(wire, 0) + 1
 
     def resend_due(self) -> None:
         """Timer: re-send the current observation when waiting and idle for ``resend_period``."""
@@ -325,6 +377,12 @@ class SimStage:
             return
         self._log("warning", f"halt requested: {reason}")
         self._end_episode(success=False, reason=f"halted: {reason}")
+
+    def close(self) -> None:
+        """Stop the frame thread and release the sim's GL contexts."""
+        if self._frames is not None:
+            self._frames.close()
+        self.sim.close()
 
     @property
     def held(self) -> np.ndarray:

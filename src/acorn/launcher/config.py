@@ -8,7 +8,7 @@ command lines themselves are the ROS package's launcher (they need the installed
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
@@ -82,6 +82,9 @@ class RunConfig:
                                                         "nodes (0..19, needs no privilege; the sim stays at 0, so "
                                                         "its control tick is served first when the cores are "
                                                         "busy; 0: all equal)", metavar="N")
+    render_thread: bool = _option(False, "real time: the sim renders camera frames on a thread of their own, off its "
+                                         "control tick's path (a step's joint states go out at the tick, its frame when "
+                                         "rendered: the same picture)")
     composed: bool = _option(False, "the fast path (lockstep): the sim, policy and noise nodes in one process on the "
                                     "lean executor with in-process hand-over (each still its own node, as ROS 2 "
                                     "composition does), the monitor in its own; the same bags, fewer wake-ups per step "
@@ -126,6 +129,8 @@ class RunConfig:
             )
         if isinstance(self.background_nice, bool) or not 0 <= self.background_nice <= MAX_NICENESS:
             raise ConfigError(f"background_nice must be a nice value 0..{MAX_NICENESS}, got {self.background_nice!r}")
+        if self.render_thread and self.mode != "realtime":
+            raise ConfigError("render_thread is for mode realtime: in lockstep the policy waits for every frame anyway")
         if self.domain_id is not None and not 0 <= self.domain_id <= 232:
             raise ConfigError(
                 f"ROS domain id must be in 0..232, got {self.domain_id}; leave --domain-id out to lease a free one"
@@ -151,91 +156,6 @@ class RunConfig:
     def nodes(self) -> tuple[str, ...]:
         """The nodes this run starts."""
         return NODES if self.record else tuple(n for n in NODES if n != MONITOR_NODE)
-
-
-#: RunConfig's fields the launch file takes as arguments (``ros2 launch <the ROS package>
-#: acorn.launch.py NAME:=VALUE``): the options of ``acorn run`` that shape the nodes.
-LAUNCH_FIELDS: Final = ("policy", "task", "noise", "mode", "seed", "image_size", "max_steps", "record", "bag_dir", "references",
-                        "image_period", "cpu_threads", "namespace", "realtime_priority", "background_nice")
-
-
-def _launch_arguments() -> dict[str, str]:
-    """Each launch argument's description, from its field's option help (the image size as two
-    arguments; a field that may be None takes "" for it)."""
-    import typing
-
-    hints = typing.get_type_hints(RunConfig)
-    described: dict[str, str] = {}
-    for spec in fields(RunConfig):
-        if spec.name not in LAUNCH_FIELDS:
-            continue
-        text = spec.metadata["option"].help
-        if spec.name == "image_size":
-            described["image_height"], described["image_width"] = "camera frame height [px]", "camera frame width [px]"
-        elif spec.name == "record":
-            described["record"] = "start the safety monitor, which writes a bag per episode (true/false)"
-        else:
-            optional = type(None) in typing.get_args(hints[spec.name])
-            described[spec.name] = f"{text}; empty: none" if optional else text
-    return described
-
-
-#: The launch file's arguments and their descriptions, with RunConfig's defaults (""
-#: stands for None).
-LAUNCH_ARGUMENTS: Final[dict[str, str]] = _launch_arguments()
-
-
-def launch_defaults() -> dict[str, str]:
-    """The launch arguments' defaults, as text: RunConfig's."""
-    config = RunConfig()
-    def optional(value: object) -> str:
-        return "" if value is None else str(value)
-
-    text = {
-        "policy": config.policy, "task": config.task, "noise": config.noise, "mode": config.mode, "seed": str(config.seed),
-        "image_height": str(config.image_size[0]), "image_width": str(config.image_size[1]),
-        "max_steps": str(config.max_steps), "record": str(config.record).lower(), "bag_dir": str(config.bag_dir),
-        "references": optional(config.references), "image_period": optional(config.image_period),
-        "cpu_threads": optional(config.cpu_threads), "namespace": config.namespace,
-        "realtime_priority": str(config.realtime_priority), "background_nice": str(config.background_nice),
-    }
-    assert set(text) == set(LAUNCH_ARGUMENTS)
-    return text
-
-
-def run_config_from_launch(values: dict[str, str]) -> RunConfig:
-    """The RunConfig of launch arguments given as text (missing ones take their defaults).
-
-    Raises:
-        ConfigError: an unknown argument, a value that is not of its type, or one RunConfig refuses.
-    """
-    unknown = sorted(set(values) - set(LAUNCH_ARGUMENTS))
-    if unknown:
-        raise ConfigError(f"unknown launch argument(s) {', '.join(unknown)}; the arguments are: {', '.join(LAUNCH_ARGUMENTS)}")
-    text = {**launch_defaults(), **values}
-
-    def integer(name: str) -> int:
-        try:
-            return int(text[name].strip())
-        except ValueError:
-            raise ConfigError(f"launch argument {name}:={text[name].strip()!r} is not an integer") from None
-
-    def optional_integer(name: str) -> int | None:
-        return integer(name) if text[name].strip() else None
-
-    record = text["record"].strip().lower()
-    if record not in ("true", "false"):
-        raise ConfigError(f"launch argument record:={text['record']!r} must be true or false")
-    return RunConfig(
-        policy=text["policy"], task=text["task"].strip(), noise=text["noise"], seed=integer("seed"),
-        mode=text["mode"],  # type: ignore[arg-type]  # RunConfig checks it
-        image_size=(integer("image_height"), integer("image_width")),
-        max_steps=integer("max_steps"), record=record == "true", bag_dir=Path(text["bag_dir"]),
-        references=Path(text["references"]) if text["references"].strip() else None,
-        image_period=optional_integer("image_period"), cpu_threads=optional_integer("cpu_threads"),
-        namespace=text["namespace"], realtime_priority=integer("realtime_priority"),
-        background_nice=integer("background_nice"),
-    )
 
 
 def camera_image_period(config: RunConfig) -> int:
@@ -350,6 +270,7 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
             "publish_images": True,
             "image_period": camera_image_period(config),
             "realtime_priority": config.realtime_priority,
+            "render_thread": config.render_thread,
         },
         POLICY_NODE: {
             "policy": config.policy,

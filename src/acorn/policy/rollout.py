@@ -180,6 +180,9 @@ class _SimOut:
     def chunk_switch(self, stamp_ns: int, switch: ChunkSwitchMessage) -> None:  # real time only
         raise AssertionError("the in-process loop runs in lockstep")
 
+    def frame(self, stamp_ns: int, image: np.ndarray) -> None:  # real time only
+        raise AssertionError("the in-process loop runs in lockstep")
+
 
 class _PolicyOut:
     def __init__(self, loop: StageLoop) -> None:

@@ -28,11 +28,9 @@ from acorn.sim.constants import (
     joint_vector,
     normalize_gripper_velocity,
 )
+from acorn.sim.frames import TOP_CAMERA, FrameState, make_renderer
 from acorn.sim.reward import MAX_REWARD
 from acorn.sim.tasks import task_spec
-
-#: Camera the observation image comes from.
-TOP_CAMERA = "top"
 
 
 @dataclass(frozen=True)
@@ -123,8 +121,10 @@ class AlohaSim:
         """Whether the current episode has ended (True before the first reset)."""
         return self._done
 
-    def reset(self, seed: int) -> Observation:
-        """Start an episode: the original start pose, the objects where ``seed`` puts them."""
+    def reset(self, seed: int, *, render: bool = True) -> Observation:
+        """Start an episode: the original start pose, the objects where ``seed`` puts them.
+
+        ``render=False`` leaves the observation's frame to the caller (:meth:`frame_state`)."""
         object_pose = self.task.sample_object_pose(seed)  # validates the seed
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:16] = START_ARM_POSE
@@ -137,10 +137,11 @@ class AlohaSim:
         self._seed = int(seed)
         self._step = 0
         self._done = False
-        return self._observe()
+        return self._observe(render)
 
-    def step(self, action: np.ndarray) -> StepResult:
-        """Advance one control step (DT = 0.02 s) towards the 14-D joint command ``action``.
+    def step(self, action: np.ndarray, *, render: bool = True) -> StepResult:
+        """Advance one control step (DT = 0.02 s) towards the 14-D joint command ``action``;
+        ``render=False`` as for :meth:`reset`.
 
         Raises:
             SimError: before the first reset, after the episode ended, or for a command that
@@ -160,7 +161,7 @@ class AlohaSim:
         reward = self._reward(self.data)
         success = reward == MAX_REWARD
         self._done = (success and self.config.end_on_success) or self._step >= self.config.max_steps
-        return StepResult(self._observe(), reward, self._done, success)
+        return StepResult(self._observe(render), reward, self._done, success)
 
     def reward(self) -> int:
         """Contact reward stage of the current state."""
@@ -168,7 +169,11 @@ class AlohaSim:
 
     # -- observation -----------------------------------------------------------------------
 
-    def _observe(self) -> Observation:
+    def frame_state(self) -> FrameState:
+        """A copy of what the current state's frame shows, for a :class:`~acorn.sim.frames.FrameThread`."""
+        return FrameState.of(self.data)
+
+    def _observe(self, render: bool = True) -> Observation:
         qpos = self.data.qpos
         qvel = self.data.qvel
         joint_qpos = joint_vector(qpos)  # (14,)
@@ -178,7 +183,7 @@ class AlohaSim:
         return Observation(
             qpos=joint_qpos,
             qvel=joint_qvel,
-            image=self.render() if self.renders_step(self._step) else None,
+            image=self.render() if render and self.renders_step(self._step) else None,
             ee_positions=self.data.xpos[self._ee_body_ids].copy(),  # (2, 3)
             step=self._step,
             object_pose=np.concatenate([qpos[part] for part in self._object_qpos]),
@@ -195,26 +200,7 @@ class AlohaSim:
         return np.asarray(renderer.render())
 
     def _make_renderer(self) -> mujoco.Renderer:
-        height, width = self.config.image_height, self.config.image_width
-        visual = self.model.vis
-        # The offscreen buffer must hold the frame; the model asks for 640x480 only.
-        visual.global_.offwidth = max(int(visual.global_.offwidth), width)
-        visual.global_.offheight = max(int(visual.global_.offheight), height)
-        fast = self.config.render_quality == "fast"
-        if fast:
-            # Read when the GL context is made: no multisampling, no shadow map.
-            visual.quality.offsamples = 0
-            visual.quality.shadowsize = 0
-        try:
-            renderer = mujoco.Renderer(self.model, height=height, width=width)
-        except Exception as error:  # GL context creation errors come in several types
-            raise SimError(
-                f"cannot create a {width}x{height} MuJoCo renderer ({error}); headless rendering needs "
-                "MUJOCO_GL=egl and Debian's libegl1 libegl-mesa0 libgl1-mesa-dri (see `make setup`)"
-            ) from error
-        if fast:
-            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        renderer = make_renderer(self.model, self.config)
         self._renderer = renderer
         # Registered after the renderer made its GL context, so this runs before the
         # eglTerminate that mujoco.egl registers then (atexit is last-in, first-out): a renderer

@@ -86,7 +86,7 @@ class SimBridgeNode(StackNode):
         )  # loads the MJCF (~0.1 s); the GL context is made on the first render
         wire = {name: self.resolve_topic_name(topics.relative(name)) for name in (*OBSERVATION_TOPICS, topics.CAMERA_IMAGE)}
         config = SimStageConfig(mode=mode, resend_period_s=value("resend_period"),
-                                max_trajectory_points=value("max_trajectory_points"))
+                                max_trajectory_points=value("max_trajectory_points"), render_thread=value("render_thread"))
         self._stage = SimStage(sim, config, self, stage_log(self), wire=wire)
 
         self._step_codec = flat_codec(interfaces.SIM_STEP)
@@ -161,6 +161,9 @@ class SimBridgeNode(StackNode):
         self._current = messages
         self.resend()
 
+    def frame(self, stamp_ns: int, image: np.ndarray) -> None:
+        self._image_pub.publish(image_message(image, stamp_ns, frame_id=self._camera_frame_id))
+
     def resend(self) -> None:
         for publisher, message in self._current:
             publisher.publish(message)  # type: ignore[attr-defined]
@@ -179,7 +182,7 @@ class SimBridgeNode(StackNode):
         if self._robot_face is not None:
             self._robot_face.close()
         else:
-            self._stage.sim.close()
+            self._stage.close()
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -1,7 +1,7 @@
 """The ACT-ACORN graph for ROS users: ``ros2 launch acorn_ros acorn.launch.py policy:=expert``.
 
 The launch file is ``acorn run``'s configuration: its arguments are
-``acorn.launcher.config.LAUNCH_ARGUMENTS`` with RunConfig's defaults, they are checked by
+``acorn.launcher.launch_arguments.LAUNCH_ARGUMENTS`` with RunConfig's defaults, they are checked by
 RunConfig (an unknown noise preset, a missing checkpoint or references file stops the launch
 with the reason), and each node gets the package's ``config/<node>.yaml`` and then exactly the
 parameters the launcher gives it (``node_parameters``: the automatic image_period of a
@@ -19,7 +19,8 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from acorn.launcher.config import LAUNCH_ARGUMENTS, check_policy, launch_defaults, node_parameters, run_config_from_launch
+from acorn.launcher.config import check_policy, node_parameters
+from acorn.launcher.launch_arguments import LAUNCH_ARGUMENTS, launch_defaults, run_config_from_launch
 from launch import LaunchDescription
 
 PACKAGE = "acorn_ros"

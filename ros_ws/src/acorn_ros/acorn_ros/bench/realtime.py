@@ -88,13 +88,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="real time: one run per nice value of the policy, noise and monitor nodes (0: all equal to the "
         f"sim); e.g. 0 10 compares them in one run (default {BACKGROUND_NICENESS})",
     )
+    parser.add_argument(
+        "--render-thread", nargs="+", choices=("off", "on"), default=["off"], metavar="off|on",
+        help="real time: one run per choice of rendering the camera on a thread of its own, off the control "
+        "tick's path (the sim's render_thread); off on compares them in one run (default off)",
+    )
     parser.add_argument("--out", type=Path, default=None, help="folder for logs and bags (default: a temporary one)")
 
 
 def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0,
-             nice: int = BACKGROUND_NICENESS, label: str | None = None) -> ModeResult:
+             nice: int = BACKGROUND_NICENESS, label: str | None = None, render_thread: bool = False) -> ModeResult:
     """All episodes of ``mode`` through one stack (real time: with the sim at ``priority``, the
-    policy, noise and monitor nodes at ``nice``)."""
+    policy, noise and monitor nodes at ``nice``, the camera rendered on a thread of its own with
+    ``render_thread``)."""
     from acorn.launcher.config import RunConfig
     from acorn.launcher.outcome import StackError
     from acorn_ros.launcher.stack import Stack
@@ -106,7 +112,7 @@ def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0,
         image_size=(args.image_size[0], args.image_size[1]), max_steps=args.max_steps, record=not args.no_record,
         bag_dir=work / "bags" / folder, cpu_threads=args.cpu_threads,
         image_period=CAMERA_RATES[args.camera_rate] if mode == "realtime" else None,
-        realtime_priority=priority, background_nice=nice,
+        realtime_priority=priority, background_nice=nice, render_thread=render_thread,
     )
     result = ModeResult(label)
     with Stack(config, log_dir=work / folder) as stack:
@@ -120,6 +126,7 @@ def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0,
                 result.invalid.append(f"seed {outcome.seed}: {outcome.reason}")
             print(f"  {label} seed {outcome.seed}: {'success' if outcome.success else 'fail'}, {outcome.steps} steps, "
                   f"missed {result.missed[-1]}, tick p99 {result.period_p99_ms[-1]:.1f} ms"
+                  + (f", dropped frames {outcome.end_event.get('dropped_frames', '?')}" if render_thread else "")
                   + ("" if outcome.valid else f" (INVALID: {outcome.reason})"), flush=True)
     return result
 
@@ -177,15 +184,17 @@ def run(args: argparse.Namespace) -> int:
     print(f"policy {args.policy}, noise {args.noise}, seeds {seeds}, {args.image_size[0]}x{args.image_size[1]}, "
           f"camera {args.camera_rate} Hz in real time, recording {'off' if args.no_record else 'on'}", flush=True)
     lockstep = run_mode(args, "lockstep", work)
-    runs = [(priority, nice) for priority in args.priorities for nice in args.background_nice]
+    runs = [(priority, nice, render) for priority in args.priorities for nice in args.background_nice
+            for render in args.render_thread]
     realtimes = [run_mode(args, "realtime", work, priority, nice,
-                          f"realtime P{priority}" + (f" n{nice}" if len(args.background_nice) > 1 else ""))
-                 for priority, nice in runs]
+                          f"realtime P{priority}" + (f" n{nice}" if len(args.background_nice) > 1 else "")
+                          + (f" rt-{render}" if len(args.render_thread) > 1 else ""), render_thread=render == "on")
+                 for priority, nice, render in runs]
     print(table([lockstep, *realtimes]))
     for result in (lockstep, *realtimes):
         for line in result.invalid:
             print(f"INVALID {result.mode} {line}")
-    for result, (priority, _nice) in zip(realtimes, runs, strict=True):
+    for result, (priority, _nice, _render) in zip(realtimes, runs, strict=True):
         if priority and not all(p == priority for p in result.priorities):
             print(f"warning: {result.mode}: the sim ran under normal scheduling (not permitted to use SCHED_FIFO; "
                   "see the sim's log)")

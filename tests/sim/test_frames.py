@@ -1,0 +1,88 @@
+"""Frames rendered on a thread of their own (acorn.sim.frames.FrameThread): the same pictures as
+the sim's own renderer, newer states replacing one that waits, failures surfacing where asked."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from acorn.errors import SimError
+from acorn.sim import AlohaSim, SimConfig
+from acorn.sim.frames import FrameThread
+
+CONFIG = SimConfig(image_height=48, image_width=64)
+
+
+def _steps(sim: AlohaSim, count: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    command = sim.reset(seed).qpos.copy()
+    for _ in range(count):
+        command = command + rng.normal(0.0, 0.02, 14)
+        command[[6, 13]] = np.clip(command[[6, 13]], 0.0, 1.0)
+        yield sim.step(command)
+
+
+def test_a_frame_thread_renders_the_same_pictures_as_the_sim_for_every_step() -> None:
+    sim = AlohaSim(CONFIG)
+    delivered: dict[object, np.ndarray] = {}
+    frames = FrameThread(sim.model, CONFIG, delivered.__setitem__)
+    try:
+        reset = sim.reset(5)
+        assert np.array_equal(frames.render(sim.frame_state()), reset.image)
+        expected = {}
+        for index, result in enumerate(_steps(sim, 25, seed=5)):
+            frames.submit(index, sim.frame_state())
+            frames.drain()
+            expected[index] = result.observation.image
+        assert sorted(delivered) == list(range(25))
+        assert all(np.array_equal(delivered[key], expected[key]) for key in expected)
+        assert frames.take_dropped() == 0
+    finally:
+        frames.close()
+        sim.close()
+
+
+def test_a_newer_state_replaces_the_one_waiting_and_is_counted_as_dropped() -> None:
+    sim = AlohaSim(SimConfig(image_height=48, image_width=64, render_images=False))
+    sim.reset(0)
+    busy, release = threading.Event(), threading.Event()
+    delivered: list[object] = []
+
+    def deliver(key: object, frame: np.ndarray) -> None:
+        delivered.append(key)
+        busy.set()
+        assert release.wait(10)
+
+    frames = FrameThread(sim.model, CONFIG, deliver)
+    try:
+        frames.submit("first", sim.frame_state())
+        assert busy.wait(10)  # the first is being delivered: the next ones wait
+        frames.submit("second", sim.frame_state())
+        frames.submit("third", sim.frame_state())
+        release.set()
+        frames.drain()
+        assert delivered == ["first", "third"]
+        assert frames.take_dropped() == 1 and frames.take_dropped() == 0
+    finally:
+        release.set()
+        frames.close()
+
+
+def test_a_failure_on_the_frame_thread_is_raised_by_the_next_call_with_its_cause() -> None:
+    sim = AlohaSim(SimConfig(image_height=48, image_width=64, render_images=False))
+    sim.reset(0)
+
+    def deliver(key: object, frame: np.ndarray) -> None:
+        raise RuntimeError("the publisher is gone")
+
+    frames = FrameThread(sim.model, CONFIG, deliver)
+    try:
+        frames.submit(1, sim.frame_state())
+        with pytest.raises(SimError, match="frame thread failed: the publisher is gone"):
+            frames.drain()
+        with pytest.raises(SimError, match="the publisher is gone"):
+            frames.submit(2, sim.frame_state())
+    finally:
+        frames.close()
