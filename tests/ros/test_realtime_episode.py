@@ -54,7 +54,9 @@ def test_a_realtime_expert_episode_ends_valid_with_its_counters_in_the_end_event
     frames = reader.topics[topics.CAMERA_IMAGE].message_count
     dropped = int(float(end.get("dropped_frames", 0)))
     assert ("dropped_frames" in end) == render_thread
-    assert frames == int(end[f"{topics.SENT_KEY_PREFIX}{reader.topics[topics.CAMERA_IMAGE].name}"]) == outcome.steps + 1 - dropped
+    assert frames == int(end[f"{topics.SENT_KEY_PREFIX}{reader.topics[topics.CAMERA_IMAGE].name}"]) == (
+        outcome.steps + 1 + int(end["resends"]) - dropped  # the reset's frame is re-sent until the first plan
+    )
     # The executed command of every step is in the bag, so the episode scores like a lockstep one.
     (record,) = read_episode_records(bag)
     assert len(record.commands) == outcome.steps and record.success == outcome.success
