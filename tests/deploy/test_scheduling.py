@@ -121,3 +121,38 @@ def test_a_process_leading_its_session_also_makes_its_autogroup_nicer_without_pr
     before = Path("/proc/self/autogroup").read_text().split()[-1:]
     follower = subprocess.run([*prefix, sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     assert follower.stdout.splitlines() == ["''", repr(before)]
+
+
+BACKGROUND_CHILD = """
+import os, threading
+from acorn.deploy.scheduling import current_priority, use_background_thread, use_realtime_priority
+
+def mine():
+    return [current_priority(), os.getpriority(os.PRIO_PROCESS, threading.get_native_id())]
+
+refused = use_realtime_priority(%d) if %d else ""
+seen = {}
+def background():
+    seen["refused"] = use_background_thread(9)
+    seen["thread"] = mine()
+    child = threading.Thread(target=lambda: seen.__setitem__("child", mine()))
+    child.start(); child.join()
+thread = threading.Thread(target=background)
+thread.start(); thread.join()
+print(repr(refused), repr(seen["refused"]), *mine(), *seen["thread"], *seen["child"])
+"""
+
+
+@pytest.mark.parametrize("priority", [0, 41])
+def test_a_background_thread_leaves_an_inherited_sched_fifo_and_is_nicer_while_the_rest_keeps_its_scheduling(
+    priority: int,
+) -> None:
+    """The sim's frame thread: started by a control loop under SCHED_FIFO (or not), it must yield to it."""
+    result = subprocess.run([sys.executable, "-c", BACKGROUND_CHILD % (priority, priority)],
+                            capture_output=True, text=True, timeout=60, check=True)
+    refused, background_refused, *numbers = result.stdout.split()
+    if refused != "''":
+        pytest.skip(f"this machine does not permit SCHED_FIFO to the tests: {refused}")
+    assert background_refused == "''"
+    # the calling (main) thread: its priority and nice 0; the background thread and its child: normal scheduling, nice 9
+    assert [int(value) for value in numbers] == [priority, 0, 0, 9, 0, 9]

@@ -86,3 +86,18 @@ def test_a_failure_on_the_frame_thread_is_raised_by_the_next_call_with_its_cause
             frames.submit(2, sim.frame_state())
     finally:
         frames.close()
+
+
+def test_the_setup_runs_on_the_frame_thread_before_it_renders() -> None:
+    sim = AlohaSim(SimConfig(image_height=48, image_width=64, render_images=False))
+    sim.reset(0)
+    order: list[tuple[str, int]] = []
+    frames = FrameThread(sim.model, CONFIG, lambda key, frame: order.append(("frame", threading.get_native_id())),
+                         setup=lambda: order.append(("setup", threading.get_native_id())))
+    try:
+        frames.submit(0, sim.frame_state())
+        frames.drain()
+    finally:
+        frames.close()
+    assert [what for what, _ in order] == ["setup", "frame"]
+    assert order[0][1] == order[1][1] != threading.get_native_id()

@@ -41,6 +41,8 @@ the reason. :meth:`SimStage.reset` starts an episode from a seed.
 
 from __future__ import annotations
 
+import functools
+import sys
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -52,7 +54,13 @@ import numpy as np
 from acorn import topics
 from acorn.deploy.modes import MODES
 from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
-from acorn.deploy.scheduling import DEFAULT_PRIORITY, current_priority
+from acorn.deploy.scheduling import (
+    DEFAULT_PRIORITY,
+    FRAME_THREAD_NICENESS,
+    FRAME_THREAD_SWITCH_INTERVAL_S,
+    current_priority,
+    use_background_thread,
+)
 from acorn.deploy.stage_log import Log, Throttle
 from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
 from acorn.errors import ConfigError
@@ -200,7 +208,7 @@ class SimStage:
         self._awaiting_plan = False  # realtime: the episode's clock waits for its first plan
         self.last_refusal: str | None = None  # why the newest lockstep command was refused (None: taken)
         self._sent_lock = threading.Lock()  # the frame thread counts what it sends too
-        self._frames = FrameThread(sim.model, sim.config, self._frame) if config.render_thread else None
+        self._frames: FrameThread | None = None  # made at the first reset: after the node set its scheduling
 
     # -- episodes ---------------------------------------------------------------------------
 
@@ -208,6 +216,10 @@ class SimStage:
         """End a running episode (reason ``reset``), start one from ``seed``; the new episode's id."""
         if self.running:
             self._end_episode(success=False, reason=RESET_REASON)
+        if self.config.render_thread and self._frames is None:
+            setup = functools.partial(use_background_thread, FRAME_THREAD_NICENESS)  # a frame waits for a tick
+            sys.setswitchinterval(FRAME_THREAD_SWITCH_INTERVAL_S)  # ... and so does its hold of the interpreter lock
+            self._frames = FrameThread(self.sim.model, self.sim.config, self._frame, setup=setup)
         if self._frames is None:
             observation = self.sim.reset(seed)
         else:

@@ -80,7 +80,13 @@ def _close_at_exit(frames: weakref.ref[FrameThread]) -> None:
 class FrameThread:
     """See the module docstring. ``deliver(key, frame)`` runs on the frame thread."""
 
-    def __init__(self, model: mujoco.MjModel, config: SimConfig, deliver: Callable[[object, np.ndarray], None]) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, config: SimConfig, deliver: Callable[[object, np.ndarray], None], *,
+        setup: Callable[[], object] | None = None,
+    ) -> None:
+        """``setup`` runs first on the new thread (its scheduling: the renderer's own threads,
+        Mesa's, are started after it and inherit it)."""
+        self._setup = setup
         self._model = model
         self._config = config
         self._deliver = deliver
@@ -158,6 +164,8 @@ class FrameThread:
 
     def _run(self) -> None:
         try:
+            if self._setup is not None:
+                self._setup()
             renderer = make_renderer(self._model, self._config)
         except BaseException as error:
             self._error = error
