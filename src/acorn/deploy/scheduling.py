@@ -32,13 +32,6 @@ MAX_NICENESS = 19
 #: (RunConfig.background_nice): 0, every node equal as before it existed; 10 lowered the sim's
 #: worst-episode tick p99 by 4-5 ms but did not reach 22 ms (docs/results/realtime/README.md).
 BACKGROUND_NICENESS = 0
-#: Nice value of the sim's frame thread (render_thread) under the tick's thread: a frame may wait
-#: for a tick, not the other way round.
-FRAME_THREAD_NICENESS = 10
-#: The interpreter's switch interval [s] in a process with a frame thread (Python's default is
-#: 0.005): how long the tick's thread may wait for the interpreter lock the frame thread holds
-#: between its rendering calls. 0.0005 took the 22-24 ms late ticks out of 3 of 4 trial episodes.
-FRAME_THREAD_SWITCH_INTERVAL_S = 0.0005
 #: The ``nice`` parameter of the nodes whose work can wait in real time (policy, noise, monitor):
 #: the sim executes the plan it holds at every tick; they need only keep a plan ahead of it.
 NICE_PARAMETER = ParameterSpec(
@@ -82,9 +75,9 @@ def use_realtime_priority(priority: int = DEFAULT_PRIORITY) -> str:
     return ""
 
 
-def use_background_thread(niceness: int) -> str:
-    """Make the calling thread (and the threads it starts) yield to the rest of its process: normal
-    scheduling (a SCHED_FIFO it inherited is left; that needs no privilege) at nice ``niceness``.
+def use_background_thread(niceness: int = 0) -> str:
+    """Make the calling thread (and the threads it starts) run under normal scheduling: a SCHED_FIFO
+    it inherited is left (that needs no privilege), and its nice value is ``niceness``.
 
     Returns:
         "" when done, else why not.

@@ -41,8 +41,6 @@ the reason. :meth:`SimStage.reset` starts an episode from a seed.
 
 from __future__ import annotations
 
-import functools
-import sys
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -54,13 +52,7 @@ import numpy as np
 from acorn import topics
 from acorn.deploy.modes import MODES
 from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
-from acorn.deploy.scheduling import (
-    DEFAULT_PRIORITY,
-    FRAME_THREAD_NICENESS,
-    FRAME_THREAD_SWITCH_INTERVAL_S,
-    current_priority,
-    use_background_thread,
-)
+from acorn.deploy.scheduling import DEFAULT_PRIORITY, current_priority, use_background_thread
 from acorn.deploy.stage_log import Log, Throttle
 from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
 from acorn.errors import ConfigError
@@ -217,9 +209,10 @@ class SimStage:
         if self.running:
             self._end_episode(success=False, reason=RESET_REASON)
         if self.config.render_thread and self._frames is None:
-            setup = functools.partial(use_background_thread, FRAME_THREAD_NICENESS)  # a frame waits for a tick
-            sys.setswitchinterval(FRAME_THREAD_SWITCH_INTERVAL_S)  # ... and so does its hold of the interpreter lock
-            self._frames = FrameThread(self.sim.model, self.sim.config, self._frame, setup=setup)
+            # Under SCHED_FIFO the frame thread would hold a core as long as the tick does: it leaves
+            # it. (Nice 10 for it as well made the ticks later under normal scheduling, and frames
+            # were dropped: docs/results/realtime/README.md.)
+            self._frames = FrameThread(self.sim.model, self.sim.config, self._frame, setup=use_background_thread)
         if self._frames is None:
             observation = self.sim.reset(seed)
         else:
