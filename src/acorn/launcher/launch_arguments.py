@@ -1,5 +1,5 @@
 """The launch file's arguments: :class:`~acorn.launcher.config.RunConfig`'s fields that shape the
-nodes, as text (``ros2 launch acorn_ros acorn.launch.py NAME:=VALUE``), with RunConfig's defaults
+nodes, as text (``ros2 launch <the ROS package> acorn.launch.py NAME:=VALUE``), with RunConfig's defaults
 and its checks."""
 
 from __future__ import annotations
