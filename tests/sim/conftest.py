@@ -14,3 +14,4 @@ def state_sim():
     sim = AlohaSim(SimConfig(render_images=False))
     yield sim
     sim.close()
+

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from gym_aloha_support import step_beside_gym_aloha
 
 from acorn.errors import SimError
 from acorn.sim import AlohaSim, SimConfig, sample_cube_pose
@@ -19,26 +20,9 @@ def run_episode(sim: AlohaSim, seed: int, commands: np.ndarray) -> list:
 
 
 def test_trajectory_is_bit_identical_to_gym_alohas_dm_control_task(state_sim):
-    from dm_control import mujoco as dm_mujoco
-    from gym_aloha.tasks.sim import BOX_POSE, TransferCubeTask
-
-    from acorn.sim.constants import JOINT_MODEL_XML
-
-    physics = dm_mujoco.Physics.from_xml_path(str(JOINT_MODEL_XML))
-    task = TransferCubeTask()
-    BOX_POSE[0] = sample_cube_pose(3)
-    with physics.reset_context():  # what gym-aloha's env.reset does, minus rendering
-        task.initialize_episode(physics)
-    observation = state_sim.reset(3)
-    for command in wiggle_commands(observation.qpos, 30):
-        task.before_step(command, physics)
-        for _ in range(10):  # dm_control's n_sub_steps for DT 0.02 / timestep 0.002
-            physics.step()
-        result = state_sim.step(command)
-        np.testing.assert_array_equal(result.observation.qpos, task.get_qpos(physics))
-        np.testing.assert_array_equal(result.observation.qvel, task.get_qvel(physics))
-        assert result.reward == task.get_reward(physics)
-    np.testing.assert_array_equal(state_sim.data.qpos, physics.data.qpos)
+    start = state_sim.reset(3).qpos
+    ours, theirs = step_beside_gym_aloha(state_sim, "transfer_cube", 3, sample_cube_pose(3), wiggle_commands(start, 30))
+    assert ours == theirs
 
 
 def test_same_seed_and_commands_give_bit_identical_trajectory_and_images():

@@ -3,6 +3,7 @@ scripted episode (the transfer cube has the same check in test_aloha_sim.py)."""
 
 import numpy as np
 import pytest
+from gym_aloha_support import step_beside_gym_aloha
 
 from acorn.errors import ConfigError
 from acorn.expert import plan_episode
@@ -67,27 +68,11 @@ def test_insertion_stage_follows_gym_alohas_rules(facts, stage):
 
 def test_a_whole_scripted_episode_is_bit_identical_to_gym_alohas_insertion_task(insertion_sim):
     """Joint states and the reward of every step of the expert's 400 commands, on seed 0."""
-    from dm_control import mujoco as dm_mujoco
-    from gym_aloha.tasks.sim import BOX_POSE, InsertionTask
     from gym_aloha.utils import sample_insertion_pose as gym_sample
 
     seed = 0
-    physics = dm_mujoco.Physics.from_xml_path(str(task_spec("insertion").joint_model_xml))
-    task = InsertionTask()
-    BOX_POSE[0] = np.concatenate(gym_sample(seed))
-    with physics.reset_context():  # what gym-aloha's env.reset does, minus rendering
-        task.initialize_episode(physics)
-    insertion_sim.reset(seed)
-    ours, theirs = [], []
-    for command in plan_episode(seed, task="insertion").actions:
-        task.before_step(command, physics)
-        for _ in range(10):  # dm_control's n_sub_steps for DT 0.02 / timestep 0.002
-            physics.step()
-        result = insertion_sim.step(command)
-        np.testing.assert_array_equal(result.observation.qpos, task.get_qpos(physics))
-        np.testing.assert_array_equal(result.observation.qvel, task.get_qvel(physics))
-        ours.append(result.reward)
-        theirs.append(task.get_reward(physics))
+    ours, theirs = step_beside_gym_aloha(
+        insertion_sim, "insertion", seed, np.concatenate(gym_sample(seed)), plan_episode(seed, task="insertion").actions
+    )
     assert ours == theirs
     assert {1, 2, 4} <= set(ours)  # touch, both lifted, inserted (a clean insertion skips 3)
-    np.testing.assert_array_equal(insertion_sim.data.qpos, physics.data.qpos)

@@ -136,8 +136,7 @@ class MocapAloha:
         """
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:16] = START_ARM_POSE
-        for index, qpos in enumerate(self._object_qpos):
-            self.data.qpos[qpos] = object_pose[7 * index : 7 * index + 7]
+        self._object_qpos.place(self.data.qpos, object_pose)
         close = PUPPET_GRIPPER_POSITION_CLOSE
         self.data.ctrl[:] = [close, -close, close, -close]
         mujoco.mj_kinematics(self.model, self.data)  # gripper frames for the start qpos
@@ -184,4 +183,4 @@ class MocapAloha:
 
     def object_pose(self) -> np.ndarray:
         """The objects' poses, 7 each: position [m] and wxyz quaternion."""
-        return np.concatenate([self.data.qpos[qpos] for qpos in self._object_qpos]).astype(np.float64)
+        return self._object_qpos.pose(self.data.qpos)

@@ -35,6 +35,22 @@ class TrajectoryRefused(ValueError):
     """A trajectory that cannot be followed; the message says why."""
 
 
+def check_joint_names(names: Sequence[str], joints: Sequence[str]) -> None:
+    """Refuse ``names`` unless they are exactly ``joints``, each once, in any order.
+
+    Raises:
+        TrajectoryRefused: naming the missing, unknown and repeated names.
+    """
+    names = [str(name) for name in names]
+    missing = [name for name in joints if name not in names]
+    unknown = sorted(set(names) - set(joints))
+    repeated = sorted({name for name in names if names.count(name) > 1})
+    if missing or unknown or repeated:
+        parts = [f"missing {', '.join(missing)}" if missing else "", f"unknown {', '.join(unknown)}" if unknown else "",
+                 f"repeated {', '.join(repeated)}" if repeated else ""]
+        raise TrajectoryRefused("joint names must be the robot's joints, each once: " + "; ".join(p for p in parts if p))
+
+
 @dataclass(frozen=True)
 class _Plan:
     start_ns: int
@@ -77,13 +93,7 @@ class TrajectoryFollower:
 
     def _checked(self, start_ns: int, names: Sequence[str], times_ns: Sequence[int], points: Points) -> _Plan:
         names = [str(name) for name in names]
-        missing = [name for name in self.joint_names if name not in names]
-        unknown = sorted(set(names) - set(self.joint_names))
-        repeated = sorted({name for name in names if names.count(name) > 1})
-        if missing or unknown or repeated:
-            parts = [f"missing {', '.join(missing)}" if missing else "", f"unknown {', '.join(unknown)}" if unknown else "",
-                     f"repeated {', '.join(repeated)}" if repeated else ""]
-            raise TrajectoryRefused("joint names must be the robot's joints, each once: " + "; ".join(p for p in parts if p))
+        check_joint_names(names, self.joint_names)
         if len(points) == 0:
             raise TrajectoryRefused("a trajectory needs at least one point")
         if len(times_ns) != len(points):

@@ -24,7 +24,7 @@ from typing import Protocol
 import numpy as np
 
 from acorn.deploy.stage_log import Log
-from acorn.robot.follower import Points, TrajectoryFollower, TrajectoryRefused
+from acorn.robot.follower import Points, TrajectoryFollower, TrajectoryRefused, check_joint_names
 from acorn.robot.joint_map import JointMap, JointMapError, load_joint_map
 from acorn.sim import AlohaSim, Observation
 from acorn.task import JOINT_NAMES
@@ -109,13 +109,7 @@ class SimRobot:
 
     def _policy_points(self, names: Sequence[str], points: Points) -> list[np.ndarray]:
         """A trajectory's points in the robot's names and units -> the policy's order and units."""
-        robot_names = self.joint_map.robot_names
-        missing = [name for name in robot_names if name not in names]
-        unknown = sorted(set(names) - set(robot_names))
-        if missing or unknown or len(set(names)) != len(names):
-            parts = [f"missing {', '.join(missing)}" if missing else "", f"unknown {', '.join(unknown)}" if unknown else "",
-                     "a name repeated" if len(set(names)) != len(names) else ""]
-            raise TrajectoryRefused("joint names must be the robot's joints, each once: " + "; ".join(p for p in parts if p))
+        check_joint_names(names, self.joint_map.robot_names)
         converted = []
         for index, point in enumerate(points):
             try:

@@ -129,8 +129,7 @@ class AlohaSim:
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:16] = START_ARM_POSE
         self.data.ctrl[:] = START_ARM_POSE
-        for index, qpos in enumerate(self._object_qpos):
-            self.data.qpos[qpos] = object_pose[7 * index : 7 * index + 7]
+        self._object_qpos.place(self.data.qpos, object_pose)
         # mj_forward makes every derived quantity consistent with qpos (dm_control's reset does
         # the same); the first mj_step2 then continues from here.
         mujoco.mj_forward(self.model, self.data)
@@ -186,7 +185,7 @@ class AlohaSim:
             image=self.render() if render and self.renders_step(self._step) else None,
             ee_positions=self.data.xpos[self._ee_body_ids].copy(),  # (2, 3)
             step=self._step,
-            object_pose=np.concatenate([qpos[part] for part in self._object_qpos]),
+            object_pose=self._object_qpos.pose(qpos),
         )
 
     def renders_step(self, step: int) -> bool:

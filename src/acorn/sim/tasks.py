@@ -38,6 +38,22 @@ class ContactReward(Protocol):
 
 
 @dataclass(frozen=True)
+class ObjectSlots:
+    """The qpos slice of each of a task's objects (7 each: position [m], wxyz quaternion)."""
+
+    slices: tuple[slice, ...]
+
+    def place(self, qpos: np.ndarray, object_pose: np.ndarray) -> None:
+        """Write ``object_pose`` (7 per object, in order) into ``qpos``."""
+        for index, part in enumerate(self.slices):
+            qpos[part] = object_pose[7 * index : 7 * index + 7]
+
+    def pose(self, qpos: np.ndarray) -> np.ndarray:
+        """The objects' poses in ``qpos``, 7 each (a copy)."""
+        return np.concatenate([qpos[part] for part in self.slices]).astype(np.float64)
+
+
+@dataclass(frozen=True)
 class TaskSpec:
     """One ALOHA task.
 
@@ -63,8 +79,8 @@ class TaskSpec:
         """Length of the privileged object state (7 per object)."""
         return 7 * len(self.object_joints)
 
-    def object_qpos(self, model: mujoco.MjModel) -> list[slice]:
-        """The qpos slice of each object's free joint in ``model``, in ``object_joints`` order."""
+    def object_qpos(self, model: mujoco.MjModel) -> ObjectSlots:
+        """Where each object's free joint sits in ``model``'s qpos, in ``object_joints`` order."""
         slices = []
         for name in self.object_joints:
             joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
@@ -72,7 +88,7 @@ class TaskSpec:
                 raise ConfigError(f"model has no joint {name!r}; is this gym-aloha's {self.name} MJCF?")
             start = int(model.jnt_qposadr[joint])
             slices.append(slice(start, start + 7))
-        return slices
+        return ObjectSlots(tuple(slices))
 
 
 TASKS: Final[dict[str, TaskSpec]] = {
