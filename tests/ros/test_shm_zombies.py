@@ -56,7 +56,12 @@ def test_a_killed_participants_files_go_and_a_live_one_keeps_talking(
     try:
         with_live = files()
         dead = start(ros_env, "zombie_test_dead", "live")
-        left = files() - with_live
+        deadline = time.monotonic() + 15.0  # its port's files may come a moment after it says ready (seen under load)
+        while True:
+            left = files() - with_live
+            if any(name.startswith("fastrtps_port") for name in left) or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)
         dead.send_signal(signal.SIGKILL)
         dead.wait(10)
         assert files() >= left, "Fast DDS removed a killed participant's files itself"
