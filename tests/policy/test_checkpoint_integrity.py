@@ -121,7 +121,7 @@ def test_a_checkpoint_saved_without_hashes_still_loads(saved: tuple[ACTPolicy, P
     torch.testing.assert_close(loaded.predict_action_chunk(batch), policy.predict_action_chunk(batch), atol=0, rtol=0)
 
 
-@pytest.mark.parametrize("name", ["act_compact", "acorn_compact"])
+@pytest.mark.parametrize("name", ["act_compact", "acorn_compact", "act_compact_insertion"])
 def test_the_shipped_checkpoints_load(name: str) -> None:
     folder = REPO / "checkpoints" / name
     if not (folder / "config.json").is_file():

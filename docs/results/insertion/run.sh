@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The insertion task (issue 28), what is measured so far: the scripted expert's replay success over
 # seeds 0-99 of each task (joint-position sim, no rendering), written to expert_<task>.txt, and three
-# expert insertion episodes through the four ROS nodes, scored from their bags (stack_expert.txt).
+# expert insertion episodes through the four ROS nodes, scored from their bags (stack_expert.txt);
+# the shipped insertion ACT (checkpoints/act_compact_insertion) in-process on seeds 1000-1049
+# without noise (rollout_act_compact_insertion_50.txt).
 # usage: bash docs/results/insertion/run.sh
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
@@ -21,3 +23,8 @@ BAGS=$(mktemp -d)
 } > "$PAGE/stack_expert.txt"
 rm -rf "$BAGS"
 cat "$PAGE/stack_expert.txt"
+{ echo "\$ acorn rollout --task insertion --policy checkpoints/act_compact_insertion --episodes 50 --seed 1000"
+  /usr/bin/time -f "wall %e s" .venv/bin/acorn rollout --task insertion --policy checkpoints/act_compact_insertion \
+    --episodes 50 --seed 1000 2>&1
+} > "$PAGE/rollout_act_compact_insertion_50.txt"
+cat "$PAGE/rollout_act_compact_insertion_50.txt"
