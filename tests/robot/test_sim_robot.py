@@ -116,3 +116,19 @@ def test_a_trajectory_stamped_before_the_reset_is_refused_and_one_after_it_follo
     reason = sim_robot.trajectory(99 * DT_NS, JOINT_NAMES, [0], hold, now_ns=101 * DT_NS)  # a late stop's hold
     assert reason is not None and "before the scene's reset" in reason and sim_robot.counters.refused_trajectories == 1
     assert sim_robot.trajectory(100 * DT_NS, JOINT_NAMES, [DT_NS], hold, now_ns=101 * DT_NS) is None
+
+
+def test_after_the_step_limit_the_camera_keeps_streaming_the_held_scene_with_fresh_stamps() -> None:
+    """A robot's camera does not stop when a simulated episode's step limit is reached: a run that
+    outlives it must not see its camera go stale (the policy would stop the arms)."""
+    sim = AlohaSim(SimConfig(image_height=24, image_width=32, end_on_success=False, max_steps=5))
+    out = Collected()
+    sim_robot = SimRobot(sim, out, lambda level, text: None)
+    try:
+        sim_robot.reset(0)
+        for tick in range(1, 9):
+            sim_robot.control_tick(tick * DT_NS)
+    finally:
+        sim.close()
+    assert sim_robot.counters.held_ticks == 3
+    assert out.images[-4:] == [tick * DT_NS for tick in range(5, 9)]

@@ -142,5 +142,5 @@ class SimRobot:
         names, position = self.joint_map.to_robot(observation.qpos)
         _, velocity = self.joint_map.to_robot(observation.qvel, velocity=True)
         self._outputs.joint_state(now_ns, names, position, velocity)
-        if observation.image is not None and observation.step == self.sim.episode_step and not self.sim.done:
+        if observation.image is not None:  # held after the step limit, the camera still streams the scene, as a robot's does
             self._outputs.image(now_ns, observation.image)
