@@ -133,7 +133,7 @@ def mine():
 refused = use_realtime_priority(%d) if %d else ""
 seen = {}
 def background():
-    seen["refused"] = use_background_thread(9)
+    seen["refused"] = use_background_thread()
     seen["thread"] = mine()
     child = threading.Thread(target=lambda: seen.__setitem__("child", mine()))
     child.start(); child.join()
@@ -144,7 +144,7 @@ print(repr(refused), repr(seen["refused"]), *mine(), *seen["thread"], *seen["chi
 
 
 @pytest.mark.parametrize("priority", [0, 41])
-def test_a_background_thread_leaves_an_inherited_sched_fifo_and_is_nicer_while_the_rest_keeps_its_scheduling(
+def test_a_background_thread_leaves_an_inherited_sched_fifo_while_the_rest_keeps_its_scheduling(
     priority: int,
 ) -> None:
     """The sim's frame thread: started by a control loop under SCHED_FIFO (or not), it must yield to it."""
@@ -154,5 +154,5 @@ def test_a_background_thread_leaves_an_inherited_sched_fifo_and_is_nicer_while_t
     if refused != "''":
         pytest.skip(f"this machine does not permit SCHED_FIFO to the tests: {refused}")
     assert background_refused == "''"
-    # the calling (main) thread: its priority and nice 0; the background thread and its child: normal scheduling, nice 9
-    assert [int(value) for value in numbers] == [priority, 0, 0, 9, 0, 9]
+    # the calling (main) thread keeps its priority; the background thread and its child: normal scheduling; all nice 0
+    assert [int(value) for value in numbers] == [priority, 0, 0, 0, 0, 0]

@@ -121,12 +121,27 @@ def test_a_checkpoint_saved_without_hashes_still_loads(saved: tuple[ACTPolicy, P
     torch.testing.assert_close(loaded.predict_action_chunk(batch), policy.predict_action_chunk(batch), atol=0, rtol=0)
 
 
-@pytest.mark.parametrize("name", ["act_compact", "acorn_compact", "act_compact_insertion"])
+@pytest.mark.parametrize("name", ["act_compact", "acorn_compact", "acorn_compact_elements",
+                                  "act_compact_insertion", "acorn_compact_insertion"])
 def test_the_shipped_checkpoints_load(name: str) -> None:
     folder = REPO / "checkpoints" / name
     if not (folder / "config.json").is_file():
         pytest.skip(f"{folder} is not in this checkout")
     assert load_act_policy(folder).config.chunk_size > 0
+
+
+#: What each shipped ACORN checkpoint's name promises (issue 26): ACT-ACORN is the paper's literal reading.
+SHIPPED_READINGS = {"acorn_compact": "steps", "acorn_compact_elements": "elements", "acorn_compact_insertion": "steps"}
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED_READINGS))
+def test_a_shipped_acorn_checkpoint_holds_the_reading_its_name_says(name: str) -> None:
+    folder = REPO / "checkpoints" / name
+    if not (folder / "config.json").is_file():
+        pytest.skip(f"{folder} is not in this checkout")
+    config = json.loads((folder / "config.json").read_text())["config"]
+    assert config["objective"] == "acorn" and config["use_contrastive"] is True
+    assert config["contrastive_average"] == SHIPPED_READINGS[name]
 
 
 # -- non-finite values at load -----------------------------------------------------------------

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +45,17 @@ def test_save_and_load_round_trip(tmp_path: Path, references: TrainingReferences
     for name in ("actions", "ee_positions", "band_mean", "band_std", "band_low", "band_high"):
         np.testing.assert_array_equal(getattr(loaded, name), getattr(references, name))
     assert loaded.metadata["dataset"] == "synthetic" and loaded.metadata["z"] == 1.96
+
+
+def test_saved_file_has_the_permissions_the_umask_allows_and_no_staging_file_left(
+        tmp_path: Path, references: TrainingReferences) -> None:
+    umask = os.umask(0o022)
+    try:
+        path = references.save(tmp_path / "refs.safetensors")
+    finally:
+        os.umask(umask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644  # safetensors' save_file alone makes 0600
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["refs.safetensors"]
 
 
 def test_save_refuses_to_overwrite(tmp_path: Path, references: TrainingReferences) -> None:

@@ -26,7 +26,7 @@ def _steps(sim: AlohaSim, count: int, seed: int = 0):
 
 def test_a_frame_thread_renders_the_same_pictures_as_the_sim_for_every_step() -> None:
     sim = AlohaSim(CONFIG)
-    delivered: dict[object, np.ndarray] = {}
+    delivered: dict[int, np.ndarray] = {}
     frames = FrameThread(sim.model, CONFIG, delivered.__setitem__)
     try:
         reset = sim.reset(5)
@@ -92,7 +92,7 @@ def test_the_setup_runs_on_the_frame_thread_before_it_renders() -> None:
     sim = AlohaSim(SimConfig(image_height=48, image_width=64, render_images=False))
     sim.reset(0)
     order: list[tuple[str, int]] = []
-    frames = FrameThread(sim.model, CONFIG, lambda key, frame: order.append(("frame", threading.get_native_id())),
+    frames: FrameThread[int] = FrameThread(sim.model, CONFIG, lambda key, frame: order.append(("frame", threading.get_native_id())),
                          setup=lambda: order.append(("setup", threading.get_native_id())))
     try:
         frames.submit(0, sim.frame_state())

@@ -28,9 +28,9 @@ HERE = Path(__file__).resolve().parent
 #: loop's randomness is a function of (seed, step); tests/policy/test_training.py checks that a resumed
 #: run continues as the uninterrupted one); their /usr/bin/time covers the resumed part only.
 RESUMED = {"E_s7": 750, "A_s8": 750, "C_s8": 750, "E_s8": 750, "A_s9": 250, "C_s9": 250}
-ARMS = {"A": "ACORN, the paper's literal reading (hinge averaged over steps)",
+ARMS = {"A": "ACORN, the paper's literal reading (hinge averaged over steps; A_s7 is shipped as acorn_compact)",
         "C": "ACT's own objective, L1 + 10 KL (the baseline of the same budget)",
-        "E": "ACORN, hinge averaged over steps x joints (the reading shipped as acorn_compact)"}
+        "E": "ACORN, hinge averaged over steps x joints (the reading shipped as acorn_compact_elements)"}
 LEVELS = ("light", "normal", "heavy")
 MIN_FINETUNES = 3  # fewer: no interval over fine-tunes (the issue asks for three; two say little of a spread)
 MIN_FAILED = 5  # fewer failed episodes in a fine-tune: its failure-conditioned means are not used

@@ -4,7 +4,7 @@
 # acorn_measurement/train_arm.sh) of each of three arms:
 #   A  ACORN, the paper's literal reading (hinge averaged over steps)
 #   C  ACT's own objective, L1 + 10 KL (the baseline of the same budget)
-#   E  ACORN with the hinge averaged over steps x joints as Huber is (the reading shipped as acorn_compact)
+#   E  ACORN with the hinge averaged over steps x joints as Huber is (the reading shipped as acorn_compact_elements)
 # Two fine-tunes at a time, one thread each; after each pair, both are evaluated through the ROS
 # stack at LIGHT, NORMAL and HEAVY (100 episodes per level, seeds 1000-1099: the same seeds and
 # noise draws for every fine-tune), 50 no-noise episodes in-process (seeds 2000-2049), and the

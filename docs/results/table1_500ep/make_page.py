@@ -18,6 +18,8 @@ ROOT = HERE.parents[2]
 METRICS = (("sr", "SR (%)", "SR (\\%)", True, 2), ("acr", "ACR", "ACR", True, 3), ("acr_f", "ACR-F", "ACR-F", True, 3),
            ("am_j", "AM-J", "AM-J", False, 3), ("am_e", "AM-E", "AM-E", False, 3))
 NOISES = ("light", "normal", "heavy")
+#: Checkpoints renamed after this sweep ran: the name it ran under -> the name the same files are shipped under.
+RENAMED = {"acorn_compact": "acorn_compact_elements"}
 
 
 def paper_table(tex: Path) -> dict[tuple[str, str], tuple[float, float]]:
@@ -76,8 +78,16 @@ def main() -> None:
         lines.append(f"Wall time **{throughput['wall_s'] / 60:.1f} min** for {throughput['episodes']} episodes "
                      f"({throughput['steps']} control steps, {throughput['steps_per_s']:.1f} steps/s); "
                      f"{len(document['invalid'])} invalid.")
-    lines += ["", "Checkpoints: " + ", ".join(f"`{label}` = `{Path(path).name}`"
-                                             for label, path in sweep["policies"].items()) + ".", "",
+    names = {label: Path(path).name for label, path in sweep["policies"].items()}
+    lines += ["", "Checkpoints: " + ", ".join(
+        f"`{label}` = `{name}`" + (f" (shipped as `checkpoints/{RENAMED[name]}` since 2026-12-24)" if name in RENAMED else "")
+        for label, name in names.items()) + "."]
+    if any(name in RENAMED for name in names.values()):
+        lines += ["", "The name `checkpoints/acorn_compact` now holds the paper's literal reading "
+                  "([`../checkpoints/README.md`](../checkpoints/README.md)); this table's ACT-ACORN column is the "
+                  "reading that averages the hinge over steps x joints (arm E), whose hinge is small (about 1 % of the training loss). "
+                  "To run this table again, use the new name in the command above."]
+    lines += ["",
               "## Table I, ours [95 % interval] beside the paper's", "",
               "SR: Wilson interval; means: percentile bootstrap over the episodes the mean is taken over (ACR all, "
               "ACR-F / AM-J / AM-E the failed ones). \"Better\": which policy the row favours (SR, ACR, ACR-F higher; "
@@ -135,12 +145,12 @@ def main() -> None:
                 surviving.append(f"{label} at {c['noise'].upper()} ({m['difference']:+.4f}, Holm p {m['p_holm']:.2g})")
     lines += ["", "## What it says", "",
               "Differences that survive Holm's correction at 0.05: " + ("; ".join(surviving) or "none") + ".", "",
-              "What they are differences between: `act_compact` is the converged ACT and `acorn_compact` that ACT "
-              "fine-tuned 1000 more steps (batch 32, lr 1e-5) with the ACORN objective in the reading whose hinge "
+              "What they are differences between: `act_compact` is the converged ACT and `acorn_compact_elements` that "
+              "ACT fine-tuned 1000 more steps (batch 32, lr 1e-5) with the ACORN objective in the reading whose hinge "
               "carries about 1 % of the loss. So this table compares *fine-tuned with ACORN* against *not "
               "fine-tuned*, which is how we read the paper's Table I (its ACT is the pretrained policy ACORN starts "
               "from). Against the same fine-tune with ACT's own objective (arm C of "
-              "`../acorn_measurement/README.md`, one fine-tune, 100 episodes per level) the shipped reading differs "
+              "`../acorn_measurement/README.md`, one fine-tune, 100 episodes per level) this reading differs "
               "in success on 1, 3 and 5 episodes of 100 at LIGHT, NORMAL and HEAVY, none significant: the gains here "
               "are, as far as that comparison can tell, what fine-tuning gives, not what the contrastive term adds. "
               "The wall time was measured on a machine that also ran tests and training beside the sweep.", ""]

@@ -157,8 +157,13 @@ class TrainingReferences:
 
     # -- files -------------------------------------------------------------------------------
     def save(self, path: str | Path, *, overwrite: bool = False) -> Path:
-        """Write one safetensors file; refuses to replace an existing file unless ``overwrite``."""
-        from safetensors.numpy import save_file  # noqa: PLC0415
+        """Write one safetensors file; refuses to replace an existing file unless ``overwrite``.
+
+        Written under a temporary name and renamed, so an interrupted save leaves the old file or
+        none; with the permissions the umask allows (safetensors' ``save_file`` would make 0600,
+        unreadable to the other users of a shared references file).
+        """
+        from safetensors.numpy import save  # noqa: PLC0415
 
         target = Path(path)
         if target.exists() and not overwrite:
@@ -168,7 +173,9 @@ class TrainingReferences:
                   "created": datetime.now(UTC).isoformat(timespec="seconds"),
                   **self.metadata}
         tensors = {name: getattr(self, name) for name in _TENSORS}
-        save_file(tensors, str(target), metadata={"acorn": json.dumps(header)})
+        staged = target.with_name(target.name + ".tmp")
+        staged.write_bytes(save(tensors, metadata={"acorn": json.dumps(header)}))
+        staged.replace(target)
         return target
 
     @staticmethod

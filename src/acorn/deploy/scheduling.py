@@ -75,9 +75,10 @@ def use_realtime_priority(priority: int = DEFAULT_PRIORITY) -> str:
     return ""
 
 
-def use_background_thread(niceness: int = 0) -> str:
+def use_background_thread() -> str:
     """Make the calling thread (and the threads it starts) run under normal scheduling: a SCHED_FIFO
-    it inherited is left (that needs no privilege), and its nice value is ``niceness``.
+    it inherited is left (that needs no privilege); its nice value stays as it is (a nicer frame
+    thread was measured to drop frames without lowering the tick's p99: docs/results/realtime/).
 
     Returns:
         "" when done, else why not.
@@ -87,7 +88,7 @@ def use_background_thread(niceness: int = 0) -> str:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         except PermissionError as error:
             return f"not permitted to leave SCHED_FIFO: {error}"
-    return use_niceness(niceness, this_thread_only=True)
+    return ""
 
 
 def current_priority() -> int:

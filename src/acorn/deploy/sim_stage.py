@@ -200,7 +200,7 @@ class SimStage:
         self._awaiting_plan = False  # realtime: the episode's clock waits for its first plan
         self.last_refusal: str | None = None  # why the newest lockstep command was refused (None: taken)
         self._sent_lock = threading.Lock()  # the frame thread counts what it sends too
-        self._frames: FrameThread | None = None  # made at the first reset: after the node set its scheduling
+        self._frames: FrameThread[int] | None = None  # made at the first reset: after the node set its scheduling
 
     # -- episodes ---------------------------------------------------------------------------
 
@@ -307,9 +307,8 @@ class SimStage:
         self._count_sent()
         self._last_publish = self._clock()
 
-    def _frame(self, stamp_ns: object, image: np.ndarray) -> None:
+    def _frame(self, stamp_ns: int, image: np.ndarray) -> None:
         """The frame thread's delivery: out, and counted."""
-        assert isinstance(stamp_ns, int)
         self._outputs.frame(stamp_ns, image)
         self._count_sent([topics.CAMERA_IMAGE])
 

@@ -18,6 +18,7 @@ from acorn import topics
 from acorn.deploy.modes import MODES, Mode
 from acorn.deploy.recording import expected_bag_bytes
 from acorn.deploy.scheduling import BACKGROUND_NICENESS, DEFAULT_PRIORITY, MAX_NICENESS
+from acorn.deploy.sim_stage import SimStageConfig
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS, NoiseSpec
 from acorn.task import DEFAULT_TASK, EPISODE_STEPS, IMAGE_SIZE, TASK_NAMES
@@ -129,8 +130,7 @@ class RunConfig:
             )
         if isinstance(self.background_nice, bool) or not 0 <= self.background_nice <= MAX_NICENESS:
             raise ConfigError(f"background_nice must be a nice value 0..{MAX_NICENESS}, got {self.background_nice!r}")
-        if self.render_thread and self.mode != "realtime":
-            raise ConfigError("render_thread is for mode realtime: in lockstep the policy waits for every frame anyway")
+        SimStageConfig(mode=self.mode, render_thread=self.render_thread)  # the sim's own checks of the pair
         if self.domain_id is not None and not 0 <= self.domain_id <= 232:
             raise ConfigError(
                 f"ROS domain id must be in 0..232, got {self.domain_id}; leave --domain-id out to lease a free one"

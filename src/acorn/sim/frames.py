@@ -17,13 +17,15 @@ import threading
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Final
+from typing import Any, Final, Generic, TypeVar
 
 import mujoco
 import numpy as np
 
 from acorn.errors import SimError
 from acorn.sim.config import SimConfig
+
+Key = TypeVar("Key")
 
 #: Camera the observation image comes from.
 TOP_CAMERA: Final = "top"
@@ -71,17 +73,18 @@ def make_renderer(model: mujoco.MjModel, config: SimConfig) -> mujoco.Renderer:
     return renderer
 
 
-def _close_at_exit(frames: weakref.ref[FrameThread]) -> None:
+def _close_at_exit(frames: weakref.ref[FrameThread[Any]]) -> None:
     alive = frames()
     if alive is not None:
         alive.close()
 
 
-class FrameThread:
-    """See the module docstring. ``deliver(key, frame)`` runs on the frame thread."""
+class FrameThread(Generic[Key]):
+    """See the module docstring. ``deliver(key, frame)`` runs on the frame thread; ``Key`` is what
+    the caller tags a frame with (the sim stage: its stamp in ns)."""
 
     def __init__(
-        self, model: mujoco.MjModel, config: SimConfig, deliver: Callable[[object, np.ndarray], None], *,
+        self, model: mujoco.MjModel, config: SimConfig, deliver: Callable[[Key, np.ndarray], None], *,
         setup: Callable[[], object] | None = None,
     ) -> None:
         """``setup`` runs first on the new thread (its scheduling: the renderer's own threads,
@@ -92,7 +95,7 @@ class FrameThread:
         self._deliver = deliver
         self._data = mujoco.MjData(model)
         self._lock = threading.Condition()
-        self._waiting: tuple[object, FrameState] | None = None  # the next frame to render
+        self._waiting: tuple[Key, FrameState] | None = None  # the next frame to render
         self._busy = False  # a frame is being rendered or delivered
         self._closed = False
         self._error: BaseException | None = None
@@ -105,7 +108,7 @@ class FrameThread:
         self._ready.wait(WAIT_S)
         self._raise_error()
 
-    def submit(self, key: object, state: FrameState) -> None:
+    def submit(self, key: Key, state: FrameState) -> None:
         """Render ``state`` and deliver it with ``key``, without waiting."""
         with self._lock:
             self._raise_error()
