@@ -24,7 +24,7 @@ ARMS = {
     "A": ("ACORN, literal reading", "the collapse setting itself"),
     "C": ("ACT's L1 + KL", "objective"),
     "B": ("Huber + KL (no hinge)", "objective"),
-    "E": ("ACORN, hinge averaged as Huber (shipped reading)", "objective"),
+    "E": ("ACORN, hinge averaged as Huber (acorn_compact_elements' reading)", "objective"),
     "A_lr1e-5": ("ACORN, literal reading", "lr 1e-4 → 1e-5 only"),
     "A_b32": ("ACORN, literal reading", "batch 8 → 32 only"),
 }
@@ -48,14 +48,16 @@ def copy_runs(source: Path) -> None:
 #: The reading of the table above; every number in it is in the tables this script writes.
 WHAT_IT_SAYS = (
     "At the collapse setting only the literal reading loses success: 28/50 and 24/50 with two seeds, "
-    "while Huber + KL (48/50), ACT's L1 + KL (46/50) and the shipped reading (47/50) keep the start's "
+    "while Huber + KL (48/50), ACT's L1 + KL (46/50) and the elements reading (47/50) keep the start's "
     "47/50 (one seed each), and the literal reading's held-out Huber error is about 2.5 times the Huber + KL arm's. "
     "With everything else the same, lowering only the learning rate to 1e-5 brings the literal "
-    "reading back to 41/50. So the collapse is caused by the literal reading's hinge at lr 1e-4 "
-    "(measured: the same setting without it does not collapse, and the lower lr alone mostly removes "
-    "it), not by batch 8 or lr 1e-4 as such. Batch 32 at lr 1e-4 (the other one-at-a-time change) "
-    "was not run, and the drop is smaller than the 9/50 of the first quick check, on a dataset "
-    "whose frames were collected again (see above)."
+    "reading back to 41/50, and raising only the batch to 32 (at lr 1e-4) brings it back to 45/50. "
+    "So the collapse is caused by the literal reading's hinge at batch 8 and lr 1e-4 together "
+    "(measured: the same setting without the hinge does not collapse, and either change alone "
+    "removes most of it), not by batch 8 or lr 1e-4 as such. Why the larger batch helps is not "
+    "measured; a guess: with 32 samples a batch's few active hinge steps weigh less against the "
+    "Huber gradient of the rest. One seed for each one-at-a-time change, and the drop is smaller than "
+    "the 9/50 of the first quick check, on a dataset whose frames were collected again (see above)."
 )
 
 
@@ -130,7 +132,7 @@ def main() -> None:
     lines += ["", "## Paired on the rollout seeds (McNemar's exact test; the same 50 seeds for every run)", "",
               "| pair | first only / second only | McNemar p |", "|---|---:|---:|"]
     for first, second in (("C_s7", "A_s7"), ("B_s7", "A_s7"), ("E_s7", "A_s7"), ("C_s7", "A_s8"),
-                          ("A_s7", "A_lr1e-5_s7")):
+                          ("A_s7", "A_lr1e-5_s7"), ("A_s7", "A_b32_s7")):
         a, b = successes(HERE / first), successes(HERE / second)
         if not a or not b:
             continue

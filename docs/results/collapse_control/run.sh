@@ -24,9 +24,9 @@ train B_s7 7 acorn --set use_contrastive=false &                           # Hub
 train E_s7 7 acorn --set contrastive_average=elements; wait                # the shipped reading
 train A_lr1e-5_s7 7 acorn --lr 1e-5 &                                      # literal, lr changed only
 train A_s8 8 acorn; wait                                                   # literal, a second seed
-# Not run in the session that wrote this (its time ran out; batch 32 is 4x the CPU of batch 8):
+train A_b32_s7 7 acorn --batch-size 32                                     # literal, batch changed only
+# Not run (batch 32 is 4x the CPU of batch 8; the arms above kept the start's success with one seed):
 #   train C_s8 8 act                                                       # ACT's L1 + KL, a second seed
-#   train A_b32_s7 7 acorn --batch-size 32                                 # literal, batch changed only
 for run in "$OUT"/*/final; do
   name=$(basename "$(dirname "$run")")
   [ -f "$OUT/$name.nonoise.txt" ] && continue
