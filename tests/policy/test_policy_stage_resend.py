@@ -173,3 +173,27 @@ def test_in_real_time_a_late_observation_still_records_the_planned_action_of_its
         assert not np.array_equal(outputs.actions[-1][1], outputs.actions[-2][1])  # row 2 of the chunk, not a hold
     finally:
         stage.close()
+
+
+def test_in_real_time_the_last_observation_handled_after_the_end_event_still_records_its_action(make_policy: Any) -> None:
+    """The end event travels on its own topic; when the executor serves it before the joint state
+    of the episode's last executed step, that step still gets its planned action (the bag of such
+    an episode was incomplete: seen once in 30 episodes of acorn bench realtime under load)."""
+    outputs = RealtimeOutputs()
+    stage = PolicyStage(make_policy("act"), PolicyStageConfig(mode="realtime"), outputs, lambda level, text: None)
+    try:
+        stage.episode_event(as_text(EpisodeEvent(event="start", episode_id=0, seed=3).values()), START_NS)
+        observe(stage, 0)
+        assert stage._runner.wait_idle(10.0)  # type: ignore[union-attr]  # the first chunk landed
+        observe(stage, 1)
+        last, terminal = START_NS + 2 * DT_NS, START_NS + 3 * DT_NS
+        stage.episode_event(as_text(EpisodeEvent(event="end", episode_id=0, seed=3).values()), terminal)
+        observe(stage, 2)  # the last executed step's observation, served after the end
+        stage.sim_step(as_text(SimStep(episode_id=0, step=3, reward=0, success=False, done=True, image=True).values()), terminal)
+        stage.joint_state(terminal, np.zeros(14), np.zeros(14))  # the terminal observation: no action
+        assert [stamp for stamp, _ in outputs.actions] == [START_NS + DT_NS, last]  # step 0: before the first chunk
+        assert outputs.statuses[-1] == last
+        stage.joint_state(START_NS + 9 * DT_NS, np.zeros(14), np.zeros(14))  # after the end: nobody's step
+        assert len(outputs.actions) == 2
+    finally:
+        stage.close()

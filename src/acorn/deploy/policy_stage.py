@@ -389,9 +389,13 @@ class PolicyStage:
         self._answer(pair.stamp_ns, step, episode, lambda: lockstep.step(self._observation(pair, step, episode), step))
 
     def _act_realtime(self, stamp_ns: int) -> None:
-        """Realtime: every joint state of the episode gets the planned action of its step."""
+        """Realtime: every joint state of the episode gets the planned action of its step, also one
+        handled after the episode's end event (the end comes on another topic, and the executor
+        may serve it first: the last step's record was then missing and the bag incomplete, seen
+        in ``acorn bench realtime`` under load). The terminal observation (the end's stamp) gets none."""
         episode = self._episodes.episode
-        if episode is None or not episode.covers(stamp_ns) or self._done.get(stamp_ns):
+        if (episode is None or not episode.holds(stamp_ns) or stamp_ns == episode.end_ns
+                or self._done.get(stamp_ns)):
             return
         step = episode.step_of(stamp_ns)
         assert isinstance(self._runner, RealtimeRunner)
