@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -142,6 +143,18 @@ def test_report_has_the_paired_section(tmp_path: Path, records: list[EpisodeReco
     assert "## Paired comparisons" in text
     assert "| Normal | act → acorn | 4 | 2 / 0 / 1 / 1 |" in text
     assert json.loads(files["scores.json"].read_text())["paired"][0]["only_second"] == 1
+
+
+def test_a_sweep_of_another_task_gets_its_intervals_and_paired_section(tmp_path: Path, records: list[EpisodeRecord]) -> None:
+    """Columns of a non-default task are labelled ``policy @ task``; the report's intervals and paired
+    tests once looked records up by the bare label and printed neither for an insertion sweep."""
+    insertion = [dataclasses.replace(r, task="insertion") for r in records]
+    files = _write(tmp_path, insertion, [])
+    text = files["report.md"].read_text()
+    assert "| Metric | Noise | act @ insertion | acorn @ insertion |" in text
+    low, high = (100 * v for v in wilson_interval(2, 4))
+    assert f"50.00 [{low:.2f}, {high:.2f}]" in text
+    assert "| Normal | act @ insertion → acorn @ insertion | 4 | 2 / 0 / 1 / 1 |" in text
 
 
 def test_make_mains_case_of_one_vs_two_failures_prints_no_interval_or_p(tmp_path: Path) -> None:

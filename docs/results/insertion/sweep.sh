@@ -35,6 +35,8 @@ done
 .venv/bin/acorn eval --task insertion --policy act=checkpoints/act_compact_insertion \
   --policy acorn=checkpoints/acorn_compact_insertion --noise light normal heavy --episodes 100 --seed 1000 \
   --workers 2 --composed --references checkpoints/references_insertion.safetensors --out runs/insertion/sweep
-rm -rf "$PAGE/sweep_100ep" && mkdir -p "$PAGE/sweep_100ep"
-cp -r runs/insertion/sweep/report/* "$PAGE/sweep_100ep/"
+# report/: the sweep's report (rebuilt, with nothing left to run, by the command run again);
+# report_as_run/: the one it wrote while it ran (its wall time and throughput).
+mkdir -p "$PAGE/sweep_100ep" && rm -rf "$PAGE/sweep_100ep/report"
+cp -r runs/insertion/sweep/report "$PAGE/sweep_100ep/report"
 tail -n 3 "$PAGE"/rollout_*_50.txt

@@ -53,7 +53,7 @@ from acorn.safety.report import (
     to_json,
     winners,
 )
-from acorn.safety.scoring import EpisodeTermsCache, ScoreResult, score_episodes
+from acorn.safety.scoring import EpisodeTermsCache, ScoreResult, group_label, score_episodes
 
 Interval = tuple[float, float]
 
@@ -97,7 +97,7 @@ def all_intervals(records: Sequence[EpisodeRecord], result: ScoreResult, referen
                   **options: Any) -> dict[tuple[str, str], dict[str, Interval]]:
     """``(policy, noise) -> metric -> interval`` for every group of ``result``."""
     return {
-        (g.policy, g.noise): group_intervals([r for r in records if (r.policy, r.noise) == (g.policy, g.noise)],
+        (g.policy, g.noise): group_intervals([r for r in records if (group_label(r), r.noise) == (g.policy, g.noise)],
                                              references, action_signal=result.action_signal, terms_of=result.terms,
                                              **options)
         for g in result.groups
@@ -123,7 +123,7 @@ def paired_comparisons(records: Sequence[EpisodeRecord], references: TrainingRef
     at least :data:`MIN_COUNTED` episodes (``counted`` says how many; ``reason`` why not). Every
     p of the returned family also gets Holm's adjusted value (``*_holm``), see :func:`add_holm`.
     """
-    by_key = {(r.policy, r.noise, r.seed): r for r in records if r.complete}
+    by_key = {(group_label(r), r.noise, r.seed): r for r in records if r.complete}
     terms_of = terms_of or EpisodeTermsCache(references, action_signal)  # type: ignore[arg-type]
     comparisons = []
     for noise in noises:
@@ -319,6 +319,16 @@ def plot_intervals(result: ScoreResult, intervals: dict[tuple[str, str], dict[st
     return path
 
 
+def columns(policies: Sequence[str], result: ScoreResult) -> list[str]:
+    """The report's policy columns in the sweep's order of ``policies`` (its labels): a column is a
+    label, or ``label @ task`` on a task other than the default (:func:`group_label`)."""
+    def base(column: str) -> str:
+        return column.split(" @ ", 1)[0]
+
+    return sorted(result.policies, key=lambda column: (
+        policies.index(base(column)) if base(column) in policies else len(policies), column))
+
+
 def write_report(folder: Path, records: Sequence[EpisodeRecord], *, policies: Sequence[str], noises: Sequence[str],
                  references: TrainingReferences | None, command: str, machine: dict[str, Any],
                  sweep: dict[str, Any], invalid: Sequence[dict[str, Any]], plots: bool = True) -> dict[str, Path]:
@@ -344,8 +354,8 @@ def write_report(folder: Path, records: Sequence[EpisodeRecord], *, policies: Se
         files[name] = path
 
     present_noises = [n for n in noises if n in result.noises]
-    table = markdown_table(result, intervals, policies=[p for p in policies if p in result.policies],
-                           noises=present_noises)
+    policy_order = columns(policies, result)
+    table = markdown_table(result, intervals, policies=policy_order, noises=present_noises)
     throughput = sweep.get("throughput", {})
     lines = [
         "# Evaluation sweep", "",
@@ -359,7 +369,6 @@ def write_report(folder: Path, records: Sequence[EpisodeRecord], *, policies: Se
         f"a mean over fewer than {MIN_COUNTED} episodes gets no interval.",
         "",
     ]
-    policy_order = [p for p in policies if p in result.policies]
     comparisons = paired_comparisons(list(records), references, policies=policy_order, noises=present_noises,
                                      action_signal=result.action_signal, terms_of=result.terms)
     if comparisons:
