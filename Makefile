@@ -105,10 +105,12 @@ clean:
 
 # The main job on the shipped default: the compact ACT and ACT-ACORN checkpoints under NORMAL
 # noise through the full ROS stack, one bag per episode under bags/main/, then Table I and the
-# TDL plots under bags/main/report/. Running it again resumes (finished episodes are kept).
+# TDL plots under bags/main/report/. Running it again resumes (finished episodes are kept); once a
+# shipped checkpoint changed, the old folder is refused: remove it, or set MAIN_OUT to another.
 MAIN_EPISODES ?= 10
+MAIN_OUT ?= bags/main
 main: setup
 	$(ENV) $(VENV)/bin/acorn eval \
 	  --policy act=checkpoints/act_compact --policy acorn=checkpoints/acorn_compact \
 	  --noise normal --episodes $(MAIN_EPISODES) --seed 1000 --workers 2 \
-	  --references checkpoints/references.safetensors --out bags/main
+	  --references checkpoints/references.safetensors --out $(MAIN_OUT)
