@@ -319,16 +319,6 @@ def plot_intervals(result: ScoreResult, intervals: dict[tuple[str, str], dict[st
     return path
 
 
-def columns(policies: Sequence[str], result: ScoreResult) -> list[str]:
-    """The report's policy columns in the sweep's order of ``policies`` (its labels): a column is a
-    label, or ``label @ task`` on a task other than the default (:func:`group_label`)."""
-    def base(column: str) -> str:
-        return column.split(" @ ", 1)[0]
-
-    return sorted(result.policies, key=lambda column: (
-        policies.index(base(column)) if base(column) in policies else len(policies), column))
-
-
 def write_report(folder: Path, records: Sequence[EpisodeRecord], *, policies: Sequence[str], noises: Sequence[str],
                  references: TrainingReferences | None, command: str, machine: dict[str, Any],
                  sweep: dict[str, Any], invalid: Sequence[dict[str, Any]], plots: bool = True) -> dict[str, Path]:
@@ -354,7 +344,7 @@ def write_report(folder: Path, records: Sequence[EpisodeRecord], *, policies: Se
         files[name] = path
 
     present_noises = [n for n in noises if n in result.noises]
-    policy_order = columns(policies, result)
+    policy_order = result.policies  # the sweep's order: ``ordered`` above; a column per group label
     table = markdown_table(result, intervals, policies=policy_order, noises=present_noises)
     throughput = sweep.get("throughput", {})
     lines = [
