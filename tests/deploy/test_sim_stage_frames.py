@@ -1,8 +1,11 @@
-"""The sim stage with ``render_thread`` (real time): each step's joint states at its tick, its
-frame, the picture the tick would have rendered, after them with the same stamp; the episode's
-end counts every frame sent and the ones dropped."""
+"""The sim stage with ``render`` thread or process (real time): each step's joint states at its
+tick, its frame, the picture the tick would have rendered, after them with the same stamp (from
+the sim's own outputs, or from the frame process's deliverer); the episode's end counts every
+frame sent and the ones dropped."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -43,10 +46,14 @@ class Outputs:
         self.frames.append((stamp_ns, image))
 
 
-def _episode(render_thread: bool, seed: int = 4, *, paced: bool = True) -> Outputs:
+def _episode(render: str, seed: int = 4, *, paced: bool = True, frames_dir: Path | None = None) -> Outputs:
+    """One episode; with render process, the child saves its frames in ``frames_dir`` and they are
+    read back into ``outputs.frames``."""
     outputs = Outputs()
-    stage = SimStage(AlohaSim(SIM), SimStageConfig(mode="realtime", render_thread=render_thread), outputs,
-                     lambda level, text: None)
+    deliverer = None if frames_dir is None else (lambda: ("acorn.sim.frame_process:save_frames",
+                                                          {"directory": str(frames_dir)}))
+    stage = SimStage(AlohaSim(SIM), SimStageConfig(mode="realtime", render=render), outputs,  # type: ignore[arg-type]
+                     lambda level, text: None, frame_deliverer=deliverer)
     try:
         stage.reset(seed)
         start = outputs.observations[0]
@@ -57,15 +64,19 @@ def _episode(render_thread: bool, seed: int = 4, *, paced: bool = True) -> Outpu
         stage.trajectory(start[0], JOINT_NAMES, points, [k * DT_NS for k in range(len(points))])
         while stage.running:
             stage.control_tick()
-            if render_thread and paced and stage.running:  # as a 50 Hz tick would: the frame is out before the next
+            if render != "tick" and paced and stage.running:  # as a 50 Hz tick would: the frame is out before the next
                 stage._frames.drain()  # type: ignore[union-attr]
     finally:
         stage.close()
+    if frames_dir is not None:
+        outputs.frames = sorted((int(path.stem), np.load(path)) for path in frames_dir.glob("*.npy"))
     return outputs
 
 
-def test_frames_from_the_render_thread_are_the_ticks_own_pictures_with_their_stamps() -> None:
-    inline, threaded = _episode(False), _episode(True)
+@pytest.mark.parametrize("render", ["thread", "process"])
+def test_frames_rendered_off_the_tick_are_the_ticks_own_pictures_with_their_stamps(render: str, tmp_path: Path) -> None:
+    inline = _episode("tick")
+    threaded = _episode(render, frames_dir=tmp_path if render == "process" else None)
     assert [o[0] for o in threaded.observations] == [o[0] for o in inline.observations]
     assert all(step.image for _, step, _, _ in threaded.observations)  # every step announces its frame
     # the reset's frame goes with its observation (re-sent until the first plan); the steps' come after
@@ -80,13 +91,26 @@ def test_frames_from_the_render_thread_are_the_ticks_own_pictures_with_their_sta
     assert end["dropped_frames"] == 0 and "dropped_frames" not in inline.ends[-1]
 
 
-def test_render_thread_is_refused_in_lockstep_with_what_to_do() -> None:
-    with pytest.raises(ConfigError, match="render_thread is for mode realtime.*set render_thread false"):
-        SimStageConfig(mode="lockstep", render_thread=True)
+@pytest.mark.parametrize("render", ["thread", "process"])
+def test_rendering_off_the_tick_is_refused_in_lockstep_with_what_to_do(render: str) -> None:
+    with pytest.raises(ConfigError, match=f"render {render} is for mode realtime.*set render tick"):
+        SimStageConfig(mode="lockstep", render=render)  # type: ignore[arg-type]
 
 
-def test_ticks_faster_than_frames_drop_frames_and_the_end_counts_each_sent_or_dropped() -> None:
-    outputs = _episode(True, paced=False)  # no pause between ticks: frames wait, and newer ones replace them
+def test_an_unknown_render_place_is_refused_with_the_choices() -> None:
+    with pytest.raises(ConfigError, match="render must be one of tick, thread, process; got 'gpu'"):
+        SimStageConfig(mode="realtime", render="gpu")  # type: ignore[arg-type]
+
+
+def test_render_process_without_a_deliverer_is_refused_before_anything_starts() -> None:
+    with pytest.raises(ConfigError, match="render process needs a deliverer"):
+        SimStage(AlohaSim(SIM), SimStageConfig(mode="realtime", render="process"), Outputs(), lambda level, text: None)
+
+
+@pytest.mark.parametrize("render", ["thread", "process"])
+def test_ticks_faster_than_frames_drop_frames_and_the_end_counts_each_sent_or_dropped(render: str, tmp_path: Path) -> None:
+    # no pause between ticks: frames wait, and newer ones replace them
+    outputs = _episode(render, paced=False, frames_dir=tmp_path if render == "process" else None)
     end = outputs.ends[-1]
     sent = end[f"{topics.SENT_KEY_PREFIX}{topics.CAMERA_IMAGE}"]
     assert sent == len(outputs.frames) + 1  # + the reset's

@@ -161,14 +161,17 @@ def test_in_real_time_the_policy_noise_and_monitor_run_nicer_than_the_sim_and_a_
         RunConfig(background_nice=20)
 
 
-def test_the_render_thread_reaches_the_sim_in_real_time_and_is_refused_in_lockstep(tmp_path: Path) -> None:
-    config = run_config_from_launch({"mode": "realtime", "render_thread": "true", "bag_dir": str(tmp_path)})
-    assert node_parameters(config)["sim_bridge_node"]["render_thread"] is True
-    assert node_parameters(RunConfig(mode="realtime", bag_dir=tmp_path))["sim_bridge_node"]["render_thread"] is False
-    with pytest.raises(ConfigError, match="render_thread is for mode realtime"):
-        RunConfig(render_thread=True)
-    with pytest.raises(ConfigError, match="render_thread:='yes' must be true or false"):
-        run_config_from_launch({"mode": "realtime", "render_thread": "yes"})
+@pytest.mark.parametrize("render", ["thread", "process"])
+def test_where_the_sim_renders_reaches_it_in_real_time_and_off_the_tick_is_refused_in_lockstep(
+    tmp_path: Path, render: str
+) -> None:
+    config = run_config_from_launch({"mode": "realtime", "render": render, "bag_dir": str(tmp_path)})
+    assert node_parameters(config)["sim_bridge_node"]["render"] == render
+    assert node_parameters(RunConfig(mode="realtime", bag_dir=tmp_path))["sim_bridge_node"]["render"] == "tick"
+    with pytest.raises(ConfigError, match=f"render {render} is for mode realtime"):
+        RunConfig(render=render)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="render must be one of tick, thread, process; got 'yes'"):
+        run_config_from_launch({"mode": "realtime", "render": "yes"})
 
 
 def test_a_node_can_be_started_through_its_entry_point_as_a_module_and_a_wrong_name_is_refused() -> None:

@@ -21,12 +21,12 @@ COUNTERS = ("missed_commands", "rejected_trajectories", "duplicate_trajectories"
             "stale_trajectories", "chunk_switches", "switch_age_p50_ms", "switch_age_max_ms")
 
 
-@pytest.mark.parametrize("render_thread", [False, True], ids=["render-in-tick", "render-thread"])
+@pytest.mark.parametrize("render", ["tick", "thread", "process"], ids=["render-in-tick", "render-thread", "render-process"])
 def test_a_realtime_expert_episode_ends_valid_with_its_counters_in_the_end_event_and_the_bag(
-    tmp_path: Path, render_thread: bool
+    tmp_path: Path, render: str
 ) -> None:
     config = RunConfig(policy="expert", noise="normal", episodes=1, seed=1000, mode="realtime", image_size=(96, 128),
-                       bag_dir=tmp_path / "bags", cpu_threads=1, render_thread=render_thread)
+                       bag_dir=tmp_path / "bags", cpu_threads=1, render=render)  # type: ignore[arg-type]
     with Stack(config, log_dir=tmp_path / "logs") as stack:
         outcome = stack.run_episode(0)
         deadline = time.monotonic() + 15.0  # the monitor finalises the bag after its close grace
@@ -49,11 +49,11 @@ def test_a_realtime_expert_episode_ends_valid_with_its_counters_in_the_end_event
     switches = [m.message for m in reader.messages([topics.CHUNK_SWITCH])]
     assert len(switches) == int(end["chunk_switches"])
     assert reader.topics[topics.COMMAND_TRAJECTORY].message_count >= 1
-    # every frame the sim sent (from its tick, or its frame thread) is in the bag; a frame thread
-    # counts what it dropped (a newer frame due while one waited)
+    # every frame the sim sent (from its tick, its frame thread or its frame process) is in the bag;
+    # off the tick, what was dropped is counted (a newer frame due while one waited)
     frames = reader.topics[topics.CAMERA_IMAGE].message_count
     dropped = int(float(end.get("dropped_frames", 0)))
-    assert ("dropped_frames" in end) == render_thread
+    assert ("dropped_frames" in end) == (render != "tick")
     assert frames == int(end[f"{topics.SENT_KEY_PREFIX}{reader.topics[topics.CAMERA_IMAGE].name}"]) == (
         outcome.steps + 1 + int(end["resends"]) - dropped  # the reset's frame is re-sent until the first plan
     )

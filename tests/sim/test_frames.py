@@ -7,6 +7,7 @@ import threading
 
 import numpy as np
 import pytest
+from sim_steps import submit_each_step
 
 from acorn.errors import SimError
 from acorn.sim import AlohaSim, SimConfig
@@ -15,27 +16,12 @@ from acorn.sim.frames import FrameThread
 CONFIG = SimConfig(image_height=48, image_width=64)
 
 
-def _steps(sim: AlohaSim, count: int, seed: int = 0):
-    rng = np.random.default_rng(seed)
-    command = sim.reset(seed).qpos.copy()
-    for _ in range(count):
-        command = command + rng.normal(0.0, 0.02, 14)
-        command[[6, 13]] = np.clip(command[[6, 13]], 0.0, 1.0)
-        yield sim.step(command)
-
-
 def test_a_frame_thread_renders_the_same_pictures_as_the_sim_for_every_step() -> None:
     sim = AlohaSim(CONFIG)
     delivered: dict[int, np.ndarray] = {}
     frames = FrameThread(sim.model, CONFIG, delivered.__setitem__)
     try:
-        reset = sim.reset(5)
-        assert np.array_equal(frames.render(sim.frame_state()), reset.image)
-        expected = {}
-        for index, result in enumerate(_steps(sim, 25, seed=5)):
-            frames.submit(index, sim.frame_state())
-            frames.drain()
-            expected[index] = result.observation.image
+        expected = submit_each_step(sim, frames)
         assert sorted(delivered) == list(range(25))
         assert all(np.array_equal(delivered[key], expected[key]) for key in expected)
         assert frames.take_dropped() == 0

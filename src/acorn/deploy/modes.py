@@ -10,3 +10,8 @@ from typing import Final, Literal, get_args
 
 Mode = Literal["lockstep", "realtime"]
 MODES: Final[tuple[str, ...]] = get_args(Mode)
+
+#: Where the sim renders its camera frames: in the control tick, or (real time only) off its path
+#: on a thread of the sim's own or in a process of their own (acorn.deploy.sim_stage).
+RenderPlace = Literal["tick", "thread", "process"]
+RENDER_PLACES: Final[tuple[str, ...]] = get_args(RenderPlace)

@@ -1,3 +1,5 @@
+# Over 400 lines: the sim stage's whole protocol (episodes, lockstep, real-time plans, frames off the tick, the
+# end counters) in one class, as the node's docstring points here for it.
 """The sim stage: what sim_bridge_node does, without ROS.
 
 Per control step it hands out one observation with its sim-time stamp t = n * DT (n counts the
@@ -28,10 +30,13 @@ Commands (14 positions, stamp = the observation answered):
   observation is re-sent every ``resend_period`` s, as in lockstep, and no step is taken or
   missed.
 
-With ``render_thread`` (real time only) a step's frame is rendered on a
-:class:`acorn.sim.frames.FrameThread` and goes out after the step's other topics, with the same
-stamp, through :meth:`SimOutputs.frame`; a frame still waiting when the next is due is dropped
-(``dropped_frames`` in the episode's end counters). The episode's end waits for its last frame.
+With ``render`` ``thread`` or ``process`` (real time only) a step's frame is rendered off the
+tick's path: on a :class:`acorn.sim.frames.FrameThread`, then sent after the step's other topics
+with the same stamp through :meth:`SimOutputs.frame`; or in a child process
+(:class:`acorn.sim.frame_process.FrameProcess`) that renders and sends it itself with the
+deliverer the node names (its camera publisher), so nothing of a frame runs in the tick's
+interpreter. A frame still waiting when the next is due is dropped (``dropped_frames`` in the
+episode's end counters). The episode's end waits for its last frame.
 
 A refused command (wrong length or names, NaN/Inf, outside the joint limits) is logged with its
 reason and counted; the last valid command is executed instead (lockstep: the step still
@@ -45,12 +50,12 @@ import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from acorn import topics
-from acorn.deploy.modes import MODES
+from acorn.deploy.modes import MODES, RENDER_PLACES, RenderPlace
 from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
 from acorn.deploy.scheduling import DEFAULT_PRIORITY, current_priority, use_background_thread
 from acorn.deploy.stage_log import Log, Throttle
@@ -61,7 +66,8 @@ from acorn.robot.parameters import robot_parameters
 from acorn.sim import JOINT_NAMES, AlohaSim, Observation, validate_command
 from acorn.sim.config import RENDER_QUALITIES
 from acorn.sim.constants import DT_NS
-from acorn.sim.frames import FrameThread
+from acorn.sim.frame_process import FrameProcess
+from acorn.sim.frames import FrameState, FrameThread
 from acorn.task import DEFAULT_TASK, EPISODE_STEPS, IMAGE_HEIGHT, IMAGE_WIDTH, TASK_NAMES
 
 #: sim_bridge_node's parameters.
@@ -94,9 +100,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         in_range(0, 99, integer=True),
     ),
     ParameterSpec(
-        "render_thread", False,
-        "realtime: render camera frames on a thread of their own, off the control tick's path (a step's "
-        "joint states go out at its tick, its frame, the same picture, when rendered)",
+        "render", "tick",
+        "where camera frames are rendered: tick (in the control tick), or in real time off its path, on a "
+        "thread of the sim's own (thread) or in a process of its own that also publishes them (process); a "
+        "step's joint states go out at its tick, its frame, the same picture, when rendered",
+        one_of(*RENDER_PLACES),
     ),
     ParameterSpec(
         "max_trajectory_points", 1000, "realtime: a trajectory with more points than this is refused",
@@ -126,6 +134,16 @@ def _percentile_ms(periods_s: Sequence[float], q: float) -> float:
     return float(np.percentile(np.asarray(periods_s) * 1e3, q)) if periods_s else 0.0
 
 
+class Frames(Protocol):
+    """What renders the frames off the tick's path (FrameThread, FrameProcess)."""
+
+    def submit(self, key: int, state: FrameState) -> None: ...
+    def render(self, state: FrameState) -> np.ndarray: ...
+    def drain(self) -> None: ...
+    def take_dropped(self) -> int: ...
+    def close(self) -> None: ...
+
+
 class SimOutputs(Protocol):
     """Where the sim stage's results go."""
 
@@ -145,7 +163,7 @@ class SimOutputs(Protocol):
         """Real time: the executed plan changed."""
 
     def frame(self, stamp_ns: int, image: np.ndarray) -> None:
-        """Real time with ``render_thread``: the frame of the observation stamped ``stamp_ns``
+        """Real time with ``render`` ``thread``: the frame of the observation stamped ``stamp_ns``
         (called on the frame thread)."""
 
 
@@ -156,12 +174,14 @@ class SimStageConfig:
     mode: str = default_of(PARAMETERS, "mode")
     resend_period_s: float = default_of(PARAMETERS, "resend_period")
     max_trajectory_points: int = default_of(PARAMETERS, "max_trajectory_points")
-    render_thread: bool = default_of(PARAMETERS, "render_thread")
+    render: RenderPlace = default_of(PARAMETERS, "render")
 
     def __post_init__(self) -> None:
-        if self.render_thread and self.mode != "realtime":
-            raise ConfigError(f"render_thread is for mode realtime (mode is {self.mode}): in lockstep the "
-                              "policy waits for every frame anyway; set render_thread false")
+        if self.render not in RENDER_PLACES:
+            raise ConfigError(f"render must be one of {', '.join(RENDER_PLACES)}; got {self.render!r}")
+        if self.render != "tick" and self.mode != "realtime":
+            raise ConfigError(f"render {self.render} is for mode realtime (mode is {self.mode}): in lockstep the "
+                              "policy waits for every frame anyway; set render tick")
 
 
 class SimStage:
@@ -170,7 +190,13 @@ class SimStage:
     def __init__(
         self, sim: AlohaSim, config: SimStageConfig, outputs: SimOutputs, log: Log, *,
         wire: Mapping[str, str] | None = None, clock: Callable[[], float] = time.monotonic,
+        frame_deliverer: Callable[[], tuple[str, dict[str, Any]]] | None = None,
     ) -> None:
+        """``frame_deliverer`` (for ``render`` ``process``): the child's deliverer, ``("module:function",
+        keyword arguments)``, asked for when the child is started (at the first reset)."""
+        if config.render == "process" and frame_deliverer is None:
+            raise ConfigError("render process needs a deliverer for the frame process (sim_bridge_node gives its "
+                              "camera publisher); use render thread or tick without one")
         self.sim = sim
         self.config = config
         self._outputs = outputs
@@ -200,7 +226,8 @@ class SimStage:
         self._awaiting_plan = False  # realtime: the episode's clock waits for its first plan
         self.last_refusal: str | None = None  # why the newest lockstep command was refused (None: taken)
         self._sent_lock = threading.Lock()  # the frame thread counts what it sends too
-        self._frames: FrameThread[int] | None = None  # made at the first reset: after the node set its scheduling
+        self._frame_deliverer = frame_deliverer
+        self._frames: Frames | None = None  # made at the first reset: after the node set its scheduling
 
     # -- episodes ---------------------------------------------------------------------------
 
@@ -208,11 +235,8 @@ class SimStage:
         """End a running episode (reason ``reset``), start one from ``seed``; the new episode's id."""
         if self.running:
             self._end_episode(success=False, reason=RESET_REASON)
-        if self.config.render_thread and self._frames is None:
-            # Under SCHED_FIFO the frame thread would hold a core as long as the tick does: it leaves
-            # it. (Nice 10 for it as well made the ticks later under normal scheduling, and frames
-            # were dropped: docs/results/realtime/README.md.)
-            self._frames = FrameThread(self.sim.model, self.sim.config, self._frame, setup=use_background_thread)
+        if self.config.render != "tick" and self._frames is None:
+            self._frames = self._start_frames()
         if self._frames is None:
             observation = self.sim.reset(seed)
         else:
@@ -306,6 +330,17 @@ class SimStage:
         self._last_topics = [*OBSERVATION_TOPICS, *([topics.CAMERA_IMAGE] if observation.image is not None else [])]
         self._count_sent()
         self._last_publish = self._clock()
+
+    def _start_frames(self) -> Frames:
+        if self.config.render == "process":
+            assert self._frame_deliverer is not None
+            deliverer, arguments = self._frame_deliverer()
+            return FrameProcess(self.sim.config, deliverer, arguments,
+                                delivered=lambda stamp_ns: self._count_sent([topics.CAMERA_IMAGE]))
+        # Under SCHED_FIFO the frame thread would hold a core as long as the tick does: it leaves
+        # it. (Nice 10 for it as well made the ticks later under normal scheduling, and frames
+        # were dropped: docs/results/realtime/README.md.)
+        return FrameThread(self.sim.model, self.sim.config, self._frame, setup=use_background_thread)
 
     def _frame(self, stamp_ns: int, image: np.ndarray) -> None:
         """The frame thread's delivery: out, and counted."""

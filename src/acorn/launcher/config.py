@@ -15,7 +15,7 @@ from typing import Any, Final
 import yaml
 
 from acorn import topics
-from acorn.deploy.modes import MODES, Mode
+from acorn.deploy.modes import MODES, Mode, RenderPlace
 from acorn.deploy.recording import expected_bag_bytes
 from acorn.deploy.scheduling import BACKGROUND_NICENESS, DEFAULT_PRIORITY, MAX_NICENESS
 from acorn.deploy.sim_stage import SimStageConfig
@@ -83,9 +83,10 @@ class RunConfig:
                                                         "nodes (0..19, needs no privilege; the sim stays at 0, so "
                                                         "its control tick is served first when the cores are "
                                                         "busy; 0: all equal)", metavar="N")
-    render_thread: bool = _option(False, "real time: the sim renders camera frames on a thread of their own, off its "
-                                         "control tick's path (a step's joint states go out at the tick, its frame when "
-                                         "rendered: the same picture)")
+    render: RenderPlace = _option("tick", "where the sim renders camera frames: tick (in its control tick), or in real "
+                                          "time off the tick's path, on a thread (thread) or in a process of their own "
+                                          "that publishes them too (process); a step's joint states go out at the tick, "
+                                          "its frame when rendered: the same picture")
     composed: bool = _option(False, "the fast path (lockstep): the sim, policy and noise nodes in one process on the "
                                     "lean executor with in-process hand-over (each still its own node, as ROS 2 "
                                     "composition does), the monitor in its own; the same bags, fewer wake-ups per step "
@@ -130,7 +131,7 @@ class RunConfig:
             )
         if isinstance(self.background_nice, bool) or not 0 <= self.background_nice <= MAX_NICENESS:
             raise ConfigError(f"background_nice must be a nice value 0..{MAX_NICENESS}, got {self.background_nice!r}")
-        SimStageConfig(mode=self.mode, render_thread=self.render_thread)  # the sim's own checks of the pair
+        SimStageConfig(mode=self.mode, render=self.render)  # the sim's own checks of the pair
         if self.domain_id is not None and not 0 <= self.domain_id <= 232:
             raise ConfigError(
                 f"ROS domain id must be in 0..232, got {self.domain_id}; leave --domain-id out to lease a free one"
@@ -270,7 +271,7 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
             "publish_images": True,
             "image_period": camera_image_period(config),
             "realtime_priority": config.realtime_priority,
-            "render_thread": config.render_thread,
+            "render": config.render,
         },
         POLICY_NODE: {
             "policy": config.policy,

@@ -40,6 +40,7 @@ from acorn.deploy.scheduling import use_realtime_priority
 from acorn.deploy.sim_stage import OBSERVATION_TOPICS, PARAMETERS, SimStage, SimStageConfig
 from acorn.payloads import ChunkSwitchMessage, SimStep
 from acorn.sim import JOINT_NAMES, AlohaSim, Observation, SimConfig
+from acorn_ros import sim_camera
 from acorn_ros.messages import (
     JOINTS,
     image_message,
@@ -86,8 +87,8 @@ class SimBridgeNode(StackNode):
         )  # loads the MJCF (~0.1 s); the GL context is made on the first render
         wire = {name: self.resolve_topic_name(topics.relative(name)) for name in (*OBSERVATION_TOPICS, topics.CAMERA_IMAGE)}
         config = SimStageConfig(mode=mode, resend_period_s=value("resend_period"),
-                                max_trajectory_points=value("max_trajectory_points"), render_thread=value("render_thread"))
-        self._stage = SimStage(sim, config, self, stage_log(self), wire=wire)
+                                max_trajectory_points=value("max_trajectory_points"), render=value("render"))
+        self._stage = SimStage(sim, config, self, stage_log(self), wire=wire, frame_deliverer=self._camera_process)
 
         self._step_codec = flat_codec(interfaces.SIM_STEP)
         self._clock_pub = self.create_publisher(Clock, topics.relative(topics.CLOCK), CLOCK_QOS)
@@ -119,6 +120,15 @@ class SimBridgeNode(StackNode):
             f"max_steps={value('max_steps')} next seed={value('seed')}; waiting for {topics.RESET_SERVICE}"
         )
 
+
+    def _camera_process(self) -> tuple[str, dict[str, Any]]:
+        """``render:=process``: the frame process's publisher (:mod:`acorn_ros.sim_camera`), on this
+        node's camera topic, waiting for the subscribers this node's camera publisher has now."""
+        return sim_camera.DELIVERER, {
+            "topic": self._image_pub.topic_name, "frame_id": self._camera_frame_id,
+            "node_name": f"{self.get_name()}_camera", "namespace": self.get_namespace(),
+            "subscribers": self._image_pub.get_subscription_count(),
+        }
 
     # -- messages in ------------------------------------------------------------------------
 

@@ -31,9 +31,11 @@
     # realtime: run the node under SCHED_FIFO at this priority, as a robot's controller runs (0:
     # normal scheduling); without the permission it warns and runs normally
     realtime_priority: 50
-    # realtime: render camera frames on a thread of their own, off the control tick's path (a
-    # step's joint states go out at its tick, its frame, the same picture, when rendered)
-    render_thread: false
+    # where camera frames are rendered: tick (in the control tick), or in real time off its
+    # path, on a thread of the sim's own (thread) or in a process of its own that also publishes
+    # them (process); a step's joint states go out at its tick, its frame, the same picture,
+    # when rendered
+    render: tick
     # realtime: a trajectory with more points than this is refused
     max_trajectory_points: 1000
     # stack: the stack's own topics (mode lockstep or realtime); ros2_control: only what a

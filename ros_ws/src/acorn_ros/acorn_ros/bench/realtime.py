@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from acorn import exit_codes
+from acorn.deploy.modes import RENDER_PLACES, RenderPlace
 from acorn.deploy.scheduling import BACKGROUND_NICENESS, DEFAULT_PRIORITY
 from acorn.payloads import EpisodeEvent
 from acorn.task import EPISODE_STEPS, IMAGE_SIZE
@@ -89,18 +90,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"sim); e.g. 0 10 compares them in one run (default {BACKGROUND_NICENESS})",
     )
     parser.add_argument(
-        "--render-thread", nargs="+", choices=("off", "on"), default=["off"], metavar="off|on",
-        help="real time: one run per choice of rendering the camera on a thread of its own, off the control "
-        "tick's path (the sim's render_thread); off on compares them in one run (default off)",
+        "--render", nargs="+", choices=RENDER_PLACES, default=["tick"], metavar="|".join(RENDER_PLACES),
+        help="real time: one run per place the sim renders the camera: in its control tick, or off the tick's "
+        "path on a thread or in a process of its own (the sim's render); tick process compares them in one run "
+        "(default tick)",
     )
     parser.add_argument("--out", type=Path, default=None, help="folder for logs and bags (default: a temporary one)")
 
 
 def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0,
-             nice: int = BACKGROUND_NICENESS, label: str | None = None, render_thread: bool = False) -> ModeResult:
+             nice: int = BACKGROUND_NICENESS, label: str | None = None, render: RenderPlace = "tick") -> ModeResult:
     """All episodes of ``mode`` through one stack (real time: with the sim at ``priority``, the
-    policy, noise and monitor nodes at ``nice``, the camera rendered on a thread of its own with
-    ``render_thread``)."""
+    policy, noise and monitor nodes at ``nice``, the camera rendered where ``render`` says)."""
     from acorn.launcher.config import RunConfig
     from acorn.launcher.outcome import StackError
     from acorn_ros.launcher.stack import Stack
@@ -112,7 +113,7 @@ def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0,
         image_size=(args.image_size[0], args.image_size[1]), max_steps=args.max_steps, record=not args.no_record,
         bag_dir=work / "bags" / folder, cpu_threads=args.cpu_threads,
         image_period=CAMERA_RATES[args.camera_rate] if mode == "realtime" else None,
-        realtime_priority=priority, background_nice=nice, render_thread=render_thread,
+        realtime_priority=priority, background_nice=nice, render=render,
     )
     result = ModeResult(label)
     with Stack(config, log_dir=work / folder) as stack:
@@ -126,7 +127,7 @@ def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0,
                 result.invalid.append(f"seed {outcome.seed}: {outcome.reason}")
             print(f"  {label} seed {outcome.seed}: {'success' if outcome.success else 'fail'}, {outcome.steps} steps, "
                   f"missed {result.missed[-1]}, tick p99 {result.period_p99_ms[-1]:.1f} ms"
-                  + (f", dropped frames {outcome.end_event.get('dropped_frames', '?')}" if render_thread else "")
+                  + (f", dropped frames {outcome.end_event.get('dropped_frames', '?')}" if render != "tick" else "")
                   + ("" if outcome.valid else f" (INVALID: {outcome.reason})"), flush=True)
     return result
 
@@ -145,7 +146,8 @@ def table(results: list[ModeResult]) -> str:
     """One row per mode (the same seeds)."""
     from acorn.evaluation.statistics import wilson_interval
 
-    header = (f"{'mode':<17} {'success':>8} {'95% interval':>14} {'missed steps':>16} {'tick p50':>9} "
+    width = max([17, *(len(r.mode) for r in results)])
+    header = (f"{'mode':<{width}} {'success':>8} {'95% interval':>14} {'missed steps':>16} {'tick p50':>9} "
               f"{'p99 (worst ep)':>15} {'max':>7} {'chunk age p50':>14} {'age max':>8} {'refused':>8}")
     rows = [header]
     for r in results:
@@ -153,7 +155,7 @@ def table(results: list[ModeResult]) -> str:
         low, high = wilson_interval(k, n)
         steps, missed = sum(r.steps), sum(r.missed)
         rows.append(
-            f"{r.mode:<17} {f'{k}/{n}':>8} {f'{low:.2f}-{high:.2f}':>14} "
+            f"{r.mode:<{width}} {f'{k}/{n}':>8} {f'{low:.2f}-{high:.2f}':>14} "
             f"{f'{missed}/{steps} ({100 * missed / max(steps, 1):.1f}%)':>16} "
             f"{_median(r.period_p50_ms):>7.1f}ms {_max(r.period_p99_ms):>13.1f}ms {_max(r.period_max_ms):>5.1f}ms "
             f"{_median(r.switch_age_p50_ms):>12.1f}ms {_max(r.switch_age_max_ms):>6.1f}ms {sum(r.rejected):>8}"
@@ -185,10 +187,10 @@ def run(args: argparse.Namespace) -> int:
           f"camera {args.camera_rate} Hz in real time, recording {'off' if args.no_record else 'on'}", flush=True)
     lockstep = run_mode(args, "lockstep", work)
     runs = [(priority, nice, render) for priority in args.priorities for nice in args.background_nice
-            for render in args.render_thread]
+            for render in args.render]
     realtimes = [run_mode(args, "realtime", work, priority, nice,
                           f"realtime P{priority}" + (f" n{nice}" if len(args.background_nice) > 1 else "")
-                          + (f" rt-{render}" if len(args.render_thread) > 1 else ""), render_thread=render == "on")
+                          + (f" render-{render}" if len(args.render) > 1 else ""), render=render)
                  for priority, nice, render in runs]
     print(table([lockstep, *realtimes]))
     for result in (lockstep, *realtimes):
