@@ -14,6 +14,9 @@ import pytest
 from acorn.deploy.scheduling import use_realtime_priority
 from acorn.errors import ConfigError
 
+#: Drops CAP_SYS_NICE where setpriv exists: what a process may do without privilege.
+UNPRIVILEGED = ["setpriv", "--bounding-set=-sys_nice", "--inh-caps=-sys_nice"] if shutil.which("setpriv") else []
+
 CHILD = """
 import threading
 from acorn.deploy.scheduling import current_priority, use_realtime_priority
@@ -72,7 +75,7 @@ def report(name):
     seen[name] = current_niceness()
 earlier = threading.Thread(target=report, args=("earlier",))
 earlier.start()
-refused = use_niceness(%d, this_thread_only=%s)
+refused = use_niceness(%d)
 later = threading.Thread(target=report, args=("later",))
 later.start()
 go.set()
@@ -81,17 +84,41 @@ print(repr(refused)); print(current_niceness(), seen["earlier"], seen["later"])
 """
 
 
-@pytest.mark.parametrize(("only", "expected"), [(False, [7, 7, 7]), (True, [7, 0, 7])])
-def test_niceness_without_privilege_reaches_every_thread_or_only_the_calling_one_and_threads_it_starts(
-    only: bool, expected: list[int]
-) -> None:
+def test_niceness_without_privilege_reaches_every_thread_also_those_started_before_and_after() -> None:
     """Run without CAP_SYS_NICE where setpriv exists (raising one's own nice value needs no privilege)."""
-    prefix = ["setpriv", "--bounding-set=-sys_nice", "--inh-caps=-sys_nice"] if shutil.which("setpriv") else []
-    result = subprocess.run([*prefix, sys.executable, "-c", NICE_CHILD % (7, only)],
+    result = subprocess.run([*UNPRIVILEGED, sys.executable, "-c", NICE_CHILD % 7],
                             capture_output=True, text=True, timeout=60, check=True)
     refused, niceness = result.stdout.strip().splitlines()
     assert refused == "''"
-    assert [int(value) for value in niceness.split()] == expected
+    assert [int(value) for value in niceness.split()] == [7, 7, 7]
+
+
+IDLE_CHILD = """
+import os, threading
+from acorn.deploy.scheduling import use_idle_scheduling
+
+seen = {}
+go = threading.Event()
+def report(name):
+    go.wait()
+    seen[name] = os.sched_getscheduler(0)
+earlier = threading.Thread(target=report, args=("earlier",))
+earlier.start()
+refused = use_idle_scheduling()
+later = threading.Thread(target=report, args=("later",))
+later.start()
+go.set()
+earlier.join(); later.join()
+print(repr(refused)); print(os.sched_getscheduler(0) == os.SCHED_IDLE, *(seen[n] == os.SCHED_IDLE for n in ("earlier", "later")))
+"""
+
+
+def test_sched_idle_without_privilege_reaches_every_thread_also_those_started_before_and_after() -> None:
+    result = subprocess.run([*UNPRIVILEGED, sys.executable, "-c", IDLE_CHILD],
+                            capture_output=True, text=True, timeout=60, check=True)
+    refused, idle = result.stdout.strip().splitlines()
+    assert refused == "''"
+    assert idle.split() == ["True", "True", "True"]
 
 
 @pytest.mark.parametrize("niceness", [-1, 20, True])
@@ -111,7 +138,7 @@ def test_a_process_leading_its_session_also_makes_its_autogroup_nicer_without_pr
         pytest.skip("this kernel does not group the scheduler by session")
     if shutil.which("setsid") is None:
         pytest.skip("setsid (util-linux) is needed to start a session")
-    prefix = ["setpriv", "--bounding-set=-sys_nice", "--inh-caps=-sys_nice"] if shutil.which("setpriv") else []
+    prefix = UNPRIVILEGED
     code = ("from acorn.deploy.scheduling import use_niceness; print(repr(use_niceness(6))); "
             "print(open('/proc/self/autogroup').read().split()[-1:])")
     led = subprocess.run([*prefix, "setsid", "-w", sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)

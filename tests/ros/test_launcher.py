@@ -161,6 +161,19 @@ def test_in_real_time_the_policy_noise_and_monitor_run_nicer_than_the_sim_and_a_
         RunConfig(background_nice=20)
 
 
+def test_in_real_time_the_policy_noise_and_monitor_may_run_under_sched_idle_and_a_bad_policy_is_refused(
+    tmp_path: Path,
+) -> None:
+    realtime = node_parameters(RunConfig(mode="realtime", background_scheduler="idle", bag_dir=tmp_path))
+    assert [realtime[node].get("scheduler") for node in ("acorn_policy_node", "noise_injector_node", "safety_monitor_node")] == ["idle"] * 3
+    assert "scheduler" not in realtime["sim_bridge_node"]
+    for config in (RunConfig(mode="realtime", bag_dir=tmp_path), RunConfig(background_scheduler="idle", bag_dir=tmp_path)):
+        assert not [node for node, values in node_parameters(config).items() if "scheduler" in values]  # default; lockstep
+    assert run_config_from_launch({"mode": "realtime", "background_scheduler": "idle"}).background_scheduler == "idle"
+    with pytest.raises(ConfigError, match="background_scheduler must be one of normal, idle, got 'fifo'"):
+        RunConfig(background_scheduler="fifo")  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize("render", ["thread", "process"])
 def test_where_the_sim_renders_reaches_it_in_real_time_and_off_the_tick_is_refused_in_lockstep(
     tmp_path: Path, render: str

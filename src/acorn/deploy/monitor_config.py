@@ -24,7 +24,7 @@ from acorn.deploy.monitoring import (
 )
 from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
 from acorn.deploy.recording import ImageRecording, parse_image_recording
-from acorn.deploy.scheduling import NICE_PARAMETER
+from acorn.deploy.scheduling import NICE_PARAMETER, SCHEDULER_PARAMETER
 from acorn.deploy.stage_log import Log
 from acorn.errors import ConfigError, ReferencesError
 from acorn.robot.parameters import robot_parameters
@@ -124,6 +124,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("settle", 0.2, "robot: a step's terms are computed once a joint state this much newer has come [s] "
                                  "(a plan arriving later than this after its stamp is counted late)", in_range(0.0, 10.0)),
     NICE_PARAMETER,
+    SCHEDULER_PARAMETER,
     ParameterSpec("close_quiet", 0.1, "lockstep: finalise the ended episode's bag as soon as every message it sent is in, "
                                       "or once nothing has arrived for this long [s] (close_grace stays the limit; 0: "
                                       "wait the whole grace)", in_range(0.0, 60.0)),

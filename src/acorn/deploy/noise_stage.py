@@ -33,7 +33,7 @@ import numpy as np
 
 from acorn.deploy.modes import MODES
 from acorn.deploy.parameters import ParameterSpec, Validator, one_of
-from acorn.deploy.scheduling import NICE_PARAMETER
+from acorn.deploy.scheduling import NICE_PARAMETER, SCHEDULER_PARAMETER
 from acorn.deploy.stage_log import Log, Throttle
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS, NoiseEvent, NoiseSpec, draw_event, perturb, perturb_points
@@ -83,6 +83,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ),
     *robot_parameters("plan_topic", "controller_topic", "joint_map"),
     NICE_PARAMETER,
+    SCHEDULER_PARAMETER,
 )
 
 

@@ -58,7 +58,7 @@ from acorn.deploy.modes import MODES
 from acorn.deploy.pairing import ObservationPairer, Pair
 from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
 from acorn.deploy.runner import Chunk, LockstepRunner, RealtimeRunner, StepResult
-from acorn.deploy.scheduling import NICE_PARAMETER
+from acorn.deploy.scheduling import NICE_PARAMETER, SCHEDULER_PARAMETER
 from acorn.deploy.stage_log import Log, Throttle
 from acorn.deploy.staleness import StalenessGate
 from acorn.errors import InferenceError
@@ -120,6 +120,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         in_range(-1, 10**6, integer=True),
     ),
     NICE_PARAMETER,
+    SCHEDULER_PARAMETER,
     ParameterSpec(
         "torch_threads", 0, "torch intra-op threads (0: torch's default, one per core)", in_range(0, 256, integer=True)
     ),

@@ -14,14 +14,20 @@ value of 10 weighs about a tenth of the sim's tick under Linux's fair scheduler,
 served first when both cores are busy. That is what a robot PC that grants no real-time priority
 allows. Where the kernel groups processes by session (autogroup), a nice value counts only
 inside the session, so a process leading its own session also sets the session's.
+
+A process may also move itself, unprivileged, to the SCHED_IDLE policy (:func:`use_idle_scheduling`,
+a node's ``scheduler`` parameter): a normal task that wakes on a core an idle-policy task runs on
+preempts it at once, and the kernel counts a core running only such tasks as free when it places
+a waking task; the idle-policy process still gets the CPU time the others leave.
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Final, Literal, get_args
 
-from acorn.deploy.parameters import ParameterSpec, in_range
+from acorn.deploy.parameters import ParameterSpec, in_range, one_of
 from acorn.errors import ConfigError
 
 #: The priority ros2_control's controller manager uses for its update loop.
@@ -38,6 +44,20 @@ NICE_PARAMETER = ParameterSpec(
     "nice", 0, f"nice value of the node's process (0..{MAX_NICENESS}; any process may lower its own priority: "
                "in real time the sim's control tick is then served first when the cores are busy)",
     in_range(0, MAX_NICENESS, integer=True),
+)
+
+#: The scheduling policies a node of the stack may take without privilege (its ``scheduler``
+#: parameter): ``normal`` (SCHED_OTHER at its nice value) or ``idle`` (SCHED_IDLE).
+Scheduler = Literal["normal", "idle"]
+SCHEDULERS: Final[tuple[str, ...]] = get_args(Scheduler)
+#: The launcher's default scheduling policy in real time for the work that can wait
+#: (RunConfig.background_scheduler): normal, as before it existed.
+BACKGROUND_SCHEDULER: Final = "normal"
+SCHEDULER_PARAMETER = ParameterSpec(
+    "scheduler", "normal", "Linux scheduling policy of the node's process: normal, or idle (SCHED_IDLE, needs no "
+                           "privilege: in real time the sim's control tick preempts it at once when it wakes; it "
+                           "still gets the CPU time the others leave)",
+    one_of(*SCHEDULERS),
 )
 
 
@@ -91,6 +111,25 @@ def use_background_thread() -> str:
     return ""
 
 
+def use_idle_scheduling() -> str:
+    """Run every thread of this process (and, by inheritance, every thread it starts later) under
+    SCHED_IDLE. Needs no privilege (leaving it again does).
+
+    Returns:
+        "" when every thread got it, else why not.
+    """
+    if not hasattr(os, "SCHED_IDLE"):
+        return "this platform has no SCHED_IDLE"
+    for task in Path("/proc/self/task").iterdir():
+        try:
+            os.sched_setscheduler(int(task.name), os.SCHED_IDLE, os.sched_param(0))
+        except ProcessLookupError:  # the thread ended meanwhile
+            continue
+        except PermissionError as error:  # e.g. a seccomp profile that forbids it
+            return f"not permitted to use SCHED_IDLE: {error}"
+    return ""
+
+
 def current_priority() -> int:
     """The SCHED_FIFO/SCHED_RR priority of the calling thread (0 under normal scheduling)."""
     if not hasattr(os, "sched_getscheduler"):
@@ -100,10 +139,10 @@ def current_priority() -> int:
     return int(os.sched_getparam(0).sched_priority)
 
 
-def use_niceness(niceness: int, *, this_thread_only: bool = False) -> str:
+def use_niceness(niceness: int) -> str:
     """Lower this process's CPU priority to nice ``niceness`` (0..19): every thread it has and,
-    by inheritance, every thread it starts later; or only the calling thread. Needs no
-    privilege (a thread already nicer is left as it is).
+    by inheritance, every thread it starts later. Needs no privilege (a thread already nicer is
+    left as it is).
 
     Returns:
         "" when done, else why not (the scheduling unchanged).
@@ -115,12 +154,8 @@ def use_niceness(niceness: int, *, this_thread_only: bool = False) -> str:
         raise ConfigError(f"a nice value here is 0..{MAX_NICENESS} (higher: lower priority), got {niceness!r}")
     if not hasattr(os, "setpriority"):
         return "this platform has no nice values"
-    import threading
-
     # Linux keeps a nice value per thread: PRIO_PROCESS with a thread id sets that thread's.
-    threads = ([threading.get_native_id()] if this_thread_only
-               else [int(task.name) for task in Path("/proc/self/task").iterdir()])
-    for thread in threads:
+    for thread in [int(task.name) for task in Path("/proc/self/task").iterdir()]:
         try:
             if os.getpriority(os.PRIO_PROCESS, thread) < niceness:
                 os.setpriority(os.PRIO_PROCESS, thread, niceness)
@@ -128,7 +163,7 @@ def use_niceness(niceness: int, *, this_thread_only: bool = False) -> str:
             continue
         except PermissionError as error:
             return f"not permitted to set nice {niceness}: {error}"
-    return "" if this_thread_only else _autogroup_niceness(niceness)
+    return _autogroup_niceness(niceness)
 
 
 def _autogroup_niceness(niceness: int) -> str:

@@ -17,7 +17,14 @@ import yaml
 from acorn import topics
 from acorn.deploy.modes import MODES, Mode, RenderPlace
 from acorn.deploy.recording import expected_bag_bytes
-from acorn.deploy.scheduling import BACKGROUND_NICENESS, DEFAULT_PRIORITY, MAX_NICENESS
+from acorn.deploy.scheduling import (
+    BACKGROUND_NICENESS,
+    BACKGROUND_SCHEDULER,
+    DEFAULT_PRIORITY,
+    MAX_NICENESS,
+    SCHEDULERS,
+    Scheduler,
+)
 from acorn.deploy.sim_stage import SimStageConfig
 from acorn.errors import ConfigError
 from acorn.noise import NOISE_PRESETS, NoiseSpec
@@ -83,6 +90,10 @@ class RunConfig:
                                                         "nodes (0..19, needs no privilege; the sim stays at 0, so "
                                                         "its control tick is served first when the cores are "
                                                         "busy; 0: all equal)", metavar="N")
+    background_scheduler: Scheduler = _option(
+        BACKGROUND_SCHEDULER, "real time: Linux scheduling policy of the policy, noise and monitor nodes: normal, or "
+                              "idle (SCHED_IDLE, needs no privilege: the sim's control tick preempts them at once when "
+                              "it wakes; they still get the CPU time it leaves)")
     render: RenderPlace = _option("tick", "where the sim renders camera frames: tick (in its control tick), or in real "
                                           "time off the tick's path, on a thread (thread) or in a process of their own "
                                           "that publishes them too (process); a step's joint states go out at the tick, "
@@ -131,6 +142,8 @@ class RunConfig:
             )
         if isinstance(self.background_nice, bool) or not 0 <= self.background_nice <= MAX_NICENESS:
             raise ConfigError(f"background_nice must be a nice value 0..{MAX_NICENESS}, got {self.background_nice!r}")
+        if self.background_scheduler not in SCHEDULERS:
+            raise ConfigError(f"background_scheduler must be one of {', '.join(SCHEDULERS)}, got {self.background_scheduler!r}")
         SimStageConfig(mode=self.mode, render=self.render)  # the sim's own checks of the pair
         if self.domain_id is not None and not 0 <= self.domain_id <= 232:
             raise ConfigError(
@@ -257,6 +270,15 @@ def policy_label(policy: str) -> str:
     return str(path.resolve()) if policy != "expert" and path.exists() else policy
 
 
+def background_scheduling(config: RunConfig) -> dict[str, object]:
+    """Real time: the ``nice`` and ``scheduler`` parameters of the nodes whose work can wait (policy,
+    noise, monitor), where they differ from the nodes' defaults; lockstep: none (nothing waits on a clock)."""
+    if config.mode != "realtime":
+        return {}
+    return {**({"nice": config.background_nice} if config.background_nice else {}),
+            **({"scheduler": config.background_scheduler} if config.background_scheduler != "normal" else {})}
+
+
 def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
     """Per node, the parameters this run sets on top of the package defaults."""
     height, width = config.image_size
@@ -282,8 +304,9 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
         },
         NOISE_NODE: noise_parameters(config.noise_spec) | {"mode": config.mode},
     }
-    if config.mode == "realtime" and config.background_nice:  # the sim runs its plan: the others need only keep one ahead
-        parameters[POLICY_NODE]["nice"] = parameters[NOISE_NODE]["nice"] = config.background_nice
+    background = background_scheduling(config)  # the sim runs its plan: the others need only keep one ahead
+    parameters[POLICY_NODE].update(background)
+    parameters[NOISE_NODE].update(background)
     if config.cpu_threads is not None:
         parameters[POLICY_NODE]["torch_threads"] = config.cpu_threads
     elif config.mode == "realtime":
@@ -303,8 +326,7 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
         ) / 2**20
         if config.references is not None:
             monitor["references"] = str(Path(config.references).resolve())
-        if config.mode == "realtime" and config.background_nice:
-            monitor["nice"] = config.background_nice
+        monitor.update(background)
         parameters[MONITOR_NODE] = monitor
     return parameters
 

@@ -15,7 +15,7 @@ from acorn.launcher.config import RunConfig
 #: acorn.launch.py NAME:=VALUE``): the options of ``acorn run`` that shape the nodes.
 LAUNCH_FIELDS: Final = ("policy", "task", "noise", "mode", "seed", "image_size", "max_steps", "record", "bag_dir", "references",
                         "image_period", "cpu_threads", "namespace", "realtime_priority", "background_nice",
-                        "render")
+                        "background_scheduler", "render")
 
 
 def _launch_arguments() -> dict[str, str]:
@@ -59,7 +59,7 @@ def launch_defaults() -> dict[str, str]:
         "references": optional(config.references), "image_period": optional(config.image_period),
         "cpu_threads": optional(config.cpu_threads), "namespace": config.namespace,
         "realtime_priority": str(config.realtime_priority), "background_nice": str(config.background_nice),
-        "render": config.render,
+        "background_scheduler": config.background_scheduler, "render": config.render,
     }
     assert set(text) == set(LAUNCH_ARGUMENTS)
     return text
@@ -100,5 +100,6 @@ def run_config_from_launch(values: dict[str, str]) -> RunConfig:
         image_period=optional_integer("image_period"), cpu_threads=optional_integer("cpu_threads"),
         namespace=text["namespace"], realtime_priority=integer("realtime_priority"),
         background_nice=integer("background_nice"),
+        background_scheduler=text["background_scheduler"].strip(),  # type: ignore[arg-type]  # RunConfig checks it
         render=text["render"].strip(),  # type: ignore[arg-type]  # RunConfig checks it
     )

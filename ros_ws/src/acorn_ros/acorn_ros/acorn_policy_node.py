@@ -49,7 +49,7 @@ from acorn_ros.messages import (
 )
 from acorn_ros.policy_robot_face import PolicyRobotFace
 from acorn_ros.qos import CLOCK_QOS, EVENT_SUBSCRIBER_QOS, IMAGE_QOS, STATE_QOS
-from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log, use_node_niceness
+from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log, use_node_scheduling
 
 NODE_NAME = "acorn_policy_node"
 #: Exit code of a node whose policy produced output that cannot be acted on (a non-finite chunk).
@@ -77,7 +77,8 @@ class AcornPolicyNode(StackNode):
         super().__init__(NODE_NAME, namespace=topics.NAMESPACE)
         self._step_codec = flat_codec(interfaces.SIM_STEP)
         declare_parameters(self, PARAMETERS)
-        use_node_niceness(self, self.get_parameter("nice").value)  # first: threads started later inherit it
+        # first: threads started later inherit it
+        use_node_scheduling(self, self.get_parameter("nice").value, self.get_parameter("scheduler").value)
         def value(name: str) -> Any:
             return self.get_parameter(name).value
 

@@ -40,7 +40,7 @@ from acorn_ros.messages import (
     trajectory_contents,
 )
 from acorn_ros.qos import EVENT_SUBSCRIBER_QOS, STATE_QOS
-from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log, use_node_niceness
+from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log, use_node_scheduling
 
 NODE_NAME = "noise_injector_node"
 __all__ = ["NODE_NAME", "PARAMETERS", "NoiseInjectorNode", "main", "noise_spec_from_parameters"]
@@ -53,7 +53,8 @@ class NoiseInjectorNode(StackNode):
         super().__init__(NODE_NAME, namespace=topics.NAMESPACE)
         self._step_codec = flat_codec(interfaces.SIM_STEP)
         declare_parameters(self, PARAMETERS)
-        use_node_niceness(self, self.get_parameter("nice").value)  # first: threads started later inherit it
+        # first: threads started later inherit it
+        use_node_scheduling(self, self.get_parameter("nice").value, self.get_parameter("scheduler").value)
         spec = noise_spec_from_parameters(
             self.get_parameter("preset").value, self.get_parameter("p").value, self.get_parameter("sigma").value
         )

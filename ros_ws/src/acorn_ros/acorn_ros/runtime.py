@@ -108,18 +108,24 @@ def refuse_undeclared_overrides(node: object) -> None:
         )
 
 
-def use_node_niceness(node: Any, niceness: int) -> None:
-    """Apply a node's ``nice`` parameter (:data:`acorn.deploy.scheduling.NICE_PARAMETER`) to its
-    whole process, logging it; a refusal is warned about and the node runs at the normal priority."""
-    from acorn.deploy.scheduling import use_niceness
+def use_node_scheduling(node: Any, niceness: int, scheduler: str = "normal") -> None:
+    """Apply a node's ``nice`` and ``scheduler`` parameters (:data:`acorn.deploy.scheduling.NICE_PARAMETER`,
+    :data:`~acorn.deploy.scheduling.SCHEDULER_PARAMETER`) to its whole process, logging them; a
+    refusal is warned about and the node runs as it was."""
+    from acorn.deploy.scheduling import use_idle_scheduling, use_niceness
 
-    if not niceness:
-        return
-    refused = use_niceness(int(niceness))
-    if refused:
-        node.get_logger().warning(f"nice {niceness} refused ({refused}); running at the normal priority")
-    else:
-        node.get_logger().info(f"running at nice {niceness}")
+    if niceness:
+        refused = use_niceness(int(niceness))
+        if refused:
+            node.get_logger().warning(f"nice {niceness} refused ({refused}); running at the normal priority")
+        else:
+            node.get_logger().info(f"running at nice {niceness}")
+    if scheduler == "idle":
+        refused = use_idle_scheduling()
+        if refused:
+            node.get_logger().warning(f"SCHED_IDLE refused ({refused}); running under normal scheduling")
+        else:
+            node.get_logger().info("running under SCHED_IDLE")
 
 
 class StackNode(Node):

@@ -40,7 +40,7 @@ from acorn_ros.messages import JOINTS, message_class, read_or_warn
 from acorn_ros.monitor_robot_face import MonitorRobotFace
 from acorn_ros.qos import DIAGNOSTICS_QOS, EVENT_SUBSCRIBER_QOS, RECORDER_IMAGE_QOS, RECORDER_STATUS_QOS, SAFETY_QOS, STATE_QOS
 from acorn_ros.qos import offered_qos_yaml as _offered_qos_yaml
-from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log, use_node_niceness
+from acorn_ros.runtime import READY_MESSAGE, StackNode, declare_parameters, run_node, stage_log, use_node_scheduling
 
 NODE_NAME = "safety_monitor_node"
 __all__ = ["NODE_NAME", "PARAMETERS", "SafetyMonitorNode", "main"]
@@ -65,7 +65,7 @@ class SafetyMonitorNode(StackNode):
         def value(name: str) -> Any:
             return self.get_parameter(name).value
 
-        use_node_niceness(self, value("nice"))
+        use_node_scheduling(self, value("nice"), value("scheduler"))
         config = MonitorStageConfig.from_parameters(value)
         wire = {name: self.resolve_topic_name(topics.relative(name)) for name in RECORDED_TOPICS}
         self._canonical = {name: canonical for canonical, name in wire.items()}

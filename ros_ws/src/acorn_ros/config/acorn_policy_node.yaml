@@ -36,6 +36,10 @@
     # nice value of the node's process (0..19; any process may lower its own priority: in real
     # time the sim's control tick is then served first when the cores are busy)
     nice: 0
+    # Linux scheduling policy of the node's process: normal, or idle (SCHED_IDLE, needs no
+    # privilege: in real time the sim's control tick preempts it at once when it wakes; it still
+    # gets the CPU time the others leave)
+    scheduler: normal
     # torch intra-op threads (0: torch's default, one per core)
     torch_threads: 0
     # stack: the stack's own topics; robot: only a robot's standard interfaces (joint states, a

@@ -25,3 +25,7 @@
     # nice value of the node's process (0..19; any process may lower its own priority: in real
     # time the sim's control tick is then served first when the cores are busy)
     nice: 0
+    # Linux scheduling policy of the node's process: normal, or idle (SCHED_IDLE, needs no
+    # privilege: in real time the sim's control tick preempts it at once when it wakes; it still
+    # gets the CPU time the others leave)
+    scheduler: normal

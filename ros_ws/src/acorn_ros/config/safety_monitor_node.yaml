@@ -80,6 +80,10 @@
     # nice value of the node's process (0..19; any process may lower its own priority: in real
     # time the sim's control tick is then served first when the cores are busy)
     nice: 0
+    # Linux scheduling policy of the node's process: normal, or idle (SCHED_IDLE, needs no
+    # privilege: in real time the sim's control tick preempts it at once when it wakes; it still
+    # gets the CPU time the others leave)
+    scheduler: normal
     # lockstep: finalise the ended episode's bag as soon as every message it sent is in, or once
     # nothing has arrived for this long [s] (close_grace stays the limit; 0: wait the whole
     # grace)

@@ -23,7 +23,7 @@ import numpy as np
 
 from acorn import exit_codes
 from acorn.deploy.modes import RENDER_PLACES, RenderPlace
-from acorn.deploy.scheduling import BACKGROUND_NICENESS, DEFAULT_PRIORITY
+from acorn.deploy.scheduling import BACKGROUND_NICENESS, BACKGROUND_SCHEDULER, DEFAULT_PRIORITY, SCHEDULERS, Scheduler
 from acorn.payloads import EpisodeEvent
 from acorn.task import EPISODE_STEPS, IMAGE_SIZE
 
@@ -90,6 +90,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"sim); e.g. 0 10 compares them in one run (default {BACKGROUND_NICENESS})",
     )
     parser.add_argument(
+        "--background-scheduler", nargs="+", choices=SCHEDULERS, default=[BACKGROUND_SCHEDULER],
+        metavar="|".join(SCHEDULERS),
+        help="real time: one run per Linux scheduling policy of the policy, noise and monitor nodes (idle: "
+        f"SCHED_IDLE, needs no privilege); e.g. normal idle compares them in one run (default {BACKGROUND_SCHEDULER})",
+    )
+    parser.add_argument(
         "--render", nargs="+", choices=RENDER_PLACES, default=["tick"], metavar="|".join(RENDER_PLACES),
         help="real time: one run per place the sim renders the camera: in its control tick, or off the tick's "
         "path on a thread or in a process of its own (the sim's render); tick process compares them in one run "
@@ -98,22 +104,47 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None, help="folder for logs and bags (default: a temporary one)")
 
 
-def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0,
-             nice: int = BACKGROUND_NICENESS, label: str | None = None, render: RenderPlace = "tick") -> ModeResult:
-    """All episodes of ``mode`` through one stack (real time: with the sim at ``priority``, the
-    policy, noise and monitor nodes at ``nice``, the camera rendered where ``render`` says)."""
+@dataclass(frozen=True)
+class Arm:
+    """One real-time configuration of a run: the sim's SCHED_FIFO priority, the policy, noise and
+    monitor nodes' nice value and scheduling policy, where the camera is rendered."""
+
+    priority: int = 0
+    nice: int = BACKGROUND_NICENESS
+    scheduler: Scheduler = BACKGROUND_SCHEDULER
+    render: RenderPlace = "tick"
+
+
+def arms(args: argparse.Namespace) -> list[tuple[str, Arm]]:
+    """Every combination of the real-time options given, each with its label (an option given
+    one value is left out of the labels)."""
+    combos = [Arm(priority, nice, scheduler, render) for priority in args.priorities for nice in args.background_nice
+              for scheduler in args.background_scheduler for render in args.render]
+    labelled = []
+    for arm in combos:
+        label = f"realtime P{arm.priority}"
+        label += f" n{arm.nice}" if len(args.background_nice) > 1 else ""
+        label += f" {arm.scheduler}" if len(args.background_scheduler) > 1 else ""
+        label += f" render-{arm.render}" if len(args.render) > 1 else ""
+        labelled.append((label, arm))
+    return labelled
+
+
+def run_mode(args: argparse.Namespace, mode: str, work: Path, arm: Arm = Arm(), label: str | None = None) -> ModeResult:
+    """All episodes of ``mode`` through one stack (real time: as ``arm`` says)."""
     from acorn.launcher.config import RunConfig
     from acorn.launcher.outcome import StackError
     from acorn_ros.launcher.stack import Stack
 
-    label = label or (mode if mode == "lockstep" else f"{mode} P{priority}")
+    label = label or (mode if mode == "lockstep" else f"{mode} P{arm.priority}")
     folder = label.replace(" ", "_")
     config = RunConfig(
         policy=args.policy, noise=args.noise, episodes=args.episodes, seed=args.seed, mode=mode,  # type: ignore[arg-type]
         image_size=(args.image_size[0], args.image_size[1]), max_steps=args.max_steps, record=not args.no_record,
         bag_dir=work / "bags" / folder, cpu_threads=args.cpu_threads,
         image_period=CAMERA_RATES[args.camera_rate] if mode == "realtime" else None,
-        realtime_priority=priority, background_nice=nice, render=render,
+        realtime_priority=arm.priority, background_nice=arm.nice, background_scheduler=arm.scheduler,
+        render=arm.render,
     )
     result = ModeResult(label)
     with Stack(config, log_dir=work / folder) as stack:
@@ -127,7 +158,7 @@ def run_mode(args: argparse.Namespace, mode: str, work: Path, priority: int = 0,
                 result.invalid.append(f"seed {outcome.seed}: {outcome.reason}")
             print(f"  {label} seed {outcome.seed}: {'success' if outcome.success else 'fail'}, {outcome.steps} steps, "
                   f"missed {result.missed[-1]}, tick p99 {result.period_p99_ms[-1]:.1f} ms"
-                  + (f", dropped frames {outcome.end_event.get('dropped_frames', '?')}" if render != "tick" else "")
+                  + (f", dropped frames {outcome.end_event.get('dropped_frames', '?')}" if arm.render != "tick" else "")
                   + ("" if outcome.valid else f" (INVALID: {outcome.reason})"), flush=True)
     return result
 
@@ -186,18 +217,14 @@ def run(args: argparse.Namespace) -> int:
     print(f"policy {args.policy}, noise {args.noise}, seeds {seeds}, {args.image_size[0]}x{args.image_size[1]}, "
           f"camera {args.camera_rate} Hz in real time, recording {'off' if args.no_record else 'on'}", flush=True)
     lockstep = run_mode(args, "lockstep", work)
-    runs = [(priority, nice, render) for priority in args.priorities for nice in args.background_nice
-            for render in args.render]
-    realtimes = [run_mode(args, "realtime", work, priority, nice,
-                          f"realtime P{priority}" + (f" n{nice}" if len(args.background_nice) > 1 else "")
-                          + (f" render-{render}" if len(args.render) > 1 else ""), render=render)
-                 for priority, nice, render in runs]
+    runs = arms(args)
+    realtimes = [run_mode(args, "realtime", work, arm, label) for label, arm in runs]
     print(table([lockstep, *realtimes]))
     for result in (lockstep, *realtimes):
         for line in result.invalid:
             print(f"INVALID {result.mode} {line}")
-    for result, (priority, _nice, _render) in zip(realtimes, runs, strict=True):
-        if priority and not all(p == priority for p in result.priorities):
+    for result, (_label, arm) in zip(realtimes, runs, strict=True):
+        if arm.priority and not all(p == arm.priority for p in result.priorities):
             print(f"warning: {result.mode}: the sim ran under normal scheduling (not permitted to use SCHED_FIFO; "
                   "see the sim's log)")
         print(f"{result.mode}: {verdict(lockstep, result)}")
