@@ -81,3 +81,10 @@ def test_a_killed_frame_process_is_reported_with_its_exit_status(tmp_path: Path)
             frames.render(sim.frame_state())
     finally:
         frames.close()
+
+
+def test_the_child_runs_at_the_nice_value_it_is_given_without_privilege(tmp_path: Path) -> None:
+    with FrameProcess(CONFIG, SAVE, {"directory": str(tmp_path)}, nice=9) as frames:
+        fields = Path(f"/proc/{frames.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        assert int(fields[16]) == 9  # stat's 19th field, nice
+    assert os.getpriority(os.PRIO_PROCESS, 0) == 0  # the parent's is its own

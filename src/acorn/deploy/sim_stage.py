@@ -57,7 +57,7 @@ import numpy as np
 from acorn import topics
 from acorn.deploy.modes import MODES, RENDER_PLACES, RenderPlace
 from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
-from acorn.deploy.scheduling import DEFAULT_PRIORITY, current_priority, use_background_thread
+from acorn.deploy.scheduling import DEFAULT_PRIORITY, MAX_NICENESS, current_priority, use_background_thread
 from acorn.deploy.stage_log import Log, Throttle
 from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
 from acorn.errors import ConfigError
@@ -335,7 +335,9 @@ class SimStage:
         if self.config.render == "process":
             assert self._frame_deliverer is not None
             deliverer, arguments = self._frame_deliverer()
-            return FrameProcess(self.sim.config, deliverer, arguments,
+            # The child shares the sim's session (its autogroup) with the tick's thread: at nice 19
+            # it yields to the tick whenever both want the core, and takes what the tick leaves.
+            return FrameProcess(self.sim.config, deliverer, arguments, nice=MAX_NICENESS,
                                 delivered=lambda stamp_ns: self._count_sent([topics.CAMERA_IMAGE]))
         # Under SCHED_FIFO the frame thread would hold a core as long as the tick does: it leaves
         # it. (Nice 10 for it as well made the ticks later under normal scheduling, and frames
