@@ -1,0 +1,11 @@
+#!/bin/bash
+# SCHED_IDLE for every thread of the stack but the sim's main thread (its executor: the tick), and for the bench itself.
+while true; do
+  for pid in $(pgrep -f "acorn_ros/sim_bridge_node"); do
+    for tid in $(ls /proc/$pid/task); do [ "$tid" != "$pid" ] && chrt -i -p 0 "$tid" > /dev/null 2>&1; done
+  done
+  for pid in $(pgrep -f "acorn.sim.frame_process|acorn_policy_node|noise_injector_node|safety_monitor_node|bin/acorn bench"); do
+    chrt -a -i -p 0 "$pid" > /dev/null 2>&1
+  done
+  sleep 0.2
+done
