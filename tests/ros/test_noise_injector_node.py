@@ -13,6 +13,7 @@ from acorn_interfaces.msg import SimStep as SimStepMessage  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from acorn import interfaces, topics  # noqa: E402
+from acorn.deploy.noise_stage import PARAMETERS as NOISE_PARAMETERS  # noqa: E402
 from acorn.launcher.processes import NodeProcess  # noqa: E402
 from acorn.noise import NoiseSpec, perturb  # noqa: E402
 from acorn.payloads import SimStep  # noqa: E402
@@ -73,14 +74,18 @@ def run_episode(rig: FakeSimAndPolicy, episode_id: int, seed: int, first_tick: i
         rig.act(stamp)
 
 
+#: The parameters rclpy declares on every node, beside the node's own.
+RCLPY_PARAMETERS = ("start_type_description_service", "use_sim_time")
+
+
 @pytest.mark.parametrize(
     ("params", "message"),
     [
         ({"preset": "medium"}, "'medium' is not one of: none, light, normal, heavy, custom"),
         ({"preset": "custom", "p": 1.5, "sigma": 0.1}, "parameter 'p': 1.5 must be [0.0, 1.0]"),
         ({"presett": "heavy"},
-         "noise_injector_node has no parameter 'presett' (misspelled?); its parameters: controller_topic, interface, "
-         "joint_map, mode, nice, p, plan_topic, preset, sigma, start_type_description_service, use_sim_time"),
+         "noise_injector_node has no parameter 'presett' (misspelled?); its parameters: "
+         + ", ".join(sorted([*(spec.name for spec in NOISE_PARAMETERS), *RCLPY_PARAMETERS]))),
     ],
     ids=["unknown_preset", "p_above_one", "misspelled_name"],
 )
