@@ -6,9 +6,9 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from acorn.deploy.sim_stage import Frames
 from acorn.sim import AlohaSim
 from acorn.sim.aloha import StepResult
+from acorn.sim.frames import Frames
 
 
 def random_steps(sim: AlohaSim, count: int, seed: int = 0) -> Iterator[StepResult]:

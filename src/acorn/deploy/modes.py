@@ -15,3 +15,5 @@ MODES: Final[tuple[str, ...]] = get_args(Mode)
 #: on a thread of the sim's own or in a process of their own (acorn.deploy.sim_stage).
 RenderPlace = Literal["tick", "thread", "process"]
 RENDER_PLACES: Final[tuple[str, ...]] = get_args(RenderPlace)
+#: The default: in the tick, as before the others existed.
+DEFAULT_RENDER: Final = "tick"

@@ -50,15 +50,20 @@ NICE_PARAMETER = ParameterSpec(
 #: parameter): ``normal`` (SCHED_OTHER at its nice value) or ``idle`` (SCHED_IDLE).
 Scheduler = Literal["normal", "idle"]
 SCHEDULERS: Final[tuple[str, ...]] = get_args(Scheduler)
-#: The launcher's default scheduling policy in real time for the work that can wait
-#: (RunConfig.background_scheduler): normal, as before it existed.
-BACKGROUND_SCHEDULER: Final = "normal"
+#: The nodes' default scheduling policy, which the launcher keeps in real time for the work that
+#: can wait unless told otherwise (RunConfig.background_scheduler): normal, as before it existed.
+BACKGROUND_SCHEDULER: Final[Scheduler] = "normal"
 SCHEDULER_PARAMETER = ParameterSpec(
-    "scheduler", "normal", "Linux scheduling policy of the node's process: normal, or idle (SCHED_IDLE, needs no "
-                           "privilege: in real time the sim's control tick preempts it at once when it wakes; it "
-                           "still gets the CPU time the others leave)",
+    "scheduler", BACKGROUND_SCHEDULER, "Linux scheduling policy of the node's process: normal, or idle (SCHED_IDLE, "
+                                       "needs no privilege: in real time the sim's control tick preempts it at once "
+                                       "when it wakes; it still gets the CPU time the others leave)",
     one_of(*SCHEDULERS),
 )
+
+
+def _thread_ids() -> list[int]:
+    """The ids of this process's threads now (Linux keeps a scheduling policy and a nice value per thread)."""
+    return [int(task.name) for task in Path("/proc/self/task").iterdir()]
 
 
 def use_realtime_priority(priority: int = DEFAULT_PRIORITY) -> str:
@@ -74,7 +79,7 @@ def use_realtime_priority(priority: int = DEFAULT_PRIORITY) -> str:
         raise ConfigError(f"a SCHED_FIFO priority is 1..99, got {priority!r}")
     if not hasattr(os, "sched_setscheduler"):
         return "this platform has no SCHED_FIFO"
-    threads = [int(task.name) for task in Path("/proc/self/task").iterdir()] or [0]
+    threads = _thread_ids() or [0]
     changed: list[int] = []
     for thread in threads:
         try:
@@ -120,9 +125,9 @@ def use_idle_scheduling() -> str:
     """
     if not hasattr(os, "SCHED_IDLE"):
         return "this platform has no SCHED_IDLE"
-    for task in Path("/proc/self/task").iterdir():
+    for thread in _thread_ids():
         try:
-            os.sched_setscheduler(int(task.name), os.SCHED_IDLE, os.sched_param(0))
+            os.sched_setscheduler(thread, os.SCHED_IDLE, os.sched_param(0))
         except ProcessLookupError:  # the thread ended meanwhile
             continue
         except PermissionError as error:  # e.g. a seccomp profile that forbids it
@@ -154,8 +159,8 @@ def use_niceness(niceness: int) -> str:
         raise ConfigError(f"a nice value here is 0..{MAX_NICENESS} (higher: lower priority), got {niceness!r}")
     if not hasattr(os, "setpriority"):
         return "this platform has no nice values"
-    # Linux keeps a nice value per thread: PRIO_PROCESS with a thread id sets that thread's.
-    for thread in [int(task.name) for task in Path("/proc/self/task").iterdir()]:
+    # PRIO_PROCESS with a thread id sets that thread's nice value.
+    for thread in _thread_ids():
         try:
             if os.getpriority(os.PRIO_PROCESS, thread) < niceness:
                 os.setpriority(os.PRIO_PROCESS, thread, niceness)

@@ -55,7 +55,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from acorn import topics
-from acorn.deploy.modes import MODES, RENDER_PLACES, RenderPlace
+from acorn.deploy.modes import DEFAULT_RENDER, MODES, RENDER_PLACES, RenderPlace
 from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
 from acorn.deploy.scheduling import DEFAULT_PRIORITY, MAX_NICENESS, current_priority, use_background_thread
 from acorn.deploy.stage_log import Log, Throttle
@@ -67,7 +67,7 @@ from acorn.sim import JOINT_NAMES, AlohaSim, Observation, validate_command
 from acorn.sim.config import RENDER_QUALITIES
 from acorn.sim.constants import DT_NS
 from acorn.sim.frame_process import FrameProcess
-from acorn.sim.frames import FrameState, FrameThread
+from acorn.sim.frames import Frames, FrameThread
 from acorn.task import DEFAULT_TASK, EPISODE_STEPS, IMAGE_HEIGHT, IMAGE_WIDTH, TASK_NAMES
 
 #: sim_bridge_node's parameters.
@@ -100,7 +100,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         in_range(0, 99, integer=True),
     ),
     ParameterSpec(
-        "render", "tick",
+        "render", DEFAULT_RENDER,
         "where camera frames are rendered: tick (in the control tick), or in real time off its path, on a "
         "thread of the sim's own (thread) or in a process of its own that also publishes them (process); a "
         "step's joint states go out at its tick, its frame, the same picture, when rendered",
@@ -132,16 +132,6 @@ def stamp_ns_of_tick(tick: int) -> int:
 
 def _percentile_ms(periods_s: Sequence[float], q: float) -> float:
     return float(np.percentile(np.asarray(periods_s) * 1e3, q)) if periods_s else 0.0
-
-
-class Frames(Protocol):
-    """What renders the frames off the tick's path (FrameThread, FrameProcess)."""
-
-    def submit(self, key: int, state: FrameState) -> None: ...
-    def render(self, state: FrameState) -> np.ndarray: ...
-    def drain(self) -> None: ...
-    def take_dropped(self) -> int: ...
-    def close(self) -> None: ...
 
 
 class SimOutputs(Protocol):

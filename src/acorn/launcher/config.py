@@ -15,13 +15,14 @@ from typing import Any, Final
 import yaml
 
 from acorn import topics
-from acorn.deploy.modes import MODES, Mode, RenderPlace
+from acorn.deploy.modes import DEFAULT_RENDER, MODES, Mode, RenderPlace
 from acorn.deploy.recording import expected_bag_bytes
 from acorn.deploy.scheduling import (
     BACKGROUND_NICENESS,
     BACKGROUND_SCHEDULER,
     DEFAULT_PRIORITY,
     MAX_NICENESS,
+    SCHEDULER_PARAMETER,
     SCHEDULERS,
     Scheduler,
 )
@@ -94,7 +95,7 @@ class RunConfig:
         BACKGROUND_SCHEDULER, "real time: Linux scheduling policy of the policy, noise and monitor nodes: normal, or "
                               "idle (SCHED_IDLE, needs no privilege: the sim's control tick preempts them at once when "
                               "it wakes; they still get the CPU time it leaves)")
-    render: RenderPlace = _option("tick", "where the sim renders camera frames: tick (in its control tick), or in real "
+    render: RenderPlace = _option(DEFAULT_RENDER, "where the sim renders camera frames: tick (in its control tick), or in real "
                                           "time off the tick's path, on a thread (thread) or in a process of their own "
                                           "that publishes them too (process); a step's joint states go out at the tick, "
                                           "its frame when rendered: the same picture")
@@ -276,7 +277,7 @@ def background_scheduling(config: RunConfig) -> dict[str, object]:
     if config.mode != "realtime":
         return {}
     return {**({"nice": config.background_nice} if config.background_nice else {}),
-            **({"scheduler": config.background_scheduler} if config.background_scheduler != "normal" else {})}
+            **({"scheduler": config.background_scheduler} if config.background_scheduler != SCHEDULER_PARAMETER.default else {})}
 
 
 def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:

@@ -42,7 +42,7 @@ import numpy as np
 
 from acorn.errors import SimError
 from acorn.sim.config import SimConfig
-from acorn.sim.frames import TOP_CAMERA, FrameState, make_renderer
+from acorn.sim.frames import FrameState, make_renderer, render_state
 from acorn.sim.tasks import task_spec
 
 #: How long the parent waits for the child to start (imports, model, GL context, deliverer) [s].
@@ -129,7 +129,6 @@ class FrameProcess:
         self, config: SimConfig, deliverer: str, arguments: dict[str, Any] | None = None, *,
         delivered: Callable[[int], None] | None = None, nice: int = 0,
     ) -> None:
-        self._config = config
         self._delivered = delivered
         self._shape = (config.image_height, config.image_width, 3)
         self.dropped = 0  # frames dropped since the last take_dropped()
@@ -306,12 +305,7 @@ def _serve(config: SimConfig, deliverer: str, arguments: dict[str, Any], request
     deliver, close = _load(deliverer)(**arguments)
 
     def frame(state: FrameState) -> np.ndarray:
-        data.qpos[:] = state.qpos
-        data.mocap_pos[:] = state.mocap_pos
-        data.mocap_quat[:] = state.mocap_quat
-        mujoco.mj_forward(model, data)  # every position-dependent quantity the scene reads
-        renderer.update_scene(data, camera=TOP_CAMERA)
-        return np.asarray(renderer.render())
+        return render_state(model, data, renderer, state)
 
     reports.send(_READY)
     try:

@@ -17,7 +17,7 @@ import threading
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Final, Generic, TypeVar
+from typing import Any, Final, Generic, Protocol, TypeVar
 
 import mujoco
 import numpy as np
@@ -45,6 +45,27 @@ class FrameState:
     @classmethod
     def of(cls, data: mujoco.MjData) -> FrameState:
         return cls(data.qpos.copy(), data.mocap_pos.copy(), data.mocap_quat.copy())
+
+
+class Frames(Protocol):
+    """What renders frames off the control tick's path (:class:`FrameThread`,
+    :class:`acorn.sim.frame_process.FrameProcess`), keyed by the caller's int (the sim stage: a stamp)."""
+
+    def submit(self, key: int, state: FrameState) -> None: ...
+    def render(self, state: FrameState) -> np.ndarray: ...
+    def drain(self) -> None: ...
+    def take_dropped(self) -> int: ...
+    def close(self) -> None: ...
+
+
+def render_state(model: mujoco.MjModel, data: mujoco.MjData, renderer: mujoco.Renderer, state: FrameState) -> np.ndarray:
+    """The top camera's ``(H, W, 3)`` uint8 frame of ``state``, through ``data`` (overwritten)."""
+    data.qpos[:] = state.qpos
+    data.mocap_pos[:] = state.mocap_pos
+    data.mocap_quat[:] = state.mocap_quat
+    mujoco.mj_forward(model, data)  # every position-dependent quantity the scene reads
+    renderer.update_scene(data, camera=TOP_CAMERA)
+    return np.asarray(renderer.render())
 
 
 def make_renderer(model: mujoco.MjModel, config: SimConfig) -> mujoco.Renderer:
@@ -157,13 +178,7 @@ class FrameThread(Generic[Key]):
             raise SimError(f"the frame thread failed: {self._error}") from self._error
 
     def _frame(self, renderer: mujoco.Renderer, state: FrameState) -> np.ndarray:
-        data = self._data
-        data.qpos[:] = state.qpos
-        data.mocap_pos[:] = state.mocap_pos
-        data.mocap_quat[:] = state.mocap_quat
-        mujoco.mj_forward(self._model, data)
-        renderer.update_scene(data, camera=TOP_CAMERA)
-        return np.asarray(renderer.render())
+        return render_state(self._model, self._data, renderer, state)
 
     def _run(self) -> None:
         try:

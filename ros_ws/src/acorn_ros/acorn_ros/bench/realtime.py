@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from acorn import exit_codes
-from acorn.deploy.modes import RENDER_PLACES, RenderPlace
+from acorn.deploy.modes import DEFAULT_RENDER, RENDER_PLACES, RenderPlace
 from acorn.deploy.scheduling import BACKGROUND_NICENESS, BACKGROUND_SCHEDULER, DEFAULT_PRIORITY, SCHEDULERS, Scheduler
 from acorn.payloads import EpisodeEvent
 from acorn.task import EPISODE_STEPS, IMAGE_SIZE
@@ -96,10 +96,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"SCHED_IDLE, needs no privilege); e.g. normal idle compares them in one run (default {BACKGROUND_SCHEDULER})",
     )
     parser.add_argument(
-        "--render", nargs="+", choices=RENDER_PLACES, default=["tick"], metavar="|".join(RENDER_PLACES),
+        "--render", nargs="+", choices=RENDER_PLACES, default=[DEFAULT_RENDER], metavar="|".join(RENDER_PLACES),
         help="real time: one run per place the sim renders the camera: in its control tick, or off the tick's "
         "path on a thread or in a process of its own (the sim's render); tick process compares them in one run "
-        "(default tick)",
+        f"(default {DEFAULT_RENDER})",
     )
     parser.add_argument("--out", type=Path, default=None, help="folder for logs and bags (default: a temporary one)")
 
@@ -112,7 +112,7 @@ class Arm:
     priority: int = 0
     nice: int = BACKGROUND_NICENESS
     scheduler: Scheduler = BACKGROUND_SCHEDULER
-    render: RenderPlace = "tick"
+    render: RenderPlace = DEFAULT_RENDER
 
 
 def arms(args: argparse.Namespace) -> list[tuple[str, Arm]]:
