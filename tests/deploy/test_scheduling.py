@@ -113,6 +113,28 @@ print(repr(refused)); print(os.sched_getscheduler(0) == os.SCHED_IDLE, *(seen[n]
 """
 
 
+KEEP_CHILD = """
+import os, threading
+from acorn.deploy.scheduling import use_idle_scheduling
+
+go = threading.Event()
+other = threading.Thread(target=go.wait)
+other.start()
+refused = use_idle_scheduling(keep=threading.get_native_id())
+print(repr(refused)); print(os.sched_getscheduler(0) == os.SCHED_OTHER, os.sched_getscheduler(other.native_id) == os.SCHED_IDLE)
+go.set(); other.join()
+"""
+
+
+def test_sched_idle_may_leave_one_thread_as_it_is() -> None:
+    """The sim's middleware threads wait; its control tick's thread keeps its scheduling."""
+    result = subprocess.run([*UNPRIVILEGED, sys.executable, "-c", KEEP_CHILD],
+                            capture_output=True, text=True, timeout=60, check=True)
+    refused, kept = result.stdout.strip().splitlines()
+    assert refused == "''"
+    assert kept.split() == ["True", "True"]
+
+
 def test_sched_idle_without_privilege_reaches_every_thread_also_those_started_before_and_after() -> None:
     result = subprocess.run([*UNPRIVILEGED, sys.executable, "-c", IDLE_CHILD],
                             capture_output=True, text=True, timeout=60, check=True)
@@ -183,3 +205,50 @@ def test_a_background_thread_leaves_an_inherited_sched_fifo_while_the_rest_keeps
     assert background_refused == "''"
     # the calling (main) thread keeps its priority; the background thread and its child: normal scheduling; all nice 0
     assert [int(value) for value in numbers] == [priority, 0, 0, 0, 0, 0]
+
+
+SLICE_CHILD = """
+import os, threading
+from acorn.deploy.scheduling import time_slice_ms, use_time_slice
+
+seen = {}
+go = threading.Event()
+def report(name):
+    go.wait()
+    seen[name] = time_slice_ms()
+earlier = threading.Thread(target=report, args=("earlier",))
+earlier.start()
+ready = threading.Event()
+idle = threading.Thread(target=lambda: (os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0)), ready.set(), go.wait()))
+idle.start()
+ready.wait()
+refused = use_time_slice(%r)
+later = threading.Thread(target=report, args=("later",))
+later.start()
+idle_policy = os.sched_getscheduler(idle.native_id)
+go.set()
+earlier.join(); later.join(); idle.join()
+print(repr(refused)); print(time_slice_ms(), seen["earlier"], seen["later"], idle_policy == os.SCHED_IDLE)
+"""
+
+
+def test_a_time_slice_without_privilege_reaches_every_normal_thread_and_leaves_an_idle_one() -> None:
+    from acorn.deploy.scheduling import time_slice_ms
+
+    if not time_slice_ms():
+        pytest.skip("this kernel does not report a task's time slice (custom slices need Linux 6.12+)")
+    result = subprocess.run([*UNPRIVILEGED, sys.executable, "-c", SLICE_CHILD % 7.5],
+                            capture_output=True, text=True, timeout=60, check=True)
+    refused, values = result.stdout.strip().splitlines()
+    assert refused == "''"
+    *slices, idle_kept = values.split()
+    assert [float(value) for value in slices] == [7.5, 7.5, 7.5]
+    assert idle_kept == "True"
+
+
+@pytest.mark.parametrize("slice_ms", [0.05, 100.5, True])
+def test_a_time_slice_outside_what_linux_allows_is_refused(slice_ms: float) -> None:
+    from acorn.deploy.scheduling import use_time_slice
+
+    with pytest.raises(ConfigError, match=r"a time slice is 0.1..100 ms"):
+        use_time_slice(slice_ms)

@@ -102,6 +102,11 @@ def test_an_unknown_render_place_is_refused_with_the_choices() -> None:
         SimStageConfig(mode="realtime", render="gpu")  # type: ignore[arg-type]
 
 
+def test_an_unknown_background_scheduler_is_refused_with_the_choices() -> None:
+    with pytest.raises(ConfigError, match="background_scheduler must be one of normal, idle; got 'fifo'"):
+        SimStageConfig(mode="realtime", render="process", background_scheduler="fifo")  # type: ignore[arg-type]
+
+
 def test_render_process_without_a_deliverer_is_refused_before_anything_starts() -> None:
     with pytest.raises(ConfigError, match="render process needs a deliverer"):
         SimStage(AlohaSim(SIM), SimStageConfig(mode="realtime", render="process"), Outputs(), lambda level, text: None)

@@ -34,3 +34,12 @@ def test_an_unknown_scheduling_policy_is_refused_with_the_choices(capsys: pytest
     with pytest.raises(SystemExit):
         _parse("--background-scheduler", "fifo")
     assert "invalid choice: 'fifo' (choose from 'normal', 'idle')" in capsys.readouterr().err
+
+
+def test_sessions_and_time_slices_are_arms_too() -> None:
+    labelled = arms(_parse("--priorities", "0", "--sessions", "per-node", "shared", "--time-slice-ms", "0", "10"))
+    assert [label for label, _ in labelled] == [
+        "realtime P0 sessions-per-node slice-0ms", "realtime P0 sessions-per-node slice-10ms",
+        "realtime P0 sessions-shared slice-0ms", "realtime P0 sessions-shared slice-10ms",
+    ]
+    assert labelled[-1][1] == Arm(0, sessions="shared", time_slice_ms=10.0)

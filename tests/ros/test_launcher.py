@@ -166,12 +166,31 @@ def test_in_real_time_the_policy_noise_and_monitor_may_run_under_sched_idle_and_
 ) -> None:
     realtime = node_parameters(RunConfig(mode="realtime", background_scheduler="idle", bag_dir=tmp_path))
     assert [realtime[node].get("scheduler") for node in ("acorn_policy_node", "noise_injector_node", "safety_monitor_node")] == ["idle"] * 3
-    assert "scheduler" not in realtime["sim_bridge_node"]
+    assert "scheduler" not in realtime["sim_bridge_node"]  # its background_scheduler: the next test
     for config in (RunConfig(mode="realtime", bag_dir=tmp_path), RunConfig(background_scheduler="idle", bag_dir=tmp_path)):
         assert not [node for node, values in node_parameters(config).items() if "scheduler" in values]  # default; lockstep
     assert run_config_from_launch({"mode": "realtime", "background_scheduler": "idle"}).background_scheduler == "idle"
     with pytest.raises(ConfigError, match="background_scheduler must be one of normal, idle, got 'fifo'"):
         RunConfig(background_scheduler="fifo")  # type: ignore[arg-type]
+
+
+def test_in_real_time_the_sim_gets_its_time_slice_and_the_other_nodes_scheduler_for_its_own_work_that_waits(
+    tmp_path: Path,
+) -> None:
+    config = run_config_from_launch({"mode": "realtime", "render": "process", "background_scheduler": "idle",
+                                     "time_slice_ms": "10", "bag_dir": str(tmp_path)})
+    sim = node_parameters(config)["sim_bridge_node"]
+    assert (sim["time_slice_ms"], sim["background_scheduler"]) == (10.0, "idle")
+    for quiet in (RunConfig(mode="realtime", bag_dir=tmp_path), RunConfig(time_slice_ms=10, bag_dir=tmp_path),
+                  RunConfig(background_scheduler="idle", bag_dir=tmp_path)):  # defaults; lockstep
+        assert not {"time_slice_ms", "background_scheduler"} & set(node_parameters(quiet)["sim_bridge_node"])
+    for bad in (0.05, 101, True):
+        with pytest.raises(ConfigError, match=r"time_slice_ms must be 0.1..100 ms or 0 \(the kernel's own\)"):
+            RunConfig(time_slice_ms=bad)
+    with pytest.raises(ConfigError, match="time_slice_ms:='long' is not a number"):
+        run_config_from_launch({"time_slice_ms": "long"})
+    with pytest.raises(ConfigError, match="sessions must be one of per-node, shared, got 'one'"):
+        RunConfig(sessions="one")  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("render", ["thread", "process"])

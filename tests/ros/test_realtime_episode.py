@@ -60,3 +60,55 @@ def test_a_realtime_expert_episode_ends_valid_with_its_counters_in_the_end_event
     # The executed command of every step is in the bag, so the episode scores like a lockstep one.
     (record,) = read_episode_records(bag)
     assert len(record.commands) == outcome.steps and record.success == outcome.success
+
+
+def _threads(pid: int) -> list[tuple[int, str, int, int]]:
+    """(thread id, name, scheduling policy, nice) of each thread of ``pid`` (/proc's stat fields 41, 19)."""
+    threads = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            name = (task / "comm").read_text().strip()
+            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+        except (FileNotFoundError, ProcessLookupError):  # ended meanwhile
+            continue
+        threads.append((int(task.name), name, int(fields[38]), int(fields[16])))
+    return threads
+
+
+def test_without_privileges_the_tick_keeps_its_thread_and_slice_and_everything_else_waits_in_one_session(
+    tmp_path: Path,
+) -> None:
+    """What `acorn bench realtime` measures as the unprivileged settings, seen from /proc while the
+    stack runs: every node in the launcher's session (one autogroup), the other nodes and the sim's
+    middleware and frame process under SCHED_IDLE, the tick's thread under normal scheduling with
+    the time slice asked for."""
+    import os
+
+    from acorn.deploy.scheduling import time_slice_ms
+
+    config = RunConfig(policy="expert", noise="normal", episodes=1, seed=1000, mode="realtime", image_size=(96, 128),
+                       bag_dir=tmp_path / "bags", cpu_threads=1, max_steps=60, realtime_priority=0, background_nice=19,
+                       background_scheduler="idle", render="process", sessions="shared", time_slice_ms=50)
+    with Stack(config, log_dir=tmp_path / "logs") as stack:
+        outcome = stack.run_episode(0)
+        pids = {name: process.pid for name, process in stack.processes.items()}
+        seen = {name: _threads(pid) for name, pid in pids.items()}
+        sim = pids["sim_bridge_node"]
+        (camera,) = [int(pid) for pid in os.listdir("/proc") if pid.isdigit()
+                     and f"{sim} " in Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1][:40]
+                     and b"acorn.sim.frame_process" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+        camera_threads = _threads(camera)
+        tick_slice = time_slice_ms(sim)
+        sessions = {name: os.getsid(pid) for name, pid in pids.items()}
+    assert outcome.valid, outcome.reason
+    assert set(sessions.values()) == {os.getsid(0)}
+    for name in ("acorn_policy_node", "noise_injector_node", "safety_monitor_node"):
+        assert {(policy, nice) for _, _, policy, nice in seen[name]} == {(os.SCHED_IDLE, 19)}, (name, seen[name])
+    # Mesa moves its shader disk-cache thread to SCHED_BATCH itself, after the child's switch
+    assert {policy for _, name, policy, _ in camera_threads if not name.endswith(":disk$0")} == {os.SCHED_IDLE}, camera_threads
+    tick = [thread for thread in seen["sim_bridge_node"] if thread[0] == sim]
+    assert tick and tick[0][2] == os.SCHED_OTHER
+    middleware = [thread for thread in seen["sim_bridge_node"] if thread[1].startswith("dds.")]
+    assert middleware and {policy for _, _, policy, _ in middleware} == {os.SCHED_IDLE}, middleware
+    sim_log = (tmp_path / "logs" / "sim_bridge_node.log").read_text()
+    assert tick_slice == 50.0 or "keeps the kernel's time slice" in sim_log

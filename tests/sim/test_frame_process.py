@@ -88,3 +88,17 @@ def test_the_child_runs_at_the_nice_value_it_is_given_without_privilege(tmp_path
         fields = Path(f"/proc/{frames.pid}/stat").read_text().rsplit(")", 1)[1].split()
         assert int(fields[16]) == 9  # stat's 19th field, nice
     assert os.getpriority(os.PRIO_PROCESS, 0) == 0  # the parent's is its own
+
+
+def test_the_child_runs_under_sched_idle_when_told_so_without_privilege(tmp_path: Path) -> None:
+    """The sim's background_scheduler idle: a SCHED_IDLE child never preempts the sim's tick when it wakes."""
+    with FrameProcess(CONFIG, SAVE, {"directory": str(tmp_path)}, nice=19, idle=True) as frames:
+        fields = Path(f"/proc/{frames.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        assert int(fields[38]) == os.SCHED_IDLE  # stat's 41st field, policy
+        assert int(fields[16]) == 19
+        sim = AlohaSim(CONFIG)
+        sim.reset(seed=0)
+        frames.submit(1, sim.frame_state())
+        frames.drain()
+    assert (tmp_path / "1.npy").is_file()  # it still renders
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the parent keeps its own

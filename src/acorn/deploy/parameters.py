@@ -46,6 +46,18 @@ def one_of(*choices: str) -> Validator:
     return check
 
 
+def zero_or(check: Validator) -> Validator:
+    """A validator accepting 0 (a parameter's "off") or what ``check`` accepts."""
+
+    def either(value: object) -> str | None:
+        if not isinstance(value, bool) and isinstance(value, (int, float)) and value == 0:
+            return None
+        refused = check(value)
+        return None if refused is None else f"{refused} (0: off)"
+
+    return either
+
+
 def in_range(low: float | None = None, high: float | None = None, *, integer: bool = False) -> Validator:
     """A validator accepting numbers in [low, high] (either bound optional)."""
 

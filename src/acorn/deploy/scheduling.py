@@ -23,9 +23,14 @@ a waking task; the idle-policy process still gets the CPU time the others leave.
 
 from __future__ import annotations
 
+import ctypes
+import errno
 import os
+import platform
+import struct
+import sys
 from pathlib import Path
-from typing import Final, Literal, get_args
+from typing import Any, Final, Literal, get_args
 
 from acorn.deploy.parameters import ParameterSpec, in_range, one_of
 from acorn.errors import ConfigError
@@ -116,9 +121,11 @@ def use_background_thread() -> str:
     return ""
 
 
-def use_idle_scheduling() -> str:
+def use_idle_scheduling(*, keep: int | None = None) -> str:
     """Run every thread of this process (and, by inheritance, every thread it starts later) under
-    SCHED_IDLE. Needs no privilege (leaving it again does).
+    SCHED_IDLE, but the thread ``keep`` (a native thread id: the sim's control tick, whose
+    middleware threads wait while it keeps its own scheduling). Needs no privilege (leaving it
+    again does).
 
     Returns:
         "" when every thread got it, else why not.
@@ -126,12 +133,92 @@ def use_idle_scheduling() -> str:
     if not hasattr(os, "SCHED_IDLE"):
         return "this platform has no SCHED_IDLE"
     for thread in _thread_ids():
+        if thread == keep:
+            continue
         try:
             os.sched_setscheduler(thread, os.SCHED_IDLE, os.sched_param(0))
         except ProcessLookupError:  # the thread ended meanwhile
             continue
         except PermissionError as error:  # e.g. a seccomp profile that forbids it
             return f"not permitted to use SCHED_IDLE: {error}"
+    return ""
+
+
+#: The CPU time slices Linux's fair scheduler (EEVDF, 6.12+) lets a task ask for [ms]; 0: its own.
+TIME_SLICE_RANGE_MS: Final = (0.1, 100.0)
+#: ``sched_setattr`` / ``sched_getattr`` (Python's os has neither) per machine.
+_SCHED_ATTR_SYSCALLS: Final = {"x86_64": (314, 315), "aarch64": (274, 275)}
+#: struct sched_attr (SCHED_ATTR_SIZE_VER1): size, policy, flags, nice, priority, runtime, deadline,
+#: period, util_min, util_max.
+_SCHED_ATTR: Final = struct.Struct("IIQiIQQQII")
+
+
+def _sched_attr_calls() -> tuple[Any, int, int] | None:
+    """libc and the two syscall numbers, or None where this machine has neither."""
+    numbers = _SCHED_ATTR_SYSCALLS.get(platform.machine())
+    if numbers is None or not sys.platform.startswith("linux"):
+        return None
+    return ctypes.CDLL(None, use_errno=True), numbers[0], numbers[1]
+
+
+def time_slice_ms(thread: int = 0) -> float:
+    """The fair-scheduler time slice ``thread`` (0: the calling one) has [ms]; 0 where the kernel
+    does not say (before 6.12, or a real-time thread)."""
+    calls = _sched_attr_calls()
+    if calls is None:
+        return 0.0
+    libc, _, getattr_call = calls
+    buffer = ctypes.create_string_buffer(_SCHED_ATTR.size)
+    if libc.syscall(getattr_call, thread, buffer, _SCHED_ATTR.size, 0) != 0:
+        return 0.0
+    _size, policy, _flags, _nice, _priority, runtime_ns, *_ = _SCHED_ATTR.unpack(buffer.raw)
+    return runtime_ns / 1e6 if policy in (os.SCHED_OTHER, os.SCHED_BATCH) else 0.0
+
+
+def use_time_slice(slice_ms: float) -> str:
+    """Ask Linux's fair scheduler for a CPU time slice of ``slice_ms`` for every thread of this
+    process under normal scheduling (and, by inheritance, those it starts later); needs no
+    privilege, and leaves policy and nice values as they are.
+
+    Under EEVDF a running task keeps its core until its slice is used up; then any task that woke
+    meanwhile and is owed CPU time may take it. The sim's tick works about a millisecond per step,
+    longer than the default slice allows at times: a slice longer than the tick's work lets the
+    step finish before the waiting work of the others is served (measured:
+    docs/results/realtime/README.md). A task's slice is also how early it is served when it wakes,
+    so a longer one for the tick pays off only where the others cannot preempt it anyway (SCHED_IDLE
+    in the same session).
+
+    Returns:
+        "" when every such thread has it, else why not (the scheduling unchanged where refused).
+
+    Raises:
+        ConfigError: ``slice_ms`` outside 0.1..100 ms.
+    """
+    low, high = TIME_SLICE_RANGE_MS
+    if isinstance(slice_ms, bool) or not low <= slice_ms <= high:
+        raise ConfigError(f"a time slice is {low:g}..{high:g} ms (what Linux lets a task ask for), got {slice_ms!r}")
+    calls = _sched_attr_calls()
+    if calls is None:
+        return f"this platform ({sys.platform} {platform.machine()}) has no sched_setattr"
+    libc, setattr_call, _ = calls
+    runtime_ns = round(slice_ms * 1e6)
+    for thread in _thread_ids():
+        try:
+            policy = os.sched_getscheduler(thread)
+            if policy not in (os.SCHED_OTHER, os.SCHED_BATCH):  # real time or idle: no fair slice to ask for
+                continue
+            attributes = _SCHED_ATTR.pack(_SCHED_ATTR.size, policy, 0, os.getpriority(os.PRIO_PROCESS, thread), 0,
+                                          runtime_ns, 0, 0, 0, 0)
+        except ProcessLookupError:  # the thread ended meanwhile
+            continue
+        if libc.syscall(setattr_call, thread, ctypes.create_string_buffer(attributes, _SCHED_ATTR.size), 0) != 0:
+            error = ctypes.get_errno()
+            if error == errno.ESRCH:
+                continue
+            return f"not permitted to set a {slice_ms:g} ms time slice: {os.strerror(error)}"
+        if abs(time_slice_ms(thread) - slice_ms) > 1e-3:
+            return (f"this kernel ({platform.release()}) keeps its own time slice (a task may choose one from "
+                    "Linux 6.12 on); time_slice_ms changes nothing here")
     return ""
 
 

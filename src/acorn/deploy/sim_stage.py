@@ -56,8 +56,17 @@ import numpy as np
 
 from acorn import topics
 from acorn.deploy.modes import DEFAULT_RENDER, MODES, RENDER_PLACES, RenderPlace
-from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
-from acorn.deploy.scheduling import DEFAULT_PRIORITY, MAX_NICENESS, current_priority, use_background_thread
+from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of, zero_or
+from acorn.deploy.scheduling import (
+    BACKGROUND_SCHEDULER,
+    DEFAULT_PRIORITY,
+    MAX_NICENESS,
+    SCHEDULERS,
+    TIME_SLICE_RANGE_MS,
+    Scheduler,
+    current_priority,
+    use_background_thread,
+)
 from acorn.deploy.stage_log import Log, Throttle
 from acorn.deploy.trajectory import TrajectoryExecutor, TrajectoryRefused
 from acorn.errors import ConfigError
@@ -105,6 +114,20 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "thread of the sim's own (thread) or in a process of its own that also publishes them (process); a "
         "step's joint states go out at its tick, its frame, the same picture, when rendered",
         one_of(*RENDER_PLACES),
+    ),
+    ParameterSpec(
+        "background_scheduler", BACKGROUND_SCHEDULER,
+        "realtime: Linux scheduling policy of the sim's work that can wait: its frame process (render process) "
+        "and, under normal scheduling, every thread but the control tick's (the middleware's); idle (SCHED_IDLE, "
+        "no privilege) never preempts the tick when it wakes (the launcher gives it the other nodes' scheduler)",
+        one_of(*SCHEDULERS),
+    ),
+    ParameterSpec(
+        "time_slice_ms", 0.0,
+        "realtime under normal scheduling: the CPU time slice [ms] the node asks Linux's fair scheduler for "
+        f"(EEVDF, Linux 6.12+, {TIME_SLICE_RANGE_MS[0]:g}..{TIME_SLICE_RANGE_MS[1]:g}), so a tick's work is not "
+        "cut short for a task that woke meanwhile; needs no privilege (0: the kernel's own)",
+        zero_or(in_range(*TIME_SLICE_RANGE_MS)),
     ),
     ParameterSpec(
         "max_trajectory_points", 1000, "realtime: a trajectory with more points than this is refused",
@@ -165,10 +188,13 @@ class SimStageConfig:
     resend_period_s: float = default_of(PARAMETERS, "resend_period")
     max_trajectory_points: int = default_of(PARAMETERS, "max_trajectory_points")
     render: RenderPlace = default_of(PARAMETERS, "render")
+    background_scheduler: Scheduler = default_of(PARAMETERS, "background_scheduler")
 
     def __post_init__(self) -> None:
         if self.render not in RENDER_PLACES:
             raise ConfigError(f"render must be one of {', '.join(RENDER_PLACES)}; got {self.render!r}")
+        if self.background_scheduler not in SCHEDULERS:
+            raise ConfigError(f"background_scheduler must be one of {', '.join(SCHEDULERS)}; got {self.background_scheduler!r}")
         if self.render != "tick" and self.mode != "realtime":
             raise ConfigError(f"render {self.render} is for mode realtime (mode is {self.mode}): in lockstep the "
                               "policy waits for every frame anyway; set render tick")
@@ -328,6 +354,7 @@ class SimStage:
             # The child shares the sim's session (its autogroup) with the tick's thread: at nice 19
             # it yields to the tick whenever both want the core, and takes what the tick leaves.
             return FrameProcess(self.sim.config, deliverer, arguments, nice=MAX_NICENESS,
+                                idle=self.config.background_scheduler == "idle",
                                 delivered=lambda stamp_ns: self._count_sent([topics.CAMERA_IMAGE]))
         # Under SCHED_FIFO the frame thread would hold a core as long as the tick does: it leaves
         # it. (Nice 10 for it as well made the ticks later under normal scheduling, and frames

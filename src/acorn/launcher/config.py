@@ -24,10 +24,12 @@ from acorn.deploy.scheduling import (
     MAX_NICENESS,
     SCHEDULER_PARAMETER,
     SCHEDULERS,
+    TIME_SLICE_RANGE_MS,
     Scheduler,
 )
 from acorn.deploy.sim_stage import SimStageConfig
 from acorn.errors import ConfigError
+from acorn.launcher.processes import DEFAULT_SESSIONS, SESSIONS, Sessions
 from acorn.noise import NOISE_PRESETS, NoiseSpec
 from acorn.task import DEFAULT_TASK, EPISODE_STEPS, IMAGE_SIZE, TASK_NAMES
 
@@ -95,6 +97,15 @@ class RunConfig:
         BACKGROUND_SCHEDULER, "real time: Linux scheduling policy of the policy, noise and monitor nodes: normal, or "
                               "idle (SCHED_IDLE, needs no privilege: the sim's control tick preempts them at once when "
                               "it wakes; they still get the CPU time it leaves)")
+    time_slice_ms: float = _option(0.0, "real time under normal scheduling: the CPU time slice [ms] the sim asks "
+                                        "Linux's fair scheduler for (Linux 6.12+, 0.1..100, no privilege), so a "
+                                        "tick's work is not cut short for a task that woke meanwhile (0: the "
+                                        "kernel's own)", metavar="MS")
+    sessions: Sessions = _option(DEFAULT_SESSIONS, "per-node: each node leads a session of its own (its own "
+                                                   "autogroup, whose nice the node sets with background_nice); "
+                                                   "shared: every node in the launcher's session, one autogroup, "
+                                                   "where SCHED_IDLE counts: a waking task preempts an idle one only "
+                                                   "inside its group")
     render: RenderPlace = _option(DEFAULT_RENDER, "where the sim renders camera frames: tick (in its control tick), or in real "
                                           "time off the tick's path, on a thread (thread) or in a process of their own "
                                           "that publishes them too (process); a step's joint states go out at the tick, "
@@ -146,6 +157,11 @@ class RunConfig:
         if self.background_scheduler not in SCHEDULERS:
             raise ConfigError(f"background_scheduler must be one of {', '.join(SCHEDULERS)}, got {self.background_scheduler!r}")
         SimStageConfig(mode=self.mode, render=self.render)  # the sim's own checks of the pair
+        low, high = TIME_SLICE_RANGE_MS
+        if isinstance(self.time_slice_ms, bool) or not (self.time_slice_ms == 0 or low <= self.time_slice_ms <= high):
+            raise ConfigError(f"time_slice_ms must be {low:g}..{high:g} ms or 0 (the kernel's own), got {self.time_slice_ms!r}")
+        if self.sessions not in SESSIONS:
+            raise ConfigError(f"sessions must be one of {', '.join(SESSIONS)}, got {self.sessions!r}")
         if self.domain_id is not None and not 0 <= self.domain_id <= 232:
             raise ConfigError(
                 f"ROS domain id must be in 0..232, got {self.domain_id}; leave --domain-id out to lease a free one"
@@ -280,6 +296,17 @@ def background_scheduling(config: RunConfig) -> dict[str, object]:
             **({"scheduler": config.background_scheduler} if config.background_scheduler != SCHEDULER_PARAMETER.default else {})}
 
 
+def sim_scheduling(config: RunConfig) -> dict[str, object]:
+    """Real time: the sim's ``time_slice_ms`` and ``background_scheduler`` (the other nodes': the
+    sim's own work that can wait, its middleware's threads and its frame process, waits as they
+    do), where they differ from the sim's defaults."""
+    if config.mode != "realtime":
+        return {}
+    return {**({"time_slice_ms": float(config.time_slice_ms)} if config.time_slice_ms else {}),
+            **({"background_scheduler": config.background_scheduler}
+               if config.background_scheduler != BACKGROUND_SCHEDULER else {})}
+
+
 def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
     """Per node, the parameters this run sets on top of the package defaults."""
     height, width = config.image_size
@@ -295,6 +322,7 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
             "image_period": camera_image_period(config),
             "realtime_priority": config.realtime_priority,
             "render": config.render,
+            **sim_scheduling(config),
         },
         POLICY_NODE: {
             "policy": config.policy,

@@ -15,7 +15,7 @@ from acorn.launcher.config import RunConfig
 #: acorn.launch.py NAME:=VALUE``): the options of ``acorn run`` that shape the nodes.
 LAUNCH_FIELDS: Final = ("policy", "task", "noise", "mode", "seed", "image_size", "max_steps", "record", "bag_dir", "references",
                         "image_period", "cpu_threads", "namespace", "realtime_priority", "background_nice",
-                        "background_scheduler", "render")
+                        "background_scheduler", "time_slice_ms", "render")
 
 
 def _launch_arguments() -> dict[str, str]:
@@ -59,7 +59,8 @@ def launch_defaults() -> dict[str, str]:
         "references": optional(config.references), "image_period": optional(config.image_period),
         "cpu_threads": optional(config.cpu_threads), "namespace": config.namespace,
         "realtime_priority": str(config.realtime_priority), "background_nice": str(config.background_nice),
-        "background_scheduler": config.background_scheduler, "render": config.render,
+        "background_scheduler": config.background_scheduler, "time_slice_ms": str(config.time_slice_ms),
+        "render": config.render,
     }
     assert set(text) == set(LAUNCH_ARGUMENTS)
     return text
@@ -82,6 +83,12 @@ def run_config_from_launch(values: dict[str, str]) -> RunConfig:
         except ValueError:
             raise ConfigError(f"launch argument {name}:={text[name].strip()!r} is not an integer") from None
 
+    def number(name: str) -> float:
+        try:
+            return float(text[name].strip())
+        except ValueError:
+            raise ConfigError(f"launch argument {name}:={text[name].strip()!r} is not a number") from None
+
     def optional_integer(name: str) -> int | None:
         return integer(name) if text[name].strip() else None
 
@@ -101,5 +108,6 @@ def run_config_from_launch(values: dict[str, str]) -> RunConfig:
         namespace=text["namespace"], realtime_priority=integer("realtime_priority"),
         background_nice=integer("background_nice"),
         background_scheduler=text["background_scheduler"].strip(),  # type: ignore[arg-type]  # RunConfig checks it
+        time_slice_ms=number("time_slice_ms"),
         render=text["render"].strip(),  # type: ignore[arg-type]  # RunConfig checks it
     )

@@ -1,8 +1,14 @@
 """Starting node processes and stopping them so that nothing is left behind.
 
-Each node runs in its own session (process group), so a terminal's Ctrl-C reaches only the
-launcher, which then stops the nodes in order; Linux's parent-death signal sends SIGTERM to a
-node whose launcher died without cleaning up. Output goes to one log file per node.
+Each node runs in a process group of its own, so a terminal's Ctrl-C reaches only the launcher,
+which then stops the nodes in order; Linux's parent-death signal sends SIGTERM to a node whose
+launcher died without cleaning up. Output goes to one log file per node.
+
+By default each node also leads a session of its own (``per-node``). Linux's fair scheduler
+groups tasks by session (autogroup): it shares the CPU between sessions first, and a thread's nice
+value or SCHED_IDLE then counts only against the threads of its own session. ``shared`` keeps every
+node in the launcher's session, one group, where a node under SCHED_IDLE never preempts the sim's
+tick and is preempted by it at once (docs/results/realtime/README.md measures both).
 """
 
 from __future__ import annotations
@@ -17,8 +23,14 @@ from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Final, Literal, get_args
 
 _PR_SET_PDEATHSIG = 1
+
+#: Where the launcher starts its nodes: each in a session of its own, or all in the launcher's.
+Sessions = Literal["per-node", "shared"]
+SESSIONS: Final[tuple[str, ...]] = get_args(Sessions)
+DEFAULT_SESSIONS: Final[Sessions] = "per-node"
 
 
 def _die_with_parent() -> None:  # runs in the child between fork and exec
@@ -40,9 +52,11 @@ class NodeProcess:
 
     @classmethod
     def start(
-        cls, name: str, command: Sequence[str], *, env: Mapping[str, str], log_path: Path
+        cls, name: str, command: Sequence[str], *, env: Mapping[str, str], log_path: Path,
+        sessions: Sessions = DEFAULT_SESSIONS,
     ) -> NodeProcess:
-        """Start ``command`` in a new session with output to ``log_path``."""
+        """Start ``command`` in a process group of its own, leading a new session unless ``sessions``
+        is ``shared``, with output to ``log_path``."""
         log_path.parent.mkdir(parents=True, exist_ok=True)
         with open(log_path, "wb") as log:
             popen = subprocess.Popen(
@@ -51,7 +65,8 @@ class NodeProcess:
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 env=dict(env),
-                start_new_session=True,
+                start_new_session=sessions == "per-node",
+                process_group=None if sessions == "per-node" else 0,
                 preexec_fn=_die_with_parent,
             )
         return cls(name, list(command), log_path, popen)

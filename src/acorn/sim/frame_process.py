@@ -14,7 +14,7 @@ through a second pipe, read by the parent whenever it submits, renders or drains
 One frame is rendered at a time; of the states waiting when the child is free, the newest is
 rendered and the others are dropped (:meth:`FrameProcess.take_dropped`), as FrameThread does.
 The child leaves an inherited SCHED_FIFO (:func:`acorn.deploy.scheduling.use_background_thread`)
-and runs at the nice value it is given. A child that fails or exits is reported by the parent's
+and runs at the nice value it is given (under SCHED_IDLE when told so). A child that fails or exits is reported by the parent's
 next call as a :class:`~acorn.errors.SimError` with its exit status (its traceback is on the
 stderr it shares with the parent).
 """
@@ -127,7 +127,7 @@ class FrameProcess:
 
     def __init__(
         self, config: SimConfig, deliverer: str, arguments: dict[str, Any] | None = None, *,
-        delivered: Callable[[int], None] | None = None, nice: int = 0,
+        delivered: Callable[[int], None] | None = None, nice: int = 0, idle: bool = False,
     ) -> None:
         self._delivered = delivered
         self._shape = (config.image_height, config.image_width, 3)
@@ -139,6 +139,7 @@ class FrameProcess:
         reports_read, reports_write = os.pipe()
         command = [sys.executable, "-m", "acorn.sim.frame_process", "--config", json.dumps(asdict(config)),
                    "--deliverer", deliverer, "--arguments", json.dumps(arguments or {}), "--nice", str(int(nice)),
+                   *(["--idle"] if idle else []),
                    "--requests", str(requests_read), "--reports", str(reports_write)]
         try:
             self._child = subprocess.Popen(command, pass_fds=(requests_read, reports_write), stdin=subprocess.DEVNULL)
@@ -343,6 +344,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--deliverer", required=True, help="module:function making (deliver, close)")
     parser.add_argument("--arguments", default="{}", help="the deliverer factory's keyword arguments as JSON")
     parser.add_argument("--nice", type=int, default=0, help="this process's nice value")
+    parser.add_argument("--idle", action="store_true", help="run under SCHED_IDLE (it never preempts the tick on waking)")
     parser.add_argument("--requests", type=int, required=True, help="fd of the requests pipe")
     parser.add_argument("--reports", type=int, required=True, help="fd of the reports pipe")
     args = parser.parse_args(argv)
@@ -351,11 +353,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     requests, reports = _Pipe(args.requests), _Pipe(args.reports)
     try:
-        from acorn.deploy.scheduling import use_background_thread, use_niceness
+        from acorn.deploy.scheduling import use_background_thread, use_idle_scheduling, use_niceness
 
         use_background_thread()
         if args.nice:
             use_niceness(args.nice)
+        if args.idle and (refused := use_idle_scheduling()):
+            print(f"acorn.sim.frame_process: {refused}; rendering under normal scheduling", file=sys.stderr, flush=True)
         _serve(SimConfig(**json.loads(args.config)), args.deliverer, json.loads(args.arguments), requests, reports)
     except BaseException as error:
         traceback.print_exc()

@@ -12,13 +12,16 @@ request with ``seed = NEXT_SEED`` (-1, the default: a bare call) takes the ``see
 way the parameter becomes the seed used + 1, so N bare resets after ``seed = S`` use seeds
 S..S+N-1 (``ros2 param set`` picks the next seed). In real time the node runs under
 SCHED_FIFO ``realtime_priority`` (a robot controller's priority; it warns and runs normally where
-that is not permitted), so its tick preempts the other nodes. With ``interface:=ros2_control`` it
-shows only a ros2_control robot's interfaces instead (:mod:`acorn_ros.robot_face`). Parameters:
-:data:`acorn.deploy.sim_stage.PARAMETERS`.
+that is not permitted), so its tick preempts the other nodes; under normal scheduling it may ask
+for a longer CPU time slice (``time_slice_ms``) so that a tick's work is not cut short, and put its
+middleware's threads under SCHED_IDLE (``background_scheduler``), leaving the tick's its own. With
+``interface:=ros2_control`` it shows only a ros2_control robot's interfaces instead
+(:mod:`acorn_ros.robot_face`). Parameters: :data:`acorn.deploy.sim_stage.PARAMETERS`.
 """
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 from typing import Any
 
@@ -36,7 +39,7 @@ from trajectory_msgs.msg import JointTrajectory
 from acorn import interfaces, topics
 from acorn.bag.messages import payload_cdr
 from acorn.cdr import clock_cdr, flat_codec, pose_array_cdr
-from acorn.deploy.scheduling import use_realtime_priority
+from acorn.deploy.scheduling import current_priority, use_idle_scheduling, use_realtime_priority, use_time_slice
 from acorn.deploy.sim_stage import OBSERVATION_TOPICS, PARAMETERS, SimStage, SimStageConfig
 from acorn.payloads import ChunkSwitchMessage, SimStep
 from acorn.sim import JOINT_NAMES, AlohaSim, Observation, SimConfig
@@ -87,7 +90,8 @@ class SimBridgeNode(StackNode):
         )  # loads the MJCF (~0.1 s); the GL context is made on the first render
         wire = {name: self.resolve_topic_name(topics.relative(name)) for name in (*OBSERVATION_TOPICS, topics.CAMERA_IMAGE)}
         config = SimStageConfig(mode=mode, resend_period_s=value("resend_period"),
-                                max_trajectory_points=value("max_trajectory_points"), render=value("render"))
+                                max_trajectory_points=value("max_trajectory_points"), render=value("render"),
+                                background_scheduler=value("background_scheduler"))
         self._stage = SimStage(sim, config, self, stage_log(self), wire=wire, frame_deliverer=self._camera_process)
 
         self._step_codec = flat_codec(interfaces.SIM_STEP)
@@ -114,6 +118,15 @@ class SimBridgeNode(StackNode):
                 refused = use_realtime_priority(value("realtime_priority"))
                 if refused:
                     self.get_logger().warning(f"the control tick runs under normal scheduling: {refused}")
+            if value("background_scheduler") == "idle" and not current_priority():
+                # The tick runs on this thread (rclpy's executor); its middleware's threads can wait.
+                refused = use_idle_scheduling(keep=threading.get_native_id())
+                if refused:
+                    self.get_logger().warning(f"the sim's middleware threads keep normal scheduling: {refused}")
+            if value("time_slice_ms") > 0:  # the threads under normal scheduling (none under SCHED_FIFO)
+                refused = use_time_slice(value("time_slice_ms"))
+                if refused:
+                    self.get_logger().warning(f"the control tick keeps the kernel's time slice: {refused}")
         self.get_logger().info(
             f"{READY_MESSAGE}: task={value('task')} mode={mode} image={value('image_height')}x{value('image_width')} "
             f"every {value('image_period')} step(s) "

@@ -36,6 +36,15 @@
     # them (process); a step's joint states go out at its tick, its frame, the same picture,
     # when rendered
     render: tick
+    # realtime: Linux scheduling policy of the sim's work that can wait: its frame process
+    # (render process) and, under normal scheduling, every thread but the control tick's (the
+    # middleware's); idle (SCHED_IDLE, no privilege) never preempts the tick when it wakes (the
+    # launcher gives it the other nodes' scheduler)
+    background_scheduler: normal
+    # realtime under normal scheduling: the CPU time slice [ms] the node asks Linux's fair
+    # scheduler for (EEVDF, Linux 6.12+, 0.1..100), so a tick's work is not cut short for a task
+    # that woke meanwhile; needs no privilege (0: the kernel's own)
+    time_slice_ms: 0.0
     # realtime: a trajectory with more points than this is refused
     max_trajectory_points: 1000
     # stack: the stack's own topics (mode lockstep or realtime); ros2_control: only what a

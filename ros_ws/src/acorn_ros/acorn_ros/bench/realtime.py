@@ -24,6 +24,7 @@ import numpy as np
 from acorn import exit_codes
 from acorn.deploy.modes import DEFAULT_RENDER, RENDER_PLACES, RenderPlace
 from acorn.deploy.scheduling import BACKGROUND_NICENESS, BACKGROUND_SCHEDULER, DEFAULT_PRIORITY, SCHEDULERS, Scheduler
+from acorn.launcher.processes import DEFAULT_SESSIONS, SESSIONS, Sessions
 from acorn.payloads import EpisodeEvent
 from acorn.task import EPISODE_STEPS, IMAGE_SIZE
 
@@ -101,31 +102,48 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "path on a thread or in a process of its own (the sim's render); tick process compares them in one run "
         f"(default {DEFAULT_RENDER})",
     )
+    parser.add_argument(
+        "--sessions", nargs="+", choices=SESSIONS, default=[DEFAULT_SESSIONS], metavar="|".join(SESSIONS),
+        help="real time: one run per way the launcher starts the nodes: each leading a session (autogroup) of its "
+        f"own, or all in the launcher's (default {DEFAULT_SESSIONS})",
+    )
+    parser.add_argument(
+        "--time-slice-ms", type=float, nargs="+", default=[0.0], metavar="MS",
+        help="real time: one run per CPU time slice the sim asks Linux's fair scheduler for (0: the kernel's own); "
+        "e.g. 0 10 compares them in one run (default 0)",
+    )
     parser.add_argument("--out", type=Path, default=None, help="folder for logs and bags (default: a temporary one)")
 
 
 @dataclass(frozen=True)
 class Arm:
     """One real-time configuration of a run: the sim's SCHED_FIFO priority, the policy, noise and
-    monitor nodes' nice value and scheduling policy, where the camera is rendered."""
+    monitor nodes' nice value and scheduling policy, where the camera is rendered, the nodes'
+    sessions and the sim's CPU time slice."""
 
     priority: int = 0
     nice: int = BACKGROUND_NICENESS
     scheduler: Scheduler = BACKGROUND_SCHEDULER
     render: RenderPlace = DEFAULT_RENDER
+    sessions: Sessions = DEFAULT_SESSIONS
+    time_slice_ms: float = 0.0
 
 
 def arms(args: argparse.Namespace) -> list[tuple[str, Arm]]:
     """Every combination of the real-time options given, each with its label (an option given
     one value is left out of the labels)."""
-    combos = [Arm(priority, nice, scheduler, render) for priority in args.priorities for nice in args.background_nice
-              for scheduler in args.background_scheduler for render in args.render]
+    combos = [Arm(priority, nice, scheduler, render, sessions, time_slice)
+              for priority in args.priorities for nice in args.background_nice
+              for scheduler in args.background_scheduler for render in args.render
+              for sessions in args.sessions for time_slice in args.time_slice_ms]
     labelled = []
     for arm in combos:
         label = f"realtime P{arm.priority}"
         label += f" n{arm.nice}" if len(args.background_nice) > 1 else ""
         label += f" {arm.scheduler}" if len(args.background_scheduler) > 1 else ""
         label += f" render-{arm.render}" if len(args.render) > 1 else ""
+        label += f" sessions-{arm.sessions}" if len(args.sessions) > 1 else ""
+        label += f" slice-{arm.time_slice_ms:g}ms" if len(args.time_slice_ms) > 1 else ""
         labelled.append((label, arm))
     return labelled
 
@@ -144,7 +162,7 @@ def run_mode(args: argparse.Namespace, mode: str, work: Path, arm: Arm = Arm(), 
         bag_dir=work / "bags" / folder, cpu_threads=args.cpu_threads,
         image_period=CAMERA_RATES[args.camera_rate] if mode == "realtime" else None,
         realtime_priority=arm.priority, background_nice=arm.nice, background_scheduler=arm.scheduler,
-        render=arm.render,
+        render=arm.render, sessions=arm.sessions, time_slice_ms=arm.time_slice_ms,
     )
     result = ModeResult(label)
     with Stack(config, log_dir=work / folder) as stack:

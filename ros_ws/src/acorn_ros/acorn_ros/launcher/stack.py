@@ -139,11 +139,13 @@ class Stack:
             files = [path for node in loop for path in node_parameter_files(node, overrides)[:-1]]
             command = composed_command(loop, [*files, overrides], self.config.namespace)
             self.processes[COMPOSED_PROCESS] = NodeProcess.start(
-                COMPOSED_PROCESS, command, env=env, log_path=self.log_dir / f"{COMPOSED_PROCESS}.log"
+                COMPOSED_PROCESS, command, env=env, log_path=self.log_dir / f"{COMPOSED_PROCESS}.log",
+                sessions=self.config.sessions,
             )
         for node in separate:
             command = node_command(node, node_parameter_files(node, overrides), self.config.namespace)
-            self.processes[node] = NodeProcess.start(node, command, env=env, log_path=self.log_dir / f"{node}.log")
+            self.processes[node] = NodeProcess.start(node, command, env=env, log_path=self.log_dir / f"{node}.log",
+                                                     sessions=self.config.sessions)
         (self.log_dir / "processes.json").write_text(
             json.dumps(
                 {
