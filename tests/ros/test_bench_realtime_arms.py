@@ -43,3 +43,8 @@ def test_sessions_and_time_slices_are_arms_too() -> None:
         "realtime P0 sessions-shared slice-0ms", "realtime P0 sessions-shared slice-10ms",
     ]
     assert labelled[-1][1] == Arm(0, sessions="shared", time_slice_ms=10.0)
+
+
+def test_replanning_margins_are_arms_and_reach_the_run() -> None:
+    labelled = arms(_parse("--priorities", "0", "--margin-steps", "2", "5"))
+    assert labelled == [("realtime P0 margin-2", Arm(0, margin_steps=2)), ("realtime P0 margin-5", Arm(0, margin_steps=5))]

@@ -193,6 +193,16 @@ def test_in_real_time_the_sim_gets_its_time_slice_and_the_other_nodes_scheduler_
         RunConfig(sessions="one")  # type: ignore[arg-type]
 
 
+def test_in_real_time_the_policy_gets_the_runs_replanning_margin_and_a_bad_one_is_refused(tmp_path: Path) -> None:
+    config = run_config_from_launch({"mode": "realtime", "margin_steps": "5", "bag_dir": str(tmp_path)})
+    assert node_parameters(config)["acorn_policy_node"]["margin_steps"] == 5
+    for quiet in (RunConfig(mode="realtime", bag_dir=tmp_path), RunConfig(margin_steps=5, bag_dir=tmp_path)):
+        assert "margin_steps" not in node_parameters(quiet)["acorn_policy_node"]  # the node's default; lockstep
+    for bad in (-1, 1001, True, 2.5):
+        with pytest.raises(ConfigError, match="margin_steps must be a number of steps 0..1000"):
+            RunConfig(margin_steps=bad)  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize("render", ["thread", "process"])
 def test_where_the_sim_renders_reaches_it_in_real_time_and_off_the_tick_is_refused_in_lockstep(
     tmp_path: Path, render: str

@@ -16,6 +16,8 @@ import yaml
 
 from acorn import topics
 from acorn.deploy.modes import DEFAULT_RENDER, MODES, Mode, RenderPlace
+from acorn.deploy.parameters import default_of
+from acorn.deploy.policy_stage import PARAMETERS as POLICY_PARAMETERS
 from acorn.deploy.recording import expected_bag_bytes
 from acorn.deploy.scheduling import (
     BACKGROUND_NICENESS,
@@ -33,6 +35,8 @@ from acorn.launcher.processes import DEFAULT_SESSIONS, SESSIONS, Sessions
 from acorn.noise import NOISE_PRESETS, NoiseSpec
 from acorn.task import DEFAULT_TASK, EPISODE_STEPS, IMAGE_SIZE, TASK_NAMES
 
+#: The policy node's default lead when it asks for the next chunk (its margin_steps parameter).
+POLICY_MARGIN_STEPS: Final[int] = default_of(POLICY_PARAMETERS, "margin_steps")
 SIM_NODE: Final = "sim_bridge_node"
 POLICY_NODE: Final = "acorn_policy_node"
 NOISE_NODE: Final = "noise_injector_node"
@@ -101,6 +105,10 @@ class RunConfig:
                                         "Linux's fair scheduler for (Linux 6.12+, 0.1..100, no privilege), so a "
                                         "tick's work is not cut short for a task that woke meanwhile (0: the "
                                         "kernel's own)", metavar="MS")
+    margin_steps: int = _option(POLICY_MARGIN_STEPS, "real time: the policy's extra steps of lead when it asks for "
+                                                     "the next chunk, on top of its measured inference latency's p99 "
+                                                     "(more: fewer missed steps when its inference is slowed, an "
+                                                     "older observation behind each chunk)", metavar="N")
     sessions: Sessions = _option(DEFAULT_SESSIONS, "per-node: each node leads a session of its own (its own "
                                                    "autogroup, whose nice the node sets with background_nice); "
                                                    "shared: every node in the launcher's session, one autogroup, "
@@ -160,6 +168,8 @@ class RunConfig:
         low, high = TIME_SLICE_RANGE_MS
         if isinstance(self.time_slice_ms, bool) or not (self.time_slice_ms == 0 or low <= self.time_slice_ms <= high):
             raise ConfigError(f"time_slice_ms must be {low:g}..{high:g} ms or 0 (the kernel's own), got {self.time_slice_ms!r}")
+        if isinstance(self.margin_steps, bool) or not isinstance(self.margin_steps, int) or not 0 <= self.margin_steps <= 1000:
+            raise ConfigError(f"margin_steps must be a number of steps 0..1000, got {self.margin_steps!r}")
         if self.sessions not in SESSIONS:
             raise ConfigError(f"sessions must be one of {', '.join(SESSIONS)}, got {self.sessions!r}")
         if self.domain_id is not None and not 0 <= self.domain_id <= 232:
@@ -335,6 +345,8 @@ def node_parameters(config: RunConfig) -> dict[str, dict[str, object]]:
     }
     background = background_scheduling(config)  # the sim runs its plan: the others need only keep one ahead
     parameters[POLICY_NODE].update(background)
+    if config.mode == "realtime" and config.margin_steps != POLICY_MARGIN_STEPS:
+        parameters[POLICY_NODE]["margin_steps"] = config.margin_steps
     parameters[NOISE_NODE].update(background)
     if config.cpu_threads is not None:
         parameters[POLICY_NODE]["torch_threads"] = config.cpu_threads

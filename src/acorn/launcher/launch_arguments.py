@@ -15,7 +15,7 @@ from acorn.launcher.config import RunConfig
 #: acorn.launch.py NAME:=VALUE``): the options of ``acorn run`` that shape the nodes.
 LAUNCH_FIELDS: Final = ("policy", "task", "noise", "mode", "seed", "image_size", "max_steps", "record", "bag_dir", "references",
                         "image_period", "cpu_threads", "namespace", "realtime_priority", "background_nice",
-                        "background_scheduler", "time_slice_ms", "render")
+                        "background_scheduler", "time_slice_ms", "margin_steps", "render")
 
 
 def _launch_arguments() -> dict[str, str]:
@@ -60,7 +60,7 @@ def launch_defaults() -> dict[str, str]:
         "cpu_threads": optional(config.cpu_threads), "namespace": config.namespace,
         "realtime_priority": str(config.realtime_priority), "background_nice": str(config.background_nice),
         "background_scheduler": config.background_scheduler, "time_slice_ms": str(config.time_slice_ms),
-        "render": config.render,
+        "margin_steps": str(config.margin_steps), "render": config.render,
     }
     assert set(text) == set(LAUNCH_ARGUMENTS)
     return text
@@ -108,6 +108,6 @@ def run_config_from_launch(values: dict[str, str]) -> RunConfig:
         namespace=text["namespace"], realtime_priority=integer("realtime_priority"),
         background_nice=integer("background_nice"),
         background_scheduler=text["background_scheduler"].strip(),  # type: ignore[arg-type]  # RunConfig checks it
-        time_slice_ms=number("time_slice_ms"),
+        time_slice_ms=number("time_slice_ms"), margin_steps=integer("margin_steps"),
         render=text["render"].strip(),  # type: ignore[arg-type]  # RunConfig checks it
     )

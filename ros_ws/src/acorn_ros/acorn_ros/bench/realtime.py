@@ -24,6 +24,7 @@ import numpy as np
 from acorn import exit_codes
 from acorn.deploy.modes import DEFAULT_RENDER, RENDER_PLACES, RenderPlace
 from acorn.deploy.scheduling import BACKGROUND_NICENESS, BACKGROUND_SCHEDULER, DEFAULT_PRIORITY, SCHEDULERS, Scheduler
+from acorn.launcher.config import POLICY_MARGIN_STEPS
 from acorn.launcher.processes import DEFAULT_SESSIONS, SESSIONS, Sessions
 from acorn.payloads import EpisodeEvent
 from acorn.task import EPISODE_STEPS, IMAGE_SIZE
@@ -112,6 +113,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="real time: one run per CPU time slice the sim asks Linux's fair scheduler for (0: the kernel's own); "
         "e.g. 0 10 compares them in one run (default 0)",
     )
+    parser.add_argument(
+        "--margin-steps", type=int, nargs="+", default=[POLICY_MARGIN_STEPS], metavar="N",
+        help="real time: one run per lead the policy keeps on top of its inference latency's p99 when it asks for "
+        f"the next chunk (default {POLICY_MARGIN_STEPS}, the policy node's)",
+    )
     parser.add_argument("--out", type=Path, default=None, help="folder for logs and bags (default: a temporary one)")
 
 
@@ -119,7 +125,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 class Arm:
     """One real-time configuration of a run: the sim's SCHED_FIFO priority, the policy, noise and
     monitor nodes' nice value and scheduling policy, where the camera is rendered, the nodes'
-    sessions and the sim's CPU time slice."""
+    sessions, the sim's CPU time slice and the policy's replanning margin."""
 
     priority: int = 0
     nice: int = BACKGROUND_NICENESS
@@ -127,15 +133,16 @@ class Arm:
     render: RenderPlace = DEFAULT_RENDER
     sessions: Sessions = DEFAULT_SESSIONS
     time_slice_ms: float = 0.0
+    margin_steps: int = POLICY_MARGIN_STEPS
 
 
 def arms(args: argparse.Namespace) -> list[tuple[str, Arm]]:
     """Every combination of the real-time options given, each with its label (an option given
     one value is left out of the labels)."""
-    combos = [Arm(priority, nice, scheduler, render, sessions, time_slice)
+    combos = [Arm(priority, nice, scheduler, render, sessions, time_slice, margin)
               for priority in args.priorities for nice in args.background_nice
               for scheduler in args.background_scheduler for render in args.render
-              for sessions in args.sessions for time_slice in args.time_slice_ms]
+              for sessions in args.sessions for time_slice in args.time_slice_ms for margin in args.margin_steps]
     labelled = []
     for arm in combos:
         label = f"realtime P{arm.priority}"
@@ -144,6 +151,7 @@ def arms(args: argparse.Namespace) -> list[tuple[str, Arm]]:
         label += f" render-{arm.render}" if len(args.render) > 1 else ""
         label += f" sessions-{arm.sessions}" if len(args.sessions) > 1 else ""
         label += f" slice-{arm.time_slice_ms:g}ms" if len(args.time_slice_ms) > 1 else ""
+        label += f" margin-{arm.margin_steps}" if len(args.margin_steps) > 1 else ""
         labelled.append((label, arm))
     return labelled
 
@@ -163,6 +171,7 @@ def run_mode(args: argparse.Namespace, mode: str, work: Path, arm: Arm = Arm(), 
         image_period=CAMERA_RATES[args.camera_rate] if mode == "realtime" else None,
         realtime_priority=arm.priority, background_nice=arm.nice, background_scheduler=arm.scheduler,
         render=arm.render, sessions=arm.sessions, time_slice_ms=arm.time_slice_ms,
+        margin_steps=arm.margin_steps,
     )
     result = ModeResult(label)
     with Stack(config, log_dir=work / folder) as stack:
