@@ -18,7 +18,11 @@ inside the session, so a process leading its own session also sets the session's
 A process may also move itself, unprivileged, to the SCHED_IDLE policy (:func:`use_idle_scheduling`,
 a node's ``scheduler`` parameter): a normal task that wakes on a core an idle-policy task runs on
 preempts it at once, and the kernel counts a core running only such tasks as free when it places
-a waking task; the idle-policy process still gets the CPU time the others leave.
+a waking task; the idle-policy process still gets the CPU time the others leave. That rule holds
+between tasks of one autogroup only, so it counts against the sim's tick where every node is in one
+session (the launcher's ``--sessions shared``), and the sim's own middleware threads can wait too
+(``use_idle_scheduling(keep=...)``). :func:`use_time_slice` asks the fair scheduler for a longer
+time slice. Each was traced and measured: docs/results/realtime/README.md.
 """
 
 from __future__ import annotations
@@ -182,11 +186,9 @@ def use_time_slice(slice_ms: float) -> str:
 
     Under EEVDF a running task keeps its core until its slice is used up; then any task that woke
     meanwhile and is owed CPU time may take it. The sim's tick works about a millisecond per step,
-    longer than the default slice allows at times: a slice longer than the tick's work lets the
-    step finish before the waiting work of the others is served (measured:
-    docs/results/realtime/README.md). A task's slice is also how early it is served when it wakes,
-    so a longer one for the tick pays off only where the others cannot preempt it anyway (SCHED_IDLE
-    in the same session).
+    near the default slice (1.4 ms on the machine measured). A 10 ms slice cut the tick's waits in a
+    scheduler trace, but gave no gain in the bench once the sim's middleware threads waited under
+    SCHED_IDLE too (docs/results/realtime/README.md): an option, off by default.
 
     Returns:
         "" when every such thread has it, else why not (the scheduling unchanged where refused).
