@@ -17,28 +17,36 @@ from acorn.errors import ConfigError
 #: Drops CAP_SYS_NICE where setpriv exists: what a process may do without privilege.
 UNPRIVILEGED = ["setpriv", "--bounding-set=-sys_nice", "--inh-caps=-sys_nice"] if shutil.which("setpriv") else []
 
-CHILD = """
-import threading
-from acorn.deploy.scheduling import current_priority, use_realtime_priority
 
-seen = {}
+def threads_child(names: str, probe: str, call: str, *, setup: str = "", after: str = "", extra: str = "") -> str:
+    """A child script: a thread started before ``call`` and one after it, each reading ``probe``
+    once both exist; prints ``repr`` of what ``call`` returned, then ``probe`` of the main thread,
+    the earlier and the later one (and ``extra``). ``names``: what it imports from scheduling."""
+    return f"""
+import os, threading
+from acorn.deploy.scheduling import {names}
+
+seen = {{}}
 go = threading.Event()
 def report(name):
     go.wait()
-    seen[name] = current_priority()
+    seen[name] = {probe}
 earlier = threading.Thread(target=report, args=("earlier",))
 earlier.start()
-refused = use_realtime_priority(%d)
+{setup}
+refused = {call}
 later = threading.Thread(target=report, args=("later",))
 later.start()
+{after}
 go.set()
 earlier.join(); later.join()
-print(repr(refused)); print(current_priority(), seen["earlier"], seen["later"])
+print(repr(refused)); print({probe}, seen["earlier"], seen["later"]{extra})
 """
 
 
 def run_child(priority: int, prefix: list[str] | None = None) -> tuple[str, list[int]]:
-    result = subprocess.run([*(prefix or []), sys.executable, "-c", CHILD % priority],
+    child = threads_child("current_priority, use_realtime_priority", "current_priority()", f"use_realtime_priority({priority})")
+    result = subprocess.run([*(prefix or []), sys.executable, "-c", child],
                             capture_output=True, text=True, timeout=60, check=True)
     refused, priorities = result.stdout.strip().splitlines()
     return refused, [int(value) for value in priorities.split()]
@@ -64,53 +72,14 @@ def test_a_priority_outside_1_to_99_is_refused(priority: int) -> None:
         use_realtime_priority(priority)
 
 
-NICE_CHILD = """
-import threading
-from acorn.deploy.scheduling import current_niceness, use_niceness
-
-seen = {}
-go = threading.Event()
-def report(name):
-    go.wait()
-    seen[name] = current_niceness()
-earlier = threading.Thread(target=report, args=("earlier",))
-earlier.start()
-refused = use_niceness(%d)
-later = threading.Thread(target=report, args=("later",))
-later.start()
-go.set()
-earlier.join(); later.join()
-print(repr(refused)); print(current_niceness(), seen["earlier"], seen["later"])
-"""
-
-
 def test_niceness_without_privilege_reaches_every_thread_also_those_started_before_and_after() -> None:
     """Run without CAP_SYS_NICE where setpriv exists (raising one's own nice value needs no privilege)."""
-    result = subprocess.run([*UNPRIVILEGED, sys.executable, "-c", NICE_CHILD % 7],
+    child = threads_child("current_niceness, use_niceness", "current_niceness()", "use_niceness(7)")
+    result = subprocess.run([*UNPRIVILEGED, sys.executable, "-c", child],
                             capture_output=True, text=True, timeout=60, check=True)
     refused, niceness = result.stdout.strip().splitlines()
     assert refused == "''"
     assert [int(value) for value in niceness.split()] == [7, 7, 7]
-
-
-IDLE_CHILD = """
-import os, threading
-from acorn.deploy.scheduling import use_idle_scheduling
-
-seen = {}
-go = threading.Event()
-def report(name):
-    go.wait()
-    seen[name] = os.sched_getscheduler(0)
-earlier = threading.Thread(target=report, args=("earlier",))
-earlier.start()
-refused = use_idle_scheduling()
-later = threading.Thread(target=report, args=("later",))
-later.start()
-go.set()
-earlier.join(); later.join()
-print(repr(refused)); print(os.sched_getscheduler(0) == os.SCHED_IDLE, *(seen[n] == os.SCHED_IDLE for n in ("earlier", "later")))
-"""
 
 
 KEEP_CHILD = """
@@ -136,7 +105,8 @@ def test_sched_idle_may_leave_one_thread_as_it_is() -> None:
 
 
 def test_sched_idle_without_privilege_reaches_every_thread_also_those_started_before_and_after() -> None:
-    result = subprocess.run([*UNPRIVILEGED, sys.executable, "-c", IDLE_CHILD],
+    child = threads_child("use_idle_scheduling", "os.sched_getscheduler(0) == os.SCHED_IDLE", "use_idle_scheduling()")
+    result = subprocess.run([*UNPRIVILEGED, sys.executable, "-c", child],
                             capture_output=True, text=True, timeout=60, check=True)
     refused, idle = result.stdout.strip().splitlines()
     assert refused == "''"
@@ -207,29 +177,13 @@ def test_a_background_thread_leaves_an_inherited_sched_fifo_while_the_rest_keeps
     assert [int(value) for value in numbers] == [priority, 0, 0, 0, 0, 0]
 
 
-SLICE_CHILD = """
-import os, threading
-from acorn.deploy.scheduling import time_slice_ms, use_time_slice
-
-seen = {}
-go = threading.Event()
-def report(name):
-    go.wait()
-    seen[name] = time_slice_ms()
-earlier = threading.Thread(target=report, args=("earlier",))
-earlier.start()
-ready = threading.Event()
-idle = threading.Thread(target=lambda: (os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0)), ready.set(), go.wait()))
-idle.start()
-ready.wait()
-refused = use_time_slice(%r)
-later = threading.Thread(target=report, args=("later",))
-later.start()
-idle_policy = os.sched_getscheduler(idle.native_id)
-go.set()
-earlier.join(); later.join(); idle.join()
-print(repr(refused)); print(time_slice_ms(), seen["earlier"], seen["later"], idle_policy == os.SCHED_IDLE)
-"""
+SLICE_CHILD = threads_child(
+    "time_slice_ms, use_time_slice", "time_slice_ms()", "use_time_slice(7.5)",
+    setup="ready = threading.Event()\n"
+          "idle = threading.Thread(target=lambda: (os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0)), "
+          "ready.set(), go.wait()))\nidle.start()\nready.wait()",
+    after="idle_policy = os.sched_getscheduler(idle.native_id)", extra=", idle_policy == os.SCHED_IDLE",
+)
 
 
 def test_a_time_slice_without_privilege_reaches_every_normal_thread_and_leaves_an_idle_one() -> None:
@@ -237,7 +191,7 @@ def test_a_time_slice_without_privilege_reaches_every_normal_thread_and_leaves_a
 
     if not time_slice_ms():
         pytest.skip("this kernel does not report a task's time slice (custom slices need Linux 6.12+)")
-    result = subprocess.run([*UNPRIVILEGED, sys.executable, "-c", SLICE_CHILD % 7.5],
+    result = subprocess.run([*UNPRIVILEGED, sys.executable, "-c", SLICE_CHILD],
                             capture_output=True, text=True, timeout=60, check=True)
     refused, values = result.stdout.strip().splitlines()
     assert refused == "''"

@@ -26,13 +26,24 @@ class ParameterSpec:
     read_only: bool = True
 
 
+def _spec_of(specs: tuple[ParameterSpec, ...], name: str) -> ParameterSpec:
+    for spec in specs:
+        if spec.name == name:
+            return spec
+    raise KeyError(f"no parameter {name!r} in the table")
+
+
 def default_of(specs: tuple[ParameterSpec, ...], name: str) -> Any:
     """The default of parameter ``name`` in ``specs``: what a stage config's field of that
     parameter defaults to, so the table is the one place the default is written."""
-    for spec in specs:
-        if spec.name == name:
-            return spec.default
-    raise KeyError(f"no parameter {name!r} in the table")
+    return _spec_of(specs, name).default
+
+
+def refusal_of(specs: tuple[ParameterSpec, ...], name: str, value: object) -> str | None:
+    """Why parameter ``name`` of ``specs`` would refuse ``value`` (None: it takes it), so a config
+    that sets the parameter checks it by the table's own rule."""
+    validate = _spec_of(specs, name).validate
+    return validate(value) if validate is not None else None
 
 
 def one_of(*choices: str) -> Validator:

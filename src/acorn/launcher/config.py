@@ -16,7 +16,7 @@ import yaml
 
 from acorn import topics
 from acorn.deploy.modes import DEFAULT_RENDER, MODES, Mode, RenderPlace
-from acorn.deploy.parameters import default_of
+from acorn.deploy.parameters import default_of, refusal_of
 from acorn.deploy.policy_stage import PARAMETERS as POLICY_PARAMETERS
 from acorn.deploy.recording import expected_bag_bytes
 from acorn.deploy.scheduling import (
@@ -29,6 +29,7 @@ from acorn.deploy.scheduling import (
     TIME_SLICE_RANGE_MS,
     Scheduler,
 )
+from acorn.deploy.sim_stage import PARAMETERS as SIM_PARAMETERS
 from acorn.deploy.sim_stage import SimStageConfig
 from acorn.errors import ConfigError
 from acorn.launcher.processes import DEFAULT_SESSIONS, SESSIONS, Sessions
@@ -165,11 +166,11 @@ class RunConfig:
         if self.background_scheduler not in SCHEDULERS:
             raise ConfigError(f"background_scheduler must be one of {', '.join(SCHEDULERS)}, got {self.background_scheduler!r}")
         SimStageConfig(mode=self.mode, render=self.render)  # the sim's own checks of the pair
-        low, high = TIME_SLICE_RANGE_MS
-        if isinstance(self.time_slice_ms, bool) or not (self.time_slice_ms == 0 or low <= self.time_slice_ms <= high):
+        if refusal_of(SIM_PARAMETERS, "time_slice_ms", self.time_slice_ms):
+            low, high = TIME_SLICE_RANGE_MS
             raise ConfigError(f"time_slice_ms must be {low:g}..{high:g} ms or 0 (the kernel's own), got {self.time_slice_ms!r}")
-        if isinstance(self.margin_steps, bool) or not isinstance(self.margin_steps, int) or not 0 <= self.margin_steps <= 1000:
-            raise ConfigError(f"margin_steps must be a number of steps 0..1000, got {self.margin_steps!r}")
+        if refused := refusal_of(POLICY_PARAMETERS, "margin_steps", self.margin_steps):
+            raise ConfigError(f"margin_steps must be a number of steps 0..1000, got {self.margin_steps!r} ({refused})")
         if self.sessions not in SESSIONS:
             raise ConfigError(f"sessions must be one of {', '.join(SESSIONS)}, got {self.sessions!r}")
         if self.domain_id is not None and not 0 <= self.domain_id <= 232:

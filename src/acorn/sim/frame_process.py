@@ -14,9 +14,9 @@ through a second pipe, read by the parent whenever it submits, renders or drains
 One frame is rendered at a time; of the states waiting when the child is free, the newest is
 rendered and the others are dropped (:meth:`FrameProcess.take_dropped`), as FrameThread does.
 The child leaves an inherited SCHED_FIFO (:func:`acorn.deploy.scheduling.use_background_thread`)
-and runs at the nice value it is given (under SCHED_IDLE when told so). A child that fails or exits is reported by the parent's
-next call as a :class:`~acorn.errors.SimError` with its exit status (its traceback is on the
-stderr it shares with the parent).
+and runs at the nice value it is given (under SCHED_IDLE when told so). A child that fails or
+exits is reported by the parent's next call as a :class:`~acorn.errors.SimError` with its exit
+status (its traceback is on the stderr it shares with the parent).
 """
 
 from __future__ import annotations

@@ -14,10 +14,12 @@ real-time success inside lockstep's interval.
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Final
 
 import numpy as np
 
@@ -136,22 +138,25 @@ class Arm:
     margin_steps: int = POLICY_MARGIN_STEPS
 
 
+#: Each real-time option of the bench: its argparse name, the Arm field it sets, its label part.
+_ARM_OPTIONS: Final = (
+    ("priorities", "priority", " P{}"), ("background_nice", "nice", " n{}"), ("background_scheduler", "scheduler", " {}"),
+    ("render", "render", " render-{}"), ("sessions", "sessions", " sessions-{}"),
+    ("time_slice_ms", "time_slice_ms", " slice-{:g}ms"), ("margin_steps", "margin_steps", " margin-{}"),
+)
+
+
 def arms(args: argparse.Namespace) -> list[tuple[str, Arm]]:
-    """Every combination of the real-time options given, each with its label (an option given
-    one value is left out of the labels)."""
-    combos = [Arm(priority, nice, scheduler, render, sessions, time_slice, margin)
-              for priority in args.priorities for nice in args.background_nice
-              for scheduler in args.background_scheduler for render in args.render
-              for sessions in args.sessions for time_slice in args.time_slice_ms for margin in args.margin_steps]
+    """Every combination of the real-time options given, each with its label (the priority always;
+    an option given one value is left out of the labels)."""
+    given = [getattr(args, option) for option, _, _ in _ARM_OPTIONS]
     labelled = []
-    for arm in combos:
-        label = f"realtime P{arm.priority}"
-        label += f" n{arm.nice}" if len(args.background_nice) > 1 else ""
-        label += f" {arm.scheduler}" if len(args.background_scheduler) > 1 else ""
-        label += f" render-{arm.render}" if len(args.render) > 1 else ""
-        label += f" sessions-{arm.sessions}" if len(args.sessions) > 1 else ""
-        label += f" slice-{arm.time_slice_ms:g}ms" if len(args.time_slice_ms) > 1 else ""
-        label += f" margin-{arm.margin_steps}" if len(args.margin_steps) > 1 else ""
+    for values in itertools.product(*given):
+        arm = Arm(**{field: value for (_, field, _), value in zip(_ARM_OPTIONS, values, strict=True)})
+        label = "realtime" + "".join(
+            part.format(value) for (option, _, part), value, choices in zip(_ARM_OPTIONS, values, given, strict=True)
+            if option == "priorities" or len(choices) > 1
+        )
         labelled.append((label, arm))
     return labelled
 
