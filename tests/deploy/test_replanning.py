@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from acorn.deploy.replanning import LATENCY_WINDOW, ReplanScheduler
+from acorn.deploy.replanning import LATENCY_WINDOW, SETTLING_SAMPLES, ReplanScheduler
 from acorn.errors import ConfigError
 
 
@@ -23,6 +23,20 @@ def test_the_automatic_threshold_follows_the_p99_not_the_newest_latency() -> Non
     scheduler.record(0.030)  # newest: a fast one
     assert scheduler.latency_p99_s == pytest.approx(0.110, abs=1e-9)
     assert scheduler.lead_steps() == 6 + 1  # ceil(0.110 / 0.02) + margin
+
+
+def test_the_initial_estimate_is_a_floor_until_enough_latencies_are_measured() -> None:
+    # The first chunks of a run come fast (an episode's start, the stack not yet loaded); a
+    # threshold from them alone let the first episode's plan run out.
+    scheduler = ReplanScheduler(initial_latency_s=0.2, margin_steps=2)
+    for _ in range(SETTLING_SAMPLES - 1):
+        scheduler.record(0.05)
+    assert scheduler.lead_steps() == 10 + 2  # still the initial 0.2 s
+    scheduler.record(0.05)
+    assert scheduler.lead_steps() == 3 + 2  # from the measurements alone
+    slow = ReplanScheduler(initial_latency_s=0.2, margin_steps=0)
+    slow.record(0.5)  # longer than the estimate: taken at once
+    assert slow.lead_steps() == 25
 
 
 def test_old_latencies_leave_the_window() -> None:

@@ -57,6 +57,7 @@ from acorn.deploy.episodes import Episode, EpisodeTracker
 from acorn.deploy.modes import MODES
 from acorn.deploy.pairing import ObservationPairer, Pair
 from acorn.deploy.parameters import ParameterSpec, default_of, in_range, one_of
+from acorn.deploy.replanning import SETTLING_SAMPLES
 from acorn.deploy.runner import Chunk, LockstepRunner, RealtimeRunner, StepResult
 from acorn.deploy.scheduling import NICE_PARAMETER, SCHEDULER_PARAMETER
 from acorn.deploy.stage_log import Log, Throttle
@@ -107,7 +108,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ),
     ParameterSpec(
         "initial_latency", 0.2,
-        "realtime: inference latency assumed before the first measurement [s] (sets how early the next chunk is asked for)",
+        f"realtime: inference latency assumed until {SETTLING_SAMPLES} are measured, and a floor for them [s] (sets how "
+        "early the next chunk is asked for; the warm-up's latency raises it)",
         in_range(0.0, 10.0),
     ),
     ParameterSpec(
@@ -142,8 +144,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   in_range(1, 10**6, integer=True)),
     ParameterSpec(
         "warmup", True,
-        "run one inference on a blank observation at start-up (the first torch call is ~10x slower) and use its "
-        "latency as the realtime initial estimate",
+        "run one inference on a blank observation at start-up (the first torch call is ~10x slower); its latency "
+        "raises the realtime initial estimate (initial_latency) when longer",
     ),
 )
 

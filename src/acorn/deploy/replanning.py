@@ -4,7 +4,11 @@ LeRobot's async inference asks for the next chunk when the robot's action queue 
 threshold; here the threshold is in control steps: the next chunk is requested when the planned
 steps left fall to ``threshold_steps``. Left automatic (None) it is the steps an inference takes
 at its p99 over the recent ones, plus ``margin_steps``, so a chunk requested then lands before
-the plan ends in 99 % of the cases and the sim never runs out of points.
+the plan ends in 99 % of the cases and the sim never runs out of points. The initial estimate
+stays a floor until :data:`SETTLING_SAMPLES` latencies are measured: the first inferences of a
+run (at an episode's start, the stack not yet loaded) are faster than the ones that follow, and a
+threshold taken from them alone let the first episode's plans run out (measured: see
+docs/results/realtime/README.md, "The first episode's lead").
 """
 
 from __future__ import annotations
@@ -19,6 +23,9 @@ from acorn.sim.constants import DT
 
 #: Latencies the p99 is taken over (the newest ones).
 LATENCY_WINDOW = 200
+#: Latencies measured before the threshold follows them alone (until then the initial estimate
+#: is a floor).
+SETTLING_SAMPLES = 10
 
 
 class ReplanScheduler:
@@ -45,15 +52,19 @@ class ReplanScheduler:
         self._latencies: deque[float] = deque(maxlen=LATENCY_WINDOW)
 
     def record(self, latency_s: float) -> None:
-        """One measured inference latency [s] (the first replaces the initial estimate)."""
+        """One measured inference latency [s]."""
         self._latencies.append(float(latency_s))
 
     @property
     def latency_p99_s(self) -> float:
-        """p99 of the recent latencies [s]; the initial estimate before any measurement."""
+        """p99 of the recent latencies [s], at least the initial estimate while fewer than
+        :data:`SETTLING_SAMPLES` are measured (the initial estimate before any)."""
         if not self._latencies:
             return self._initial_latency_s
-        return float(np.percentile(np.fromiter(self._latencies, float), 99))
+        p99 = float(np.percentile(np.fromiter(self._latencies, float), 99))
+        if len(self._latencies) < SETTLING_SAMPLES:
+            return max(p99, self._initial_latency_s)
+        return p99
 
     def lead_steps(self) -> int:
         """The threshold now: planned steps left at (or below) which the next chunk is asked for."""

@@ -106,7 +106,9 @@ class AcornPolicyNode(StackNode):
         config = PolicyStageConfig(
             mode=value("mode"), max_observation_age_s=float(value("max_observation_age")),
             temporal_ensemble_coeff=coeff if coeff >= 0.0 else None,
-            initial_latency_s=warmup_s if warmup_s is not None else float(value("initial_latency")),
+            # A blank observation on an idle machine is answered faster than the running stack's:
+            # the warm-up only raises the estimate (it lowered it, and the first episode ran out).
+            initial_latency_s=max(float(value("initial_latency")), warmup_s or 0.0),
             margin_steps=int(value("margin_steps")),
             replan_threshold=None if value("replan_threshold") < 0 else int(value("replan_threshold")),
             label=self._label, task=value("task"),

@@ -25,8 +25,8 @@
     # torch device of the model: cpu, cuda, cuda:N (GPU N) or auto (cuda:0 when torch sees a
     # GPU, else cpu); a GPU torch does not see stops the node at start-up
     device: cpu
-    # realtime: inference latency assumed before the first measurement [s] (sets how early the
-    # next chunk is asked for)
+    # realtime: inference latency assumed until 10 are measured, and a floor for them [s] (sets
+    # how early the next chunk is asked for; the warm-up's latency raises it)
     initial_latency: 0.2
     # realtime: extra steps of lead when asking for the next chunk
     margin_steps: 2
@@ -64,6 +64,6 @@
     replan_steps: 25
     # robot, replan_steps -1: how many of a chunk's first points are executed
     execute_steps: 25
-    # run one inference on a blank observation at start-up (the first torch call is ~10x slower)
-    # and use its latency as the realtime initial estimate
+    # run one inference on a blank observation at start-up (the first torch call is ~10x
+    # slower); its latency raises the realtime initial estimate (initial_latency) when longer
     warmup: true
