@@ -48,3 +48,13 @@ def test_sessions_and_time_slices_are_arms_too() -> None:
 def test_replanning_margins_are_arms_and_reach_the_run() -> None:
     labelled = arms(_parse("--priorities", "0", "--margin-steps", "2", "5"))
     assert labelled == [("realtime P0 margin-2", Arm(0, margin_steps=2)), ("realtime P0 margin-5", Arm(0, margin_steps=5))]
+
+
+def test_unprivileged_sets_every_real_time_arm_and_an_option_given_wins() -> None:
+    assert arms(_parse("--priorities", "0", "50", "--unprivileged")) == [
+        ("realtime P0", Arm(0, 19, "idle", "process", "shared")), ("realtime P50", Arm(50, 19, "idle", "process", "shared")),
+    ]
+    assert arms(_parse("--priorities", "0", "--unprivileged", "--render", "tick", "process")) == [
+        ("realtime P0 render-tick", Arm(0, 19, "idle", "tick", "shared")),
+        ("realtime P0 render-process", Arm(0, 19, "idle", "process", "shared")),
+    ]

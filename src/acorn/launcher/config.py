@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Final
 
 import yaml
@@ -43,6 +44,13 @@ POLICY_NODE: Final = "acorn_policy_node"
 NOISE_NODE: Final = "noise_injector_node"
 MONITOR_NODE: Final = "safety_monitor_node"
 NODES: Final[tuple[str, ...]] = (SIM_NODE, POLICY_NODE, NOISE_NODE, MONITOR_NODE)
+#: ``--unprivileged`` (``acorn run``, ``acorn bench realtime``): the real-time settings that need no
+#: privilege and brought the sim's tick p99 under normal scheduling closest to SCHED_FIFO's on a
+#: 2-core machine (docs/results/realtime/README.md, "Without privileges"): RunConfig field -> value.
+#: An option given on its own wins over its value here.
+UNPRIVILEGED: Final = MappingProxyType(
+    {"background_nice": MAX_NICENESS, "background_scheduler": "idle", "render": "process", "sessions": "shared"}
+)
 
 
 @dataclass(frozen=True)

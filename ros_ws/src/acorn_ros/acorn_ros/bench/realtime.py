@@ -17,7 +17,7 @@ import argparse
 import itertools
 import math
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Final
 
@@ -26,7 +26,8 @@ import numpy as np
 from acorn import exit_codes
 from acorn.deploy.modes import DEFAULT_RENDER, RENDER_PLACES, RenderPlace
 from acorn.deploy.scheduling import BACKGROUND_NICENESS, BACKGROUND_SCHEDULER, DEFAULT_PRIORITY, SCHEDULERS, Scheduler
-from acorn.launcher.config import POLICY_MARGIN_STEPS
+from acorn.launcher.config import POLICY_MARGIN_STEPS, UNPRIVILEGED
+from acorn.launcher.options import unprivileged_words
 from acorn.launcher.processes import DEFAULT_SESSIONS, SESSIONS, Sessions
 from acorn.payloads import EpisodeEvent
 from acorn.task import EPISODE_STEPS, IMAGE_SIZE
@@ -89,24 +90,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"compares them in one run (default {DEFAULT_PRIORITY})",
     )
     parser.add_argument(
-        "--background-nice", type=int, nargs="+", default=[BACKGROUND_NICENESS], metavar="N",
+        "--background-nice", type=int, nargs="+", default=None, metavar="N",
         help="real time: one run per nice value of the policy, noise and monitor nodes (0: all equal to the "
         f"sim); e.g. 0 10 compares them in one run (default {BACKGROUND_NICENESS})",
     )
     parser.add_argument(
-        "--background-scheduler", nargs="+", choices=SCHEDULERS, default=[BACKGROUND_SCHEDULER],
+        "--background-scheduler", nargs="+", choices=SCHEDULERS, default=None,
         metavar="|".join(SCHEDULERS),
         help="real time: one run per Linux scheduling policy of the policy, noise and monitor nodes (idle: "
         f"SCHED_IDLE, needs no privilege); e.g. normal idle compares them in one run (default {BACKGROUND_SCHEDULER})",
     )
     parser.add_argument(
-        "--render", nargs="+", choices=RENDER_PLACES, default=[DEFAULT_RENDER], metavar="|".join(RENDER_PLACES),
+        "--render", nargs="+", choices=RENDER_PLACES, default=None, metavar="|".join(RENDER_PLACES),
         help="real time: one run per place the sim renders the camera: in its control tick, or off the tick's "
         "path on a thread or in a process of its own (the sim's render); tick process compares them in one run "
         f"(default {DEFAULT_RENDER})",
     )
     parser.add_argument(
-        "--sessions", nargs="+", choices=SESSIONS, default=[DEFAULT_SESSIONS], metavar="|".join(SESSIONS),
+        "--sessions", nargs="+", choices=SESSIONS, default=None, metavar="|".join(SESSIONS),
         help="real time: one run per way the launcher starts the nodes: each leading a session (autogroup) of its "
         f"own, or all in the launcher's (default {DEFAULT_SESSIONS})",
     )
@@ -119,6 +120,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--margin-steps", type=int, nargs="+", default=[POLICY_MARGIN_STEPS], metavar="N",
         help="real time: one run per lead the policy keeps on top of its inference latency's p99 when it asks for "
         f"the next chunk (default {POLICY_MARGIN_STEPS}, the policy node's)",
+    )
+    parser.add_argument(
+        "--unprivileged", action="store_true",
+        help=f"real time without privileges: {unprivileged_words()} in every real-time arm (acorn run's "
+        "--unprivileged); an option given on its own wins",
     )
     parser.add_argument("--out", type=Path, default=None, help="folder for logs and bags (default: a temporary one)")
 
@@ -149,7 +155,12 @@ _ARM_OPTIONS: Final = (
 def arms(args: argparse.Namespace) -> list[tuple[str, Arm]]:
     """Every combination of the real-time options given, each with its label (the priority always;
     an option given one value is left out of the labels)."""
-    given = [getattr(args, option) for option, _, _ in _ARM_OPTIONS]
+    defaults = {f.name: f.default for f in fields(Arm)}
+    given = [
+        values if (values := getattr(args, option)) is not None  # None: an option --unprivileged may set
+        else [UNPRIVILEGED[option] if args.unprivileged and option in UNPRIVILEGED else defaults[arm_field]]
+        for option, arm_field, _ in _ARM_OPTIONS
+    ]
     labelled = []
     for values in itertools.product(*given):
         arm = Arm(**{field: value for (_, field, _), value in zip(_ARM_OPTIONS, values, strict=True)})
