@@ -5,10 +5,10 @@ threshold; here the threshold is in control steps: the next chunk is requested w
 steps left fall to ``threshold_steps``. Left automatic (None) it is the steps an inference takes
 at its p99 over the recent ones, plus ``margin_steps``, so a chunk requested then lands before
 the plan ends in 99 % of the cases and the sim never runs out of points. The initial estimate
-stays a floor until :data:`SETTLING_SAMPLES` latencies are measured: the first inferences of a
-run (at an episode's start, the stack not yet loaded) are faster than the ones that follow, and a
-threshold taken from them alone let the first episode's plans run out (measured: see
-docs/results/realtime/README.md, "The first episode's lead").
+stays a floor until :data:`SETTLING_SAMPLES` latencies are measured: a run's first inferences
+(a warm-up before the sim ticks, an episode's first chunk) were faster than those that followed,
+and a threshold taken from them alone let the first episode's plans run out (measured:
+docs/results/realtime/README.md, "the first episode's lead").
 """
 
 from __future__ import annotations
