@@ -26,8 +26,8 @@ def test_the_automatic_threshold_follows_the_p99_not_the_newest_latency() -> Non
 
 
 def test_the_initial_estimate_is_a_floor_until_enough_latencies_are_measured() -> None:
-    # The first chunks of a run come fast (an episode's start, the stack not yet loaded); a
-    # threshold from them alone let the first episode's plan run out.
+    # A run's first latencies were short (a warm-up before the sim ticks, an episode's first
+    # chunk); a threshold from them alone let the first episode's plan run out.
     scheduler = ReplanScheduler(initial_latency_s=0.2, margin_steps=2)
     for _ in range(SETTLING_SAMPLES - 1):
         scheduler.record(0.05)

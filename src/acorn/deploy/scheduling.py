@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import ctypes
 import errno
+import functools
 import os
 import platform
 import struct
@@ -157,6 +158,7 @@ _SCHED_ATTR_SYSCALLS: Final = {"x86_64": (314, 315), "aarch64": (274, 275)}
 _SCHED_ATTR: Final = struct.Struct("IIQiIQQQII")
 
 
+@functools.cache  # use_time_slice reads each thread's slice back: libc is loaded once
 def _sched_attr_calls() -> tuple[Any, int, int] | None:
     """libc and the two syscall numbers, or None where this machine has neither."""
     numbers = _SCHED_ATTR_SYSCALLS.get(platform.machine())

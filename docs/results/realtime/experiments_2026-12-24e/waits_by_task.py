@@ -19,7 +19,6 @@ task = {}  # tid -> "comm (class)"
 for row in (folder / f"{name}.trace.ps").read_text().splitlines()[1:]:
     fields = row.split()
     if len(fields) > 7:
-        owner = Path(fields[8]).name if len(fields) > 8 and fields[7] in ("python",) else ""
         task[int(fields[1])] = f"{fields[7]}{'[' + ' '.join(fields[9:11]) + ']' if fields[7] == 'python' else ''} ({fields[4]})"
 running: dict[int, tuple[int, float]] = {}  # cpu -> (tid, since)
 segments = []  # (cpu, tid, start, end)
