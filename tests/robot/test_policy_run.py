@@ -99,6 +99,23 @@ def test_a_camera_that_stops_stops_the_run_and_holds_the_arms() -> None:
     loop.sim.close()
 
 
+def test_a_late_tick_ends_the_run_at_the_time_limit_and_reports_the_steps_it_lasted() -> None:
+    """The limit is checked when the node's timer ticks: a tick that comes a period late (a loaded
+    machine) ends the run there, and the end says 101 steps, not the 100 asked for."""
+    loop = Loop(config=RobotRunConfig(max_steps=100))
+    loop.robot.reset(1)
+    loop.ticks(2)
+    start_ns = loop.now_ns
+    assert loop.run.start(start_ns, seed=1) is None
+    loop.ticks(99)
+    assert loop.run.running and not loop.ended
+    loop.now_ns += DT_NS  # the tick of step 100 is skipped
+    loop.ticks(1)
+    assert loop.ended == [("time_limit", 101)] and not loop.run.running
+    assert loop.events[-1][0] == start_ns + 101 * DT_NS  # the end's stamp: when it stopped
+    loop.sim.close()
+
+
 def test_a_robot_lacking_a_joint_is_refused_by_name() -> None:
     from acorn.robot import JointMapError
 

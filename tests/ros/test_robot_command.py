@@ -3,6 +3,7 @@ the simulated ALOHA as the ros2_control robot (real processes, real DDS, the bag
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -31,7 +32,11 @@ def test_two_runs_on_the_simulated_robot_are_operated_recorded_and_scored(ros_en
     assert done.returncode == 0, done.stdout + done.stderr
     lines = [line for line in done.stdout.splitlines() if line.startswith("run ")]
     assert [line.split(":")[0] for line in lines] == ["run 0 seed 3", "run 1 seed 4"], done.stdout
-    assert all("ended time_limit after 100 steps" in line and '"starved_ticks": 0' in line for line in lines), done.stdout
+    # The limit is checked on the node's 50 Hz timer: the first tick at or past 100 steps ends the
+    # run, and says how many steps it really lasted (a tick late by a period under CI's load: 101).
+    ended = [re.search(r"ended time_limit after (\d+) steps", line) for line in lines]
+    assert all(end and 100 <= int(end[1]) <= 102 for end in ended), done.stdout
+    assert all('"starved_ticks": 0' in line for line in lines), done.stdout
     assert "AM-J (all)" in done.stdout and "2 run(s) on a robot" in done.stdout, done.stdout
     records = read_episode_records(sorted(bags.iterdir()))
     assert [record.seed for record in records] == [3, 4]
