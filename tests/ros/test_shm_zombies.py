@@ -47,6 +47,28 @@ def files() -> set[str]:
     return set(os.listdir(shm.SHM_DIR))
 
 
+def holders(base: str) -> list[tuple[int, str]]:
+    """(pid, command line) of each process holding a lock on ``base``'s lock files (/proc/locks)."""
+    inodes = set()
+    for suffix in ("_el", "_sl"):
+        try:
+            inodes.add(os.stat(shm.SHM_DIR / f"{base}{suffix}").st_ino)
+        except FileNotFoundError:
+            continue
+    found = []
+    with open("/proc/locks") as locks:
+        for line in locks:
+            fields = line.replace(" -> ", " ").split()  # "1: FLOCK ADVISORY WRITE PID MAJ:MIN:INODE START END"
+            if len(fields) > 5 and int(fields[5].rsplit(":", 1)[1]) in inodes:
+                pid = int(fields[4])
+                try:
+                    command = open(f"/proc/{pid}/cmdline", "rb").read().replace(b"\0", b" ").decode(errors="replace")
+                except OSError:
+                    command = "?"
+                found.append((pid, command[:200]))
+    return found
+
+
 @pytest.mark.skipif(not shm.SHM_DIR.is_dir(), reason="Fast DDS keeps shared memory in /dev/shm on Linux only")
 def test_a_killed_participants_files_go_and_a_live_one_keeps_talking(
     ros_env: dict[str, str], ros_domain: int
@@ -82,7 +104,13 @@ def test_a_killed_participants_files_go_and_a_live_one_keeps_talking(
         assert removed, f"nothing removed of {sorted(left)}"
         assert removed <= left | before, "removed a file made since by the live participant"
         assert not removed & (with_live - before), "removed a file of the live participant"
-        assert locked <= removed, f"dead files left: {sorted(locked - removed)}"
+        # What is left must be in use: its lock held by a live process. CI once saw the dead one's
+        # port held by someone for all 40 s (who, not found: a new participant of the domain that
+        # took the freed participant id would reopen that port's file), so the holders are named.
+        held = {base: holders(base) for base in sorted(locked - removed)}
+        assert all(held.values()), f"dead files left that nobody holds: {held}"
+        if held:  # in use by a live process: correctly left; said, so a log shows who
+            print(f"left, in use: {held}")
 
         finder = subprocess.run([sys.executable, "-c", NODE, "zombie_test_finder", "zombie_test_live"], env=ros_env,
                                 capture_output=True, text=True, timeout=60)
