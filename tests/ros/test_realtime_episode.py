@@ -81,16 +81,21 @@ def test_without_privileges_the_tick_keeps_its_thread_and_slice_and_everything_e
     """What `acorn bench realtime` measures as the unprivileged settings, seen from /proc while the
     stack runs: every node in the launcher's session (one autogroup), the other nodes and the sim's
     middleware and frame process under SCHED_IDLE, the tick's thread under normal scheduling with
-    the time slice asked for."""
+    the time slice asked for; the launcher's own middleware threads (this process's) under SCHED_IDLE,
+    its main thread and the threads it had before not."""
     import os
+    import threading
 
     from acorn.deploy.scheduling import time_slice_ms
 
     config = RunConfig(policy="expert", noise="normal", episodes=1, seed=1000, mode="realtime", image_size=(96, 128),
                        bag_dir=tmp_path / "bags", cpu_threads=1, max_steps=60, realtime_priority=0, background_nice=19,
                        background_scheduler="idle", render="process", sessions="shared", time_slice_ms=50)
+    before = {thread: policy for thread, _, policy, _ in _threads(os.getpid())}
     with Stack(config, log_dir=tmp_path / "logs") as stack:
         outcome = stack.run_episode(0)
+        launcher = [thread for thread in _threads(os.getpid()) if thread[0] not in before]
+        kept = {thread: policy for thread, _, policy, _ in _threads(os.getpid()) if thread in before}
         pids = {name: process.pid for name, process in stack.processes.items()}
         seen = {name: _threads(pid) for name, pid in pids.items()}
         sim = pids["sim_bridge_node"]
@@ -110,5 +115,13 @@ def test_without_privileges_the_tick_keeps_its_thread_and_slice_and_everything_e
     assert tick and tick[0][2] == os.SCHED_OTHER
     middleware = [thread for thread in seen["sim_bridge_node"] if thread[1].startswith("dds.")]
     assert middleware and {policy for _, _, policy, _ in middleware} == {os.SCHED_IDLE}, middleware
+    assert any(name.startswith("dds.") for _, name, _, _ in launcher), launcher
+    assert {policy for _, _, policy, _ in launcher} == {os.SCHED_IDLE}, launcher
+    assert kept == {thread: before[thread] for thread in kept}  # the caller's threads as they were
+    assert kept[threading.get_native_id()] == os.SCHED_OTHER  # the thread that starts the nodes
+    assert any(name.startswith("dds.") for _, name, _, _ in launcher), launcher
+    assert {policy for _, _, policy, _ in launcher} == {os.SCHED_IDLE}, launcher
+    assert kept == {thread: before[thread] for thread in kept}  # the caller's threads as they were
+    assert kept[threading.get_native_id()] == os.SCHED_OTHER  # the thread that starts the nodes
     sim_log = (tmp_path / "logs" / "sim_bridge_node.log").read_text()
     assert tick_slice == 50.0 or "keeps the kernel's time slice" in sim_log

@@ -34,6 +34,7 @@ import os
 import platform
 import struct
 import sys
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, Final, Literal, get_args
 
@@ -71,7 +72,7 @@ SCHEDULER_PARAMETER = ParameterSpec(
 )
 
 
-def _thread_ids() -> list[int]:
+def thread_ids() -> list[int]:
     """The ids of this process's threads now (Linux keeps a scheduling policy and a nice value per thread)."""
     return [int(task.name) for task in Path("/proc/self/task").iterdir()]
 
@@ -89,7 +90,7 @@ def use_realtime_priority(priority: int = DEFAULT_PRIORITY) -> str:
         raise ConfigError(f"a SCHED_FIFO priority is 1..99, got {priority!r}")
     if not hasattr(os, "sched_setscheduler"):
         return "this platform has no SCHED_FIFO"
-    threads = _thread_ids() or [0]
+    threads = thread_ids() or [0]
     changed: list[int] = []
     for thread in threads:
         try:
@@ -126,18 +127,19 @@ def use_background_thread() -> str:
     return ""
 
 
-def use_idle_scheduling(*, keep: int | None = None) -> str:
+def use_idle_scheduling(*, keep: int | None = None, threads: Iterable[int] | None = None) -> str:
     """Run every thread of this process (and, by inheritance, every thread it starts later) under
     SCHED_IDLE, but the thread ``keep`` (a native thread id: the sim's control tick, whose
-    middleware threads wait while it keeps its own scheduling). Needs no privilege (leaving it
-    again does).
+    middleware threads wait while it keeps its own scheduling). ``threads``: only these (native
+    ids; the launcher's own middleware threads, not the threads its caller had). Needs no privilege
+    (leaving it again does).
 
     Returns:
         "" when every thread got it, else why not.
     """
     if not hasattr(os, "SCHED_IDLE"):
         return "this platform has no SCHED_IDLE"
-    for thread in _thread_ids():
+    for thread in thread_ids() if threads is None else threads:
         if thread == keep:
             continue
         try:
@@ -206,7 +208,7 @@ def use_time_slice(slice_ms: float) -> str:
         return f"this platform ({sys.platform} {platform.machine()}) has no sched_setattr"
     libc, setattr_call, _ = calls
     runtime_ns = round(slice_ms * 1e6)
-    for thread in _thread_ids():
+    for thread in thread_ids():
         try:
             policy = os.sched_getscheduler(thread)
             if policy not in (os.SCHED_OTHER, os.SCHED_BATCH):  # real time or idle: no fair slice to ask for
@@ -251,7 +253,7 @@ def use_niceness(niceness: int) -> str:
     if not hasattr(os, "setpriority"):
         return "this platform has no nice values"
     # PRIO_PROCESS with a thread id sets that thread's nice value.
-    for thread in _thread_ids():
+    for thread in thread_ids():
         try:
             if os.getpriority(os.PRIO_PROCESS, thread) < niceness:
                 os.setpriority(os.PRIO_PROCESS, thread, niceness)

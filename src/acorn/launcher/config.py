@@ -109,7 +109,8 @@ class RunConfig:
     background_scheduler: Scheduler = _option(
         BACKGROUND_SCHEDULER, "real time: Linux scheduling policy of the policy, noise and monitor nodes: normal, or "
                               "idle (SCHED_IDLE, needs no privilege: the sim's control tick preempts them at once when "
-                              "it wakes; they still get the CPU time it leaves)")
+                              "it wakes; they still get the CPU time it leaves; the launcher's middleware threads "
+                              "and bag read-back too)")
     time_slice_ms: float = _option(0.0, "real time under normal scheduling: the CPU time slice [ms] the sim asks "
                                         "Linux's fair scheduler for (Linux 6.12+, 0.1..100, no privilege), so a "
                                         "tick's work is not cut short for a task that woke meanwhile (0: the "

@@ -25,6 +25,8 @@ import json
 import math
 import os
 import signal
+import sys
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -34,6 +36,7 @@ from typing import Any
 from acorn import topics
 from acorn.bag.metadata import METADATA_FILE
 from acorn.deploy.recording import bag_name
+from acorn.deploy.scheduling import thread_ids, use_idle_scheduling
 from acorn.launcher.config import (
     MONITOR_NODE,
     PROFILE_VARIABLES,
@@ -90,6 +93,7 @@ class Stack:
         self.exit_codes: dict[str, int] = {}
         self.current: EpisodeOutcome | None = None  # the episode running (or last run)
         self._checker: ThreadPoolExecutor | None = None  # deferred bag read-backs, one at a time
+        self._threads_before: set[int] = set()
         self._checks: dict[int, Future[None]] = {}  # id(outcome) -> its deferred check
 
     @property
@@ -123,6 +127,7 @@ class Stack:
         for name in PROFILE_VARIABLES:
             if name in env:
                 os.environ[name] = env[name]
+        self._threads_before = set(thread_ids())  # the caller's; the launcher's middleware adds its own
         shared_domain = self.config.domain_id is not None  # leased domains are this stack's alone
         if shared_domain:
             # Someone is in the domain when its discovery port is bound (before our own participant binds it).
@@ -159,6 +164,26 @@ class Stack:
         if not shared_domain:
             self._start_launcher_node(self._lease.domain_id)
         self._wait_until_discovered()
+        if self._background_idle:
+            self._idle_middleware()
+
+    @property
+    def _background_idle(self) -> bool:
+        """Real time with the work that can wait under SCHED_IDLE (``background_scheduler`` idle):
+        the launcher's own waits too (its middleware wakes at every sim step, in the nodes'
+        session under ``--sessions shared``)."""
+        return self.config.mode == "realtime" and self.config.background_scheduler == "idle"
+
+    def _idle_middleware(self) -> None:
+        """The threads the launcher's rclpy context started (the middleware's: they receive every
+        sim step) under SCHED_IDLE, and by inheritance what they start. The calling thread keeps
+        its scheduling: it starts the nodes (a child inherits its thread's policy, and leaving
+        SCHED_IDLE needs privilege), and so do the threads the caller had before."""
+        launcher = set(thread_ids()) - self._threads_before - {threading.get_native_id()}
+        refused = use_idle_scheduling(threads=sorted(launcher))
+        if refused:
+            print(f"acorn: the launcher's middleware threads keep normal scheduling: {refused}", file=sys.stderr,
+                  flush=True)
 
     def _refuse_a_stack_already_there(self) -> None:
         """In a domain the user chose, another stack in this namespace would share our topics and
@@ -384,7 +409,10 @@ class Stack:
             arguments = (outcome, self.bag_path(outcome), self.recording_failure(outcome.episode_id))
             if defer_check:
                 if self._checker is None:
-                    self._checker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="acorn-bag-check")
+                    self._checker = ThreadPoolExecutor(
+                        max_workers=1, thread_name_prefix="acorn-bag-check",
+                        initializer=_idle_bag_check if self._background_idle else None,
+                    )
                 self._checks[id(outcome)] = self._checker.submit(check_bag, *arguments)
             else:
                 check_bag(*arguments)
@@ -452,3 +480,11 @@ class Stack:
         if self._lease is not None:
             self._lease.release()
             self._lease = None
+
+
+def _idle_bag_check() -> None:
+    """The deferred bag read-back's thread under SCHED_IDLE (see :meth:`Stack._idle_middleware`):
+    it reads a whole bag while the next real-time episode runs."""
+    refused = use_idle_scheduling(threads=[threading.get_native_id()])
+    if refused:
+        print(f"acorn: the bag read-back keeps normal scheduling: {refused}", file=sys.stderr, flush=True)
