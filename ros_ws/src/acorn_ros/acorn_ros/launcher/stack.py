@@ -60,6 +60,10 @@ RESET_TIMEOUT_S = 20.0
 #: newest step, events, recorder statuses).
 POLL_S = 0.05
 POLL_CALLBACKS = 4
+#: In real time the launcher looks this seldom [s]: its main thread keeps the normal policy in the
+#: nodes' session (it starts them), where each look takes a core from the sim's tick for a moment;
+#: nothing it does there needs more (the end event, progress every 0.5 s, stalls of seconds).
+REALTIME_POLL_S = 0.25
 #: How long the monitor may take to finalise a bag after the episode's end event [s] (in lockstep
 #: until every message of the episode is in or nothing has arrived for ``close_quiet``, 0.1 s; at
 #: most ``close_grace``, 0.5 s; then it writes the summary).
@@ -284,8 +288,9 @@ class Stack:
 
     def _poll(self) -> None:
         """While an episode runs: sleep, then serve what arrived meanwhile. The step subscription
-        keeps only the newest step, so the launcher wakes every POLL_S, not at every step."""
-        time.sleep(POLL_S)
+        keeps only the newest step, so the launcher wakes every POLL_S (REALTIME_POLL_S in real
+        time), not at every step."""
+        time.sleep(REALTIME_POLL_S if self.config.mode == "realtime" else POLL_S)
         for _ in range(POLL_CALLBACKS):
             self._spin(0.0)
 
