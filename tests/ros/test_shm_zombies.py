@@ -47,6 +47,11 @@ def files() -> set[str]:
     return set(os.listdir(shm.SHM_DIR))
 
 
+def present(base: str) -> bool:
+    """Whether a file of ``base`` (itself or its lock files) is still in /dev/shm."""
+    return any((shm.SHM_DIR / f"{base}{suffix}").exists() for suffix in ("", "_el", "_sl"))
+
+
 def holders(base: str) -> list[tuple[int, str]]:
     """(pid, command line) of each process holding a lock on ``base``'s lock files (/proc/locks)."""
     inodes = set()
@@ -92,22 +97,21 @@ def test_a_killed_participants_files_go_and_a_live_one_keeps_talking(
         ports = range(7400 + 250 * ros_domain, 7400 + 250 * (ros_domain + 1))  # the domain's RTPS ports
         locked = {name[:-3] for name in left if name.endswith(("_el", "_sl"))
                   and (not name.startswith("fastrtps_port") or int(name[len("fastrtps_port"):-3]) in ports)}
-        # The live participant may still hold the dead one's port open (it sent to it) until the
-        # dead one's lease runs out: that port is in use, and goes at a later cleaning.
+        # The live participant's Fast DDS removes a dead one's files too, seconds later (seen here
+        # with no cleaning of ours: its port and a segment gone within 10 s; that it holds the
+        # lock while it checks, so that ours skips them, is our guess): what counts is that they go.
         removed: set[str] = set()
         deadline = time.monotonic() + 40.0
         while True:
             removed |= {path.name for path in shm.remove_zombies(ros_domain, min_age_s=0.0)}
-            if locked <= removed or time.monotonic() > deadline:
+            if not any(present(base) for base in locked) or time.monotonic() > deadline:
                 break
             time.sleep(0.5)
         assert removed, f"nothing removed of {sorted(left)}"
         assert removed <= left | before, "removed a file made since by the live participant"
         assert not removed & (with_live - before), "removed a file of the live participant"
-        # What is left must be in use: its lock held by a live process. CI once saw the dead one's
-        # port held by someone for all 40 s (who, not found: a new participant of the domain that
-        # took the freed participant id would reopen that port's file), so the holders are named.
-        held = {base: holders(base) for base in sorted(locked - removed)}
+        # What is left must be in use: its lock held by a live process (named, should one be).
+        held = {base: holders(base) for base in sorted(locked) if present(base)}
         assert all(held.values()), f"dead files left that nobody holds: {held}"
         if held:  # in use by a live process: correctly left; said, so a log shows who
             print(f"left, in use: {held}")
